@@ -61,6 +61,15 @@ class Run:
         Orders in time order.
     meta : dict
         Scenario name, speed_kt, parameters, git revision, source file.
+    reference_t : (j,) array, s, optional
+        Times of ``heading_reference`` / ``depth_reference`` when they differ from
+        ``commands_t`` (e.g. read from the controller status topic); empty means
+        the references are sampled at ``commands_t``.
+    measurements_t, measurements : (m,) s and (m, 3), optional
+        What the controller was given: [heading rad (wrapped), depth m, speed m/s]
+        at their stamps (sensor noise included); used by the bag replay.
+    surfaces_actual_t, surfaces_actual : (a,) s and (a, 3) rad, optional
+        Actual deflections at their own stamps, as the controller received them.
     """
 
     t: np.ndarray
@@ -74,3 +83,8 @@ class Run:
     depth_reference: np.ndarray = field(default_factory=lambda: np.zeros(0))
     orders: list = field(default_factory=list)
     meta: dict = field(default_factory=dict)
+    reference_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    measurements_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    measurements: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    surfaces_actual_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    surfaces_actual: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))

@@ -1,0 +1,26 @@
+# recorder_node (sub_autopilot/recorder_node.py): every topic of a run into one MCAP bag.
+recorder:
+  ros__parameters:
+    # Output: bag_path if set, else <bag_dir>/<run_name>.mcap (run_name empty: run_<UTC time>).
+    bag_path: ""
+    bag_dir: bags
+    run_name: ""
+    # Every topic of docs/ARCHITECTURE.md (/tf is skipped where tf2_msgs is not installed).
+    topics:
+      - /sub/measurement
+      - /sub/state
+      - /sub/odom
+      - /tf
+      - /sub/orders/heading
+      - /sub/orders/depth
+      - /sub/surfaces/command
+      - /sub/surfaces/actual
+      - /sub/controller/status
+      - /diagnostics
+      - /clock
+    # Reliable keep_last history of each subscription (orders: transient_local, depth 10).
+    depth: 10000
+    # At most this much wall time of data is unwritten (what a SIGKILL loses), s.
+    flush_interval_s: 0.5
+    # Refuse to start with less free space on the bag's file system, MB.
+    min_free_mb: 64.0

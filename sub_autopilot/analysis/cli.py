@@ -1,0 +1,147 @@
+"""``sub-analyze``: judge a recorded run against a criteria file; replay a bag.
+
+Usage::
+
+    sub-analyze BAG [--criteria FILE] [--out DIR] [--json] [--no-plot]
+    sub-analyze replay BAG [--tolerance-deg X] [--json]
+
+Exit codes
+    0  every criterion passed (replay: commands reproduced within the tolerance)
+    1  a criterion failed
+    2  usage error or unusable criteria file
+    3  unreadable bag: not MCAP, corrupt, or truncated with nothing usable
+    4  the bag lacks expected topics (the message names them)
+    5  replay: recomputed commands differ from the recorded ones by more than the tolerance
+    6  replay: the bag does not carry what a replay needs (commands, measurements, parameters)
+
+A truncated bag (recorder killed) is analysed up to its last complete record;
+the report says it was truncated, and the exit code is that of the criteria.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+__all__ = ["main", "analyze"]
+
+EXIT_PASS, EXIT_FAIL, EXIT_USAGE, EXIT_UNREADABLE, EXIT_MISSING = 0, 1, 2, 3, 4
+EXIT_REPLAY_DIFF, EXIT_REPLAY_UNUSABLE = 5, 6
+
+
+def analyze(bag, criteria_path=None, out_dir=None, plot=True):
+    """Read ``bag``, compute metrics, check criteria, write the report.
+
+    Returns ``(run, metrics, results, paths)``; raises the errors of
+    :func:`~sub_autopilot.analysis.bag.read_bag` and
+    :class:`~sub_autopilot.analysis.criteria.CriteriaError`.
+    """
+    from .bag import read_bag
+    from .criteria import check, load_criteria
+    from .metrics import run_metrics
+    from .report import write_report
+
+    crit = load_criteria(criteria_path)
+    run = read_bag(bag)
+    metrics = run_metrics(run)
+    results = check(metrics, crit)
+    paths = {}
+    if out_dir is not None:
+        paths = write_report(run, metrics, results, out_dir, stem=Path(bag).stem,
+                             criteria_name=crit.path, plot=plot)
+    return run, metrics, results, paths
+
+
+def _default_out(bag):
+    p = Path(bag)
+    return p.with_name(p.stem + "_report")
+
+
+def _main_analyze(argv):
+    ap = argparse.ArgumentParser(
+        prog="sub-analyze",
+        description="Check a recorded run (MCAP bag) against a criteria file (default: the "
+                    "thesis's chapter 3 specifications) and write a Markdown/JSON/PNG report. "
+                    "`sub-analyze replay BAG` re-runs the controller on the bag.",
+        epilog="exit codes: 0 pass, 1 criterion failed, 2 usage/criteria error, 3 unreadable "
+               "bag, 4 missing topics")
+    ap.add_argument("bag", help="MCAP file (rosbag2 layout)")
+    ap.add_argument("--criteria", help="criteria YAML (default config/criteria/thesis.yaml)")
+    ap.add_argument("--out", help="report directory (default: <bag>_report next to the bag)")
+    ap.add_argument("--json", action="store_true", help="print the JSON report on stdout")
+    ap.add_argument("--no-plot", action="store_true", help="skip the PNG")
+    a = ap.parse_args(argv)
+    from .bag import BagError
+    from .criteria import CriteriaError
+    from .report import json_report, markdown_report, verdict
+    out = Path(a.out) if a.out else _default_out(a.bag)
+    try:
+        run, metrics, results, paths = analyze(a.bag, a.criteria, out, plot=not a.no_plot)
+    except CriteriaError as e:
+        print(f"sub-analyze: criteria: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except BagError as e:
+        print(f"sub-analyze: {e}", file=sys.stderr)
+        return e.exit_code
+    except OSError as e:
+        print(f"sub-analyze: cannot write the report to {out}: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    for w in run.meta.get("warnings", []):
+        print(f"sub-analyze: warning: {w}", file=sys.stderr)
+    crit_name = str(a.criteria or "thesis (config/criteria/thesis.yaml)")
+    if a.json:
+        print(json.dumps(json_report(run, metrics, results, crit_name), indent=2))
+    else:
+        print(markdown_report(run, metrics, results, crit_name))
+        print("report: " + ", ".join(str(p) for p in paths.values()))
+    return EXIT_FAIL if verdict(results) == "FAIL" else EXIT_PASS
+
+
+def _main_replay(argv):
+    ap = argparse.ArgumentParser(
+        prog="sub-analyze replay",
+        description="Run the controller core (sub_autopilot.autopilot.Autopilot, built from the "
+                    "parameters in the bag's metadata) on the bag's recorded measurements, actual "
+                    "deflections and orders, and compare its commands with the recorded ones.",
+        epilog="exit codes: 0 within tolerance, 3 unreadable bag, 4 missing topics, "
+               "5 difference above tolerance, 6 bag not replayable")
+    ap.add_argument("bag")
+    ap.add_argument("--tolerance-deg", type=float, default=1e-6,
+                    help="largest acceptable command difference, deg (default 1e-6)")
+    ap.add_argument("--json", action="store_true", help="print the result as JSON")
+    a = ap.parse_args(argv)
+    from .bag import BagError, read_bag
+    from .replay import ReplayError, replay_run
+    from .report import to_jsonable
+    try:
+        run = read_bag(a.bag)
+        res = replay_run(run)
+    except BagError as e:
+        print(f"sub-analyze replay: {e}", file=sys.stderr)
+        return e.exit_code
+    except ReplayError as e:
+        print(f"sub-analyze replay: {e}", file=sys.stderr)
+        return EXIT_REPLAY_UNUSABLE
+    for w in run.meta.get("warnings", []) + res.warnings:
+        print(f"sub-analyze replay: warning: {w}", file=sys.stderr)
+    ok = res.max_diff_deg <= a.tolerance_deg
+    if a.json:
+        print(json.dumps(to_jsonable(res.summary() | {"tolerance_deg": a.tolerance_deg,
+                                                       "within_tolerance": ok}), indent=2))
+    else:
+        print(res.text())
+        print(f"tolerance {a.tolerance_deg:g} deg: {'OK' if ok else 'EXCEEDED'}")
+    return EXIT_PASS if ok else EXIT_REPLAY_DIFF
+
+
+def main(argv=None):
+    """Entry point of ``sub-analyze``; returns the exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] == "replay":
+        return _main_replay(argv[1:])
+    return _main_analyze(argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

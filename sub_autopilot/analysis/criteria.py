@@ -1,0 +1,308 @@
+"""Criteria files: pass/fail limits on a run's metrics, and checking a run against them.
+
+A criteria file (YAML, format ``sub_autopilot.criteria/1``) holds speed tables and
+a list of criteria; the default, ``config/criteria/thesis.yaml``, is the
+time-domain specification of Milliken (1984) chapter 3.  See docs/analysis.md
+for the format.  In short::
+
+    tables:
+      settle_time_s: {interpolation: linear, speed_kt: [5, 10, 20, 30], value: [400, 300, 200, 100]}
+      depth_excursion_ft: {interpolation: bands, bands: [{below_kt: 10, value: 10}, ...]}
+    criteria:
+      - id: heading_settle
+        order: {kind: heading, shape: step}     # per order; omit for a run-level metric
+        metric: settle_s                        # key of the per-order record / run metrics
+        max: {table: settle_time_s}             # or a number; also min, max_abs
+        if_missing: fail                        # None value: fail or skip (default skip)
+        source: "Table 3.2"
+
+Speed-dependent limits are evaluated at the speed of the order (``speed_kt`` of
+the per-order record) or, for run-level criteria, the run's speed.  Outside the
+table's speed range the limit is clamped to the end rows (stated in the result).
+"""
+from __future__ import annotations
+
+import math
+import os
+import sys
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+__all__ = ["Criteria", "CriteriaError", "CheckResult", "load_criteria", "default_criteria_path",
+           "thesis_settle_time_s", "thesis_depth_excursion_ft", "check"]
+
+FORMAT = "sub_autopilot.criteria/1"
+
+
+class CriteriaError(ValueError):
+    """A criteria file that cannot be used (the message names the file and the entry)."""
+
+
+def _config_candidates(rel):
+    here = Path(__file__).resolve()
+    yield here.parents[2] / "config" / rel                       # source tree / develop install
+    yield Path(sys.prefix) / "share" / "sub_autopilot" / "config" / rel   # pip / colcon data_files
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        if prefix:
+            yield Path(prefix) / "share" / "sub_autopilot" / "config" / rel
+
+
+def default_criteria_path():
+    """Path of ``config/criteria/thesis.yaml`` (source tree, then installed share/)."""
+    for p in _config_candidates("criteria/thesis.yaml"):
+        if p.is_file():
+            return p
+    raise CriteriaError("config/criteria/thesis.yaml not found in the source tree, "
+                        f"{sys.prefix}/share/sub_autopilot/config or AMENT_PREFIX_PATH")
+
+
+@dataclass
+class Table:
+    """A speed table: ``linear`` (interpolated, clamped) or ``bands``."""
+
+    name: str
+    interpolation: str
+    speed_kt: list = field(default_factory=list)
+    value: list = field(default_factory=list)
+    bands: list = field(default_factory=list)
+    source: str = ""
+
+    def __call__(self, speed_kt):
+        """Limit at ``speed_kt`` (kt)."""
+        v = float(speed_kt)
+        if not math.isfinite(v):
+            raise ValueError(f"speed {speed_kt!r} kt is not finite")
+        if self.interpolation == "linear":
+            return float(np.interp(v, self.speed_kt, self.value))
+        for b in self.bands:
+            if "below_kt" in b and v < float(b["below_kt"]):
+                return float(b["value"])
+            if "upto_kt" in b and v <= float(b["upto_kt"]):
+                return float(b["value"])
+            if "below_kt" not in b and "upto_kt" not in b:
+                return float(b["value"])
+        raise ValueError(f"table {self.name}: no band for {v} kt")
+
+    def clamped(self, speed_kt):
+        """True when ``speed_kt`` lies outside a linear table's speed range."""
+        return self.interpolation == "linear" and not (
+            min(self.speed_kt) <= speed_kt <= max(self.speed_kt))
+
+
+@dataclass
+class Criterion:
+    """One limit on one metric (see the module docstring)."""
+
+    id: str
+    metric: str
+    order: dict | None = None
+    max: object = None
+    min: object = None
+    max_abs: object = None
+    if_missing: str = "skip"
+    description: str = ""
+    source: str = ""
+
+
+@dataclass
+class Criteria:
+    """A loaded criteria file."""
+
+    name: str
+    path: str
+    tables: dict
+    criteria: list
+    description: str = ""
+
+    def limit(self, spec, speed_kt):
+        """Evaluate a limit spec (number or ``{table: NAME}``) at ``speed_kt``."""
+        if spec is None:
+            return None
+        if isinstance(spec, dict):
+            return self.tables[spec["table"]](speed_kt)
+        return float(spec)
+
+
+def _parse_table(name, d, path):
+    if not isinstance(d, dict):
+        raise CriteriaError(f"{path}: table {name!r} must be a mapping")
+    interp = d.get("interpolation", "linear")
+    if interp == "linear":
+        s, v = d.get("speed_kt"), d.get("value")
+        if not s or not v or len(s) != len(v) or list(s) != sorted(s):
+            raise CriteriaError(f"{path}: table {name!r} needs increasing speed_kt and value "
+                                "lists of the same length")
+        return Table(name, interp, [float(x) for x in s], [float(x) for x in v],
+                     source=d.get("source", ""))
+    if interp == "bands":
+        bands = d.get("bands")
+        if not bands or any("value" not in b for b in bands):
+            raise CriteriaError(f"{path}: table {name!r} needs bands with a value each")
+        return Table(name, interp, bands=bands, source=d.get("source", ""))
+    raise CriteriaError(f"{path}: table {name!r}: interpolation {interp!r} is not linear or bands")
+
+
+def load_criteria(path=None):
+    """Load and validate a criteria file (default: the thesis's chapter 3 file).
+
+    Raises
+    ------
+    CriteriaError
+        Unreadable file, wrong format tag, unknown table, a criterion without a limit.
+    """
+    p = Path(path) if path is not None else default_criteria_path()
+    try:
+        doc = yaml.safe_load(p.read_text(encoding="utf-8"))
+    except (OSError, yaml.YAMLError) as e:
+        raise CriteriaError(f"cannot read criteria file {p}: {e}") from e
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise CriteriaError(f"{p}: not a criteria file (format must be {FORMAT!r})")
+    tables = {k: _parse_table(k, v, p) for k, v in (doc.get("tables") or {}).items()}
+    crits = []
+    for i, c in enumerate(doc.get("criteria") or []):
+        if not isinstance(c, dict) or "id" not in c or "metric" not in c:
+            raise CriteriaError(f"{p}: criterion #{i + 1} needs an id and a metric")
+        extra = set(c) - set(Criterion.__dataclass_fields__)
+        if extra:
+            raise CriteriaError(f"{p}: criterion {c['id']!r}: unknown keys {sorted(extra)}")
+        cr = Criterion(**c)
+        if cr.max is None and cr.min is None and cr.max_abs is None:
+            raise CriteriaError(f"{p}: criterion {cr.id!r} has no max, min or max_abs")
+        for spec in (cr.max, cr.min, cr.max_abs):
+            if isinstance(spec, dict) and spec.get("table") not in tables:
+                raise CriteriaError(f"{p}: criterion {cr.id!r} refers to unknown table "
+                                    f"{spec.get('table')!r}")
+        if cr.if_missing not in ("fail", "skip"):
+            raise CriteriaError(f"{p}: criterion {cr.id!r}: if_missing must be fail or skip")
+        crits.append(cr)
+    return Criteria(doc.get("name", p.stem), str(p), tables, crits, doc.get("description", ""))
+
+
+@lru_cache(maxsize=1)
+def _thesis():
+    return load_criteria(None)
+
+
+def thesis_settle_time_s(speed_kt):
+    """Table 3.2 settling time at ``speed_kt`` (s), linear in speed, clamped to 5..30 kt."""
+    return _thesis().tables["settle_time_s"](speed_kt)
+
+
+def thesis_depth_excursion_ft(speed_kt):
+    """Table 3.3 allowable depth excursion during a course change at ``speed_kt`` (ft)."""
+    return _thesis().tables["depth_excursion_ft"](speed_kt)
+
+
+@dataclass
+class CheckResult:
+    """Outcome of one criterion on one order (or on the run)."""
+
+    id: str
+    description: str
+    metric: str
+    value: object
+    limit: str
+    status: str                 # "pass", "fail", "skip"
+    order_index: int | None = None
+    kind: str | None = None
+    speed_kt: float | None = None
+    source: str = ""
+    note: str = ""
+
+    def as_dict(self):
+        """Plain dict for JSON."""
+        return dict(self.__dict__)
+
+
+_MISSING_NOTES = {
+    "settle_s": "not settled within the order's window",
+    "error_pct_spec": "the order's window is shorter than the spec time",
+    "depth_excursion_ft": "not applicable: a depth order was given in the window",
+    "heading_deviation_deg": "not applicable: a heading order was given in the window",
+}
+
+
+def _matches(sel, rec):
+    return all(rec.get(k) == v for k, v in (sel or {}).items())
+
+
+def _check_one(cr, crit, value, speed_kt, **where):
+    lims = []
+    ok = True
+    notes = []
+    for name, spec, op in (("max", cr.max, "<="), ("min", cr.min, ">="),
+                           ("max_abs", cr.max_abs, "abs <=")):
+        if spec is None:
+            continue
+        if isinstance(spec, dict) and speed_kt is None:
+            return CheckResult(cr.id, cr.description, cr.metric, value, "speed unknown", "skip",
+                               source=cr.source, note="no speed for a speed table", **where)
+        lim = crit.limit(spec, speed_kt)
+        if isinstance(spec, dict):
+            tab = crit.tables[spec["table"]]
+            if tab.clamped(speed_kt):
+                notes.append(f"{speed_kt:g} kt outside {spec['table']} range, end row used")
+        lims.append(f"{op} {lim:g}")
+        if value is not None:
+            v = float(value)
+            if name == "max":
+                ok &= v <= lim
+            elif name == "min":
+                ok &= v >= lim
+            else:
+                ok &= abs(v) <= lim
+    limit = " and ".join(lims)
+    if value is None:
+        status = "fail" if cr.if_missing == "fail" else "skip"
+        notes.append(_MISSING_NOTES.get(cr.metric, "no value"))
+    elif not math.isfinite(float(value)):
+        status = "fail"
+        notes.append("non-finite value")
+    else:
+        status = "pass" if ok else "fail"
+    return CheckResult(cr.id, cr.description, cr.metric, value, limit, status,
+                       speed_kt=speed_kt, source=cr.source, note="; ".join(notes), **where)
+
+
+def check(metrics, criteria=None):
+    """Check run metrics (from :func:`~sub_autopilot.analysis.metrics.run_metrics`).
+
+    Parameters
+    ----------
+    metrics : dict
+        ``run_metrics(run)``; per-order criteria use ``metrics['orders']``.
+    criteria : Criteria, optional
+        Default: the thesis file.
+
+    Returns
+    -------
+    list of CheckResult
+        One per (criterion, matching order); a per-order criterion with no
+        matching order gives one ``skip`` result.
+    """
+    crit = criteria or _thesis()
+    out = []
+    for cr in crit.criteria:
+        if cr.order is not None:
+            matched = [(i, r) for i, r in enumerate(metrics.get("orders", []))
+                       if _matches(cr.order, r)]
+            if not matched:
+                out.append(CheckResult(cr.id, cr.description, cr.metric, None, "", "skip",
+                                       source=cr.source, note="no matching order"))
+            for i, r in matched:
+                if cr.metric not in r:
+                    raise CriteriaError(f"{crit.path}: criterion {cr.id!r}: per-order metric "
+                                        f"{cr.metric!r} unknown (known: {sorted(r)})")
+                sp = r.get("speed_kt", metrics.get("speed_kt"))
+                out.append(_check_one(cr, crit, r[cr.metric], sp, order_index=i,
+                                      kind=r.get("kind")))
+        else:
+            if cr.metric not in metrics:
+                raise CriteriaError(f"{crit.path}: criterion {cr.id!r}: run metric "
+                                    f"{cr.metric!r} unknown")
+            out.append(_check_one(cr, crit, metrics[cr.metric], metrics.get("speed_kt")))
+    return out

@@ -1,0 +1,559 @@
+"""The depth-and-heading autopilot: orders, error limits, the scheduled MBC and its safety logic.
+
+One :meth:`Autopilot.step` per controller period ``Ts``::
+
+    orders --> ReferenceGenerator --> e = r - y (heading wrapped) --> clip to error limits
+           --> DiscreteMBC (estimator fed the ACTUAL deflections) --> u = trim + [du_s, 0, du_r]
+
+Units: heading rad, depth ft, speed kt, deflections rad, time s.  The command
+``u`` is the input of the actuator's 0.1 rad/s lag (:mod:`sub_autopilot.actuator`),
+not a deflection: a lag input beyond the travel limit is legal (the thesis's
+10 deg / 30 ft step asks for about 90 deg of lag input to get 16 deg of
+sternplane in 2 s) and is flagged as saturating (``sternplane_saturated``).
+
+Modes (``Status.mode``)
+    ``waiting``  no valid measurement yet: the command is the trim deflection.
+    ``tracking`` normal operation.
+    ``safe_hold`` the measurement is older than ``measurement_timeout_s``
+    (default 2 s), stamped in the future, or has a non-finite heading or depth
+    (or a non-finite speed before any valid speed was seen): the command is the
+    *neutral* (trim) deflection at the last scheduled speed (``safe_state =
+    "neutral"``, default; ``"hold"`` keeps the last tracking command) and the
+    compensator is not updated.  docs/safety.md argues the choice with numbers.
+    Until the timeout, a repeated (not yet stale) measurement is used as it is
+    (the sensor's zero-order hold).
+
+Resumption.  When a valid, fresh measurement returns, the estimator is
+re-initialized from the actual deflections (``resume="reset"``, default):
+:meth:`DiscreteMBC.reset` (state deviations zero, lag states = measured
+surfaces -- the thesis's activation condition, section 4.7.2), then with
+``reinit="bumpless"`` (default) the unmeasured plant states of the estimate
+are set to the least-norm solution of ``-G z = delta``, so the first command
+equals the present deflection.  The errors (clipped to the error limits) then
+enter through the estimator as at activation; the references continue from
+where the orders have taken them.  The physical surfaces cannot jump: the
+actuator moves them by at most ``rate_limit * Ts`` per period.
+``resume="coast"`` (propagating the estimate without measurement correction
+during the outage, and continuing with it) is kept for comparison only: the
+LTR estimate is not a state observer one can coast (its filter gain is set
+for loop recovery), and docs/safety.md shows it diverging.  A restarted
+controller (new instance) re-initializes the same way on its first valid
+measurement; its references start at the measured heading and depth, and the
+re-delivered (transient-local) orders are applied from there (a ramp
+restarts from the measured value).
+
+Other faults.  A non-finite speed holds the schedule at the last valid speed
+(fault reported); a speed outside ``operating_range_kt`` (default 5-30 kt) is
+clamped to the schedule's range with ``speed_clamped`` set (never
+extrapolated; inside the operating range but beyond the designs, e.g. 25 kt
+with designs up to 20 kt, the end design is used as in the thesis's section
+5.5 without a warning).  Missing or non-finite actual deflections make the
+estimator use the exact lag/rate/travel model of its own last commands
+(fault reported).  A surface that does not follow its command (predicted from
+the previous actual deflection by the actuator's exact model, tolerance
+``surface_check_tol_rad`` for ``surface_check_s``) is reported as
+"not following its command" (a jam).  Rejected orders leave the previous one
+in force and are reported (``last_order_rejection``).
+
+Deterministic: no clock, no randomness; the same inputs give the same outputs.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sub_sim.units import wrap_angle
+
+from .actuator import DEFAULT_LAG_RAD_S, DEFAULT_RATE_LIMIT_RAD_S, DEFAULT_TRAVEL_RAD, SURFACES, lag_rate_step
+from .mbc import DiscreteMBC
+from .orders import Envelope, ReferenceGenerator
+from .schedule import error_limits as thesis_error_limits
+
+__all__ = ["MODES", "Measurement", "Status", "Autopilot", "schedule_trim"]
+
+MODES = ("waiting", "tracking", "safe_hold")
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """One sensor sample.
+
+    Parameters
+    ----------
+    t : float
+        Sample time, s.
+    heading_rad : float
+        Measured heading psi, rad (any wrap).
+    depth_ft : float
+        Measured depth z, ft, positive down.
+    speed_kt : float
+        Forward speed through the water, kt (the schedule's variable).
+    """
+
+    t: float
+    heading_rad: float
+    depth_ft: float
+    speed_kt: float
+
+
+@dataclass
+class Status:
+    """What the autopilot did on its last step (mirrors ``sub_interfaces/msg/ControllerStatus``).
+
+    Units: rad, ft, kt, s.  ``heading_reference_rad`` is wrapped to (-pi, pi];
+    ``heading_reference_unwrapped_rad`` is the continuous reference.
+    """
+
+    t: float = 0.0
+    mode: str = "waiting"
+    scheduled_speed_kt: float = 0.0
+    heading_reference_rad: float = 0.0
+    heading_reference_unwrapped_rad: float = 0.0
+    depth_reference_ft: float = 0.0
+    heading_error_rad: float = 0.0
+    depth_error_ft: float = 0.0
+    heading_innovation_rad: float = 0.0
+    depth_innovation_ft: float = 0.0
+    heading_error_limited: bool = False
+    depth_error_limited: bool = False
+    sternplane_saturated: bool = False
+    rudder_saturated: bool = False
+    speed_clamped: bool = False
+    faults: tuple = ()
+    measurement_age_s: float = math.inf
+    rejected_orders: int = 0
+    last_order_rejection: str = ""
+    estimator_resets: int = 0
+    command_rad: tuple = (0.0, 0.0, 0.0)
+
+
+def _design_trims(schedule):
+    out = []
+    for d in schedule.designs:
+        t = getattr(d, "trim", None) or {}
+        v = np.asarray(t.get("u0", (0.0, 0.0, 0.0)), dtype=float).reshape(-1)
+        out.append(v if v.size == 3 and np.all(np.isfinite(v)) else np.zeros(3))
+    return out
+
+
+def schedule_trim(schedule, speed_kt, _trims=None):
+    """Trim deflections (3,) rad of the schedule's designs, interpolated like the gains.
+
+    Uses each design's ``trim["u0"]``; designs without one count as zero trim.
+    """
+    trims = _design_trims(schedule) if _trims is None else _trims
+    if len(trims) == 1:
+        return trims[0].copy()
+    i, w = schedule.bracket(speed_kt)
+    return (1.0 - w) * trims[i] + w * trims[i + 1]
+
+
+def _check_range(name, value, lo, hi, unit):
+    v = float(value)
+    if not (math.isfinite(v) and lo <= v <= hi):
+        raise ValueError(f"{name} must be in [{lo}, {hi}] {unit}, got {value!r}")
+    return v
+
+
+class Autopilot:
+    """Reference generation, error limits, the scheduled discrete MBC and the safe state.
+
+    Parameters
+    ----------
+    schedule : GainSchedule
+        The compensator designs (:class:`sub_autopilot.schedule.GainSchedule`).
+    period_s : float
+        Controller period Ts, s, in (0, 1].  :meth:`step` must be called once per period.
+    error_limits : callable, (psi_rad, z_ft) tuple or None
+        ``f(speed_kt) -> (psi_limit_rad, z_limit_ft)``, or fixed limits; default the
+        thesis's (10 deg / 10 ft at and above 15 kt, 5 deg / 4 ft below).
+    measurement_timeout_s : float
+        Age beyond which a measurement is stale, s, in (0, 60].  Default 2.
+    envelope : Envelope
+        Depth envelope and accepted frames for orders.
+    trim : None, (3,) array or callable
+        Trim deflections added to the compensator's deviations, rad; ``callable(speed_kt)``;
+        default the designs' trims interpolated (:func:`schedule_trim`).
+    travel_rad, rate_limit_rad_s, lag_rad_s
+        The actuator's limits and lag (for flags and the actuator model used as a fallback).
+    operating_range_kt : (float, float)
+        Speeds the autopilot is meant for; outside it the speed is flagged ``speed_clamped``.
+    safe_state : {"neutral", "hold"}
+        Command in ``safe_hold``: trim deflections, or the last tracking command.
+    estimator_input : {"actual", "commanded"}
+        ``"actual"`` (default): the estimator's lag states are the measured deflections
+        (anti-windup).  ``"commanded"``: the NAIVE variant for comparison only -- the lag
+        states follow an unlimited linear lag of the commands, as an implementation that
+        ignores the actuator limits would; it winds up under saturation.
+    surface_check_tol_rad, surface_check_s : float or None
+        Surface-following check: tolerance rad (None disables) and persistence s.
+    resume : {"reset", "coast"}
+        Estimator handling across a safe hold (see the module docstring; "coast" for comparison).
+    estimator_coast_s : float
+        With ``resume="coast"``, outages longer than this (s) reset anyway.
+    reinit : {"bumpless", "zero"}
+        How the estimate is re-initialized (see the module docstring).
+    mbc : DiscreteMBC or None
+        A ready compensator (otherwise built from ``schedule`` and ``period_s``).
+    """
+
+    def __init__(self, schedule, period_s=0.1, *, error_limits=None, measurement_timeout_s=2.0,
+                 envelope=Envelope(), trim=None, travel_rad=DEFAULT_TRAVEL_RAD,
+                 rate_limit_rad_s=DEFAULT_RATE_LIMIT_RAD_S, lag_rad_s=DEFAULT_LAG_RAD_S,
+                 operating_range_kt=(5.0, 30.0), safe_state="neutral", estimator_input="actual",
+                 surface_check_tol_rad=math.radians(0.5), surface_check_s=2.0, resume="reset",
+                 estimator_coast_s=30.0, reinit="bumpless", mbc=None):
+        self.period_s = _check_range("period_s", period_s, 1e-4, 1.0, "s")
+        self.measurement_timeout_s = _check_range("measurement_timeout_s", measurement_timeout_s, 1e-3, 60.0, "s")
+        if safe_state not in ("neutral", "hold"):
+            raise ValueError(f"safe_state must be 'neutral' or 'hold', got {safe_state!r}")
+        if estimator_input not in ("actual", "commanded"):
+            raise ValueError(f"estimator_input must be 'actual' or 'commanded', got {estimator_input!r}")
+        if resume not in ("coast", "reset"):
+            raise ValueError(f"resume must be 'coast' or 'reset', got {resume!r}")
+        self.resume = resume
+        if reinit not in ("bumpless", "zero"):
+            raise ValueError(f"reinit must be 'bumpless' or 'zero', got {reinit!r}")
+        self.reinit = reinit
+        self._reinit_speed = None
+        self.estimator_coast_s = _check_range("estimator_coast_s", estimator_coast_s, 0.0, 3600.0, "s")
+        lo, hi = (float(v) for v in operating_range_kt)
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo < hi):
+            raise ValueError(f"operating_range_kt must be finite with 0 <= lo < hi, got {operating_range_kt!r}")
+        self.operating_range_kt = (lo, hi)
+        self.safe_state = safe_state
+        self.estimator_input = estimator_input
+        self.schedule = schedule
+        self.envelope = envelope
+        self.mbc = mbc if mbc is not None else DiscreteMBC(schedule, period_s=self.period_s)
+        if abs(self.mbc.period_s - self.period_s) > 1e-12:
+            raise ValueError(f"mbc.period_s {self.mbc.period_s} differs from period_s {self.period_s}")
+        if error_limits is None:
+            self._limits = thesis_error_limits
+        elif callable(error_limits):
+            self._limits = error_limits
+        else:
+            lp, lz = (float(v) for v in error_limits)
+            if not (lp > 0 and lz > 0 and math.isfinite(lp) and math.isfinite(lz)):
+                raise ValueError(f"error_limits must be positive finite (rad, ft), got {error_limits!r}")
+            self._limits = lambda _s, _l=(lp, lz): _l
+        if trim is None:
+            trims = _design_trims(schedule)
+            self._trim = lambda s: schedule_trim(schedule, s, trims)
+        elif callable(trim):
+            self._trim = trim
+        else:
+            try:
+                t = np.asarray(trim, dtype=float).reshape(-1)
+            except (TypeError, ValueError):
+                t = np.zeros(0)
+            if t.shape != (3,) or not np.all(np.isfinite(t)):
+                raise ValueError(f"trim must be 3 finite deflections {SURFACES} rad, got {trim!r}")
+            self._trim = lambda _s, _t=t.copy(): _t
+        self._trim_cache = (None, None)
+        self.travel_rad = tuple(float(v) for v in travel_rad)
+        self.rate_limit_rad_s = float(rate_limit_rad_s)
+        self.lag_rad_s = float(lag_rad_s)
+        self.surface_check_tol_rad = surface_check_tol_rad
+        self.surface_check_s = float(surface_check_s)
+        self._lag_decay = math.exp(-self.lag_rad_s * self.period_s)
+        self.reference = None               # ReferenceGenerator, created at the first valid measurement
+        self._pending_orders = []           # orders submitted before the first valid measurement
+        self._t = -math.inf
+        self._speed_kt = None               # last valid speed
+        self._needs_reset = True
+        self._outage_start = None          # time the present safe hold began
+        self._last_cmd = None               # last command issued (3,)
+        self._last_track_cmd = None
+        self._last_actual = None            # last valid actual deflections (3,)
+        self._naive_lag = None              # naive variant's lag states (2,), deviations
+        self._follow_bad_s = [0.0, 0.0, 0.0]
+        self.status = Status()
+        self._rejected = 0
+        self._last_rejection = ""
+        self._resets = 0
+
+    # ------------------------------------------------------------------ orders
+    def submit(self, order, t_now=None):
+        """Validate and queue an order (:class:`HeadingOrder` or :class:`DepthOrder`).
+
+        Returns :class:`sub_autopilot.orders.OrderResult`; a rejected order leaves the
+        previous order in force and is reported in the next :class:`Status`.
+        """
+        from .orders import OrderResult, validate_order   # noqa: PLC0415
+        if self.reference is None:
+            reason = validate_order(order, self.envelope)
+            if reason is None:
+                self._pending_orders.append(order)
+                res = OrderResult(True, None, order)
+            else:
+                res = OrderResult(False, reason, order)
+        else:
+            res = self.reference.submit(order, t_now)
+        if not res.accepted:
+            self._rejected += 1
+            self._last_rejection = res.reason
+        return res
+
+    # ------------------------------------------------------------------ helpers
+    def trim_at(self, speed_kt) -> np.ndarray:
+        """Trim deflections (3,) rad at ``speed_kt`` (after clamping to the schedule)."""
+        s, _ = self.schedule.clamp(speed_kt)
+        return np.array(self._trim_floats(s))
+
+    def _trim_floats(self, sched_speed):
+        if sched_speed != self._trim_cache[0]:
+            v = np.asarray(self._trim(sched_speed), dtype=float).reshape(-1)
+            if v.shape != (3,) or not np.all(np.isfinite(v)):
+                raise ValueError(f"trim at {sched_speed} kt must be 3 finite deflections rad, got {v!r}")
+            self._trim_cache = (sched_speed, (float(v[0]), float(v[1]), float(v[2])))
+        return self._trim_cache[1]
+
+    def _measurement_problem(self, t, m):
+        if m is None:
+            return "no measurement received"
+        try:
+            mt, psi, z = float(m.t), float(m.heading_rad), float(m.depth_ft)
+        except (TypeError, ValueError, AttributeError):
+            return f"malformed measurement {m!r}"
+        if not math.isfinite(mt):
+            return f"measurement stamp non-finite ({mt!r} s)"
+        age = t - mt
+        if age > self.measurement_timeout_s:
+            return f"measurement stale: {age:.3f} s old > timeout {self.measurement_timeout_s:g} s"
+        if age < -self.period_s:
+            return f"measurement stamped {-age:.3f} s in the future"
+        bad = [n for n, v in (("heading", psi), ("depth", z)) if not math.isfinite(v)]
+        if bad:
+            return f"measurement {' and '.join(bad)} non-finite (heading {psi!r} rad, depth {z!r} ft)"
+        return None
+
+    @staticmethod
+    def _actual_ok(delta_actual):
+        """The deflections as a (3,) float array, or None if missing, malformed or non-finite."""
+        if delta_actual is None:
+            return None
+        try:
+            a, b, c = (float(v) for v in delta_actual)
+        except (TypeError, ValueError):
+            return None
+        if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
+            return None
+        return (a, b, c)
+
+    def _predict_actual(self, prev, cmd):
+        """Exact lag/rate/travel prediction of the deflections one period after ``prev`` under ``cmd``."""
+        out = []
+        a, R, h = self.lag_rad_s, self.rate_limit_rad_s, self.period_s
+        for i in range(3):
+            d, _ = lag_rate_step(prev[i], cmd[i], a, R, h)
+            T = self.travel_rad[i]
+            out.append(T if d > T else (-T if d < -T else d))
+        return tuple(out)
+
+    # ------------------------------------------------------------------ step
+    def step(self, t, measurement, delta_actual):
+        """One controller period at time ``t`` s.
+
+        Parameters
+        ----------
+        t : float
+            Controller time, s (non-decreasing).
+        measurement : Measurement or None
+            Latest sensor sample received (its own stamp is checked for staleness).
+        delta_actual : (3,) array or None
+            Latest actual deflections [sternplane, fairwater, rudder], rad.
+
+        Returns
+        -------
+        command : (3,) ndarray
+            Lag-input command [sternplane, fairwater, rudder], rad (finite).
+        status : Status
+        """
+        t = float(t)
+        if not math.isfinite(t):
+            raise ValueError(f"autopilot time must be finite, got {t!r}")
+        if t < self._t:
+            raise ValueError(f"autopilot time went backwards: {t!r} s < {self._t!r} s")
+        self._t = t
+        faults = []
+        st = Status(t=t, rejected_orders=self._rejected, last_order_rejection=self._last_rejection)
+
+        # Actual deflections: measured, or the exact actuator model of our own commands.
+        actual = self._actual_ok(delta_actual)
+        if actual is None:
+            if self._last_cmd is not None and self._last_actual is not None:
+                actual = self._predict_actual(self._last_actual, self._last_cmd)
+            elif self._last_actual is not None:
+                actual = self._last_actual
+            else:
+                actual = None
+            faults.append("actual deflections missing or non-finite; estimator uses the actuator model")
+        else:
+            self._check_following(actual, faults)
+        # Speed for the schedule.
+        problem = self._measurement_problem(t, measurement)
+        spd = None
+        if measurement is not None:
+            try:
+                spd = float(measurement.speed_kt)
+            except (TypeError, ValueError, AttributeError):
+                spd = None
+        if spd is not None and math.isfinite(spd) and problem is None:
+            self._speed_kt = spd
+        elif problem is None:
+            if self._speed_kt is None:
+                problem = f"speed non-finite ({spd!r} kt) and no valid speed seen yet"
+            else:
+                faults.append(f"speed non-finite ({spd!r} kt); schedule held at {self._speed_kt:.3f} kt")
+        speed = self._speed_kt if self._speed_kt is not None else self.schedule.speed_range_kt[0]
+        lo, hi = self.operating_range_kt
+        if speed < lo or speed > hi:
+            st.speed_clamped = True
+            faults.append(f"speed {speed:.3f} kt outside the operating range [{lo:g}, {hi:g}] kt; "
+                          f"schedule clamped to {self.schedule.clamp(speed)[0]:g} kt")
+        sched_speed, _ = self.schedule.clamp(speed)
+        st.scheduled_speed_kt = sched_speed
+        trim = self._trim_floats(sched_speed)
+        if measurement is not None:
+            try:
+                st.measurement_age_s = t - float(measurement.t)
+            except (TypeError, ValueError, AttributeError):
+                pass
+
+        if problem is not None:
+            faults.append(problem)
+            if self.reference is None:
+                st.mode = "waiting"
+                cmd = trim
+            else:
+                st.mode = "safe_hold"
+                if self._outage_start is None:
+                    self._outage_start = t
+                if self.safe_state == "hold" and self._last_track_cmd is not None:
+                    cmd = self._last_track_cmd
+                else:
+                    cmd = trim
+                h, d = self.reference.advance(t)
+                self._fill_reference(st, h, d)
+                self._coast(actual, trim, sched_speed)
+            return self._finish(st, cmd, actual, faults)
+
+        psi_m, z_m = float(measurement.heading_rad), float(measurement.depth_ft)
+        if self.reference is None:
+            self.reference = ReferenceGenerator(psi_m, z_m, t=t, envelope=self.envelope)
+            for o in self._pending_orders:
+                self.reference.submit(o, t)
+            self._pending_orders = []
+        if actual is None:           # first step ever and no deflections: assume at trim
+            actual = trim
+        dev = (actual[0] - trim[0], actual[1] - trim[1], actual[2] - trim[2])
+        self._reinit_speed = sched_speed
+        if self._outage_start is not None:
+            if self.resume == "reset" or t - self._outage_start > self.estimator_coast_s:
+                self._needs_reset = True
+            self._outage_start = None
+        if self._needs_reset:
+            self._reinitialize((dev[0], dev[2]))
+            self._needs_reset = False
+            self._resets += 1
+        h_ref, z_ref = self.reference.advance(t)
+        self._fill_reference(st, h_ref, z_ref)
+        e_psi = wrap_angle(h_ref - psi_m)
+        e_z = z_ref - z_m
+        lp, lz = self._limits(sched_speed)
+        ep = min(max(e_psi, -lp), lp)
+        ez = min(max(e_z, -lz), lz)
+        st.heading_error_rad, st.depth_error_ft = e_psi, e_z
+        st.heading_error_limited, st.depth_error_limited = ep != e_psi, ez != e_z
+        lag_in = (dev[0], dev[2]) if self.estimator_input == "actual" else self._naive_lag
+        du = self.mbc.update(ep, ez, lag_in, speed)
+        if not (math.isfinite(du[0]) and math.isfinite(du[1])):   # defensive: never pass on NaN
+            faults.append(f"compensator output non-finite {du!r}; safe state")
+            st.mode = "safe_hold"
+            self._needs_reset = True
+            return self._finish(st, trim, actual, faults)
+        if self.estimator_input == "commanded":
+            self._naive_lag = self._lag_decay * np.asarray(self._naive_lag) + (1.0 - self._lag_decay) * du
+        inn = self.mbc.innovation
+        st.heading_innovation_rad, st.depth_innovation_ft = float(inn[0]), float(inn[1])
+        cmd = (trim[0] + float(du[0]), trim[1], trim[2] + float(du[1]))
+        st.mode = "tracking"
+        self._last_track_cmd = cmd
+        return self._finish(st, cmd, actual, faults)
+
+    def _reinitialize(self, lag_dev):
+        """Re-initialize the estimate from the actual deflections (deviations from trim, rad).
+
+        ``reinit="zero"``: :meth:`DiscreteMBC.reset` (state deviations zero, lag states =
+        deflections).  ``reinit="bumpless"`` (default) then sets the plant-state part of
+        the estimate that is not measured (all but psi, z) to the least-norm solution of
+        ``-G z = delta``, so that the first command equals the present deflection (the
+        lag is at rest: no surface motion is commanded by the re-initialization itself).
+        """
+        self.mbc.reset(lag_dev)
+        if self.reinit == "bumpless":
+            z = self.mbc.z
+            G = self._G_at(self._reinit_speed)
+            n = z.size
+            free = [i for i in range(n - 2) if not np.any(self.schedule.C[:, i])]
+            rhs = -np.asarray(lag_dev, dtype=float) - G[:, n - 2:] @ z[n - 2:]
+            sol, *_ = np.linalg.lstsq(G[:, free], rhs, rcond=None)
+            if np.all(np.isfinite(sol)):
+                z[free] = sol
+        self._naive_lag = np.array(lag_dev, dtype=float)
+
+    def _G_at(self, speed):
+        return self.schedule.at(speed)[1]
+
+    def _coast(self, actual, trim, speed):
+        """Safe hold: propagate the estimate on its model with the actual deflections, no correction.
+
+        The compensator is updated with the error that makes its innovation zero
+        (``e = -C z``), so the estimate follows the model and the measured surfaces
+        without the missing measurement.  Nothing is done before the first initialization
+        or while a reset is pending.
+        """
+        if self._needs_reset or actual is None or self.resume == "reset":
+            return
+        yhat = self.schedule.C @ self.mbc.z
+        dev = (actual[0] - trim[0], actual[1] - trim[1], actual[2] - trim[2])
+        lag_in = (dev[0], dev[2]) if self.estimator_input == "actual" else self._naive_lag
+        du = self.mbc.update(-float(yhat[0]), -float(yhat[1]), lag_in, speed)
+        if self.estimator_input == "commanded":
+            self._naive_lag = self._lag_decay * np.asarray(self._naive_lag) + (1.0 - self._lag_decay) * du
+        if not np.all(np.isfinite(self.mbc.z)):
+            self._needs_reset = True
+
+    def _fill_reference(self, st, h, d):
+        st.heading_reference_unwrapped_rad = h
+        st.heading_reference_rad = wrap_angle(h)
+        st.depth_reference_ft = d
+
+    def _check_following(self, actual, faults):
+        tol = self.surface_check_tol_rad
+        if tol is not None and self._last_cmd is not None and self._last_actual is not None:
+            pred = self._predict_actual(self._last_actual, self._last_cmd)
+            for i in range(3):
+                if abs(actual[i] - pred[i]) > tol:
+                    self._follow_bad_s[i] += self.period_s
+                else:
+                    self._follow_bad_s[i] = 0.0
+                if self._follow_bad_s[i] >= self.surface_check_s - 1e-9:
+                    faults.append(f"{SURFACES[i]} not following its command (at {math.degrees(actual[i]):.2f} deg, "
+                                  f"expected {math.degrees(pred[i]):.2f} deg): jammed?")
+
+    def _finish(self, st, cmd, actual, faults):
+        """Flags, bookkeeping; ``cmd`` and ``actual`` are 3-tuples of floats."""
+        st.sternplane_saturated = abs(cmd[0]) > self.travel_rad[0]
+        st.rudder_saturated = abs(cmd[2]) > self.travel_rad[2]
+        st.faults = tuple(faults)
+        st.estimator_resets = self._resets
+        st.command_rad = cmd
+        self._last_cmd = cmd
+        if actual is not None:
+            self._last_actual = (float(actual[0]), float(actual[1]), float(actual[2]))
+        self.status = st
+        return np.array(cmd), st

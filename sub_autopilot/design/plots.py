@@ -1,0 +1,140 @@
+"""The thesis's singular-value figures as PNG files (Milliken 1984, Figures 2.6, 4.7-4.12, 5.7-5.10).
+
+Each figure plots the singular values (dB) of one transfer matrix against
+frequency (rad/s, log axis) with the 0 dB crossovers marked, computed from the
+corrected thesis models and the reproduced designs.  A step-response figure of
+the 20 kt linear loop (section 4.7.4) is written as well.  Uses matplotlib's
+Agg backend (no display needed).
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from . import analysis as an
+
+__all__ = ["FIGURES", "plot_sv", "write_all"]
+
+#: Figure number -> (speed kt, what, title).
+FIGURES = {
+    "2.6": (20.0, "plant", "Singular values of the twenty knot open-loop plant"),
+    "4.7": (20.0, "augmented", "Singular values of the twenty knot augmented plant"),
+    "4.8": (20.0, "fol", "Singular values of G_FOL(s), L = 0.1 C'"),
+    "4.9": (20.0, "kf", "Singular values of G_KF(s)"),
+    "4.10": (20.0, "loop", "Singular values of the compensated open-loop system T(s)"),
+    "4.11": (20.0, "rd", "Singular values of [I + T(jw)]"),
+    "4.12": (20.0, "ird", "Singular values of [I + T^-1(jw)]"),
+    "5.7": (10.0, "plant", "Singular values of the ten knot open-loop plant"),
+    "5.8": (10.0, "loop", "Singular values of the compensated ten knot system"),
+    "5.9": (5.0, "plant", "Singular values of the five knot open-loop plant"),
+    "5.10": (5.0, "loop", "Singular values of the compensated five knot system"),
+}
+
+_OMEGA = np.logspace(-4, 1, 1001)
+
+
+def _system(design, what):
+    A, B, C, G, H = design.A, design.B, design.C, design.G, design.H
+    n = A.shape[0]
+    if what == "plant":
+        return an.plant_ss(A[:n - 2, :n - 2], A[:n - 2, n - 2:], C[:, :n - 2])
+    if what == "augmented":
+        return an.plant_ss(A, B, C)
+    if what == "fol":
+        return an.fol_ss(A, C, np.sqrt(design.params["mu"]) * C.T)
+    if what == "kf":
+        return an.kf_ss(A, C, H)
+    return an.loop_ss(A, B, C, G, H)
+
+
+def plot_sv(design, what, title, path, omega=None):
+    """Plot the singular values of ``what`` for ``design`` and save a PNG at ``path``.
+
+    ``what`` is ``plant``, ``augmented``, ``fol``, ``kf``, ``loop``, ``rd`` (I+T) or ``ird`` (I+T^-1).
+    """
+    import matplotlib   # noqa: PLC0415
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt   # noqa: PLC0415
+
+    omega = _OMEGA if omega is None else omega
+    if what in ("rd", "ird"):
+        loop = _system(design, "loop")
+        sv = (an.return_difference_sv(loop, omega) if what == "rd"
+              else an.inverse_return_difference_sv(loop, omega))
+        xo = []
+    else:
+        sys_ = _system(design, what)
+        sv = an.singular_values(sys_, omega)
+        xo = an.crossovers(sys_, omega)
+    fig, ax = plt.subplots(figsize=(7.0, 4.8), dpi=110)
+    for i, label in enumerate(("sigma_max", "sigma_min")[: sv.shape[1]]):
+        ax.semilogx(omega, 20.0 * np.log10(sv[:, i]), label=label)
+    ax.axhline(0.0, color="0.4", lw=0.8)
+    for i, w in enumerate(xo):
+        if w is not None:
+            ax.axvline(w, color="0.6", ls="--", lw=0.8)
+            ax.annotate(f"{('sigma_max', 'sigma_min')[i]} crossover {w:.3g} rad/s", (w, 0.0),
+                        xytext=(6, 8 + 14 * i), textcoords="offset points", fontsize=8)
+    if what in ("rd", "ird"):
+        m = design.margins
+        key = "alpha" if what == "rd" else "beta"
+        if key in m and np.isfinite(m.get(key + "_rad_s", np.nan)):
+            ax.plot([m[key + "_rad_s"]], [20.0 * np.log10(m[key])], "kv", ms=5)
+        ax.set_title(f"{title}\nmin sigma_min = {m.get(key, float('nan')):.3f}", fontsize=10)
+    else:
+        ax.set_title(title, fontsize=10)
+    ax.set_xlabel("frequency, rad/s")
+    ax.set_ylabel("singular values, dB")
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(fontsize=8)
+    ax.text(0.01, 0.01, f"{design.speed_kt:g} kt, psi in rad, z in ft", transform=ax.transAxes, fontsize=7,
+            color="0.4")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def _plot_step(design, path):
+    import matplotlib   # noqa: PLC0415
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt   # noqa: PLC0415
+    from ..schedule import error_limits   # noqa: PLC0415
+    from . import closed_loop as cl   # noqa: PLC0415
+
+    res = cl.continuous_step(design.A, design.B, design.C, design.G, design.H, limits=error_limits(20.0))
+    m = cl.step_metrics(res)
+    fig, axes = plt.subplots(3, 1, figsize=(7.0, 7.5), dpi=110, sharex=True)
+    axes[0].plot(res.t, np.degrees(res.psi_rad))
+    axes[0].axhline(10.0, color="0.5", lw=0.7)
+    axes[0].set_ylabel("psi, deg")
+    axes[0].set_title(f"20 kt linear step 10 deg / 30 ft, error limits 10 deg / 10 ft: settle "
+                      f"{m['heading_settle_s']:.0f} s / {m['depth_settle_s']:.0f} s", fontsize=9)
+    axes[1].plot(res.t, res.z_ft)
+    axes[1].axhline(30.0, color="0.5", lw=0.7)
+    axes[1].set_ylabel("z, ft (down)")
+    axes[2].plot(res.t, np.degrees(res.sternplane_rad), label="sternplane")
+    axes[2].plot(res.t, np.degrees(res.rudder_rad), label="rudder")
+    axes[2].set_ylabel("deflection, deg")
+    axes[2].set_xlabel("time, s")
+    axes[2].legend(fontsize=8)
+    for a in axes:
+        a.grid(True, lw=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def write_all(out_dir, designs=None) -> list:
+    """Write every figure of :data:`FIGURES` (``fig_<n>.png``) and ``step_20kt.png`` to ``out_dir``."""
+    from .pipeline import thesis_designs   # noqa: PLC0415
+    designs = designs or thesis_designs(analysis=False)
+    os.makedirs(out_dir, exist_ok=True)
+    paths = []
+    for num, (speed, what, title) in FIGURES.items():
+        path = os.path.join(out_dir, f"fig_{num.replace('.', '_')}.png")
+        paths.append(plot_sv(designs[speed], what, f"Figure {num}: {title}", path))
+    paths.append(_plot_step(designs[20.0], os.path.join(out_dir, "step_20kt.png")))
+    return paths

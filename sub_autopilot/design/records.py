@@ -1,0 +1,145 @@
+"""Design records: one YAML file per design point (``config/designs/*.yaml``).
+
+A record holds everything the runtime compensator needs and everything needed
+to audit it: the design speed, the augmented ``A`` (12x12), ``B`` (12x2),
+``C`` (2x12), the gains ``G`` (2x12) and ``H`` (12x2), the parameters
+(``mu``, ``q``, ``theta``, ``R``, ``lag_rad_s``), the margins achieved, the
+model's provenance and trim, and optional analysis results.  Units are the
+thesis's (ft, ft/s, rad, rad/s, s; psi in rad, z in ft); infinite margins are
+written as YAML ``.inf`` / ``-.inf``.
+
+A schedule file (e.g. ``default_schedule.yaml``) lists record files relative to
+itself under ``records:``.
+"""
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+import yaml
+
+from .ltr import Design
+
+__all__ = ["FORMAT", "RECORD_VERSION", "design_to_dict", "design_from_dict", "save_record", "load_record",
+           "load_schedule_paths", "save_schedule_file", "config_dir", "default_schedule_path"]
+
+FORMAT = "sub_autopilot.design_record"
+RECORD_VERSION = 1
+_UNITS = {"states": ["ft/s", "ft/s", "ft/s", "rad/s", "rad/s", "rad/s", "rad", "rad", "rad", "ft", "rad", "rad"],
+          "inputs": ["rad (sternplane lag input)", "rad (rudder lag input)"],
+          "outputs": ["rad (psi)", "ft (z)"], "time": "s"}
+
+
+def _plain(x):
+    """numpy -> plain Python for YAML (floats, lists, dicts)."""
+    if isinstance(x, dict):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _plain(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        return float(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (complex, np.complexfloating)):
+        return [float(np.real(x)), float(np.imag(x))]
+    return x
+
+
+def design_to_dict(design: Design) -> dict:
+    """Plain-data form of a :class:`~sub_autopilot.design.ltr.Design`."""
+    return _plain({
+        "format": FORMAT, "version": RECORD_VERSION, "speed_kt": design.speed_kt,
+        "source": design.source, "units": _UNITS, "params": design.params, "margins": design.margins,
+        "trim": design.trim, "A": design.A, "B": design.B, "C": design.C, "G": design.G, "H": design.H,
+        "analysis": design.extra,
+    })
+
+
+def design_from_dict(data: dict, origin: str = "<dict>") -> Design:
+    """Rebuild a :class:`Design` from :func:`design_to_dict` output; errors name ``origin``."""
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise ValueError(f"{origin}: not a design record (format {data.get('format') if isinstance(data, dict) else type(data)!r}, "
+                         f"expected {FORMAT!r})")
+    missing = [k for k in ("speed_kt", "A", "B", "C", "G", "H", "params") if k not in data]
+    if missing:
+        raise ValueError(f"{origin}: design record lacks {missing}")
+    try:
+        design = Design(speed_kt=float(data["speed_kt"]), A=data["A"], B=data["B"], C=data["C"], G=data["G"],
+                        H=data["H"], params=dict(data["params"]), margins=dict(data.get("margins") or {}),
+                        source=str(data.get("source", "")), trim=dict(data.get("trim") or {}),
+                        extra=dict(data.get("analysis") or {}))
+    except ValueError as exc:
+        raise ValueError(f"{origin}: {exc}") from exc
+    for name in ("A", "B", "C", "G", "H"):
+        m = getattr(design, name)
+        if not np.all(np.isfinite(m)):
+            raise ValueError(f"{origin}: {name} has non-finite entries")
+    if not math.isfinite(design.speed_kt) or design.speed_kt <= 0:
+        raise ValueError(f"{origin}: speed_kt must be positive, got {design.speed_kt!r}")
+    return design
+
+
+def save_record(design: Design, path) -> str:
+    """Write ``design`` as a YAML record at ``path`` (directories created); returns the path."""
+    path = os.fspath(path)
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write(f"# LQG/LTR design record at {design.speed_kt:g} kt, written by sub-design "
+                 "(sub_autopilot.design.records). Thesis units: ft, ft/s, rad, rad/s, s.\n")
+        yaml.safe_dump(design_to_dict(design), fh, sort_keys=False, default_flow_style=None, width=200)
+    return path
+
+
+def load_record(path) -> Design:
+    """Read a YAML design record written by :func:`save_record`."""
+    path = os.fspath(path)
+    with open(path, "r", encoding="utf-8") as fh:
+        data = yaml.safe_load(fh)
+    return design_from_dict(data, origin=path)
+
+
+def config_dir() -> str:
+    """The repository's ``config/designs`` directory (next to the package), or ``$SUB_DESIGNS_DIR``."""
+    env = os.environ.get("SUB_DESIGNS_DIR")
+    if env:
+        return env
+    here = os.path.dirname(os.path.abspath(__file__))
+    candidates = [os.path.join(here, "..", "..", "config", "designs")]
+    try:   # installed with ament/colcon: share/sub_autopilot/config/designs
+        from ament_index_python.packages import get_package_share_directory   # noqa: PLC0415
+        candidates.append(os.path.join(get_package_share_directory("sub_autopilot"), "config", "designs"))
+    except Exception:   # no ROS, or package not in the ament index
+        pass
+    for c in candidates:
+        if os.path.isdir(c):
+            return os.path.normpath(c)
+    return os.path.normpath(candidates[0])
+
+
+def default_schedule_path() -> str:
+    """Path of ``default_schedule.yaml``, the list of records the controller loads by default."""
+    return os.path.join(config_dir(), "default_schedule.yaml")
+
+
+def load_schedule_paths(path) -> list:
+    """Record paths listed in a schedule file (``records: [file, ...]``, relative to the file)."""
+    path = os.fspath(path)
+    with open(path, "r", encoding="utf-8") as fh:
+        data = yaml.safe_load(fh)
+    if not isinstance(data, dict) or not isinstance(data.get("records"), list) or not data["records"]:
+        raise ValueError(f"{path}: a schedule file needs a non-empty 'records:' list")
+    base = os.path.dirname(os.path.abspath(path))
+    return [r if os.path.isabs(r) else os.path.join(base, r) for r in data["records"]]
+
+
+def save_schedule_file(path, record_paths, description="") -> str:
+    """Write a schedule file listing ``record_paths`` (stored relative to the file)."""
+    path = os.fspath(path)
+    base = os.path.dirname(os.path.abspath(path))
+    rel = [os.path.relpath(os.path.abspath(p), base) for p in record_paths]
+    with open(path, "w", encoding="utf-8") as fh:
+        yaml.safe_dump({"description": description, "records": rel}, fh, sort_keys=False)
+    return path

@@ -1,0 +1,158 @@
+"""Gain schedule of section 5.5: A, G and H interpolated linearly in speed.
+
+Between two design speeds every entry of the augmented ``A`` (12x12), the
+control gain ``G`` (2x12) and the filter gain ``H`` (12x2) is interpolated
+linearly (the thesis: "at two fifths of the difference between the matrices at
+ten and five knots plus the five knot matrices" for 7 kt).  Outside the
+design range the nearest design is used (clamped, never extrapolated), which
+gives the thesis's "twenty knot design above twenty knots".  The result is
+continuous in speed (piecewise linear, no jump at design points).  ``B`` and
+``C`` of the augmented model are the same at every speed (the lag input matrix
+and the psi/z output matrix) and are checked to be so.
+
+Speeds are knots; matrices are in thesis units (see :mod:`sub_autopilot.design.ltr`).
+"""
+from __future__ import annotations
+
+import bisect
+import math
+
+import numpy as np
+
+__all__ = ["GainSchedule", "error_limits"]
+
+
+def error_limits(speed_kt: float):
+    """The thesis's error limits at ``speed_kt`` (sections 4.7.3, 5.3, 5.5).
+
+    Returns
+    -------
+    (psi_limit_rad, z_limit_ft) : tuple of float
+        10 deg and 10 ft at 15 kt and above, 5 deg and 4 ft below.  The caller
+        clips ``reference - measured`` to +-these before calling the compensator.
+    """
+    s = float(speed_kt)
+    if not math.isfinite(s):
+        raise ValueError(f"speed_kt must be finite, got {speed_kt!r}")
+    if s >= 15.0:
+        return math.radians(10.0), 10.0
+    return math.radians(5.0), 4.0
+
+
+class GainSchedule:
+    """Piecewise-linear schedule of (A, G, H) over speed.
+
+    Parameters
+    ----------
+    designs : sequence of Design (or objects with ``speed_kt, A, B, C, G, H``)
+        At least one design; speeds must be distinct and finite.  They are sorted by speed.
+    tol : float
+        Relative tolerance for "B and C are the same at every speed".
+
+    Attributes
+    ----------
+    speeds_kt : tuple of float
+        Design speeds, ascending.
+    B : (n, 2) ndarray
+        Augmented input matrix common to all designs.
+    C : (2, n) ndarray
+        Output matrix common to all designs.
+    """
+
+    def __init__(self, designs, tol: float = 1e-9):
+        designs = sorted(list(designs), key=lambda d: float(d.speed_kt))
+        if not designs:
+            raise ValueError("GainSchedule needs at least one design, got none")
+        speeds = [float(d.speed_kt) for d in designs]
+        if not all(math.isfinite(s) for s in speeds):
+            raise ValueError(f"design speeds must be finite, got {speeds}")
+        if len(set(speeds)) != len(speeds):
+            raise ValueError(f"design speeds must be distinct, got {speeds}")
+        self.designs = tuple(designs)
+        self.speeds_kt = tuple(speeds)
+        self.B = np.array(designs[0].B, dtype=float)
+        self.C = np.array(designs[0].C, dtype=float)
+        n = self.B.shape[0]
+        for d in designs:
+            for name, ref in (("B", self.B), ("C", self.C)):
+                m = np.asarray(getattr(d, name), dtype=float)
+                if m.shape != ref.shape or not np.allclose(m, ref, rtol=tol, atol=tol * np.max(np.abs(ref))):
+                    raise ValueError(f"design at {d.speed_kt} kt has a different {name} from the one at "
+                                     f"{speeds[0]} kt; the schedule needs the same {name} at every speed")
+            if np.shape(d.A) != (n, n) or np.shape(d.G) != (2, n) or np.shape(d.H) != (n, 2):
+                raise ValueError(f"design at {d.speed_kt} kt: A, G, H shapes {np.shape(d.A)}, {np.shape(d.G)}, "
+                                 f"{np.shape(d.H)} do not match n = {n}")
+        self._A = np.array([np.asarray(d.A, float) for d in designs])
+        self._G = np.array([np.asarray(d.G, float) for d in designs])
+        self._H = np.array([np.asarray(d.H, float) for d in designs])
+
+    @classmethod
+    def from_records(cls, paths) -> "GainSchedule":
+        """Schedule from YAML design records (:func:`sub_autopilot.design.records.load_record`).
+
+        ``paths`` is a list of record files, or one schedule file (``records: [...]``).
+        """
+        from .design.records import load_record, load_schedule_paths   # noqa: PLC0415
+        if isinstance(paths, (str, bytes)) or hasattr(paths, "__fspath__"):
+            paths = load_schedule_paths(paths)
+        return cls([load_record(p) for p in paths])
+
+    @classmethod
+    def default(cls) -> "GainSchedule":
+        """The schedule listed in ``config/designs/default_schedule.yaml``."""
+        from .design.records import default_schedule_path   # noqa: PLC0415
+        return cls.from_records(default_schedule_path())
+
+    @property
+    def n_states(self) -> int:
+        """Number of compensator states."""
+        return self.B.shape[0]
+
+    @property
+    def speed_range_kt(self):
+        """(lowest, highest) design speed, knots."""
+        return self.speeds_kt[0], self.speeds_kt[-1]
+
+    def clamp(self, speed_kt: float):
+        """``(speed used, clamped)``: ``speed_kt`` limited to :attr:`speed_range_kt`.
+
+        Raises ``ValueError`` for a non-finite speed.
+        """
+        s = float(speed_kt)
+        if not math.isfinite(s):
+            raise ValueError(f"speed_kt must be finite, got {speed_kt!r}")
+        lo, hi = self.speed_range_kt
+        if s < lo:
+            return lo, True
+        if s > hi:
+            return hi, True
+        return s, False
+
+    def bracket(self, speed_kt: float):
+        """``(i, w)`` such that the scheduled matrices are ``(1 - w) M[i] + w M[i + 1]``.
+
+        For one design, or at the ends, ``w`` is 0 and ``i`` the nearest design.
+        """
+        s, _ = self.clamp(speed_kt)
+        sp = self.speeds_kt
+        if len(sp) == 1 or s <= sp[0]:
+            return 0, 0.0
+        if s >= sp[-1]:
+            return len(sp) - 2, 1.0
+        i = bisect.bisect_right(sp, s) - 1
+        return i, (s - sp[i]) / (sp[i + 1] - sp[i])
+
+    def at(self, speed_kt: float):
+        """Scheduled ``(A, G, H)`` at ``speed_kt`` (clamped to :attr:`speed_range_kt`).
+
+        Returns fresh arrays: A (n, n), G (2, n), H (n, 2).
+        """
+        i, w = self.bracket(speed_kt)
+        if len(self.speeds_kt) == 1:
+            return self._A[0].copy(), self._G[0].copy(), self._H[0].copy()
+        j = i + 1
+        return ((1.0 - w) * self._A[i] + w * self._A[j], (1.0 - w) * self._G[i] + w * self._G[j],
+                (1.0 - w) * self._H[i] + w * self._H[j])
+
+    def __repr__(self):
+        return f"GainSchedule(speeds_kt={self.speeds_kt})"

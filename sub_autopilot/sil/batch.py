@@ -1,0 +1,305 @@
+"""Batch runner: plant, autopilot and actuator in one process, no ROS.
+
+:func:`run` plays a :class:`~sub_autopilot.sil.scenarios.Scenario` through
+:class:`~sub_autopilot.sil.lockstep.LockstepStep` (the step semantics the node
+graph reproduces; docs/sil.md), injecting the faults that can be done
+in-process (:data:`~sub_autopilot.sil.scenarios.BATCH_FAULTS`), and returns a
+:class:`~sub_autopilot.analysis.run.Run` (SI units, like a bag read back).
+
+Order delivery mimics the order topics (reliable, transient-local, depth 1):
+an order reaches the controller at the first sample ``t_k >= t_order``; a
+restarted controller receives the last message of each order topic again
+(valid or not).  Faults on ``surfaces/actual`` act on the controller's view of
+the deflections (the surface-position feedback); the plant always moves with
+the physical deflection.  A dead controller leaves the actuator with its last
+command; a dead actuator leaves the surfaces where they are.
+"""
+from __future__ import annotations
+
+import copy
+import math
+import time
+
+import numpy as np
+
+from sub_sim.environment import Environment
+from sub_sim.units import FT, ft_to_m, kt_to_fps
+
+from ..actuator import ActuatorModel
+from ..analysis.run import OrderEvent, Run
+from ..autopilot import Autopilot, Measurement
+from ..orders import DepthOrder, Envelope
+from .lockstep import LockstepStep
+from .scenarios import Scenario, ScenarioError, load_scenario
+
+__all__ = ["run", "make_plant", "PLANTS", "compensator_prototype"]
+
+PLANTS = ("nonlinear", "linear")
+_PROTOTYPES = []          # [(schedule, period_s, DiscreteMBC)], most recent last
+
+
+def compensator_prototype(schedule, period_s):
+    """A :class:`DiscreteMBC` for ``schedule`` at ``period_s``, built once and reused.
+
+    Building one discretizes the schedule on its speed grid (seconds); runs and
+    controller restarts get deep copies of it (identical numbers, fresh state).
+    """
+    from ..mbc import DiscreteMBC   # noqa: PLC0415
+    for sch, ts, mbc in _PROTOTYPES:
+        if sch is schedule and ts == period_s:
+            return mbc
+    mbc = DiscreteMBC(schedule, period_s=period_s)
+    _PROTOTYPES.append((schedule, period_s, mbc))
+    del _PROTOTYPES[:-4]
+    return mbc
+
+
+def make_plant(kind, speed_kt, environment=None):
+    """The plant of a batch run: ``"nonlinear"`` (the project's vehicle) or ``"linear"``
+    (the thesis's corrected model at 5, 10 or 20 kt); an object with ``derivatives`` passes through."""
+    if not isinstance(kind, str):
+        return kind
+    if kind == "nonlinear":
+        from sub_sim.plant import NonlinearPlant   # noqa: PLC0415
+        return NonlinearPlant(environment=environment)
+    if kind == "linear":
+        from sub_sim.plant import LinearPlant   # noqa: PLC0415
+        from sub_sim.thesis_models import thesis_model   # noqa: PLC0415
+        return LinearPlant(thesis_model(speed_kt), environment=environment)
+    raise ValueError(f"plant must be one of {PLANTS} or a plant object, got {kind!r}")
+
+
+def _order_event(o):
+    if isinstance(o, DepthOrder):
+        return OrderEvent(t=o.t, kind="depth", value=ft_to_m(o.depth_ft), ramp=o.ramp, rate=ft_to_m(o.rate_ft_s))
+    return OrderEvent(t=o.t, kind="heading", value=o.heading_rad, ramp=o.ramp, rate=o.rate_rad_s)
+
+
+def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, schedule=None,
+        estimator_input="actual", actuator_options=None, autopilot_options=None, record_status=True) -> Run:
+    """Run a scenario in one process.
+
+    Parameters
+    ----------
+    scenario : Scenario, str or path
+        A scenario or the name/path of its YAML file.
+    speed_kt : float or None
+        Initial speed, kt (default the scenario's); the plant starts trimmed at it.
+    plant : {"nonlinear", "linear"} or plant object
+        ``"linear"`` uses the thesis's corrected model at ``speed_kt`` (5, 10 or 20 kt).
+    period_s : float
+        Controller period Ts, s.
+    substeps : int
+        RK4 substeps of the plant per period (the plant step is ``period_s / substeps``).
+    schedule : GainSchedule or None
+        Default :meth:`GainSchedule.default` (``config/designs/default_schedule.yaml``).
+    estimator_input : {"actual", "commanded"}
+        See :class:`~sub_autopilot.autopilot.Autopilot` (``"commanded"`` is the naive variant).
+    actuator_options, autopilot_options : dict or None
+        Extra keyword arguments of :class:`ActuatorModel` and :class:`Autopilot`.
+    record_status : bool
+        Keep per-sample modes and the fault log in ``Run.meta``.
+
+    Returns
+    -------
+    Run
+        Sampled at ``t_k = k Ts``, k = 0..N (N = duration / Ts); SI units.
+    """
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    spd = float(sc.speed_kt if speed_kt is None else speed_kt)
+    if not (5.0 <= spd <= 30.0):
+        raise ValueError(f"speed_kt must be in [5, 30] kt, got {speed_kt!r}")
+    n_steps = int(round(sc.duration_s / period_s))
+    if not math.isclose(n_steps * period_s, sc.duration_s, rel_tol=1e-9, abs_tol=1e-9):
+        raise ValueError(f"scenario duration {sc.duration_s} s is not a whole number of periods {period_s} s")
+    unsupported = [f for f in sc.faults if not f.batch_supported]
+    if unsupported:
+        raise ScenarioError(f"{sc.source or sc.name}: the batch runner cannot inject "
+                            f"{[(f.kind, f.node or f.topic) for f in unsupported]}; use the ROS runner (sub-sil run)")
+    env = Environment(current_north_fps=kt_to_fps(sc.current_north_kt), current_east_fps=kt_to_fps(sc.current_east_kt),
+                      noise_psi_rad=sc.noise_heading_rad, noise_z_ft=sc.noise_depth_ft, seed=sc.seed)
+    p = make_plant(plant, spd, env)
+    if sc.speed_profile and not hasattr(p, "set_speed_command"):
+        raise ScenarioError(f"{sc.source or sc.name}: speed_profile needs the nonlinear plant (plant={plant!r})")
+    if schedule is None:
+        from ..schedule import GainSchedule   # noqa: PLC0415
+        schedule = GainSchedule.default()
+    tr = p.trim(spd)
+    x0 = np.array(tr.x, dtype=float)
+    x0[8] = sc.initial_heading_rad
+    x0[9] = sc.initial_depth_ft
+    act_opts = dict(actuator_options or {})
+    ap_opts = dict(autopilot_options or {})
+    envelope = Envelope(min_depth_ft=sc.min_depth_ft, max_depth_ft=sc.max_depth_ft)
+
+    proto = compensator_prototype(schedule, period_s)
+
+    def new_autopilot():
+        return Autopilot(schedule, period_s=period_s, envelope=envelope, estimator_input=estimator_input,
+                         mbc=copy.deepcopy(proto), **ap_opts)
+
+    def new_actuator(initial):
+        return ActuatorModel(initial_rad=initial, **act_opts)
+
+    ls = LockstepStep(p, new_autopilot(), new_actuator(tr.delta), x0, period_s=period_s, substeps=substeps)
+    Ts = period_s
+    N = n_steps + 1
+    ts = np.arange(N) * Ts
+    X = np.empty((N, 4))                   # psi, z, u, heading ref (unwrapped)
+    D = np.empty((N, 3))
+    U = np.full((N, 3), np.nan)
+    R = np.full((N, 2), np.nan)
+    modes, fault_log, last_faults = [], [], ()
+    orders = sorted(sc.orders, key=lambda o: o.t)
+    injected = sorted((f for f in sc.faults if f.kind == "order"), key=lambda f: f.t)
+    topic_faults = [f for f in sc.faults if f.kind not in ("order", "jam", "kill")]
+    jams = [f for f in sc.faults if f.kind == "jam"]
+    kills = [f for f in sc.faults if f.kind == "kill"]
+    oi = ii = 0
+    last_order_msg = {"heading": None, "depth": None}
+    accepted_events = []
+    y_delivered = None                    # last measurement delivered to the controller
+    d_delivered = ls.delta.copy()          # last actual deflections delivered to the controller
+    u_delivered = ls.command.copy()        # last command delivered to the actuator
+    freeze_y = {}
+    dead_until = {"controller": None, "actuator": None}
+    eps = 1e-9
+    wall0 = time.perf_counter()
+    for k in range(N):
+        t = k * Ts
+        # Speed profile: the shaft speed command.
+        if sc.speed_profile:
+            ls.x = p.set_speed_command(ls.x, sc.speed_command_kt(t))
+        # Node kills and restarts.
+        for f in kills:
+            if abs(t - f.t) < Ts / 2:
+                dead_until[f.node] = math.inf if f.restart_after_s is None else f.t + f.restart_after_s
+                if f.node == "controller":
+                    ls.autopilot = None
+            du = dead_until[f.node]
+            if du is not None and t >= du - eps:
+                dead_until[f.node] = None
+                if f.node == "controller":
+                    ls.autopilot = new_autopilot()
+                    for o in (last_order_msg["heading"], last_order_msg["depth"]):
+                        if o is not None:
+                            ls.autopilot.submit(o, t)
+                else:
+                    jammed = [(i, a) for i, a in enumerate(ls.actuator._jam) if a is not None]
+                    ls.actuator = new_actuator(ls.actuator.actual)
+                    for i, a in jammed:
+                        ls.actuator.jam(i, a)
+        # Jams.
+        for f in jams:
+            if abs(t - f.t) < Ts / 2:
+                ls.actuator.jam(f.surface, f.value)
+            if f.duration_s is not None and abs(t - (f.t + f.duration_s)) < Ts / 2:
+                ls.actuator.release(f.surface)
+        # Orders (valid scenario orders and injected raw ones) reach the controller.
+        due = []
+        while oi < len(orders) and orders[oi].t <= t + eps:
+            due.append(orders[oi])
+            oi += 1
+        while ii < len(injected) and injected[ii].t <= t + eps:
+            due.append(injected[ii].order)
+            ii += 1
+        for o in due:
+            last_order_msg[o.kind] = o
+            if ls.autopilot is not None:
+                res = ls.autopilot.submit(o, t)
+                if res.accepted:
+                    accepted_events.append(_order_event(o))
+        # (1) sense, with measurement faults.
+        y = ls.sense()
+        y_seen, d_seen, u_fault = y, ls.delta, None
+        for f in topic_faults:
+            if not f.active(t, Ts):
+                if f.kind in ("freeze", "stuck"):
+                    freeze_y.pop(id(f), None)
+                continue
+            if f.topic == "measurement":
+                if f.kind == "drop":
+                    y_seen = y_delivered
+                elif f.kind == "freeze":
+                    y_seen = freeze_y.setdefault(id(f), y_delivered)
+                elif f.kind == "stuck":
+                    s = freeze_y.setdefault(id(f), y_seen)
+                    y_seen = Measurement(t=t, heading_rad=s.heading_rad, depth_ft=s.depth_ft, speed_kt=s.speed_kt)
+                elif f.kind == "nan" and y_seen is not None:
+                    nan = math.nan
+                    y_seen = Measurement(
+                        t=y_seen.t,
+                        heading_rad=nan if f.field in ("heading", "all") else y_seen.heading_rad,
+                        depth_ft=nan if f.field in ("depth", "all") else y_seen.depth_ft,
+                        speed_kt=nan if f.field in ("speed", "all") else y_seen.speed_kt)
+                elif f.kind == "bias" and y_seen is not None:
+                    y_seen = Measurement(
+                        t=y_seen.t, speed_kt=y_seen.speed_kt,
+                        heading_rad=y_seen.heading_rad + (f.value if f.field == "heading" else 0.0),
+                        depth_ft=y_seen.depth_ft + (f.value if f.field == "depth" else 0.0))
+            elif f.topic == "surfaces/actual":
+                if f.kind in ("drop", "freeze"):
+                    d_seen = d_delivered
+                elif f.kind == "nan":
+                    d_seen = np.array(d_seen, dtype=float)
+                    idx = range(3) if f.field == "all" else [("sternplane", "fairwater", "rudder").index(f.field)]
+                    for i in idx:
+                        d_seen[i] = math.nan
+            elif f.topic == "surfaces/command":
+                u_fault = f
+        if dead_until["actuator"] is not None:
+            d_seen = d_delivered              # no actual messages from a dead actuator
+        y_delivered, d_delivered = y_seen, d_seen
+        # (2) control.
+        u = ls.control(y_seen, d_seen) if ls.autopilot is not None else u_delivered
+        st = ls.status if ls.autopilot is not None else None
+        # Command faults, then (3) actuate.
+        u_seen = u
+        if u_fault is not None:
+            if u_fault.kind == "drop":
+                u_seen = u_delivered
+            elif u_fault.kind == "nan":
+                u_seen = np.array(u, dtype=float)
+                idx = range(3) if u_fault.field == "all" else \
+                    [("sternplane", "fairwater", "rudder").index(u_fault.field)]
+                for i in idx:
+                    u_seen[i] = math.nan
+        u_delivered = u_seen
+        # Record sample k.
+        X[k, 0], X[k, 1], X[k, 2] = ls.x[8], ls.x[9], ls.x[0]
+        D[k] = ls.delta
+        U[k] = u_seen
+        if st is not None:
+            R[k] = (st.heading_reference_unwrapped_rad, st.depth_reference_ft)
+            if record_status:
+                modes.append(st.mode)
+                if st.faults != last_faults:
+                    fault_log.append((t, st.faults))
+                    last_faults = st.faults
+        elif record_status:
+            modes.append("dead")
+            if last_faults != ("controller dead",):
+                last_faults = ("controller dead",)
+                fault_log.append((t, last_faults))
+        if k == n_steps:
+            break
+        if dead_until["actuator"] is not None:
+            d_next = ls.delta.copy()
+        else:
+            d_next = ls.actuate(u_seen)
+        # (4) integrate.
+        ls.integrate(d_next)
+    wall = time.perf_counter() - wall0
+    heading = np.unwrap(X[:, 0])
+    meta = {
+        "scenario": sc.name, "speed_kt": spd, "plant": plant if isinstance(plant, str) else repr(plant),
+        "period_s": Ts, "substeps": substeps, "estimator_input": estimator_input,
+        "source": "sub_autopilot.sil.batch", "wall_s": wall, "x_real_time": sc.duration_s / wall if wall else math.inf,
+        "actuator_rejected": ls.actuator.status.rejected_count,
+    }
+    if record_status:
+        meta["mode"] = modes
+        meta["fault_log"] = fault_log
+    return Run(t=ts, heading=heading, depth=X[:, 1] * FT, speed=X[:, 2] * FT, surfaces=D,
+               commands_t=ts.copy(), commands=U, heading_reference=R[:, 0], depth_reference=R[:, 1] * FT,
+               orders=accepted_events, meta=meta)

@@ -1,0 +1,536 @@
+"""The scenario matrix: the thesis's test cases over 5-30 kt, judged against the thesis.
+
+For every speed of :data:`SPEEDS_KT` (the thesis's 5, 10, 20 kt designs, the
+interpolated 6, 7, 8, 9, 12, 15, 18 kt of section 5.5, and 25, 30 kt) and every
+scenario of :data:`SCENARIOS` (``step``: simultaneous 10 deg / 30 ft steps;
+``turn``: 30 deg ramp over 100 s; ``dive``: 50 ft ramp over 100 s; section
+4.7.2), plus the ``speed_ramp`` scenario (5 -> 30 kt with the orders held), the
+matrix runs the case, computes the metrics, checks the criteria (default: the
+thesis's chapter 3 specifications, :mod:`sub_autopilot.analysis.criteria`), and
+writes into ``out_dir``:
+
+* ``summary.md``: one row per speed, PASS/FAIL and the headline figures per
+  scenario, the failures spelled out, and the backend that produced the runs;
+* ``side_by_side.md``: every figure the thesis reports (sections 4.7, 5.2,
+  5.5.1) next to ours (:mod:`sub_autopilot.analysis.thesis_figures`);
+* ``matrix.json``: every cell's metrics and criteria results;
+* ``grid.png``: heading and depth changes of every cell against time;
+* ``cells/<scenario>_<speed>kt.{md,json,png}``: the full report of each cell.
+
+Backends
+    ``graph``: each cell through the real node graph in lockstep mode
+    (:mod:`sub_autopilot.sil.runner`, separate ROS processes, a bag recorded per
+    cell and read back with :func:`sub_autopilot.analysis.bag.read_bag`).
+    ``batch``: the same cores in one process (:func:`sub_autopilot.sil.batch.run`,
+    no ROS).  The backend used is printed and written in every output.
+
+Run lengths: the scenario's duration, extended to the thesis's run length for
+that case (600 s at 7 kt, 400 s at 15 kt) and to at least 1.5 times the Table 3.2
+settling time rounded up to 100 s (600 s at 5 kt), so that the settling
+criterion can be decided.
+
+Variants (beyond the thesis): ``current`` (a steady 0.5 kt cross current from the
+east), ``noise`` (seeded sensor noise, 0.1 deg heading and 0.5 ft depth RMS), and
+a seeded Monte Carlo of perturbed vehicles (every linear hydrodynamic and control
+coefficient scaled by an independent uniform factor in [0.8, 1.2]); each Monte
+Carlo vehicle runs the ``step`` case at one matrix speed (vehicle i at
+``SPEEDS_KT[i % 12]``), and the pass rate is reported.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["SPEEDS_KT", "SCENARIOS", "BACKENDS", "VARIANTS", "Cell", "MatrixResult",
+           "cell_duration_s", "run_cell", "run_matrix", "write_outputs", "main",
+           "perturbed_vehicle"]
+
+SPEEDS_KT = (5.0, 6.0, 7.0, 8.0, 9.0, 10.0, 12.0, 15.0, 18.0, 20.0, 25.0, 30.0)
+SCENARIOS = ("step", "turn", "dive")
+BACKENDS = ("graph", "batch")
+VARIANTS = ("nominal", "current", "noise")
+
+_BACKEND_TEXT = {
+    "graph": "graph: the real ROS 2 node graph (separate processes, lockstep), one bag per cell",
+    "batch": "batch: the same cores in one process (sub_autopilot.sil.batch.run), no ROS",
+}
+
+
+@dataclass
+class Cell:
+    """One case of the matrix."""
+
+    scenario: str
+    speed_kt: float
+    variant: str = "nominal"
+    backend: str = "batch"
+    duration_s: float = 0.0
+    run: object = None
+    metrics: dict = field(default_factory=dict)
+    results: list = field(default_factory=list)
+    verdict: str = "ERROR"
+    error: str = ""
+    bag: str = ""
+    wall_s: float = 0.0
+    vehicle: str = ""
+
+    @property
+    def failures(self):
+        """Failed criteria as short strings."""
+        return [f"{r.id}={_num(r.value)} (limit {r.limit})" for r in self.results
+                if r.status == "fail"]
+
+    def as_dict(self):
+        """JSON-ready summary (no arrays)."""
+        from ..analysis.report import to_jsonable
+        return to_jsonable({"scenario": self.scenario, "speed_kt": self.speed_kt,
+                            "variant": self.variant, "backend": self.backend,
+                            "duration_s": self.duration_s, "verdict": self.verdict,
+                            "error": self.error, "bag": self.bag, "wall_s": self.wall_s,
+                            "vehicle": self.vehicle, "metrics": self.metrics,
+                            "criteria": [r.as_dict() for r in self.results]})
+
+
+@dataclass
+class MatrixResult:
+    """All cells of a matrix run."""
+
+    cells: list
+    backend: str
+    variant: str
+    criteria_path: str
+    wall_s: float = 0.0
+    monte_carlo: list = field(default_factory=list)
+
+    @property
+    def passed(self):
+        """True when every nominal/variant cell passed (Monte Carlo reported separately)."""
+        return all(c.verdict == "PASS" for c in self.cells)
+
+
+def _num(v):
+    if v is None:
+        return "-"
+    try:
+        return f"{float(v):.3g}"
+    except (TypeError, ValueError):
+        return str(v)
+
+
+# ---------------------------------------------------------------------------- cases
+
+def cell_duration_s(scenario_name, speed_kt, base_s):
+    """Run length of a cell, s (see the module docstring)."""
+    from ..analysis.criteria import thesis_settle_time_s
+    from ..analysis.thesis_figures import load_thesis_figures
+    d = float(base_s)
+    for e in load_thesis_figures()["entries"]:
+        if (e["scenario"] == scenario_name and abs(float(e["speed_kt"]) - speed_kt) < 0.01
+                and e.get("model", "nonlinear") == "nonlinear" and "run_length_s" in e):
+            d = max(d, float(e["run_length_s"]))
+    if scenario_name in SCENARIOS:
+        d = max(d, math.ceil(1.5 * thesis_settle_time_s(speed_kt) / 100.0) * 100.0)
+    return d
+
+
+def perturbed_vehicle(seed, spread=0.2, vehicle=None):
+    """The default vehicle with every linear coefficient scaled by U(1 - spread, 1 + spread).
+
+    Returns ``(Vehicle, factors)``; ``factors`` maps coefficient -> factor.  The linear
+    coefficients are those of the vehicle file's ``linear`` section (Yv ... Ndr).
+    """
+    import yaml
+
+    from sub_sim.vehicle import DEFAULT_VEHICLE_PATH, load_vehicle
+    v = vehicle or load_vehicle()
+    path = Path(v.path or DEFAULT_VEHICLE_PATH)
+    names = list((yaml.safe_load(path.read_text(encoding="utf-8")) or {}).get("linear", {}))
+    rng = np.random.default_rng(int(seed))
+    factors = {n: float(rng.uniform(1.0 - spread, 1.0 + spread)) for n in names}
+    return v.with_coefficients(**{n: v.c[n] * f for n, f in factors.items()}), factors
+
+
+def _scenario_for(name, speed_kt, variant, duration_s):
+    from .scenarios import load_scenario
+    sc = load_scenario(name)
+    changes = {"duration_s": float(duration_s)}
+    if variant == "current":
+        changes["current_east_kt"] = 0.5
+    elif variant == "noise":
+        changes.update(noise_heading_rad=math.radians(0.1), noise_depth_ft=0.5, seed=1)
+    elif variant != "nominal":
+        raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+    return dataclasses.replace(sc, **changes)
+
+
+def _run_batch(sc, speed_kt, plant):
+    from . import batch
+    return batch.run(sc, speed_kt, plant=plant)
+
+
+def _run_graph(sc, speed_kt, bag_dir):
+    """One cell through the real node graph; returns (Run read back from the bag, bag path)."""
+    try:
+        from . import runner
+    except ImportError as e:
+        raise RuntimeError("the graph backend needs sub_autopilot.sil.runner (and rclpy with the "
+                           f"colcon install): {e}; use --backend batch") from e
+    from ..analysis.bag import read_bag
+    res = runner.run_scenario(sc, speed_kt=speed_kt, bag_dir=bag_dir, lockstep=True)
+    bag = getattr(res, "bag", None) or (res.get("bag") if isinstance(res, dict) else res)
+    return read_bag(bag), str(bag)
+
+
+def run_cell(scenario, speed_kt, backend="batch", variant="nominal", criteria=None,
+             out_dir=None, duration_s=None, plant=None, vehicle_label=""):
+    """Run, measure and judge one case.
+
+    Parameters
+    ----------
+    scenario : str
+        Scenario name (``config/scenarios/<name>.yaml``).
+    speed_kt : float
+    backend : {"graph", "batch"}
+    variant : {"nominal", "current", "noise"}
+    criteria : Criteria, optional (default the thesis's)
+    out_dir : path, optional
+        Where the cell's report (and, for the graph backend, its bag) goes.
+    duration_s : float, optional (default :func:`cell_duration_s`)
+    plant : plant object, optional (batch only; e.g. a perturbed vehicle's NonlinearPlant)
+
+    Returns
+    -------
+    Cell
+        ``verdict`` PASS / FAIL, or ERROR with ``error`` set (the run could not be made).
+    """
+    from ..analysis.criteria import check
+    from ..analysis.metrics import run_metrics
+    from ..analysis.report import verdict, write_report
+    from .scenarios import load_scenario
+
+    base = load_scenario(scenario).duration_s
+    dur = float(duration_s) if duration_s is not None else cell_duration_s(scenario, speed_kt, base)
+    cell = Cell(scenario=scenario, speed_kt=float(speed_kt), variant=variant, backend=backend,
+                duration_s=dur, vehicle=vehicle_label)
+    t0 = time.perf_counter()
+    try:
+        sc = _scenario_for(scenario, speed_kt, variant, dur)
+        if backend == "batch":
+            run = _run_batch(sc, speed_kt, plant if plant is not None else "nonlinear")
+        elif backend == "graph":
+            if plant is not None:
+                raise ValueError("a perturbed plant needs the batch backend")
+            bag_dir = Path(out_dir or ".") / "bags"
+            bag_dir.mkdir(parents=True, exist_ok=True)
+            run, cell.bag = _run_graph(sc, speed_kt, bag_dir)
+        else:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        run.meta.setdefault("scenario", scenario)
+        run.meta["speed_kt"] = float(speed_kt)
+        run.meta["backend"] = backend
+        run.meta["variant"] = variant
+        cell.run = run
+        cell.metrics = run_metrics(run)
+        cell.results = check(cell.metrics, criteria)
+        cell.verdict = verdict(cell.results)
+        if out_dir is not None:
+            stem = f"{scenario}_{speed_kt:g}kt" + ("" if variant == "nominal" else f"_{variant}") \
+                + (f"_{vehicle_label}" if vehicle_label else "")
+            write_report(run, cell.metrics, cell.results, Path(out_dir) / "cells", stem=stem,
+                         criteria_name=getattr(criteria, "path", "thesis"),
+                         plot=not vehicle_label)
+    except Exception as e:       # a cell that cannot run is reported, the matrix goes on
+        cell.verdict = "ERROR"
+        cell.error = f"{type(e).__name__}: {e}"
+    cell.wall_s = time.perf_counter() - t0
+    return cell
+
+
+# ---------------------------------------------------------------------------- the matrix
+
+class _Progress:
+    """A text progress bar on stderr (one line per step when stderr is not a terminal)."""
+
+    def __init__(self, total, enabled=True, stream=None):
+        self.total, self.n, self.enabled = total, 0, enabled
+        self.stream = stream or sys.stderr
+        self.t0 = time.perf_counter()
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+
+    def update(self, label, verdict=""):
+        self.n += 1
+        if not self.enabled:
+            return
+        width = 30
+        filled = int(width * self.n / max(self.total, 1))
+        el = time.perf_counter() - self.t0
+        eta = el / self.n * (self.total - self.n)
+        line = (f"[{'#' * filled}{'.' * (width - filled)}] {self.n}/{self.total} {label} "
+                f"{verdict}  {el:.0f} s elapsed, ~{eta:.0f} s left")
+        if self.tty:
+            self.stream.write("\r" + line.ljust(110))
+            if self.n == self.total:
+                self.stream.write("\n")
+        else:
+            self.stream.write(line + "\n")
+        self.stream.flush()
+
+
+def run_matrix(speeds=SPEEDS_KT, scenarios=SCENARIOS, speed_ramp=True, backend="graph",
+               variant="nominal", criteria_path=None, out_dir=None, progress=True,
+               monte_carlo=0, seed=0):
+    """Run the matrix and write its outputs (see the module docstring).
+
+    Parameters
+    ----------
+    speeds : iterable of float, kt
+    scenarios : iterable of str
+    speed_ramp : bool
+        Also run the ``speed_ramp`` scenario (5 -> 30 kt, orders held).
+    backend : {"graph", "batch"}
+    variant : {"nominal", "current", "noise"}
+    criteria_path : path, optional (default the thesis's chapter 3 file)
+    out_dir : path, optional (default ``bags/matrix-<backend>-<variant>-<UTC time>``)
+    progress : bool
+        Progress bar on stderr.
+    monte_carlo : int
+        Number of perturbed vehicles (batch backend only; 0 = none).
+    seed : int
+        Seed of the first Monte Carlo vehicle (vehicle i uses seed + i).
+
+    Returns
+    -------
+    (MatrixResult, dict of output paths)
+    """
+    from ..analysis.criteria import load_criteria
+    crit = load_criteria(criteria_path)
+    if out_dir is None:
+        stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
+        out_dir = Path("bags") / f"matrix-{backend}-{variant}-{stamp}"
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    cases = [(sc, float(sp)) for sp in speeds for sc in scenarios]
+    if speed_ramp:
+        cases.append(("speed_ramp", 5.0))
+    if monte_carlo and backend != "batch":
+        raise ValueError("the Monte Carlo of perturbed vehicles needs --backend batch")
+    bar = _Progress(len(cases) + int(monte_carlo), progress)
+    t0 = time.perf_counter()
+    cells = []
+    for sc, sp in cases:
+        c = run_cell(sc, sp, backend=backend, variant=variant, criteria=crit, out_dir=out)
+        cells.append(c)
+        bar.update(f"{sc} {sp:g} kt", c.verdict)
+    mc = []
+    if monte_carlo:
+        from sub_sim.plant import NonlinearPlant
+        for i in range(int(monte_carlo)):
+            sp = SPEEDS_KT[i % len(SPEEDS_KT)]
+            veh, factors = perturbed_vehicle(seed + i)
+            c = run_cell("step", sp, backend="batch", variant=variant, criteria=crit, out_dir=out,
+                         plant=NonlinearPlant(vehicle=veh), vehicle_label=f"mc{seed + i:03d}")
+            c.metrics = dict(c.metrics, coefficient_factors=factors)
+            mc.append(c)
+            bar.update(f"Monte Carlo vehicle {i + 1} (step {sp:g} kt)", c.verdict)
+    res = MatrixResult(cells=cells, backend=backend, variant=variant, criteria_path=crit.path,
+                       wall_s=time.perf_counter() - t0, monte_carlo=mc)
+    return res, write_outputs(res, out)
+
+
+# ---------------------------------------------------------------------------- outputs
+
+def _cell_text(c):
+    if c.verdict == "ERROR":
+        return f"ERROR ({c.error[:60]})"
+    m = c.metrics
+    if c.scenario == "step":
+        s = (f"{c.verdict}: settle {_num(m.get('heading_settle_s'))} / "
+             f"{_num(m.get('depth_settle_s'))} s (spec {_num(m.get('spec_time_s'))}), "
+             f"end err {_num(m.get('heading_error_pct_end'))} / {_num(m.get('depth_error_pct_end'))} %")
+    elif c.scenario == "turn":
+        s = (f"{c.verdict}: depth exc. {_num(m.get('max_depth_excursion_ft'))} ft, "
+             f"end err {_num(m.get('heading_error_pct_end'))} %")
+    elif c.scenario == "dive":
+        s = (f"{c.verdict}: hdg dev. {_num(m.get('max_heading_deviation_deg'))} deg, "
+             f"overshoot {_num(m.get('depth_overshoot_ft'))} ft")
+    else:
+        s = (f"{c.verdict}: held hdg dev. {_num(m.get('heading_hold_max_deviation_deg'))} deg, "
+             f"depth dev. {_num(m.get('depth_hold_max_deviation_ft'))} ft")
+    return s
+
+
+def summary_markdown(res):
+    """The summary table (Markdown)."""
+    lines = [f"# Scenario matrix ({res.variant})", "",
+             f"- backend: **{_BACKEND_TEXT.get(res.backend, res.backend)}**",
+             f"- criteria: {res.criteria_path}",
+             f"- cells: {len(res.cells)}, passed {sum(c.verdict == 'PASS' for c in res.cells)}, "
+             f"failed {sum(c.verdict == 'FAIL' for c in res.cells)}, "
+             f"errors {sum(c.verdict == 'ERROR' for c in res.cells)}; wall time {res.wall_s:.0f} s",
+             f"- **verdict: {'PASS' if res.passed else 'FAIL'}**", "",
+             "Settle times heading / depth, s (Table 3.2 spec at the speed); errors at the end in % "
+             "of the change; excursions and deviations are the largest during the maneuver.", ""]
+    scen = [s for s in SCENARIOS if any(c.scenario == s for c in res.cells)]
+    lines += ["| speed (kt) | " + " | ".join(scen) + " |", "|---|" + "---|" * len(scen)]
+    speeds = sorted({c.speed_kt for c in res.cells if c.scenario in SCENARIOS})
+    for sp in speeds:
+        row = [f"{sp:g}"]
+        for s in scen:
+            cs = [c for c in res.cells if c.scenario == s and c.speed_kt == sp]
+            row.append(_cell_text(cs[0]) if cs else "-")
+        lines.append("| " + " | ".join(row) + " |")
+    others = [c for c in res.cells if c.scenario not in SCENARIOS]
+    for c in others:
+        lines += ["", f"**{c.scenario}** ({c.duration_s:g} s): {_cell_text(c)}"]
+    bad = [c for c in res.cells if c.verdict != "PASS"]
+    if bad:
+        lines += ["", "## Failures", ""]
+        for c in bad:
+            what = c.error if c.verdict == "ERROR" else "; ".join(c.failures)
+            lines.append(f"- {c.scenario} {c.speed_kt:g} kt: {what}")
+    if res.monte_carlo:
+        n = len(res.monte_carlo)
+        ok = sum(c.verdict == "PASS" for c in res.monte_carlo)
+        lines += ["", "## Monte Carlo of perturbed vehicles", "",
+                  f"{n} seeded vehicles, every linear coefficient x U(0.8, 1.2), step case at "
+                  f"speed SPEEDS_KT[i % 12]: **pass rate {ok}/{n} = {100.0 * ok / n:.0f} %**", "",
+                  "| vehicle | speed (kt) | verdict | failures |", "|---|---|---|---|"]
+        for c in res.monte_carlo:
+            lines.append(f"| {c.vehicle} | {c.speed_kt:g} | {c.verdict} | "
+                         f"{c.error or '; '.join(c.failures)} |")
+    return "\n".join(lines) + "\n"
+
+
+def grid_plot(res, path):
+    """PNG grid: one panel per (speed, scenario), heading and depth change against time."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from sub_sim.units import m_to_ft
+    scen = [s for s in SCENARIOS if any(c.scenario == s for c in res.cells)]
+    speeds = sorted({c.speed_kt for c in res.cells if c.scenario in SCENARIOS})
+    if not scen or not speeds:
+        return None
+    fig, axes = plt.subplots(len(speeds), len(scen), figsize=(4.0 * len(scen), 1.8 * len(speeds)),
+                             sharex="col", squeeze=False)
+    for i, sp in enumerate(speeds):
+        for j, s in enumerate(scen):
+            ax = axes[i][j]
+            cs = [c for c in res.cells if c.scenario == s and c.speed_kt == sp]
+            if not cs or cs[0].run is None:
+                ax.text(0.5, 0.5, cs[0].verdict if cs else "-", ha="center", transform=ax.transAxes)
+                continue
+            c = cs[0]
+            r = c.run
+            ax.plot(r.t, np.degrees(r.heading - r.heading[0]), label="heading (deg)")
+            ax.plot(r.t, m_to_ft(r.depth - r.depth[0]), label="depth (ft)")
+            ax.set_title(f"{s} {sp:g} kt: {c.verdict}", fontsize=8,
+                         color="k" if c.verdict == "PASS" else "r")
+            ax.tick_params(labelsize=6)
+            ax.grid(True, alpha=0.3)
+    axes[0][0].legend(fontsize=6)
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)", fontsize=7)
+    fig.suptitle(f"Scenario matrix ({res.variant}, backend {res.backend})", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return Path(path)
+
+
+def write_outputs(res, out_dir):
+    """Write summary.md, side_by_side.md, matrix.json and grid.png; returns their paths."""
+    from ..analysis.report import to_jsonable
+    from ..analysis.thesis_figures import side_by_side, side_by_side_markdown
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"summary": out / "summary.md", "side_by_side": out / "side_by_side.md",
+             "json": out / "matrix.json"}
+    paths["summary"].write_text(summary_markdown(res), encoding="utf-8")
+    runs = {(c.scenario, c.speed_kt): c.run for c in res.cells
+            if c.run is not None and c.variant == res.variant}
+    rows = side_by_side(runs)
+    head = [f"# Side by side with the thesis ({res.variant}, backend {res.backend})", "",
+            "Thesis: Milliken 1984, nonlinear simulations (sections 4.7.4-4.7.5, 5.2.2-5.2.3, "
+            "5.5.1).  Ours: the matrix cell of the same scenario and speed (scheduled gains; "
+            "above 20 kt the 20 kt design, as in the thesis).  Note the thesis's 5.2.2 runs use "
+            "the 20 kt gains at 15 kt ('thesis gains' column).", ""]
+    paths["side_by_side"].write_text("\n".join(head) + side_by_side_markdown(rows), encoding="utf-8")
+    paths["json"].write_text(json.dumps(to_jsonable(
+        {"backend": res.backend, "variant": res.variant, "criteria": res.criteria_path,
+         "passed": res.passed, "wall_s": res.wall_s, "cells": [c.as_dict() for c in res.cells],
+         "monte_carlo": [c.as_dict() for c in res.monte_carlo], "side_by_side": rows}),
+        indent=1), encoding="utf-8")
+    g = grid_plot(res, out / "grid.png")
+    if g is not None:
+        paths["grid"] = g
+    return paths
+
+
+# ---------------------------------------------------------------------------- CLI
+
+def _parse_list(text, conv):
+    return [conv(x) for x in str(text).split(",") if x.strip()]
+
+
+def main(argv=None):
+    """``sub-sil matrix`` (also ``python -m sub_autopilot.sil.matrix``); returns the exit code.
+
+    Exit codes: 0 every cell passed; 1 a cell failed a criterion; 2 usage error;
+    3 a cell could not be run (ERROR).
+    """
+    ap = argparse.ArgumentParser(
+        prog="sub-sil matrix",
+        description="Run the thesis's test cases (step, turn, dive) at 5-30 kt plus a 5 -> 30 kt "
+                    "speed ramp, judge them against the thesis's chapter 3 specifications and "
+                    "write a summary, a grid of plots and a side-by-side table with the thesis.")
+    ap.add_argument("--backend", choices=BACKENDS, default="graph",
+                    help="graph: the real node graph (default); batch: in-process cores, no ROS")
+    ap.add_argument("--speeds", default=",".join(f"{s:g}" for s in SPEEDS_KT),
+                    help="comma-separated speeds, kt")
+    ap.add_argument("--scenarios", default=",".join(SCENARIOS), help="comma-separated scenarios")
+    ap.add_argument("--no-speed-ramp", action="store_true", help="skip the 5 -> 30 kt speed ramp")
+    ap.add_argument("--variant", choices=VARIANTS, default="nominal")
+    ap.add_argument("--monte-carlo", type=int, default=0, metavar="N",
+                    help="also N seeded perturbed vehicles (+-20%% linear coefficients; batch)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--criteria", help="criteria YAML (default config/criteria/thesis.yaml)")
+    ap.add_argument("--out", help="output directory (default bags/matrix-<backend>-<variant>-<time>)")
+    ap.add_argument("--no-progress", action="store_true")
+    a = ap.parse_args(argv)
+    try:
+        speeds = _parse_list(a.speeds, float)
+        scen = _parse_list(a.scenarios, str)
+    except ValueError as e:
+        ap.error(f"bad --speeds: {e}")
+    bad = [s for s in speeds if not 5.0 <= s <= 30.0]
+    if bad:
+        ap.error(f"speeds must be in 5..30 kt, got {bad}")
+    if a.monte_carlo < 0 or (a.monte_carlo and a.backend != "batch"):
+        ap.error("--monte-carlo N needs N >= 0 and --backend batch")
+    from ..analysis.criteria import CriteriaError
+    try:
+        res, paths = run_matrix(speeds, scen, not a.no_speed_ramp, a.backend, a.variant,
+                                a.criteria, a.out, not a.no_progress, a.monte_carlo, a.seed)
+    except CriteriaError as e:
+        print(f"sub-sil matrix: criteria: {e}", file=sys.stderr)
+        return 2
+    print(summary_markdown(res))
+    print(f"backend: {res.backend}")
+    print("outputs: " + ", ".join(str(p) for p in paths.values()))
+    if any(c.verdict == "ERROR" for c in res.cells):
+        return 3
+    return 0 if res.passed else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,20 @@
+cmake_minimum_required(VERSION 3.8)
+project(sub_interfaces)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(std_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/ControllerStatus.msg"
+  "msg/DepthOrder.msg"
+  "msg/HeadingOrder.msg"
+  "msg/Measurement.msg"
+  "msg/SurfaceDeflections.msg"
+  "msg/VehicleState.msg"
+  "action/ChangeOrder.action"
+  DEPENDENCIES std_msgs
+)
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()

@@ -1,0 +1,98 @@
+"""The colcon install is what ``ros2 run`` / ``ros2 launch`` on a real ROS 2 resolve, and a
+plain wheel of the root package installs the ROS-free CLIs without ROS dependencies."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+PKG = 'sub_autopilot'
+NODE_EXES = ['plant_node', 'controller_node', 'actuator_node', 'recorder_node']
+CLI_EXES = ['sub-sim', 'sub-design', 'sub-analyze', 'sub-sil', 'sub-order']
+ROS_FREE_CLIS = {'sub-sim': 'sub_sim.cli:main', 'sub-design': 'sub_autopilot.design.cli:main',
+                 'sub-analyze': 'sub_autopilot.analysis.cli:main'}
+MESSAGES = ['ControllerStatus', 'DepthOrder', 'HeadingOrder', 'Measurement',
+            'SurfaceDeflections', 'VehicleState']
+
+
+def test_ament_index_lists_both_packages(install_dir):
+    from ament_index_python.packages import get_packages_with_prefixes
+    pkgs = get_packages_with_prefixes()
+    assert Path(pkgs[PKG]) == install_dir / PKG
+    assert Path(pkgs['sub_interfaces']) == install_dir / 'sub_interfaces'
+
+
+@pytest.mark.parametrize('exe', NODE_EXES + CLI_EXES)
+def test_executable_is_where_ros2_run_finds_it(install_dir, exe):
+    # ros2run: <package prefix>/lib/<package>/<executable>, executable bit set.
+    from ament_index_python.packages import get_package_prefix
+    path = Path(get_package_prefix(PKG)) / 'lib' / PKG / exe
+    assert path.is_file() and os.access(path, os.X_OK), path
+    shebang = path.read_text().splitlines()[0]
+    assert shebang.startswith('#!') and 'python' in shebang, shebang
+    interpreter = shebang[2:].strip().split()[0]
+    assert os.access(interpreter, os.X_OK), f'{exe}: interpreter {interpreter} missing'
+
+
+def test_share_holds_package_xml_config_and_launch(install_dir):
+    from ament_index_python.packages import get_package_share_directory
+    share = Path(get_package_share_directory(PKG))
+    assert (share / 'package.xml').is_file()
+    for sub in ('config', 'launch'):
+        src = REPO / sub
+        if not src.is_dir():
+            continue
+        expected = sorted(p.relative_to(src) for p in src.rglob('*')
+                          if p.is_file() and '__pycache__' not in p.parts)
+        installed = sorted(p.relative_to(share / sub) for p in (share / sub).rglob('*')
+                           if p.is_file())
+        assert installed == expected, f'share/{PKG}/{sub} differs from {sub}/ (rerun scripts/setup.sh)'
+    if (REPO / 'config').is_dir():
+        assert (share / 'config').is_dir()
+
+
+def test_interface_types_import_and_carry_their_definitions(install_dir):
+    import importlib
+    from ament_index_python.packages import get_package_share_directory
+    msg = importlib.import_module('sub_interfaces.msg')
+    share = Path(get_package_share_directory('sub_interfaces'))
+    for name in MESSAGES:
+        cls = getattr(msg, name)
+        cls()  # the type support loads
+        assert (share / 'msg' / f'{name}.msg').is_file()
+    action = importlib.import_module('sub_interfaces.action')
+    goal = action.ChangeOrder.Goal(heading=0.1, depth=30.0)
+    assert goal.depth == 30.0
+    assert hasattr(action.ChangeOrder.Result(), 'settled')
+    assert hasattr(action.ChangeOrder.Feedback(), 'heading_error')
+
+
+def test_wheel_has_the_cli_entry_points_and_no_ros_requirement(tmp_path):
+    """`pip install .` (a wheel build) works without ROS: ROS is only an extra."""
+    out = subprocess.run([sys.executable, '-m', 'pip', 'wheel', '--no-deps', '--no-build-isolation',
+                          '-q', '-w', str(tmp_path), str(REPO)],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    wheel = next(tmp_path.glob('sub_autopilot-*.whl'))
+    with zipfile.ZipFile(wheel) as z:
+        names = z.namelist()
+        dist = next(n.split('/')[0] for n in names if n.endswith('.dist-info/METADATA'))
+        entry_points = z.read(f'{dist}/entry_points.txt').decode()
+        metadata = z.read(f'{dist}/METADATA').decode()
+    for script, target in ROS_FREE_CLIS.items():
+        assert f'{script} = {target}' in entry_points
+    requires = [l for l in metadata.splitlines() if l.startswith('Requires-Dist:')]
+    hard = [r for r in requires if 'extra ==' not in r]
+    assert any('numpy' in r for r in hard) and any('control' in r for r in hard)
+    assert not [r for r in hard if 'ros-' in r or 'rclpy' in r], hard
+    assert any('ros-rclpy' in r and "extra == 'ros'" in r.replace('"', "'") for r in requires)
+    # The cores and their data are in the wheel; tests and scripts are not.
+    assert any(n.startswith('sub_sim/') for n in names)
+    assert any(n.startswith('sub_autopilot/') for n in names)
+    assert not any(n.startswith(('test/', 'scripts/')) for n in names)
+    assert any('/share/sub_autopilot/package.xml' in n for n in names)

@@ -1,0 +1,224 @@
+"""The installed recorder_node over DDS: what it writes, how it stops, how it fails.
+
+Each test starts ``install/sub_autopilot/lib/sub_autopilot/recorder_node`` as its own
+process, publishes from a test node in this process, and reads the bag back with
+mcap / mcap-ros2-support, comparing its structure with the real rosbag2 files in
+``shared/rosbag2-samples``.
+"""
+from __future__ import annotations
+
+import signal
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from mcap.exceptions import McapError
+from mcap.reader import NonSeekingReader, make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from sub_autopilot import bagio
+
+from sub_interfaces.msg import HeadingOrder, Measurement  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[2]
+SAMPLES = REPO.parent / 'shared' / 'rosbag2-samples'
+if not SAMPLES.is_dir():
+    SAMPLES = Path('/work/shared/rosbag2-samples')
+
+RECORDED = ['/sub/measurement', '/sub/orders/heading']
+
+
+def _diag_count(diags, topic=None):
+    """Latest message count reported by the recorder on /diagnostics."""
+    for arr in reversed(diags):
+        for st in arr.status:
+            if st.name == 'recorder':
+                values = {kv.key: kv.value for kv in st.values}
+                key = 'messages' if topic is None else f'count {topic}'
+                return int(values.get(key, 0))
+    return 0
+
+
+def _start_recorder(ros_process, bag: Path, **params):
+    p = {'bag_path': str(bag), 'topics': RECORDED, 'scenario': 'unit', 'speed_kt': 20.0,
+         'run_parameters': 'controller: {period_s: 0.1}\n', 'git_revision': 'test-rev'}
+    p.update(params)
+    return ros_process('recorder_node', params=p)
+
+
+def _sample_summary(name='only_topics.mcap'):
+    with open(SAMPLES / name, 'rb') as f:
+        r = make_reader(f)
+        return r.get_header(), r.get_summary(), list(r.iter_metadata())
+
+
+def test_recorder_writes_every_message_in_rosbag2_layout(ros_process, ros_node, wait_for, tmp_path):
+    node = ros_node
+    # A latched order published before the recorder exists must still be recorded.
+    order_pub = node.publisher('/sub/orders/heading', HeadingOrder,
+                               node.qos(depth=1, transient_local=True))
+    order_pub.publish(HeadingOrder(heading=0.5, ramp=True, rate=0.01))
+    # The publisher's history must hold the burst: a reliable keep_last writer drops the
+    # oldest unacknowledged samples when its history is full.
+    meas_pub = node.publisher('/sub/measurement', Measurement, node.qos(depth=1000))
+    diags = node.collect('/diagnostics', DiagnosticArray)
+
+    bag = tmp_path / 'run.mcap'
+    rec = _start_recorder(ros_process, bag)
+    node.wait_for_subscribers(meas_pub, proc=rec)
+    n = 300
+    for i in range(n):
+        m = Measurement(heading=0.001 * i, depth=30.0 + i, speed=10.0)
+        m.header.stamp.sec = i
+        m.header.frame_id = 'map_ned'
+        meas_pub.publish(m)
+    wait_for(lambda: _diag_count(diags) >= n + 1, timeout=30, proc=rec,
+             what=f'the recorder to report {n + 1} messages (last report: '
+                  f'{_diag_count(diags, "/sub/measurement")} measurements, '
+                  f'{_diag_count(diags, "/sub/orders/heading")} orders)')
+    assert rec.stop() == 0, rec.output()
+    assert 'closed' in rec.output()
+
+    assert bagio.is_complete(bag)
+    with open(bag, 'rb') as f:
+        r = make_reader(f, decoder_factories=[DecoderFactory()])
+        header, summary = r.get_header(), r.get_summary()
+        decoded = [(ch.topic, m, d) for _, ch, m, d in r.iter_decoded_messages()]
+        metadata = list(r.iter_metadata())
+    meas = [d for t, _, d in decoded if t == '/sub/measurement']
+    assert [d.header.stamp.sec for d in meas] == list(range(n)), 'lost or reordered messages'
+    assert meas[7].depth == 37.0 and meas[7].header.frame_id == 'map_ned'
+    orders = [d for t, _, d in decoded if t == '/sub/orders/heading']
+    assert len(orders) == 1 and orders[0].heading == 0.5 and orders[0].ramp
+
+    # Structure, compared with a file written by rosbag2 itself.
+    s_header, s_summary, s_metadata = _sample_summary()
+    assert header.profile == s_header.profile == 'ros2'
+    assert summary.statistics.message_count == n + 1
+    assert summary.statistics.channel_message_counts
+    assert {sc.encoding for sc in summary.schemas.values()} == {'ros2msg'}
+    assert {sc.name for sc in summary.schemas.values()} == {
+        'sub_interfaces/msg/Measurement', 'sub_interfaces/msg/HeadingOrder'}
+    ref_channel = next(iter(s_summary.channels.values()))
+    by_topic = {ch.topic: ch for ch in summary.channels.values()}
+    assert set(by_topic) == set(RECORDED)
+    for ch in by_topic.values():
+        assert ch.message_encoding == ref_channel.message_encoding == 'cdr'
+        assert set(ch.metadata) == set(ref_channel.metadata)
+        assert ch.metadata['topic_type_hash'].startswith('RIHS01_')
+    offered = yaml.safe_load(by_topic['/sub/measurement'].metadata['offered_qos_profiles'])
+    # As in rosbag2's own files, DDS discovery does not carry history/depth (depth 0).
+    assert offered[0]['reliability'] == 'reliable' and offered[0]['durability'] == 'volatile'
+    offered = yaml.safe_load(by_topic['/sub/orders/heading'].metadata['offered_qos_profiles'])
+    assert offered[0]['durability'] == 'transient_local'
+    # The type hash is the one the publisher announced (rosidl's RIHS01).
+    info = node.node.get_publishers_info_by_topic('/sub/measurement')
+    assert by_topic['/sub/measurement'].metadata['topic_type_hash'] == str(info[0].topic_type_hash)
+
+    names = [m.name for m in metadata]
+    assert names[-1] == 'rosbag2' and [m.name for m in s_metadata][-1] == 'rosbag2'
+    ours = yaml.safe_load(metadata[-1].metadata['serialized_metadata'])
+    ref = yaml.safe_load(s_metadata[-1].metadata['serialized_metadata'])
+    assert set(ours) == set(ref)
+    assert ours['message_count'] == n + 1
+    assert {t['topic_metadata']['name'] for t in ours['topics_with_message_count']} == set(RECORDED)
+    run = {m.name: m.metadata for m in metadata}['sub_autopilot_run']
+    assert run['scenario'] == 'unit' and float(run['speed_kt']) == 20.0
+    assert run['git_revision'] == 'test-rev'
+    assert yaml.safe_load(run['parameters']) == {'controller': {'period_s': 0.1}}
+
+
+def test_recorder_starts_from_its_parameter_file_and_closes_on_sigterm(
+        ros_process, ros_node, wait_for, tmp_path):
+    pub = ros_node.publisher('/sub/measurement', Measurement, ros_node.qos(depth=100))
+    bag = tmp_path / 'term.mcap'
+    rec = ros_process('recorder_node', params_file=REPO / 'config' / 'params' / 'recorder.yaml',
+                      params={'bag_path': str(bag)})
+    ros_node.wait_for_subscribers(pub, proc=rec)
+    for i in range(20):
+        pub.publish(Measurement(heading=float(i)))
+    diags = ros_node.collect('/diagnostics', DiagnosticArray)
+    wait_for(lambda: _diag_count(diags, '/sub/measurement') >= 20, timeout=30, proc=rec,
+             what='20 recorded measurements')
+    rec.send_signal(signal.SIGTERM)
+    assert rec.wait(timeout=15) == 0, rec.output()
+    assert bagio.is_complete(bag)
+    with open(bag, 'rb') as f:
+        summary = make_reader(f).get_summary()
+    channels = {c.topic: c.id for c in summary.channels.values()}
+    assert summary.statistics.channel_message_counts[channels['/sub/measurement']] == 20
+    # The file's topic list is the default: every topic of ARCHITECTURE.md is subscribed.
+    assert 'recording 10 topics' in rec.output() or 'recording 11 topics' in rec.output(), rec.output()
+
+
+def test_sigkilled_recorder_loses_at_most_the_last_second(ros_process, ros_node, wait_for,
+                                                         tmp_path):
+    pub = ros_node.publisher('/sub/measurement', Measurement, ros_node.qos(depth=1000))
+    bag = tmp_path / 'killed.mcap'
+    rec = _start_recorder(ros_process, bag)
+    ros_node.wait_for_subscribers(pub, proc=rec)
+    # 3 s of measurements at 100 Hz, numbered, then SIGKILL while still publishing.
+    i = 0
+    t_end = time.monotonic() + 3.0
+    while time.monotonic() < t_end:
+        m = Measurement(heading=float(i))
+        m.header.stamp.sec = i
+        pub.publish(m)
+        i += 1
+        time.sleep(0.01)
+    kill_ns = time.time_ns()
+    rec.kill()
+    assert rec.returncode == -signal.SIGKILL
+    published = i
+
+    assert not bagio.is_complete(bag)
+    # Readable up to the kill with the non-seeking reader, as bagio documents.
+    seqs, pub_times = [], []
+    with open(bag, 'rb') as f:
+        reader = NonSeekingReader(f, decoder_factories=[DecoderFactory()])
+        try:
+            for _, ch, msg, dec in reader.iter_decoded_messages(log_time_order=False):
+                if ch.topic == '/sub/measurement':
+                    seqs.append(dec.header.stamp.sec)
+                    pub_times.append(msg.publish_time)
+        except McapError:
+            pass
+    assert seqs, 'nothing readable in the killed bag'
+    assert seqs == list(range(len(seqs))), 'gap in the recorded prefix'
+    lost_s = (kill_ns - pub_times[-1]) / 1e9
+    assert lost_s <= 1.0, (f'last recorded message was sent {lost_s:.2f} s before the kill '
+                           f'({len(seqs)} of {published} recorded)')
+    # bagio's tolerant reader and recover() give the same prefix, recover a complete file.
+    assert [m.message.sequence for m in bagio.iter_messages(bag)
+            if m.topic == '/sub/measurement'] == list(range(1, len(seqs) + 1))
+    fixed = tmp_path / 'fixed.mcap'
+    assert bagio.recover(bag, fixed) == len(seqs)
+    with open(fixed, 'rb') as f:
+        assert make_reader(f).get_summary().statistics.message_count == len(seqs)
+
+
+@pytest.mark.parametrize('case', ['missing_dir', 'full_disk', 'existing_file'])
+def test_recorder_refuses_to_start_without_a_writable_bag(ros_process, tmp_path, case):
+    params = {}
+    if case == 'missing_dir':
+        bag = tmp_path / 'no' / 'such' / 'dir' / 'run.mcap'
+        expect = 'does not exist'
+    elif case == 'full_disk':
+        bag = tmp_path / 'run.mcap'
+        params['min_free_mb'] = 1e12  # more than any disk: the free-space check must trip
+        expect = 'MB free'
+    else:
+        bag = tmp_path / 'run.mcap'
+        bag.write_bytes(b'earlier run')
+        expect = 'already exists'
+    rec = _start_recorder(ros_process, bag, **params)
+    try:
+        code = rec.wait(timeout=30)
+    except Exception:
+        pytest.fail(f'recorder kept running without a writable bag:\n{rec.output()}')
+    assert code == 2, rec.output()
+    assert 'cannot record' in rec.output() and expect in rec.output(), rec.output()
+    if case == 'existing_file':
+        assert bag.read_bytes() == b'earlier run'

@@ -1,0 +1,134 @@
+"""Reading bags: round trip, truncated and corrupt files, missing topics, real rosbag2 files."""
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from analysis_bagfactory import first_order_run, write_bag
+from sub_autopilot.analysis.bag import (BagCorrupt, BagMissingTopics, BagTruncated, read_bag,
+                                        scan_bag)
+from sub_autopilot.analysis.metrics import run_metrics
+from sub_sim.units import ft_to_m
+
+SAMPLES = Path("/work/shared/rosbag2-samples")
+META = {"scenario": "step", "speed_kt": 20, "parameters": {"controller": {"period_s": 0.1}},
+        "git_revision": "deadbeef"}
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory):
+    t, psi, z, sp, s, orders = first_order_run(tau_h=30.0, tau_z=40.0)
+    p = tmp_path_factory.mktemp("bags") / "step.mcap"
+    write_bag(p, t, psi, z, sp, s, orders, commands=s * 1.1,
+              references=np.column_stack([np.full(t.size, psi[-1]), np.full(t.size, z[-1])]),
+              meta=META, extra_topic=True)
+    return p, (t, psi, z, sp, s, orders)
+
+
+def test_round_trip_gives_the_written_signals_in_si(bag):
+    p, (t, psi, z, sp, s, orders) = bag
+    run = read_bag(p)
+    assert np.allclose(run.t, t, atol=1e-9)
+    assert np.allclose(run.heading, psi, atol=1e-12) and np.allclose(run.depth, z, atol=1e-12)
+    assert np.allclose(run.surfaces, s, atol=1e-12)
+    assert np.allclose(run.commands, 1.1 * s, atol=1e-12) and run.commands_t.size == t.size
+    assert run.reference_t.size == t.size
+    assert sorted((o.kind, o.t, o.value) for o in run.orders) == [
+        ("depth", 0.0, pytest.approx(ft_to_m(130.0))), ("heading", 0.0, pytest.approx(math.radians(10)))]
+    assert run.meta["speed_kt"] == 20.0 and run.meta["scenario"] == "step"
+    assert run.meta["parameters"] == {"controller": {"period_s": 0.1}}
+    assert run.meta["git_revision"] == "deadbeef"
+    assert run.meta["ignored_topics"] == ["/chatter"] and run.meta["truncated"] is False
+    assert run.measurements.shape == (t.size, 3) and run.surfaces_actual.shape == (t.size, 3)
+    m = run_metrics(run)
+    assert m["heading_settle_s"] == pytest.approx(30 * math.log(10), abs=0.02)
+    assert m["depth_settle_s"] == pytest.approx(40 * math.log(10), abs=0.02)
+    assert m["max_sternplane_deg"] == pytest.approx(5.0) and m["max_rudder_deg"] == pytest.approx(3.0)
+
+
+def test_truncated_bag_is_read_up_to_the_last_complete_record(bag, tmp_path):
+    p, (t, *_rest) = bag
+    data = p.read_bytes()
+    cut = tmp_path / "killed.mcap"
+    cut.write_bytes(data[: len(data) // 3])          # what SIGKILL leaves: no summary, no footer
+    run = read_bag(cut)
+    assert run.meta["truncated"] is True
+    assert any("truncated" in w for w in run.meta["warnings"]), run.meta["warnings"]
+    # A third of the bytes holds about a third of the 300 s run (4 kB chunks lose < 1 s).
+    assert 60.0 < run.t[-1] < 140.0, run.t[-1]
+    n = run.t.size
+    assert np.allclose(run.t, t[:n]), "the data before the cut are intact"
+
+
+def test_truncated_before_any_message_is_a_clear_error(bag, tmp_path):
+    p, _ = bag
+    cut = tmp_path / "early.mcap"
+    cut.write_bytes(p.read_bytes()[:200])
+    with pytest.raises(BagTruncated, match="truncated"):
+        read_bag(cut)
+    tiny = tmp_path / "tiny.mcap"
+    tiny.write_bytes(p.read_bytes()[:5])
+    with pytest.raises(BagTruncated, match="too short"):
+        read_bag(tiny)
+
+
+def test_corrupt_bag_is_rejected(bag, tmp_path):
+    p, _ = bag
+    data = bytearray(p.read_bytes())
+    mid = len(data) // 2
+    data[mid:mid + 64] = b"\xff" * 64                  # damaged middle, intact end
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(BagCorrupt, match="damaged record"):
+        read_bag(bad)
+    txt = tmp_path / "notes.mcap"
+    txt.write_text("this is not an MCAP file at all")
+    with pytest.raises(BagCorrupt, match="not an MCAP file"):
+        read_bag(txt)
+
+
+def test_bag_without_surfaces_names_the_missing_topic(tmp_path):
+    t, psi, z, sp, s, orders = first_order_run(t_end=20.0)
+    p = write_bag(tmp_path / "nos.mcap", t, psi, z, sp, s, orders, meta=META,
+                  topics={"/sub/state", "/sub/orders/heading", "/sub/orders/depth"})
+    with pytest.raises(BagMissingTopics) as ei:
+        read_bag(p)
+    assert ei.value.missing == ["/sub/surfaces/actual"], ei.value.missing
+    assert "/sub/state" in str(ei.value)
+
+
+def test_truth_falls_back_to_measurement(tmp_path):
+    t, psi, z, sp, s, orders = first_order_run(t_end=50.0)
+    p = write_bag(tmp_path / "meas.mcap", t, psi, z, sp, s, orders, meta=META,
+                  topics={"/sub/measurement", "/sub/surfaces/actual", "/sub/orders/heading"})
+    run = read_bag(p)
+    assert run.meta["truth_topic"] == "/sub/measurement"
+    assert np.allclose(run.heading, psi, atol=1e-12)
+    assert [o.kind for o in run.orders] == ["heading"]
+
+
+def test_heading_is_continuous_through_180_deg(tmp_path):
+    t, _, z, sp, s, _ = first_order_run(t_end=100.0)
+    psi = np.radians(170 + 20 * (1 - np.exp(-t / 20)))      # 170 -> 190 deg, wraps at 180
+    orders = [dict(t=0.0, kind="heading", value=math.radians(-170)),
+              dict(t=0.0, kind="depth", value=ft_to_m(130))]
+    p = write_bag(tmp_path / "wrap.mcap", t, psi, z, sp, s, orders, meta=META)
+    run = read_bag(p)
+    assert np.max(np.abs(np.diff(run.heading))) < 0.01
+    (h,) = [o for o in run_metrics(run)["orders"] if o["kind"] == "heading"]
+    assert h["change"] == pytest.approx(20.0, abs=1e-6), "-170 deg from 170 deg is +20 deg"
+
+
+@pytest.mark.parametrize("name", ["only_topics.mcap", "topics_and_services.mcap"])
+def test_real_rosbag2_file_says_which_topics_are_missing(name):
+    p = SAMPLES / name
+    if not p.exists():
+        pytest.skip(f"{p} not present on this machine")
+    bc = scan_bag(p)
+    assert bc.profile == "ros2" and "/rosout" in bc.types     # read, unknown topics counted
+    with pytest.raises(BagMissingTopics) as ei:
+        read_bag(p)
+    assert ei.value.missing == ["/sub/state (or /sub/measurement)", "/sub/surfaces/actual",
+                                "/sub/orders/heading or /sub/orders/depth"]
+    assert "/parameter_events" in ei.value.present

@@ -1,0 +1,49 @@
+"""The scenario matrix (batch backend, a few short cells)."""
+import json
+
+import pytest
+
+from sub_autopilot.sil import matrix
+
+
+def test_cell_durations_follow_the_thesis_run_lengths_and_table_3_2():
+    # 7 kt: the thesis ran 600 s (5.5.1); 15 kt: 400 s (5.5.1); 5 kt: 1.5 x 400 s -> 600 s.
+    got = {sp: matrix.cell_duration_s("step", sp, 300.0) for sp in (5, 7, 15, 20, 30)}
+    assert got == {5: 600.0, 7: 600.0, 15: 400.0, 20: 300.0, 30: 300.0}, got
+
+
+def test_perturbed_vehicle_scales_the_20_linear_coefficients_within_20_percent():
+    v, f = matrix.perturbed_vehicle(3)
+    v2, f2 = matrix.perturbed_vehicle(3)
+    assert f == f2 and len(f) == 20 and {"Yv", "Mq", "Ndr", "Zds"} <= set(f)
+    assert all(0.8 <= x <= 1.2 for x in f.values()), f
+    from sub_sim.vehicle import load_vehicle
+    base = load_vehicle()
+    assert v.c["Mq"] == pytest.approx(base.c["Mq"] * f["Mq"])
+    assert v.c["Xudot"] == base.c["Xudot"], "added mass is not a linear coefficient"
+
+
+def test_a_cell_too_short_to_settle_fails_the_settle_criterion(tmp_path):
+    # 20 kt step for 60 s: the heading needs about 71 s to settle (thesis 4.7.4: 71 s).
+    c = matrix.run_cell("step", 20.0, backend="batch", duration_s=60.0, out_dir=tmp_path)
+    assert c.verdict == "FAIL", (c.verdict, c.error)
+    assert any(f.startswith("heading_settle=") for f in c.failures), c.failures
+    assert (tmp_path / "cells" / "step_20kt.md").exists()
+
+
+def test_matrix_outputs_flag_the_backend(tmp_path):
+    res, paths = matrix.run_matrix(speeds=[20.0], scenarios=["dive"], speed_ramp=False,
+                                   backend="batch", out_dir=tmp_path, progress=False)
+    assert [c.verdict for c in res.cells] == ["PASS"], [(c.verdict, c.failures, c.error) for c in res.cells]
+    summary = paths["summary"].read_text()
+    assert "backend: **batch" in summary
+    data = json.loads(paths["json"].read_text())
+    assert data["backend"] == "batch" and data["cells"][0]["metrics"]["max_heading_deviation_deg"] < 3.0
+    sbs = paths["side_by_side"].read_text()
+    assert "| 4.7.5 | 4.15 | 20 | dive |" in sbs
+    assert paths["grid"].read_bytes()[:4] == b"\x89PNG"
+
+
+def test_unknown_backend_is_an_error_cell(tmp_path):
+    c = matrix.run_cell("step", 20.0, backend="nope", duration_s=10.0)
+    assert c.verdict == "ERROR" and "backend must be one of" in c.error

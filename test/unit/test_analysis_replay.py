@@ -1,0 +1,78 @@
+"""Bag replay: the controller core re-run on a recorded lockstep run reproduces its commands."""
+import math
+
+import numpy as np
+import pytest
+
+from analysis_bagfactory import REPO, write_bag
+from sub_autopilot.analysis.bag import read_bag
+from sub_autopilot.analysis.cli import main
+from sub_autopilot.analysis.replay import ReplayError, replay_run
+
+
+@pytest.fixture(scope="module")
+def lockstep(tmp_path_factory):
+    """A 40 s batch (lockstep) run written to a bag: steps, then a ramp turn at 20 s."""
+    from sub_autopilot.schedule import GainSchedule
+    from sub_autopilot.sil.batch import run
+    from sub_autopilot.sil.scenarios import scenario_from_dict
+    sched_path = REPO / "config" / "designs" / "default_schedule.yaml"
+    sc = scenario_from_dict({"duration_s": 40, "speed_kt": 20,
+                             "initial": {"heading_deg": 0.0, "depth_ft": 100.0},
+                             "orders": [{"t_s": 0, "heading_deg": 10.0}, {"t_s": 0, "depth_ft": 130.0},
+                                        {"t_s": 20, "heading_deg": 20.0, "over_s": 20}]},
+                            name="replay_test")
+    r = run(sc, schedule=GainSchedule.from_records(sched_path))
+    orders = [dict(t=o.t, kind=o.kind, value=o.value, ramp=o.ramp, rate=o.rate) for o in r.orders]
+    meta = {"scenario": "replay_test", "speed_kt": 20,
+            "parameters": {"controller": {"period_s": 0.1, "estimator_input": "actual",
+                                          "schedule": str(sched_path)}}}
+    d = tmp_path_factory.mktemp("replay")
+    refs = np.column_stack([r.heading_reference, r.depth_reference])
+    good = write_bag(d / "lockstep.mcap", r.t, r.heading, r.depth, r.speed, r.surfaces, orders,
+                     commands=r.commands, references=refs, meta=meta)
+    off = r.commands.copy()
+    off[r.t >= 10.0, 2] += math.radians(0.5)           # a "regression": rudder 0.5 deg off from 10 s
+    bad = write_bag(d / "regressed.mcap", r.t, r.heading, r.depth, r.speed, r.surfaces, orders,
+                    commands=off, references=refs, meta=meta)
+    nocmd = write_bag(d / "nocmd.mcap", r.t, r.heading, r.depth, r.speed, r.surfaces, orders,
+                      meta=meta)
+    return r, good, bad, nocmd
+
+
+def test_replay_of_a_lockstep_bag_reproduces_the_commands(lockstep):
+    _, good, _, _ = lockstep
+    res = replay_run(read_bag(good))
+    assert res.t.size == 401
+    assert res.max_diff_deg < 1e-9, f"largest difference {res.max_diff_deg} deg at {res.t_max_diff_s} s"
+    assert res.parameters["period_s"] == 0.1 and res.parameters["estimator_input"] == "actual"
+    assert res.parameters["schedule"].endswith("default_schedule.yaml")
+
+
+def test_replay_with_other_gains_shows_the_difference(lockstep):
+    from sub_autopilot.design.records import load_record
+    from sub_autopilot.schedule import GainSchedule
+    r, _, _, _ = lockstep
+    only20 = GainSchedule([load_record(REPO / "config" / "designs" / "thesis_20kt.yaml")])
+    r.meta["parameters"] = {"schedule": str(REPO / "config" / "designs" / "default_schedule.yaml")}
+    res = replay_run(r, schedule=only20)
+    assert res.max_diff_deg > 1.0, f"thesis 20 kt gains alone vs the default schedule: {res.max_diff_deg} deg"
+
+
+def test_replay_cli_exit_codes(lockstep, capsys):
+    _, good, bad, nocmd = lockstep
+    assert main(["replay", str(good)]) == 0
+    assert "largest command difference" in capsys.readouterr().out
+    assert main(["replay", str(bad), "--json"]) == 5
+    out = capsys.readouterr().out
+    assert '"within_tolerance": false' in out
+    assert main(["replay", str(nocmd)]) == 6
+    assert "no recorded commands" in capsys.readouterr().err
+
+
+def test_replay_needs_commands():
+    from sub_autopilot.analysis.run import Run
+    r = Run(t=np.arange(3.0), heading=np.zeros(3), depth=np.zeros(3), speed=np.ones(3),
+            surfaces=np.zeros((3, 3)))
+    with pytest.raises(ReplayError, match="no recorded commands"):
+        replay_run(r)

@@ -1,0 +1,311 @@
+"""sub_autopilot.bagio without ROS: rosbag2 layout, crash tolerance, start-up errors.
+
+The message definitions come from the installed packages' ``share/<pkg>/msg`` (the venv
+holds the ROS 2 wheels' ``share/``, ``install/sub_interfaces`` the project's), or, when
+those are missing, from ``sub_interfaces/msg`` in the source tree plus small texts given
+here, so the file layout is tested either way.  CDR payloads are built by hand.
+"""
+from __future__ import annotations
+
+import os
+import struct
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from mcap.reader import make_reader, NonSeekingReader
+from mcap.exceptions import McapError
+
+from sub_autopilot import bagio
+
+REPO = Path(__file__).resolve().parents[2]
+SAMPLES = REPO.parent / 'shared' / 'rosbag2-samples'
+if not SAMPLES.is_dir():
+    SAMPLES = Path('/work/shared/rosbag2-samples')
+
+HEADER_MSG = 'builtin_interfaces/Time stamp\nstring frame_id\n'
+TIME_MSG = 'int32 sec\nuint32 nanosec\n'
+
+
+def _definitions():
+    prefixes = [REPO / 'install' / 'sub_interfaces', Path(sys.prefix)]
+    extra = {}
+    if not (Path(sys.prefix) / 'share' / 'std_msgs' / 'msg' / 'Header.msg').is_file():
+        extra['std_msgs/msg/Header'] = HEADER_MSG
+        extra['builtin_interfaces/msg/Time'] = TIME_MSG
+    if not (REPO / 'install' / 'sub_interfaces' / 'share' / 'sub_interfaces' / 'msg').is_dir():
+        for f in (REPO / 'sub_interfaces' / 'msg').glob('*.msg'):
+            extra[f'sub_interfaces/msg/{f.stem}'] = f.read_text()
+    return bagio.MessageDefinitions(prefixes=prefixes, extra=extra)
+
+
+def cdr_measurement(sec: int, heading: float, depth: float = 30.0, speed: float = 10.0) -> bytes:
+    """CDR (little endian) of sub_interfaces/msg/Measurement with an empty frame_id."""
+    body = struct.pack('<iI', sec, 0) + struct.pack('<I', 1) + b'\0'
+    body += b'\0' * (-(len(body)) % 8)  # align the float64s (offsets from the body start)
+    body += struct.pack('<ddd', heading, depth, speed)
+    return b'\x00\x01\x00\x00' + body
+
+
+def write_bag(path: Path, n: int = 50, **kw) -> bagio.BagWriter:
+    w = bagio.BagWriter(path, _definitions(), min_free_bytes=0, **kw)
+    w.add_run_metadata('step', 20.0, {'controller': {'period_s': 0.1}}, git_revision='deadbeef')
+    w.add_topic('/sub/measurement', 'sub_interfaces/msg/Measurement',
+                [bagio.qos_profile(depth=100)])
+    w.add_topic('/sub/orders/heading', 'sub_interfaces/msg/HeadingOrder',
+                [bagio.qos_profile(depth=1, durability='transient_local')])
+    for i in range(n):
+        w.write('/sub/measurement', cdr_measurement(i, 0.01 * i), 1_000_000_000 + i * 10_000_000,
+                999_000_000 + i * 10_000_000)
+    return w
+
+
+def summary_of(path):
+    with open(path, 'rb') as f:
+        r = make_reader(f)
+        return r.get_header(), r.get_summary(), list(r.iter_metadata())
+
+
+# --------------------------------------------------------------------------- schemas
+def test_schema_text_lists_nested_types_depth_first_once_like_rosbag2():
+    defs = _definitions()
+    text = defs.schema_text('sub_interfaces/msg/VehicleState')
+    sections = [line for line in text.splitlines() if line.startswith('MSG: ')]
+    # VehicleState: Header (-> Time) first, then SurfaceDeflections, whose Header is not repeated.
+    assert sections == ['MSG: std_msgs/Header', 'MSG: builtin_interfaces/Time',
+                        'MSG: sub_interfaces/SurfaceDeflections'], sections
+    assert ('\n' + '=' * 80 + '\nMSG: std_msgs/Header\n') in text
+    assert text.startswith(defs.msg_text('sub_interfaces/msg/VehicleState'))
+
+
+def test_schema_sections_follow_the_real_rosbag2_sample_format():
+    if not (Path(sys.prefix) / 'share' / 'rcl_interfaces' / 'msg' / 'ParameterEvent.msg').is_file():
+        pytest.skip('rcl_interfaces .msg files not installed in this environment')
+    with open(SAMPLES / 'only_topics.mcap', 'rb') as f:
+        sample = make_reader(f).get_summary()
+    ref = next(s for s in sample.schemas.values() if s.name == 'rcl_interfaces/msg/ParameterEvent')
+    ours = bagio.MessageDefinitions(prefixes=[sys.prefix]).schema_text(ref.name)
+    ref_sections = [l for l in ref.data.decode().splitlines() if l.startswith('MSG: ')]
+    our_sections = [l for l in ours.splitlines() if l.startswith('MSG: ')]
+    assert our_sections == ref_sections
+
+
+def test_unknown_type_is_a_clear_error():
+    with pytest.raises(bagio.DefinitionNotFound, match='nosuch_msgs/msg/Thing'):
+        bagio.MessageDefinitions(prefixes=[]).schema_text('nosuch_msgs/msg/Thing')
+    with pytest.raises(ValueError, match='not of the form'):
+        bagio.MessageDefinitions(prefixes=[]).schema_text('Thing')
+
+
+def test_qos_profile_uses_rosbag2_v9_names_and_infinite_durations():
+    q = bagio.qos_profile(reliability=1, durability=2, history=1, depth=7, deadline=0,
+                          lifespan=1.5)
+    assert q['reliability'] == 'reliable' and q['durability'] == 'volatile'
+    assert q['history'] == 'keep_last' and q['depth'] == 7
+    assert q['deadline'] == {'sec': 9223372036, 'nsec': 854775807}
+    assert q['lifespan'] == {'sec': 1, 'nsec': 500_000_000}
+    with pytest.raises(ValueError, match='reliability'):
+        bagio.qos_profile(reliability='sometimes')
+
+
+# --------------------------------------------------------------------------- layout
+def test_closed_bag_has_rosbag2_layout_and_statistics(tmp_path):
+    path = tmp_path / 'run.mcap'
+    write_bag(path, n=50).close()
+    assert bagio.is_complete(path)
+    header, summary, metadata = summary_of(path)
+    assert header.profile == 'ros2'
+    st = summary.statistics
+    assert st.message_count == 50 and st.channel_count == 2 and st.schema_count == 2
+    assert st.message_start_time == 1_000_000_000
+    assert st.message_end_time == 1_000_000_000 + 49 * 10_000_000
+    assert summary.chunk_indexes, 'messages must be in indexed chunks'
+    for sc in summary.schemas.values():
+        assert sc.encoding == 'ros2msg' and sc.name.count('/msg/') == 1
+    for ch in summary.channels.values():
+        assert ch.message_encoding == 'cdr'
+        assert set(ch.metadata) == {'offered_qos_profiles', 'topic_type_hash'}
+        profiles = yaml.safe_load(ch.metadata['offered_qos_profiles'])
+        assert isinstance(profiles, list) and profiles[0]['reliability'] == 'reliable'
+    names = [m.name for m in metadata]
+    assert names.count('rosbag2') == 2 and names[-1] == 'rosbag2'  # like rosbag2: open + close
+    assert 'sub_autopilot_run' in names
+
+
+def test_rosbag2_metadata_has_the_fields_of_the_real_sample(tmp_path):
+    path = tmp_path / 'run.mcap'
+    write_bag(path, n=10).close()
+    _, _, metadata = summary_of(path)
+    ours = yaml.safe_load([m for m in metadata if m.name == 'rosbag2'][-1].metadata['serialized_metadata'])
+    _, _, sample_meta = summary_of(SAMPLES / 'only_topics.mcap')
+    ref = yaml.safe_load([m for m in sample_meta if m.name == 'rosbag2'][-1].metadata['serialized_metadata'])
+    assert set(ours) == set(ref)
+    assert ours['version'] == 9 and ours['storage_identifier'] == 'mcap'
+    assert ours['message_count'] == 10
+    assert ours['duration']['nanoseconds'] == 9 * 10_000_000
+    assert ours['starting_time']['nanoseconds_since_epoch'] == 1_000_000_000
+    assert set(ours['files'][0]) == set(ref['files'][0])
+    assert ours['relative_file_paths'] == ['run.mcap']
+    topics = {t['topic_metadata']['name']: t for t in ours['topics_with_message_count']}
+    assert set(topics['/sub/measurement']) == set(ref['topics_with_message_count'][0])
+    tm = topics['/sub/measurement']['topic_metadata']
+    assert set(tm) == set(ref['topics_with_message_count'][0]['topic_metadata'])
+    assert topics['/sub/measurement']['message_count'] == 10
+    assert topics['/sub/orders/heading']['message_count'] == 0
+    # v9: offered_qos_profiles is a YAML sequence of maps with policy names.
+    assert tm['offered_qos_profiles'][0]['history'] == 'keep_last'
+    assert tm['serialization_format'] == 'cdr'
+
+
+def test_run_metadata_record(tmp_path):
+    path = tmp_path / 'run.mcap'
+    write_bag(path, n=1).close()
+    meta = bagio.read_metadata(path)[bagio.RUN_METADATA_NAME]
+    assert meta['scenario'] == 'step' and float(meta['speed_kt']) == 20.0
+    assert meta['git_revision'] == 'deadbeef'
+    assert yaml.safe_load(meta['parameters']) == {'controller': {'period_s': 0.1}}
+
+
+def test_messages_read_back_decoded_with_mcap_ros2_support(tmp_path):
+    from mcap_ros2.decoder import DecoderFactory
+    path = tmp_path / 'run.mcap'
+    write_bag(path, n=30).close()
+    with open(path, 'rb') as f:
+        r = make_reader(f, decoder_factories=[DecoderFactory()])
+        got = [(m.log_time, m.publish_time, m.sequence, d.header.stamp.sec, d.heading, d.depth)
+               for _, _, m, d in r.iter_decoded_messages(topics=['/sub/measurement'])]
+    assert len(got) == 30
+    for i, (log_time, pub_time, seq, sec, heading, depth) in enumerate(got):
+        assert log_time == 1_000_000_000 + i * 10_000_000 and pub_time == log_time - 1_000_000
+        assert seq == i + 1 and sec == i
+        assert heading == pytest.approx(0.01 * i) and depth == 30.0
+
+
+# --------------------------------------------------------------------------- crash safety
+def test_chunk_written_within_flush_interval_even_without_new_messages(tmp_path, monkeypatch):
+    now = [1000.0]
+    monkeypatch.setattr(bagio.time, 'monotonic', lambda: now[0])
+    path = tmp_path / 'run.mcap'
+    w = write_bag(path, n=5, flush_interval_s=0.5)
+    size_open = path.stat().st_size
+    assert w.flush_if_due() is False  # chunk younger than 0.5 s stays in memory
+    now[0] += 0.5
+    assert w.flush_if_due() is True
+    assert path.stat().st_size > size_open
+    assert [m.message.log_time for m in bagio.iter_messages(path)] == \
+        [1_000_000_000 + i * 10_000_000 for i in range(5)]
+    w.close()
+
+
+def test_write_closes_a_chunk_once_it_is_older_than_the_interval(tmp_path, monkeypatch):
+    now = [0.0]
+    monkeypatch.setattr(bagio.time, 'monotonic', lambda: now[0])
+    path = tmp_path / 'run.mcap'
+    w = write_bag(path, n=0, flush_interval_s=0.5)
+    for i in range(100):  # 100 messages over 1 s of wall time
+        w.write('/sub/measurement', cdr_measurement(i, 0.0), i)
+        now[0] += 0.01
+    on_disk = len(list(bagio.iter_messages(path)))
+    # Whatever is not on disk yet arrived within the last flush interval.
+    assert on_disk >= 100 - 51, on_disk
+    w.close()
+
+
+def test_truncated_file_reads_up_to_the_last_complete_chunk_at_every_cut(tmp_path, monkeypatch):
+    now = [0.0]
+    monkeypatch.setattr(bagio.time, 'monotonic', lambda: now[0])
+    path = tmp_path / 'run.mcap'
+    w = write_bag(path, n=0, flush_interval_s=0.5)
+    for i in range(40):
+        w.write('/sub/measurement', cdr_measurement(i, float(i)), i)
+        now[0] += 0.1  # a chunk every 5 messages
+    w.close()
+    data = path.read_bytes()
+    expected = list(range(40))
+    previous = 0
+    for cut in range(0, len(data), 7):
+        part = tmp_path / 'cut.mcap'
+        part.write_bytes(data[:cut])
+        logs = [m.message.log_time for m in bagio.iter_messages(part)]
+        assert logs == expected[:len(logs)], f'cut at {cut}: not a prefix'
+        assert len(logs) >= previous, f'cut at {cut}: fewer messages than a shorter cut'
+        previous = len(logs)
+        assert not bagio.is_complete(part)
+    assert previous >= 35
+
+
+def test_killed_writer_file_is_recoverable_into_a_complete_bag(tmp_path):
+    path = tmp_path / 'run.mcap'
+    w = write_bag(path, n=20)
+    w.flush()
+    # Simulate SIGKILL: the process is gone, only what reached the OS is there.
+    crashed = tmp_path / 'crashed.mcap'
+    crashed.write_bytes(path.read_bytes())
+    with pytest.raises(McapError):  # the seeking reader looks for the missing footer
+        with open(crashed, 'rb') as f:
+            list(make_reader(f).iter_messages())
+    # The documented reading: non-seeking, in file order, stop at the end of the data.
+    with open(crashed, 'rb') as f:
+        got = []
+        try:
+            for _, _, m in NonSeekingReader(f).iter_messages(log_time_order=False):
+                got.append(m.log_time)
+        except McapError:
+            pass
+    assert len(got) == 20
+    fixed = tmp_path / 'fixed.mcap'
+    assert bagio.recover(crashed, fixed) == 20
+    header, summary, metadata = summary_of(fixed)
+    assert summary.statistics.message_count == 20
+    assert bagio.read_metadata(fixed)[bagio.RUN_METADATA_NAME]['git_revision'] == 'deadbeef'
+    w.close()
+
+
+# --------------------------------------------------------------------------- errors at start
+def test_missing_directory_is_an_error_at_start(tmp_path):
+    with pytest.raises(bagio.BagWriteError, match='does not exist'):
+        bagio.BagWriter(tmp_path / 'nope' / 'run.mcap', _definitions())
+
+
+def test_directory_that_is_a_file_is_an_error_at_start(tmp_path):
+    (tmp_path / 'file').write_text('x')
+    with pytest.raises(bagio.BagWriteError):
+        bagio.BagWriter(tmp_path / 'file' / 'run.mcap', _definitions())
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason='root can write into a read-only directory')
+def test_read_only_directory_is_an_error_at_start(tmp_path):
+    d = tmp_path / 'ro'
+    d.mkdir()
+    d.chmod(0o500)
+    try:
+        with pytest.raises(bagio.BagWriteError, match='not writable'):
+            bagio.BagWriter(d / 'run.mcap', _definitions())
+    finally:
+        d.chmod(0o700)
+
+
+def test_full_disk_is_an_error_at_start(tmp_path):
+    free = __import__('shutil').disk_usage(tmp_path).free
+    with pytest.raises(bagio.BagWriteError, match='MB free'):
+        bagio.BagWriter(tmp_path / 'run.mcap', _definitions(), min_free_bytes=free * 2 + 1)
+    assert not (tmp_path / 'run.mcap').exists()
+
+
+def test_existing_bag_is_never_overwritten(tmp_path):
+    path = tmp_path / 'run.mcap'
+    path.write_bytes(b'precious')
+    with pytest.raises(bagio.BagWriteError, match='already exists'):
+        bagio.BagWriter(path, _definitions(), min_free_bytes=0)
+    assert path.read_bytes() == b'precious'
+
+
+def test_write_error_during_the_run_is_reported(tmp_path):
+    if not Path('/dev/full').exists():
+        pytest.skip('/dev/full not available')
+    w = write_bag(tmp_path / 'run.mcap', n=1)
+    w._file.close()
+    w._file = open('/dev/full', 'wb', buffering=0)
+    with pytest.raises(bagio.BagWriteError, match='No space left'):
+        w.flush()
