@@ -26,16 +26,21 @@ from sub_sim.thesis_models import thesis_model  # noqa: E402
 
 
 def bench(plant, speed_kt, delta_deg, duration_s=600.0, dt=DEFAULT_DT_S, repeat=3):
-    """Best of ``repeat`` wall times for one run; returns (x real time, wall s, evaluations/s)."""
+    """Best of ``repeat`` runs: (x real time by wall clock, wall s, x real time per CPU second, us/stage).
+
+    The CPU-time figure is what one core delivers when the machine is shared (wall time then
+    includes time the process spent waiting for a core).
+    """
     tr = plant.trim(speed_kt)
     d = tr.delta + np.radians(delta_deg)
-    best = float("inf")
+    wall = cpu = float("inf")
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         simulate(plant, tr.x, d, duration_s, dt)
-        best = min(best, time.perf_counter() - t0)
+        wall = min(wall, time.perf_counter() - t0)
+        cpu = min(cpu, time.process_time() - c0)
     n_eval = 4 * round(duration_s / dt)
-    return duration_s / best, best, n_eval / best
+    return duration_s / wall, wall, duration_s / max(cpu, 1e-9), 1e6 * cpu / n_eval
 
 
 THESIS_TURN_EXCURSION_FT = {15.0: 2.93, 20.0: 3.3, 30.0: 4.7}
@@ -74,9 +79,9 @@ def main(argv=None):
              ("linear (Table C.2), 2 deg rudder, 20 kt", LinearPlant(thesis_model(20.0)), 20.0, [0, 0, 2.0])]
     print(f"600 s open-loop runs, RK4 dt = {a.dt} s, best of {a.repeat}")
     for name, pl, s, d in cases:
-        xrt, wall, evs = bench(pl, s, d, dt=a.dt, repeat=a.repeat)
-        us = 1e6 / evs
-        print(f"{name:42s} {xrt:8.0f} x real time  ({wall:.3f} s wall, {us:.1f} us per step-stage incl. RK4)")
+        xrt, wall, xcpu, us = bench(pl, s, d, dt=a.dt, repeat=a.repeat)
+        print(f"{name:42s} {xrt:7.0f} x real time (wall {wall:.3f} s); {xcpu:7.0f} x per CPU second "
+              f"({us:.1f} us CPU per RK4 stage)")
     if a.closed_loop:
         print("\nthesis 20 kt compensator on the nonlinear plant (plant value, thesis nonlinear value)")
         for k, (v, t) in closed_loop().items():

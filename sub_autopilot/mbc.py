@@ -152,7 +152,13 @@ class DiscreteMBC:
         self.reset()
 
     def reset(self, delta_actual=(0.0, 0.0)):
-        """Zero the estimate (deviations from trim) and set its lag states to ``delta_actual`` (rad)."""
+        """Zero the estimate (deviations from trim) and set its lag states to ``delta_actual`` (rad).
+
+        After a restart the compensator thus believes the vehicle is on its reference with
+        the surfaces where they actually are; its first command drives the deflections back
+        through the lag (at 20 kt ``u = -G[:, 10:] delta``, about -21 times the sternplane
+        deflection), so the surfaces move at most at the actuator's rate limit.
+        """
         d = self._deltas(delta_actual)
         self.z = np.zeros(self.n)
         self.z[self._lags] = d

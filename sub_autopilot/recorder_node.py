@@ -278,6 +278,20 @@ class RecorderNode(Node):
             raise
 
 
+def make_executor():
+    """The executor: rclpy's C++ EventsExecutor where available (several times the message
+    throughput of the SingleThreadedExecutor), else the SingleThreadedExecutor.
+    ``SUB_RECORDER_EXECUTOR=single`` forces the latter."""
+    if os.environ.get('SUB_RECORDER_EXECUTOR', 'events') != 'single':
+        try:
+            from rclpy.experimental import EventsExecutor
+            return EventsExecutor()
+        except (ImportError, AttributeError):
+            pass
+    from rclpy.executors import SingleThreadedExecutor
+    return SingleThreadedExecutor()
+
+
 def main(args=None) -> int:
     rclpy.init(args=args)
     node = None
@@ -288,7 +302,9 @@ def main(args=None) -> int:
         except bagio.BagWriteError as exc:
             print(f'recorder_node: cannot record: {exc}', file=sys.stderr, flush=True)
             return 2
-        rclpy.spin(node)
+        executor = make_executor()
+        executor.add_node(node)
+        executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except SystemExit as exc:

@@ -44,13 +44,20 @@ criteria:
     max: {table: settle_time_s}
     if_missing: fail
     source: "Table 3.2, section 3.3"
-  # --- steady-state error: 3% of the change (checked at the Table 3.2 time, as 4.7.4 and 5.2.2 do, and at the end) ---
+  # --- steady-state error: 3% of the change ---
+  # Section 3.3: "a three percent or less steady state error using the nonlinear
+  # simulation".  The verdict uses the error at the end of the run (every case of
+  # sections 4.7, 5.2 and 5.5.1 reports it there).  Sections 4.7.4 and 5.2.2 also
+  # quote the error at the Table 3.2 time (200 s at 20 kt, 250 s at 15 kt): that
+  # stricter reading is checked too, as a warning (severity warn), since Table 3.2
+  # itself only asks for 10 % at that time.
   - id: heading_error_at_spec_time
     description: heading error at the Table 3.2 time after a step, % of the change
     order: {kind: heading, shape: step}
     metric: error_pct_spec
     max: 3.0
     if_missing: skip          # the window is shorter than the spec time
+    severity: warn
     source: "section 3.3 (3% steady-state error); evaluated at the spec time as in 4.7.4"
   - id: depth_error_at_spec_time
     description: depth error at the Table 3.2 time after a step, % of the change
@@ -58,6 +65,7 @@ criteria:
     metric: error_pct_spec
     max: 3.0
     if_missing: skip
+    severity: warn
     source: "section 3.3 (3% steady-state error); evaluated at the spec time as in 4.7.4"
   - id: heading_error_end
     description: heading error at the end of the order's window, % of the change

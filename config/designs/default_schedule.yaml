@@ -1,5 +1,15 @@
-description: "Default schedule loaded by the controller: the thesis designs (5, 10, 20 kt) until the plant-matched schedule replaces them"
+description: LQG/LTR designs from linearizations of sub_sim.plant.NonlinearPlant
 records:
-- thesis_05kt.yaml
-- thesis_10kt.yaml
-- thesis_20kt.yaml
+- plant_05kt.yaml
+- plant_06kt.yaml
+- plant_07kt.yaml
+- plant_07p5kt.yaml
+- plant_08kt.yaml
+- plant_09kt.yaml
+- plant_10kt.yaml
+- plant_12p5kt.yaml
+- plant_15kt.yaml
+- plant_17p5kt.yaml
+- plant_20kt.yaml
+- plant_25kt.yaml
+- plant_30kt.yaml

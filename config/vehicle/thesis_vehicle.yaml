@@ -9,17 +9,17 @@ meta:
   - Cdz
   - Mvv
   anchor_figures_at_identification:
-    rudder_psi_deg: -61.1156387921774
-    rudder_z_ft: 46.99972285364398
-    sternplane_z_ft: 574.0569654289718
-    sternplane_psi_deg: 0.003118386273045647
+    rudder_psi_deg: -61.1596169319752
+    rudder_z_ft: 46.99932980796125
+    sternplane_z_ft: 573.9882391865468
+    sternplane_psi_deg: 0.003113981086640582
     lin_rudder_psi_deg: -102.79187880727922
     lin_rudder_z_ft: -0.1612346518147752
     lin_sternplane_z_ft: 662.650578840368
-    d30_rudder_psi_deg: 1.5105547310909202
-    d30_rudder_z_ft: 0.15770017263217137
-    d30_sternplane_psi_deg: 0.0009653244539898397
-    d30_sternplane_z_ft: 0.48375098202039624
+    d30_rudder_psi_deg: 1.5109672336997306
+    d30_rudder_z_ft: 0.7648769540586079
+    d30_sternplane_psi_deg: 0.0009651904346698586
+    d30_sternplane_z_ft: 0.48444575285527947
   mass_ratio_targets:
     uq: -0.1175766641735228
     wq: -3.032003821351803
@@ -228,6 +228,24 @@ propulsion:
       and the thesis models'' singular values; plain LS value -3.06344e-05; propeller torque, from the u column
       of the roll row'
 nonlinear:
+  Zvv:
+    value: 0.0
+    source: 'zero: NPS AUV II prior Zvv'' = -0.068 (x 0.2565) rejected; the direct heave forces of a sail-less AUV
+      in a turn; with them (and M_vv recalibrated) the thesis''s 20 kt design turning 30 deg gives a 5.6 ft depth
+      excursion at 20 kt (thesis Figure 4.14: 3.3 ft) and the vehicle rises in low-speed turns, against the thesis''s
+      ''tendency to dive in a turn'''
+  Zvr:
+    value: 0.0
+    source: 'zero: NPS AUV II prior Zvr'' = 0.045 (x 0.2565) rejected; the direct heave forces of a sail-less AUV
+      in a turn; with them (and M_vv recalibrated) the thesis''s 20 kt design turning 30 deg gives a 5.6 ft depth
+      excursion at 20 kt (thesis Figure 4.14: 3.3 ft) and the vehicle rises in low-speed turns, against the thesis''s
+      ''tendency to dive in a turn'''
+  Zrr:
+    value: 0.0
+    source: 'zero: NPS AUV II prior Zrr'' = -0.0074 (x 0.2565) rejected; the direct heave forces of a sail-less
+      AUV in a turn; with them (and M_vv recalibrated) the thesis''s 20 kt design turning 30 deg gives a 5.6 ft
+      depth excursion at 20 kt (thesis Figure 4.14: 3.3 ft) and the vehicle rises in low-speed turns, against the
+      thesis''s ''tendency to dive in a turn'''
   Xvv:
     value: 0.01359199639796818
     source: NPS AUV II Xvv' = 0.053 (Healey & Lienard 1993 via MSS npsauv.m) times m'/m'_NPS = 0.2565
@@ -256,15 +274,6 @@ nonlinear:
     value: -0.002564527622258147
     source: NPS AUV II Xdsds' = -0.01 (Healey & Lienard 1993 via MSS npsauv.m) times m'/m'_NPS = 0.2565 (bow-plane
       drag by analogy with the sternplanes)
-  Zvv:
-    value: -0.017438787831355402
-    source: NPS AUV II Zvv' = -0.068 (Healey & Lienard 1993 via MSS npsauv.m) times m'/m'_NPS = 0.2565
-  Zvr:
-    value: 0.011540374300161662
-    source: NPS AUV II Zvr' = 0.045 (Healey & Lienard 1993 via MSS npsauv.m) times m'/m'_NPS = 0.2565
-  Zrr:
-    value: -0.001897750440471029
-    source: NPS AUV II Zrr' = -0.0074 (Healey & Lienard 1993 via MSS npsauv.m) times m'/m'_NPS = 0.2565
   Mvr:
     value: 0.0043596969578388505
     source: NPS AUV II Mvr' = 0.017 (Healey & Lienard 1993 via MSS npsauv.m) times m'/m'_NPS = 0.2565
@@ -272,14 +281,14 @@ nonlinear:
     value: 0.0007437130104548626
     source: NPS AUV II Mrr' = 0.0029 (Healey & Lienard 1993 via MSS npsauv.m) times m'/m'_NPS = 0.2565
   Mvv:
-    value: 0.012261295423902578
+    value: 0.006960390574586307
     source: calibrated (identify.py step 5) to the section 2.3.6 anchors; NPS prior -0.006668 (opposite sign) rejected
 crossflow:
   Cdy:
-    value: 1.0849331596671485
+    value: 1.0845805850807027
     source: calibrated (identify.py step 5) to the section 2.3.6 anchors; start 0.5 (NPS AUV II Cdy)
   Cdz:
-    value: 0.9425390495670368
+    value: 0.9437748407051881
     source: calibrated (identify.py step 5) to the section 2.3.6 anchors; start 0.6 (NPS AUV II Cdz)
 vortex:
   Cv:

@@ -10,17 +10,17 @@ meta:
   - Cdz
   - Cv
   anchor_figures_at_identification:
-    rudder_psi_deg: -61.17610456028012
-    rudder_z_ft: 47.000422049843145
-    sternplane_z_ft: 574.0024590048098
-    sternplane_psi_deg: 0.0031118429991249218
+    rudder_psi_deg: -61.15266690257252
+    rudder_z_ft: 46.37026386837618
+    sternplane_z_ft: 566.4366751407329
+    sternplane_psi_deg: 0.0027794013644389976
     lin_rudder_psi_deg: -102.79187880727922
     lin_rudder_z_ft: -0.1612346518147752
     lin_sternplane_z_ft: 662.650578840368
-    d30_rudder_psi_deg: 1.5111682891411533
-    d30_rudder_z_ft: 0.48358037049445685
-    d30_sternplane_psi_deg: 0.000965151243970678
-    d30_sternplane_z_ft: 0.4843019655777532
+    d30_rudder_psi_deg: 1.512721416202906
+    d30_rudder_z_ft: 1.0531913267007718
+    d30_sternplane_psi_deg: 0.0009533673808223579
+    d30_sternplane_z_ft: 0.5629476701204226
   mass_ratio_targets:
     uq: -0.1175766641735228
     wq: -3.032003821351803
@@ -229,6 +229,24 @@ propulsion:
       and the thesis models'' singular values; plain LS value -3.06344e-05; propeller torque, from the u column
       of the roll row'
 nonlinear:
+  Zvv:
+    value: 0.0
+    source: 'zero: NPS AUV II prior Zvv'' = -0.068 (x 0.2565) rejected; the direct heave forces of a sail-less AUV
+      in a turn; with them (and M_vv recalibrated) the thesis''s 20 kt design turning 30 deg gives a 5.6 ft depth
+      excursion at 20 kt (thesis Figure 4.14: 3.3 ft) and the vehicle rises in low-speed turns, against the thesis''s
+      ''tendency to dive in a turn'''
+  Zvr:
+    value: 0.0
+    source: 'zero: NPS AUV II prior Zvr'' = 0.045 (x 0.2565) rejected; the direct heave forces of a sail-less AUV
+      in a turn; with them (and M_vv recalibrated) the thesis''s 20 kt design turning 30 deg gives a 5.6 ft depth
+      excursion at 20 kt (thesis Figure 4.14: 3.3 ft) and the vehicle rises in low-speed turns, against the thesis''s
+      ''tendency to dive in a turn'''
+  Zrr:
+    value: 0.0
+    source: 'zero: NPS AUV II prior Zrr'' = -0.0074 (x 0.2565) rejected; the direct heave forces of a sail-less
+      AUV in a turn; with them (and M_vv recalibrated) the thesis''s 20 kt design turning 30 deg gives a 5.6 ft
+      depth excursion at 20 kt (thesis Figure 4.14: 3.3 ft) and the vehicle rises in low-speed turns, against the
+      thesis''s ''tendency to dive in a turn'''
   Xvv:
     value: 0.01359199639796818
     source: NPS AUV II Xvv' = 0.053 (Healey & Lienard 1993 via MSS npsauv.m) times m'/m'_NPS = 0.2565
@@ -257,15 +275,6 @@ nonlinear:
     value: -0.002564527622258147
     source: NPS AUV II Xdsds' = -0.01 (Healey & Lienard 1993 via MSS npsauv.m) times m'/m'_NPS = 0.2565 (bow-plane
       drag by analogy with the sternplanes)
-  Zvv:
-    value: -0.017438787831355402
-    source: NPS AUV II Zvv' = -0.068 (Healey & Lienard 1993 via MSS npsauv.m) times m'/m'_NPS = 0.2565
-  Zvr:
-    value: 0.011540374300161662
-    source: NPS AUV II Zvr' = 0.045 (Healey & Lienard 1993 via MSS npsauv.m) times m'/m'_NPS = 0.2565
-  Zrr:
-    value: -0.001897750440471029
-    source: NPS AUV II Zrr' = -0.0074 (Healey & Lienard 1993 via MSS npsauv.m) times m'/m'_NPS = 0.2565
   Mvr:
     value: 0.0043596969578388505
     source: NPS AUV II Mvr' = 0.017 (Healey & Lienard 1993 via MSS npsauv.m) times m'/m'_NPS = 0.2565
@@ -277,14 +286,14 @@ nonlinear:
     source: 'zero: the vortex memory carries the dive-in-turn moment'
 crossflow:
   Cdy:
-    value: 1.0837652604965817
+    value: 1.0853727121094678
     source: calibrated (identify.py step 5) to the section 2.3.6 anchors; start 0.5 (NPS AUV II Cdy)
   Cdz:
-    value: 0.9435190753499795
+    value: 1.0840710195844592
     source: calibrated (identify.py step 5) to the section 2.3.6 anchors; start 0.6 (NPS AUV II Cdz)
 vortex:
   Cv:
-    value: 0.09508370862855255
+    value: 0.05662490849273612
     source: calibrated (identify.py --vortex step 5) to the anchors
   x_sail_over_L:
     value: 0.2076170084734496

@@ -285,8 +285,35 @@ def _parse_run_metadata(md, warnings):
     return meta
 
 
+def _scan_any(path):
+    """Scan a .mcap file, or a rosbag2 bag directory (its .mcap files merged in name order)."""
+    p = os.fspath(path)
+    if not os.path.isdir(p):
+        return scan_bag(p)
+    files = sorted(f for f in os.listdir(p) if f.endswith(".mcap"))
+    if not files:
+        raise BagCorrupt(f"{p}: a directory without .mcap files (a rosbag2 bag in another "
+                         "storage format?)")
+    merged = None
+    for f in files:
+        bc = scan_bag(os.path.join(p, f))
+        if merged is None:
+            merged = bc
+            merged.path = p
+            continue
+        for topic, items in bc.messages.items():
+            merged.messages.setdefault(topic, []).extend(items)
+        for topic, n in bc.counts.items():
+            merged.counts[topic] = merged.counts.get(topic, 0) + n
+        merged.types.update({k: v for k, v in bc.types.items() if k not in merged.types})
+        merged.metadata.update(bc.metadata)
+        merged.truncated |= bc.truncated
+        merged.warnings.extend(bc.warnings)
+    return merged
+
+
 def read_bag(path):
-    """Read a bag into a :class:`Run` (SI units).
+    """Read a bag (a .mcap file, or a rosbag2 bag directory) into a :class:`Run` (SI units).
 
     ``run.meta`` holds the ``sub_autopilot_run`` metadata (``scenario``,
     ``speed_kt`` float, ``parameters`` parsed YAML, ``git_revision``) when present,
@@ -300,7 +327,7 @@ def read_bag(path):
     ------
     BagCorrupt, BagTruncated, BagMissingTopics
     """
-    bc = scan_bag(path)
+    bc = _scan_any(path)
     p = bc.path
     present = sorted(t for t, n in bc.counts.items() if n > 0)
     has = {t: len(bc.messages.get(t, [])) > 0 for t in TOPICS}

@@ -14,6 +14,7 @@ for the format.  In short::
         metric: settle_s                        # key of the per-order record / run metrics
         max: {table: settle_time_s}             # or a number; also min, max_abs
         if_missing: fail                        # None value: fail or skip (default skip)
+        severity: fail                          # fail (default) or warn: reported, verdict unchanged
         source: "Table 3.2"
 
 Speed-dependent limits are evaluated at the speed of the order (``speed_kt`` of
@@ -104,6 +105,7 @@ class Criterion:
     min: object = None
     max_abs: object = None
     if_missing: str = "skip"
+    severity: str = "fail"
     description: str = ""
     source: str = ""
 
@@ -178,6 +180,8 @@ def load_criteria(path=None):
                                     f"{spec.get('table')!r}")
         if cr.if_missing not in ("fail", "skip"):
             raise CriteriaError(f"{p}: criterion {cr.id!r}: if_missing must be fail or skip")
+        if cr.severity not in ("fail", "warn"):
+            raise CriteriaError(f"{p}: criterion {cr.id!r}: severity must be fail or warn")
         crits.append(cr)
     return Criteria(doc.get("name", p.stem), str(p), tables, crits, doc.get("description", ""))
 
@@ -206,7 +210,7 @@ class CheckResult:
     metric: str
     value: object
     limit: str
-    status: str                 # "pass", "fail", "skip"
+    status: str                 # "pass", "fail", "warn" (failed, severity warn), "skip"
     order_index: int | None = None
     kind: str | None = None
     speed_kt: float | None = None
@@ -264,6 +268,8 @@ def _check_one(cr, crit, value, speed_kt, **where):
         notes.append("non-finite value")
     else:
         status = "pass" if ok else "fail"
+    if status == "fail" and cr.severity == "warn":
+        status = "warn"
     return CheckResult(cr.id, cr.description, cr.metric, value, limit, status,
                        speed_kt=speed_kt, source=cr.source, note="; ".join(notes), **where)
 

@@ -45,7 +45,7 @@ def to_jsonable(x):
 
 
 def verdict(results):
-    """``"PASS"`` when no criterion failed, else ``"FAIL"`` (skips do not fail)."""
+    """``"PASS"`` when no criterion failed, else ``"FAIL"`` (skips and warnings do not fail)."""
     return "FAIL" if any(r.status == "fail" for r in results) else "PASS"
 
 
@@ -132,6 +132,7 @@ def markdown_report(run, metrics, results, criteria_name=""):
               f"- **verdict: {verdict(results)}** "
               f"({sum(r.status == 'pass' for r in results)} pass, "
               f"{sum(r.status == 'fail' for r in results)} fail, "
+              f"{sum(r.status == 'warn' for r in results)} warn, "
               f"{sum(r.status == 'skip' for r in results)} skipped)", ""]
     warns = list(meta.get("warnings", []))
     if warns:

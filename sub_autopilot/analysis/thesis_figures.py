@@ -164,9 +164,17 @@ def side_by_side(runs, path=None, models=("nonlinear",)):
                              model=e.get("model", "nonlinear"), quantity=f["quantity"],
                              what=f.get("kind") or f.get("surface"), at_s=f.get("at_s"),
                              unit=_unit(f), thesis=f["value"], ours=ours,
-                             note=f.get("note", "") + ("" if run is not None else
-                                                        " (no run)").strip()))
+                             note=_note(f, run, ours)))
     return rows
+
+
+def _note(fig, run, ours):
+    n = fig.get("note", "")
+    if run is None:
+        n += " (no run)"
+    elif ours is None:
+        n += " (not reached / not available in our run)"
+    return n.strip()
 
 
 def _f(v):

@@ -20,7 +20,7 @@ from .ltr import compensator
 
 __all__ = ["DEFAULT_OMEGA", "frequency_response", "singular_values", "plant_ss", "loop_ss", "fol_ss",
            "kf_ss", "return_difference_sv", "inverse_return_difference_sv", "additive_margins",
-           "multiplicative_margins", "mimo_margins", "crossovers", "transmission_zeros", "ranks",
+           "multiplicative_margins", "mimo_margins", "loop_margins", "crossovers", "transmission_zeros", "ranks",
            "closed_loop_poles", "design_summary"]
 
 #: Default frequency grid, rad/s: 1e-5 .. 1e2, 200 points per decade.
@@ -114,6 +114,14 @@ def multiplicative_margins(beta: float) -> dict:
 def mimo_margins(A, B, C, G, H, omega=None) -> dict:
     """MIMO gain and phase margins of the loop ``T = G(s) K(s)`` (eqs. 3.8-3.13).
 
+    See :func:`loop_margins`; the loop is built by :func:`loop_ss` from the design.
+    """
+    return loop_margins(loop_ss(A, B, C, G, H), omega)
+
+
+def loop_margins(loop, omega=None) -> dict:
+    """MIMO gain and phase margins of a square loop transfer matrix ``T`` (eqs. 3.8-3.13).
+
     ``alpha`` is the minimum over frequency of ``sigma_min[I + T(jw)]`` (additive
     error) and ``beta`` that of ``sigma_min[I + T^-1(jw)]`` (multiplicative error);
     both minima are found on ``omega`` (default :data:`DEFAULT_OMEGA`) and refined
@@ -127,7 +135,6 @@ def mimo_margins(A, B, C, G, H, omega=None) -> dict:
         Infinite gain margins are ``float('inf')`` / ``float('-inf')``.
     """
     omega = DEFAULT_OMEGA if omega is None else np.asarray(omega, float)
-    loop = loop_ss(A, B, C, G, H)
     rd = return_difference_sv(loop, omega)[:, -1]
     ird = inverse_return_difference_sv(loop, omega)[:, -1]
     alpha, w_a = _refine(loop, omega, rd, inverse=False)

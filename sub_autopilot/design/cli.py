@@ -6,7 +6,7 @@ Commands::
     sub-design schedule --from thesis|plant|model [--model FILE ...] [--speeds 5 10 20]
                         [--q Q] [--mu MU] [--out DIR] [--prefix NAME] [--schedule-file FILE]
     sub-design plots --out DIR
-    sub-design grid [--records FILE ...] [--step 0.5] [--json]
+    sub-design grid [--records FILE ...] [--step 0.5] [--against scheduled|plant] [--json]
     sub-design verify [--records FILE ...] [--speeds ...] [--json]   (nonlinear plant)
 
 No ROS import.  Units: kt, rad/s, dB, deg, s.
@@ -219,12 +219,20 @@ def _cmd_grid(args):
     from .records import default_schedule_path   # noqa: PLC0415
     src = args.records or [default_schedule_path()]
     sched = GainSchedule.from_records(src[0] if len(src) == 1 and src[0].endswith("schedule.yaml") else src)
-    rows = grid_table(sched, lo=args.lo, hi=args.hi, step=args.step)
+    plant_at = None
+    if args.against == "plant":
+        from sub_sim.linearize import linearize   # noqa: PLC0415
+        from sub_sim.plant import NonlinearPlant   # noqa: PLC0415
+        from .ltr import augment   # noqa: PLC0415
+        plant = NonlinearPlant()
+        plant_at = lambda s: augment(linearize(plant, s))   # noqa: E731
+    rows = grid_table(sched, lo=args.lo, hi=args.hi, step=args.step, plant_at=plant_at)
     if args.json:
         json.dump(_sanitize(rows), sys.stdout, default=_json_default, indent=1)
         sys.stdout.write("\n")
     else:
-        _print_grid(rows, sys.stdout, f"Schedule {sched.speeds_kt} kt every {args.step} kt")
+        on = "the nonlinear plant linearized at each speed" if plant_at else "the scheduled model"
+        _print_grid(rows, sys.stdout, f"Schedule {sched.speeds_kt} kt on {on}, every {args.step} kt")
     return 0
 
 
@@ -234,18 +242,26 @@ def _cmd_verify(args):
     from .records import default_schedule_path   # noqa: PLC0415
     src = args.records or [default_schedule_path()]
     sched = GainSchedule.from_records(src[0] if len(src) == 1 and src[0].endswith("schedule.yaml") else src)
-    rows = nonlinear_table(sched, args.speeds)
+    rows = nonlinear_table(sched, args.speeds, ramps=not args.no_ramps)
     if args.json:
         json.dump(_sanitize(rows), sys.stdout, default=_json_default, indent=1)
         sys.stdout.write("\n")
         return 0
-    print(f"Nonlinear plant, 10 deg / 30 ft steps, thesis error limits, 12 deg/s rate limit; schedule "
-          f"{sched.speeds_kt} kt")
-    print("  speed  t_end  heading settle  depth settle  max stern  max rudder  z overshoot  psi err end  z err end")
+    print(f"Nonlinear plant, thesis error limits, 0.1 rad/s lag, 12 deg/s rate limit, +-40 deg travel; "
+          f"schedule {sched.speeds_kt} kt")
+    print("Simultaneous 10 deg / 30 ft steps (settle = reach and stay within 10 %):")
+    print("  speed  t_end  psi settle  z settle  max stern  max rudder  z overshoot  psi err end  z err end")
     for r in rows:
-        print(f"  {r['speed_kt']:5.1f}  {r['t_end_s']:5.0f}  {r['heading_settle_s']:12.1f} s  {r['depth_settle_s']:10.1f} s"
-              f"  {r['max_sternplane_deg']:7.1f} deg {r['max_rudder_deg']:7.1f} deg  {r['depth_overshoot_ft']:8.2f} ft"
+        print(f"  {r['speed_kt']:5.1f}  {r['t_end_s']:5.0f}  {r['heading_settle_s']:8.1f} s  {r['depth_settle_s']:6.1f} s"
+              f"  {r['max_sternplane_deg']:5.1f} deg  {r['max_rudder_deg']:6.1f} deg  {r['depth_overshoot_ft']:8.2f} ft"
               f"  {r['heading_error_pct_end']:8.2f} %  {r['depth_error_pct_end']:7.2f} %")
+    if not args.no_ramps:
+        print("30 deg turn and 50 ft dive, each ramped over 100 s:")
+        print("  speed  turn: max depth excursion  psi err end   dive: max heading dev  z overshoot  z err end")
+        for r in rows:
+            print(f"  {r['speed_kt']:5.1f}  {r['turn_max_depth_excursion_ft']:20.2f} ft  {r['turn_heading_error_pct_end']:9.2f} %"
+                  f"  {r['dive_max_heading_deviation_deg']:18.3f} deg  {r['dive_depth_overshoot_ft']:8.2f} ft"
+                  f"  {r['dive_depth_error_pct_end']:7.2f} %")
     return 0
 
 
@@ -274,11 +290,14 @@ def _parser():
     g.add_argument("--lo", type=float, default=5.0)
     g.add_argument("--hi", type=float, default=30.0)
     g.add_argument("--step", type=float, default=0.5)
+    g.add_argument("--against", choices=("scheduled", "plant"), default="scheduled",
+                   help="close the loop on the scheduled model or on the plant's linearization at each speed")
     g.add_argument("--json", action="store_true")
     g.set_defaults(func=_cmd_grid)
     v = sub.add_parser("verify", help="thesis step on the nonlinear plant at several speeds")
     v.add_argument("--records", nargs="+", help="record files or one schedule file (default: default schedule)")
     v.add_argument("--speeds", nargs="+", type=float, default=[5, 7, 7.5, 10, 12.5, 15, 17.5, 20, 25, 30])
+    v.add_argument("--no-ramps", action="store_true", help="steps only")
     v.add_argument("--json", action="store_true")
     v.set_defaults(func=_cmd_verify)
     return p

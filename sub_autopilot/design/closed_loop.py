@@ -19,7 +19,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
-__all__ = ["StepResult", "settling_time", "continuous_step", "discrete_step", "nonlinear_step", "step_metrics"]
+__all__ = ["StepResult", "settling_time", "continuous_step", "discrete_step", "nonlinear_step", "ramp", "step_metrics"]
 
 
 @dataclass
@@ -182,6 +182,15 @@ def step_metrics(res: StepResult) -> dict:
     }
 
 
+def ramp(total, duration_s):
+    """Reference offset ``t -> total * min(t / duration_s, 1)`` (the thesis's ramps: 30 deg or 50 ft over 100 s)."""
+    total = float(total)
+    duration_s = float(duration_s)
+    if not (duration_s > 0.0 and np.isfinite(duration_s)):
+        raise ValueError(f"ramp duration must be positive, got {duration_s!r} s")
+    return lambda t: total * min(max(t, 0.0) / duration_s, 1.0)
+
+
 def nonlinear_step(plant, schedule, speed_kt, psi_step_rad=np.radians(10.0), z_step_ft=30.0, t_end=300.0,
                    period_s=0.1, substeps=2, actuator=None, limits="thesis", schedule_on="measured") -> StepResult:
     """The discrete scheduled compensator on a (nonlinear) plant, for design verification.
@@ -193,8 +202,10 @@ def nonlinear_step(plant, schedule, speed_kt, psi_step_rad=np.radians(10.0), z_s
     schedule : GainSchedule
     speed_kt : float
         Trim speed, kt.
-    psi_step_rad, z_step_ft : float
-        Heading and depth orders relative to the trim (the thesis: 10 deg, 30 ft).
+    psi_step_rad, z_step_ft : float or callable
+        Heading (rad) and depth (ft) orders relative to the trim (the thesis: 10 deg, 30 ft), or
+        functions of time ``t -> offset`` (e.g. :func:`ramp`).  The result's ``psi_step_rad`` /
+        ``z_step_ft`` are the final values.
     t_end, period_s : float
         Duration and controller period, s.
     substeps : int
@@ -225,15 +236,16 @@ def nonlinear_step(plant, schedule, speed_kt, psi_step_rad=np.radians(10.0), z_s
     mbc = DiscreteMBC(schedule, period_s=period_s)
     mbc.reset()
     lim = error_limits(speed_kt) if isinstance(limits, str) else limits
-    psi_ref = x[8] + psi_step_rad
-    z_ref = x[9] + z_step_ft
+    psi_fn = psi_step_rad if callable(psi_step_rad) else (lambda _t, v=float(psi_step_rad): v)
+    z_fn = z_step_ft if callable(z_step_ft) else (lambda _t, v=float(z_step_ft): v)
     h = period_s / substeps
     ts, ys, ds, us = [0.0], [(0.0, 0.0)], [(0.0, 0.0)], []
     steps = int(round(t_end / period_s))
     actual = act.actual
     u = np.zeros(2)
     for k in range(steps):
-        e = np.array([wrap_angle(psi_ref - x[8]), z_ref - x[9]])
+        tk = k * period_s
+        e = np.array([wrap_angle(tr.x[8] + psi_fn(tk) - x[8]), tr.x[9] + z_fn(tk) - x[9]])
         e = _clip(e, lim)
         s = fps_to_kt(x[0]) if schedule_on == "measured" else speed_kt
         dev = actual - trim_d
@@ -251,5 +263,5 @@ def nonlinear_step(plant, schedule, speed_kt, psi_step_rad=np.radians(10.0), z_s
     ys = np.array(ys)
     ds = np.array(ds)
     return StepResult(t=np.array(ts), psi_rad=ys[:, 0], z_ft=ys[:, 1], sternplane_rad=ds[:, 0],
-                      rudder_rad=ds[:, 1], command_rad=np.array(us), psi_step_rad=float(psi_step_rad),
-                      z_step_ft=float(z_step_ft))
+                      rudder_rad=ds[:, 1], command_rad=np.array(us), psi_step_rad=float(psi_fn(t_end)),
+                      z_step_ft=float(z_fn(t_end)))

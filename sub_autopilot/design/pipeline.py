@@ -185,16 +185,10 @@ def _loop_margins(Ap, Bp, Cp, A, B, C, G, H) -> dict:
     loop = ct.series(K, P)
     cl_sys = ct.feedback(loop, np.eye(2))
     poles = np.linalg.eigvals(cl_sys.A)
-    rd = an.return_difference_sv(loop)[:, -1]
-    ird = an.inverse_return_difference_sv(loop)[:, -1]
-    alpha = float(np.min(rd))
-    beta = float(np.min(ird))
-    add = an.additive_margins(alpha)
-    mul = an.multiplicative_margins(beta)
-    return {"stable": bool(np.max(poles.real) < 0.0), "max_real_pole": float(np.max(poles.real)),
-            "additive_gm_db": add["gm_db"], "additive_pm_deg": add["pm_deg"],
-            "multiplicative_gm_db": mul["gm_db"], "multiplicative_pm_deg": mul["pm_deg"],
-            "alpha": alpha, "beta": beta, "loop_crossover_rad_s": an.crossovers(loop)}
+    out = {"stable": bool(np.max(poles.real) < 0.0), "max_real_pole": float(np.max(poles.real))}
+    out.update(an.loop_margins(loop))
+    out["loop_crossover_rad_s"] = an.crossovers(loop)
+    return out
 
 
 def grid_table(schedule: GainSchedule, lo=5.0, hi=30.0, step=0.5, plant_at=None) -> list:
@@ -241,13 +235,21 @@ def discrete_vs_continuous(schedule: GainSchedule, speed_kt: float, period_s=0.1
             "continuous": cl.step_metrics(c), "discrete": cl.step_metrics(d)}
 
 
-def nonlinear_table(schedule, speeds_kt, plant=None, t_end=None) -> list:
-    """Thesis step (10 deg / 30 ft, error limits by speed) on the nonlinear plant at each speed.
+def nonlinear_table(schedule, speeds_kt, plant=None, t_end=None, ramps=True) -> list:
+    """The thesis's test manoeuvres on the nonlinear plant at each speed (sections 4.7, 5.2, 5.5.1).
 
+    Simultaneous 10 deg / 30 ft steps, and (``ramps``) a 30 deg turn and a 50 ft dive each
+    ramped over 100 s, with the error limits of :func:`sub_autopilot.schedule.error_limits`.
     Uses :func:`sub_autopilot.design.closed_loop.nonlinear_step` with the default actuator
     (0.1 rad/s lag, 12 deg/s, +-40 deg).  ``t_end`` defaults to 600 s below 10 kt, 300 s above.
-    Rows: ``speed_kt`` and the keys of :func:`~sub_autopilot.design.closed_loop.step_metrics`, plus
-    ``depth_overshoot_ft`` and ``heading_overshoot_deg``.
+
+    Returns
+    -------
+    list of dict
+        ``speed_kt``, ``t_end_s``, the keys of :func:`~sub_autopilot.design.closed_loop.step_metrics`
+        for the step, ``depth_overshoot_ft``, ``heading_overshoot_deg``; with ramps also
+        ``turn_max_depth_excursion_ft``, ``turn_heading_error_pct_end``,
+        ``dive_max_heading_deviation_deg``, ``dive_depth_overshoot_ft``, ``dive_depth_error_pct_end``.
     """
     if plant is None:
         from sub_sim.plant import NonlinearPlant   # noqa: PLC0415
@@ -260,6 +262,17 @@ def nonlinear_table(schedule, speeds_kt, plant=None, t_end=None) -> list:
         row.update(cl.step_metrics(r))
         row["depth_overshoot_ft"] = float(max(0.0, np.max(r.z_ft) - r.z_step_ft))
         row["heading_overshoot_deg"] = float(max(0.0, np.degrees(np.max(r.psi_rad) - r.psi_step_rad)))
+        if ramps:
+            turn = cl.nonlinear_step(plant, schedule, float(s), psi_step_rad=cl.ramp(np.radians(30.0), 100.0),
+                                     z_step_ft=0.0, t_end=te)
+            row["turn_max_depth_excursion_ft"] = float(np.max(np.abs(turn.z_ft)))
+            row["turn_heading_error_pct_end"] = float(100.0 * abs(turn.psi_rad[-1] - turn.psi_step_rad)
+                                                      / turn.psi_step_rad)
+            dive = cl.nonlinear_step(plant, schedule, float(s), psi_step_rad=0.0, z_step_ft=cl.ramp(50.0, 100.0),
+                                     t_end=te)
+            row["dive_max_heading_deviation_deg"] = float(np.degrees(np.max(np.abs(dive.psi_rad))))
+            row["dive_depth_overshoot_ft"] = float(max(0.0, np.max(dive.z_ft) - 50.0))
+            row["dive_depth_error_pct_end"] = float(100.0 * abs(dive.z_ft[-1] - 50.0) / 50.0)
         rows.append(row)
     return rows
 

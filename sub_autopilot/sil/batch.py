@@ -158,6 +158,7 @@ def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, sc
     oi = ii = 0
     last_order_msg = {"heading": None, "depth": None}
     accepted_events = []
+    rejections = []                        # (t, reason) of every rejected order
     y_delivered = None                    # last measurement delivered to the controller
     d_delivered = ls.delta.copy()          # last actual deflections delivered to the controller
     u_delivered = ls.command.copy()        # last command delivered to the actuator
@@ -183,7 +184,9 @@ def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, sc
                     ls.autopilot = new_autopilot()
                     for o in (last_order_msg["heading"], last_order_msg["depth"]):
                         if o is not None:
-                            ls.autopilot.submit(o, t)
+                            res = ls.autopilot.submit(o, t)
+                            if not res.accepted:
+                                rejections.append((t, res.reason))
                 else:
                     jammed = [(i, a) for i, a in enumerate(ls.actuator._jam) if a is not None]
                     ls.actuator = new_actuator(ls.actuator.actual)
@@ -209,6 +212,8 @@ def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, sc
                 res = ls.autopilot.submit(o, t)
                 if res.accepted:
                     accepted_events.append(_order_event(o))
+                else:
+                    rejections.append((t, res.reason))
         # (1) sense, with measurement faults.
         y = ls.sense()
         y_seen, d_seen, u_fault = y, ls.delta, None
@@ -296,6 +301,7 @@ def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, sc
         "period_s": Ts, "substeps": substeps, "estimator_input": estimator_input,
         "source": "sub_autopilot.sil.batch", "wall_s": wall, "x_real_time": sc.duration_s / wall if wall else math.inf,
         "actuator_rejected": ls.actuator.status.rejected_count,
+        "order_rejections": rejections,
     }
     if record_status:
         meta["mode"] = modes

@@ -390,6 +390,12 @@ def summary_markdown(res):
     others = [c for c in res.cells if c.scenario not in SCENARIOS]
     for c in others:
         lines += ["", f"**{c.scenario}** ({c.duration_s:g} s): {_cell_text(c)}"]
+    warns = [(c, r) for c in res.cells for r in c.results if r.status == "warn"]
+    if warns:
+        lines += ["", "## Warnings (criteria of severity warn; the verdict is unchanged)", ""]
+        for c, r in warns:
+            lines.append(f"- {c.scenario} {c.speed_kt:g} kt: {r.id}={_num(r.value)} "
+                         f"(limit {r.limit}; {r.source})")
     bad = [c for c in res.cells if c.verdict != "PASS"]
     if bad:
         lines += ["", "## Failures", ""]
@@ -441,7 +447,7 @@ def grid_plot(res, path):
     for ax in axes[-1]:
         ax.set_xlabel("time (s)", fontsize=7)
     fig.suptitle(f"Scenario matrix ({res.variant}, backend {res.backend})", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.3 / max(len(speeds), 1)))
     fig.savefig(path, dpi=80)
     plt.close(fig)
     return Path(path)
@@ -463,7 +469,7 @@ def write_outputs(res, out_dir):
             "Thesis: Milliken 1984, nonlinear simulations (sections 4.7.4-4.7.5, 5.2.2-5.2.3, "
             "5.5.1).  Ours: the matrix cell of the same scenario and speed (scheduled gains; "
             "above 20 kt the 20 kt design, as in the thesis).  Note the thesis's 5.2.2 runs use "
-            "the 20 kt gains at 15 kt ('thesis gains' column).", ""]
+            "the 20 kt gains at 15 kt ('thesis gains' column).", "", ""]
     paths["side_by_side"].write_text("\n".join(head) + side_by_side_markdown(rows), encoding="utf-8")
     paths["json"].write_text(json.dumps(to_jsonable(
         {"backend": res.backend, "variant": res.variant, "criteria": res.criteria_path,

@@ -132,3 +132,74 @@ def test_real_rosbag2_file_says_which_topics_are_missing(name):
     assert ei.value.missing == ["/sub/state (or /sub/measurement)", "/sub/surfaces/actual",
                                 "/sub/orders/heading or /sub/orders/depth"]
     assert "/parameter_events" in ei.value.present
+
+
+def _cdr_encoders(types):
+    from mcap_ros2._dynamic import serialize_dynamic
+    from analysis_bagfactory import schema_text
+    return {t: serialize_dynamic(t, schema_text(t))[t] for t in types}
+
+
+def test_reads_the_project_recorders_bags_complete_and_killed(tmp_path):
+    """Bags written by sub_autopilot.bagio.BagWriter (zstd chunks, rosbag2 metadata), closed and
+    as a SIGKILL leaves them (file copied while the writer is still open)."""
+    import shutil
+    from analysis_bagfactory import _STANDARD, MSG_DIR, first_order_run
+    from sub_autopilot.bagio import BagWriter, MessageDefinitions
+    from sub_sim.units import wrap_angle
+    extra = dict(_STANDARD)
+    extra.update({f"sub_interfaces/msg/{p.stem}": p.read_text() for p in MSG_DIR.glob("*.msg")})
+    defs = MessageDefinitions(prefixes=[], extra=extra)
+    types = {"/sub/state": "sub_interfaces/msg/VehicleState",
+             "/sub/surfaces/actual": "sub_interfaces/msg/SurfaceDeflections",
+             "/sub/orders/heading": "sub_interfaces/msg/HeadingOrder",
+             "/sub/orders/depth": "sub_interfaces/msg/DepthOrder"}
+    enc = _cdr_encoders(set(types.values()))
+    t, psi, z, sp, s, orders = first_order_run(tau_h=30.0, tau_z=40.0, t_end=200.0)
+    path = tmp_path / "recorded.mcap"
+    w = BagWriter(path, defs, chunk_size=16 * 1024, min_free_bytes=0)
+    for topic, typ in types.items():
+        w.add_topic(topic, typ)
+    w.add_run_metadata("step", 20.0, {"controller": {"period_s": 0.1}})
+
+    def hdr(ti):
+        sec = int(ti)
+        return {"stamp": {"sec": sec, "nanosec": int(round((ti - sec) * 1e9))}, "frame_id": "map_ned"}
+    for o in orders:
+        msg = {"header": hdr(o["t"]), o["kind"]: o["value"], "ramp": False, "rate": 0.0}
+        w.write(f"/sub/orders/{o['kind']}", enc[types[f"/sub/orders/{o['kind']}"]](msg), 1)
+    killed = tmp_path / "killed.mcap"
+    for i, ti in enumerate(t):
+        d = {"header": hdr(ti), "sternplane": s[i, 0], "fairwater": s[i, 1], "rudder": s[i, 2]}
+        st = {"header": hdr(ti), "u": sp[i], "v": 0.0, "w": 0.0, "p": 0.0, "q": 0.0, "r": 0.0,
+              "roll": 0.0, "pitch": 0.0, "heading": float(wrap_angle(psi[i])), "depth": z[i],
+              "north": 0.0, "east": 0.0, "heading_unwrapped": psi[i], "surfaces": d}
+        ns = int(ti * 1e9) + 2
+        w.write("/sub/state", enc[types["/sub/state"]](st), ns)
+        w.write("/sub/surfaces/actual", enc[types["/sub/surfaces/actual"]](d), ns)
+        if i == t.size // 2:
+            w.flush()
+            shutil.copy(path, killed)      # what the disk holds if the recorder dies now
+    w.close()
+    run = read_bag(path)
+    assert run.meta["truncated"] is False and run.meta["scenario"] == "step"
+    assert run.meta["parameters"] == {"controller": {"period_s": 0.1}}
+    assert np.allclose(run.heading, psi) and run.t[-1] == pytest.approx(200.0)
+    assert run_metrics(run)["heading_settle_s"] == pytest.approx(30 * math.log(10), abs=0.02)
+    cut = read_bag(killed)
+    assert cut.meta["truncated"] is True
+    assert cut.t[-1] == pytest.approx(100.0, abs=0.11), cut.t[-1]
+    assert cut.meta["speed_kt"] == 20.0, "the run metadata was written before the cut"
+
+
+def test_rosbag2_bag_directory_with_split_files_is_read_as_one_run(bag, tmp_path):
+    # `ros2 bag record` writes a directory; a split bag has several .mcap files.
+    p, (t, psi, z, sp, s, orders) = bag
+    d = tmp_path / "rosbag2_2026_12_13-09_00_00"
+    d.mkdir()
+    half = t.size // 2
+    write_bag(d / "part_0.mcap", t[:half], psi[:half], z[:half], sp[:half], s[:half], orders, meta=META)
+    write_bag(d / "part_1.mcap", t[half:], psi[half:], z[half:], sp[half:], s[half:], [])
+    run = read_bag(d)
+    assert np.allclose(run.t, t) and np.allclose(run.depth, z)
+    assert run.meta["scenario"] == "step" and len(run.orders) == 2

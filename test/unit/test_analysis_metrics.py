@@ -178,8 +178,24 @@ def test_criteria_fail_a_step_that_settles_too_slowly():
     res = {(r.id, r.kind): r for r in C.check(run_metrics(make_run(t, psi, z, orders)))}
     assert res[("heading_settle", "heading")].status == "fail"
     assert res[("heading_settle", "heading")].value == pytest.approx(100 * math.log(10), abs=0.05)
-    assert res[("heading_error_at_spec_time", "heading")].status == "fail"
+    # 3 % at the spec time is the stricter reading of 4.7.4: a warning, not a failure.
+    assert res[("heading_error_at_spec_time", "heading")].status == "warn"
     assert res[("depth_settle", "depth")].status == "pass"
+    from sub_autopilot.analysis.report import verdict
+    assert verdict(list(res.values())) == "FAIL"
+
+
+def test_a_warning_alone_does_not_fail_the_verdict():
+    # 20 kt, tau 70 s: settles at 161 s <= 200 s, but 5.8 % error at 200 s (> 3 %: warning);
+    # 1.4 % at 500 s (end) <= 3 %.
+    from sub_autopilot.analysis.report import verdict
+    t = np.arange(0, 500 + DT / 2, DT)
+    psi, z, orders = steps(t, 70.0, 20.0)
+    res = C.check(run_metrics(make_run(t, psi, z, orders)))
+    st = {(r.id, r.kind): r.status for r in res}
+    assert st[("heading_error_at_spec_time", "heading")] == "warn"
+    assert st[("heading_error_end", "heading")] == "pass" and st[("heading_settle", "heading")] == "pass"
+    assert verdict(res) == "PASS"
 
 
 def test_not_settled_is_a_failure_not_a_skip():

@@ -1,0 +1,21 @@
+# actuator_node (sub_autopilot/actuator_node.py): lag, rate and travel limits of the surfaces.
+actuator:
+  ros__parameters:
+    time_mode: lockstep
+    use_sim_time: true
+    period_s: 0.1
+    # The design's 0.1 rad/s lag, the 12 deg/s rate limit, travel +-40 / +-20 / +-40 deg
+    # (sternplane, fairwater, rudder); servo: add the Table 4.1 second-order servos.
+    lag_rad_s: 0.1
+    rate_limit_rad_s: 0.20943951023931956
+    travel_rad: [0.6981317007977318, 0.3490658503988659, 0.6981317007977318]
+    servo: false
+    frame_id: base_link_fsd
+    # Lockstep start: wait for this many /sub/surfaces/actual subscribers (plant and controller
+    # [+ recorder]) before publishing the initial deflection.
+    lockstep_wait_subscribers: 2
+    # Re-send the last deflection after this much wall time without a command, s.
+    lockstep_resend_s: 1.0
+    # > 0: after this much wall time without a command, advance with the last command held
+    # (a dead controller; fault scenarios).  0: wait for the controller.
+    lockstep_command_timeout_s: 0.0

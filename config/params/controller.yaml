@@ -1,0 +1,27 @@
+# controller_node (sub_autopilot/controller_node.py): the gain-scheduled discrete MBC autopilot.
+controller:
+  ros__parameters:
+    time_mode: lockstep
+    use_sim_time: true
+    # Controller period Ts, s.
+    period_s: 0.1
+    # Design records of the gain schedule ([""]: config/designs/default_schedule.yaml).
+    schedule_files: [""]
+    # The thesis's error limits: 10 deg / 10 ft at and above 15 kt, 5 deg / 4 ft below.
+    error_limit_speed_kt: 15.0
+    error_limit_heading_high_rad: 0.17453292519943295
+    error_limit_depth_high_m: 3.048
+    error_limit_heading_low_rad: 0.08726646259971647
+    error_limit_depth_low_m: 1.2192
+    # Stale-measurement timeout, s; safe state in safe_hold: neutral (trim) or hold.
+    measurement_timeout_s: 2.0
+    safe_state: neutral
+    # actual: the estimator's lag states are the measured deflections (anti-windup);
+    # commanded: the naive variant (comparison only).
+    estimator_input: actual
+    # Depth envelope of accepted orders, m.
+    min_depth_m: 0.0
+    max_depth_m: 304.8
+    frame_id: base_link_fsd
+    # Lockstep start: wait for this many /sub/surfaces/command subscribers (actuator [+ recorder]).
+    lockstep_wait_subscribers: 1

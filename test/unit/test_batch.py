@@ -1,0 +1,243 @@
+"""Batch runner and lockstep semantics: thesis responses, wind-up, faults injected in-process."""
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sub_autopilot.actuator import ActuatorModel
+from sub_autopilot.autopilot import Autopilot
+from sub_autopilot.schedule import GainSchedule
+from sub_autopilot.sil import batch
+from sub_autopilot.sil.lockstep import LockstepStep, integrate_period, sense
+from sub_autopilot.sil.scenarios import ScenarioError, load_scenario
+from sub_sim.integrate import rk4_step
+from sub_sim.plant import LinearPlant
+from sub_sim.thesis_models import thesis_model
+
+REPO = Path(__file__).resolve().parents[2]
+FT = 0.3048
+DEG = math.pi / 180.0
+
+
+@pytest.fixture(scope="module")
+def schedule():
+    return GainSchedule.from_records(REPO / "config" / "designs" / "default_schedule.yaml")
+
+
+def settle(t, y, target, size):
+    """Time to reach and stay within 10 % of the change (Table 3.2's definition)."""
+    out = np.nonzero(np.abs(y - target) > 0.1 * abs(size))[0]
+    return 0.0 if out.size == 0 else (math.inf if out[-1] + 1 >= len(t) else float(t[out[-1] + 1]))
+
+
+def deg(run):
+    return np.degrees(run.heading)
+
+
+def ft(run):
+    return run.depth / FT
+
+
+def test_integrate_period_is_rk4_with_the_linearly_interpolated_deflection():
+    p = LinearPlant(thesis_model(20.0))
+    x = p.trim(20.0).x
+    d0, d1 = np.array([0.1, 0.0, -0.05]), np.array([0.13, 0.02, -0.01])
+    for n in (1, 4):
+        a = integrate_period(p, 3.0, x, d0, d1, 0.1, n)
+        b = x.copy()
+        for j in range(n):
+            b = rk4_step(lambda tt, xx, _u: p.derivatives(tt, xx, d0 + (tt - 3.0) / 0.1 * (d1 - d0)),
+                         3.0 + j * 0.1 / n, b, None, 0.1 / n)
+        assert np.abs(a - b).max() < 1e-14, f"{n} substeps differ by {np.abs(a - b).max()}"
+
+
+def test_batch_follows_the_documented_step_sequence_exactly(schedule):
+    # The batch run equals a hand-written loop of: sense, autopilot.step, actuator.step, integrate.
+    sc = dataclasses.replace(load_scenario("step"), duration_s=20.0)
+    r = batch.run(sc, plant="linear", schedule=schedule)
+    p = LinearPlant(thesis_model(20.0))
+    tr = p.trim(20.0)
+    x = tr.x.copy()
+    x[8], x[9] = sc.initial_heading_rad, sc.initial_depth_ft
+    ap = Autopilot(schedule, mbc=batch.compensator_prototype(schedule, 0.1).__class__(schedule, 0.1))
+    for o in sc.orders:
+        ap.submit(o, 0.0)
+    act = ActuatorModel(initial_rad=tr.delta)
+    delta = act.actual
+    for k in range(200):
+        y = sense(p, x, k * 0.1)
+        u, _ = ap.step(k * 0.1, y, delta)
+        assert np.array_equal(u, r.commands[k]), f"command differs at k={k}"
+        d_next = act.step(u, 0.1)
+        x = integrate_period(p, k * 0.1, x, delta, d_next, 0.1)
+        delta = d_next
+        assert np.array_equal(delta, r.surfaces[k + 1]) and x[9] * FT == r.depth[k + 1], f"state differs at {k + 1}"
+
+
+def test_two_runs_are_identical(schedule):
+    a = batch.run("nan_measurement", plant="linear", schedule=schedule)
+    b = batch.run("nan_measurement", plant="linear", schedule=schedule)
+    for f in ("heading", "depth", "surfaces", "commands"):
+        assert np.array_equal(getattr(a, f), getattr(b, f)), f
+
+
+def test_20kt_linear_step_reproduces_section_4_7_4(schedule):
+    # Thesis 4.7.4 (linear model, 20 kt): heading within 10 % at 28 s, depth at 54 s; largest
+    # sternplane 16.2 deg near 2 s, rudder 4.5 deg near 7 s; errors at 200 s 0.8 % and 1.0 %.
+    # Here with the 12 deg/s rate limit active (the thesis did not model it): the sternplane's
+    # first second is rate-limited, so the compensator holds its command longer and the peak
+    # is higher (18.2 deg; 17.5 deg with the rate limit off).  Tolerances 15 %.
+    r = batch.run("step", plant="linear", schedule=schedule)
+    hs, zs = settle(r.t, deg(r), 10.0, 10.0), settle(r.t, ft(r), 130.0, 30.0)
+    stern, rud = np.degrees(np.abs(r.surfaces[:, 0])), np.degrees(np.abs(r.surfaces[:, 2]))
+    seen = dict(heading_settle=hs, depth_settle=zs, stern=stern.max(), t_stern=r.t[stern.argmax()],
+                rudder=rud.max(), t_rudder=r.t[rud.argmax()])
+    assert hs == pytest.approx(28.0, rel=0.15) and zs == pytest.approx(54.0, rel=0.15), seen
+    assert stern.max() == pytest.approx(16.2, rel=0.15) and 1.0 <= seen["t_stern"] <= 3.0, seen
+    assert rud.max() == pytest.approx(4.5, rel=0.15) and 5.0 <= seen["t_rudder"] <= 9.0, seen
+    k200 = int(round(200 / 0.1))
+    assert abs(deg(r)[k200] - 10.0) / 10.0 < 0.03 and abs(ft(r)[k200] - 130.0) / 30.0 < 0.03, \
+        (deg(r)[k200], ft(r)[k200])
+
+
+def test_rate_limit_off_gives_the_unlimited_linear_peak(schedule):
+    r = batch.run(dataclasses.replace(load_scenario("step"), duration_s=10.0), plant="linear", schedule=schedule,
+                  actuator_options={"rate_limit_rad_s": math.inf})
+    peak = np.degrees(np.abs(r.surfaces[:, 0])).max()
+    assert peak == pytest.approx(16.2, rel=0.10), f"{peak:.2f} deg"
+
+
+def test_20kt_nonlinear_step_meets_the_specification(schedule):
+    # Issue 4 / thesis Figure 4.13 (nonlinear, 20 kt): 71 s and 78 s to stay within 10 %;
+    # Table 3.2: 200 s; both errors under 3 % at 300 s; deflections within 25 % of 4.5 / 16.2 deg.
+    r = batch.run("step", plant="nonlinear", schedule=schedule)
+    hs, zs = settle(r.t, deg(r), 10.0, 10.0), settle(r.t, ft(r), 130.0, 30.0)
+    e_h, e_z = abs(deg(r)[-1] - 10.0) / 10.0 * 100, abs(ft(r)[-1] - 130.0) / 30.0 * 100
+    stern, rud = np.degrees(np.abs(r.surfaces[:, 0])).max(), np.degrees(np.abs(r.surfaces[:, 2])).max()
+    seen = dict(hs=hs, zs=zs, e_h=e_h, e_z=e_z, stern=stern, rud=rud)
+    assert hs < 200 and zs < 200 and e_h < 3 and e_z < 3, seen
+    assert stern == pytest.approx(16.2, rel=0.25) and rud == pytest.approx(4.5, rel=0.25), seen
+
+
+def test_nonlinear_turn_and_dive_keep_the_other_axis(schedule):
+    # Issue 4: the 30 deg ramp keeps depth within 15 ft (thesis 3.3 ft); the 50 ft ramp keeps
+    # heading within 3 deg (thesis: practically none).
+    turn = batch.run("turn", schedule=schedule)
+    dive = batch.run("dive", schedule=schedule)
+    dz = np.abs(ft(turn) - 100.0).max()
+    dpsi = np.abs(deg(dive)).max()
+    assert dz < 15.0 and dpsi < 3.0, (dz, dpsi)
+    assert abs(deg(turn)[-1] - 30.0) < 0.9 and abs(ft(dive)[-1] - 150.0) < 1.5, (deg(turn)[-1], ft(dive)[-1])
+
+
+def test_heading_order_across_north_turns_20_deg_to_starboard(schedule):
+    r = batch.run("wrap_turn", plant="linear", schedule=schedule)
+    h = deg(r)                       # unwrapped; starts at 350
+    assert h.min() > 350.0 - 1.0, f"turned to port: min {h.min():.2f} deg"
+    assert h[-1] == pytest.approx(370.0, abs=0.5), f"ended at {h[-1]:.2f} deg (370 = 10 deg)"
+    assert np.all(np.diff(r.heading_reference) >= -1e-12), "reference ramps to starboard only"
+
+
+def test_large_order_no_windup_with_actual_deflections_versus_naive(schedule):
+    # Issue 6: 90 deg / 300 ft simultaneous steps with the rate and travel limits.  The
+    # estimator fed the actual deflections completes without overshoot or reversal; the naive
+    # variant (estimator lag states driven by the commands) winds up.
+    good = batch.run("large_order", plant="nonlinear", schedule=schedule, estimator_input="actual")
+    naive = batch.run("large_order", plant="nonlinear", schedule=schedule, estimator_input="commanded")
+    figs = {}
+    for name, r in (("actual", good), ("naive", naive)):
+        h, z = deg(r), ft(r)
+        figs[name] = dict(psi_over=h.max() - 90.0, z_over=z.max() - 400.0, z_rev=100.0 - z.min(),
+                          psi_settle=settle(r.t, h, 90.0, 90.0), z_settle=settle(r.t, z, 400.0, 300.0),
+                          dev_z=np.abs(z - 400.0)[-1000:].max())
+    g, n = figs["actual"], figs["naive"]
+    assert g["psi_over"] < 1.0 and g["z_over"] < 5.0 and g["z_rev"] < 2.0, figs
+    assert g["z_settle"] < 600.0 and g["psi_settle"] < 600.0, figs
+    worse = (n["z_over"] - g["z_over"]) + (n["z_rev"] - g["z_rev"]) + (n["psi_over"] - g["psi_over"])
+    assert worse > 10.0 or n["z_settle"] > 1.3 * g["z_settle"], f"naive not worse: {figs}"
+
+
+def test_stale_measurement_goes_safe_after_2_s_and_comes_back(schedule):
+    r = batch.run("stale_measurement", plant="linear", schedule=schedule)
+    modes = np.array(r.meta["mode"])
+    safe_t = r.t[modes == "safe_hold"]
+    assert safe_t.size and safe_t[0] == pytest.approx(52.0, abs=0.11) and safe_t[-1] < 60.0 + 1e-9, safe_t[[0, -1]]
+    assert np.all(modes[r.t >= 60.0] == "tracking")
+    base = batch.run(dataclasses.replace(load_scenario("stale_measurement"), faults=()), plant="linear",
+                     schedule=schedule)
+    dz = np.abs(ft(r) - ft(base)).max()
+    assert dz < 25.0, f"depth deviated {dz:.1f} ft from the fault-free run"
+    assert abs(ft(r)[-1] - 150.0) < 1.0
+
+
+def test_neutral_safe_state_beats_hold_last_during_a_dive(schedule):
+    neutral = batch.run("stale_measurement", plant="nonlinear", schedule=schedule)
+    hold = batch.run("stale_measurement", plant="nonlinear", schedule=schedule,
+                     autopilot_options={"safe_state": "hold"})
+    base = batch.run(dataclasses.replace(load_scenario("stale_measurement"), faults=()), plant="nonlinear",
+                     schedule=schedule)
+    dn, dh = np.abs(ft(neutral) - ft(base)).max(), np.abs(ft(hold) - ft(base)).max()
+    assert dn < dh, f"neutral deviates {dn:.1f} ft, hold-last {dh:.1f} ft"
+
+
+def test_nan_orders_are_rejected_and_the_references_stay(schedule):
+    r = batch.run("nan_order", plant="linear", schedule=schedule)
+    assert np.allclose(r.heading_reference[r.t >= 1.0], 10 * DEG) and np.allclose(r.depth_reference / FT, 130.0)
+    assert len(r.orders) == 2, [o.kind for o in r.orders]
+    reasons = [why for _, why in r.meta["order_rejections"]]
+    assert [t for t, _ in r.meta["order_rejections"]] == [100.0, 110.0, 120.0, 130.0, 140.0], reasons
+    for words, why in zip(("nan", "inf", "outside the operating envelope", "rate must be > 0", "frame_id"), reasons):
+        assert words in why, (words, why)
+
+
+def test_nan_command_never_reaches_the_surfaces(schedule):
+    r = batch.run("nan_command", plant="linear", schedule=schedule)
+    assert np.all(np.isfinite(r.surfaces)) and np.all(np.isfinite(r.heading))
+    assert r.meta["actuator_rejected"] == 3 * 30, r.meta["actuator_rejected"]
+    k0, k1 = int(20 / 0.1), int(23 / 0.1)
+    assert np.all(r.surfaces[k0 + 1:k1 + 1] == r.surfaces[k0]), "surfaces hold while NaN arrives"
+
+
+def test_jammed_sternplane_is_reported_and_heading_control_carries_on(schedule):
+    r = batch.run("jammed_sternplane", plant="nonlinear", schedule=schedule)
+    k = int(20 / 0.1)
+    assert np.all(r.surfaces[k + 1:, 0] == pytest.approx(10 * DEG)), "stuck from the period after the jam"
+    log = [f for t, fs in r.meta["fault_log"] for f in fs if "sternplane not following" in f]
+    first = min(t for t, fs in r.meta["fault_log"] if any("sternplane not following" in f for f in fs))
+    assert log and 20.0 < first <= 23.0, (first, log[:1])
+    assert abs(deg(r)[-1] - 10.0) < 1.0, f"heading {deg(r)[-1]:.2f} deg with the sternplane jammed"
+
+
+def test_controller_restart_picks_up_the_order_without_a_surface_jump(schedule):
+    r = batch.run("controller_restart", plant="nonlinear", schedule=schedule)
+    base = batch.run(dataclasses.replace(load_scenario("controller_restart"), faults=()), schedule=schedule)
+    modes = np.array(r.meta["mode"])
+    assert np.all(modes[(r.t >= 40.0) & (r.t < 42.0 - 1e-9)] == "dead") and modes[int(42 / 0.1)] == "tracking"
+    k = int(42 / 0.1)
+    step = np.degrees(np.abs(np.diff(r.surfaces[k - 5:k + 100], axis=0))).max()
+    dev = np.degrees(np.abs(r.surfaces - base.surfaces)).max()
+    assert step <= 1.2 + 1e-9, f"surface moved {step:.3f} deg in one period"
+    assert dev < 20.0, f"surfaces deviate {dev:.2f} deg from the run without restart"
+    assert abs(deg(r)[-1] - 30.0) < 1.0, deg(r)[-1]
+
+
+def test_unsupported_faults_and_plants_are_clear_errors(schedule):
+    with pytest.raises(ScenarioError, match="recorder"):
+        batch.run("recorder_kill", schedule=schedule)
+    with pytest.raises(ScenarioError, match="speed_profile needs the nonlinear plant"):
+        batch.run("speed_ramp", plant="linear", speed_kt=5.0, schedule=schedule)
+    with pytest.raises(ValueError, match="thesis has linear models"):
+        batch.run("step", plant="linear", speed_kt=15.0, schedule=schedule)
+    with pytest.raises(ValueError, match="speed_kt"):
+        batch.run("step", speed_kt=40.0, schedule=schedule)
+
+
+def test_lockstep_step_and_run_fields(schedule):
+    r = batch.run(dataclasses.replace(load_scenario("step"), duration_s=1.0), plant="linear", schedule=schedule)
+    assert r.t.shape == (11,) and r.surfaces.shape == (11, 3) and r.commands.shape == (11, 3)
+    assert r.meta["scenario"] == "step" and r.meta["speed_kt"] == 20.0
+    ls = LockstepStep(LinearPlant(thesis_model(20.0)), None, ActuatorModel(), LinearPlant(thesis_model(20.0)).trim(20).x)
+    ls.step()
+    assert ls.k == 1 and ls.t == pytest.approx(0.1)
