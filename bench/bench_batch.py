@@ -10,7 +10,9 @@ step (reference, error limits, schedule interpolation, MBC update, safety
 checks), one bare ``DiscreteMBC.update`` and one ``ActuatorModel.step``.
 
 The figures are wall-clock measurements on a shared machine: each is the best
-of ``--repeat`` runs (the least disturbed one), and the median is printed too.
+of ``--repeat`` runs (the least disturbed one), and the median is printed too;
+the real-time factor on process CPU time and the load average are printed as
+well, because on an oversubscribed machine wall time measures the neighbours.
 
 Run:  .venv/bin/python bench/bench_batch.py [--repeat 5] [--duration 600] [--plant nonlinear] [--json]
 """
@@ -20,6 +22,7 @@ import argparse
 import copy
 import dataclasses
 import json
+import os
 import statistics
 import sys
 import time
@@ -41,14 +44,15 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def per_call_us(fn, n):
-    """Best of 5 timings of ``n`` calls, microseconds per call."""
-    best = float("inf")
+    """Best of 5 timings of ``n`` calls: (wall, process CPU) microseconds per call."""
+    best, best_cpu = float("inf"), float("inf")
     for _ in range(5):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for _ in range(n):
             fn()
         best = min(best, (time.perf_counter() - t0) / n)
-    return best * 1e6
+        best_cpu = min(best_cpu, (time.process_time() - c0) / n)
+    return best * 1e6, best_cpu * 1e6
 
 
 def main(argv=None):
@@ -64,9 +68,11 @@ def main(argv=None):
     sc = dataclasses.replace(load_scenario("step"), duration_s=args.duration)
     batch.run(dataclasses.replace(sc, duration_s=10.0), plant=args.plant, schedule=schedule,
               period_s=args.period)       # warm-up: trims, compensator prototype, caches
-    xrt, walls = [], []
+    xrt, walls, cpus = [], [], []
     for _ in range(args.repeat):
+        c0 = time.process_time()
         r = batch.run(sc, plant=args.plant, schedule=schedule, period_s=args.period, record_status=False)
+        cpus.append(time.process_time() - c0)      # includes the run's set-up (trim), not only the loop
         walls.append(r.meta["wall_s"])
         xrt.append(r.meta["x_real_time"])
 
@@ -102,6 +108,8 @@ def main(argv=None):
         "plant": args.plant, "scenario": sc.name, "duration_s": args.duration, "period_s": args.period,
         "runs": args.repeat, "x_real_time_best": max(xrt), "x_real_time_median": statistics.median(xrt),
         "wall_s_best": min(walls), "step_us_best": min(walls) / round(args.duration / args.period) * 1e6,
+        "x_real_time_cpu_best": args.duration / min(cpus), "load_average_1min": os.getloadavg()[0],
+        "cpus": os.cpu_count(),
         **cost,
     }
     if args.json:
@@ -111,9 +119,12 @@ def main(argv=None):
           f"{args.repeat} runs")
     print(f"  x real time         best {out['x_real_time_best']:8.0f}   median {out['x_real_time_median']:8.0f}")
     print(f"  wall per run, best  {out['wall_s_best']:8.3f} s   ({out['step_us_best']:.0f} us per period)")
+    print(f"  x real time on CPU time (set-up included), best {out['x_real_time_cpu_best']:.0f}; "
+          f"load average {out['load_average_1min']:.1f} on {out['cpus']} CPUs")
+    print(f"  {'per call':<22s} {'wall':>8s} {'CPU':>8s}  (us)")
     for key in ("plant_derivative_us", "plant_period_rk4_us", "autopilot_step_us", "mbc_update_us",
                 "actuator_step_us"):
-        print(f"  {key[:-3]:<22s} {out[key]:8.1f} us")
+        print(f"  {key[:-3]:<22s} {out[key][0]:8.1f} {out[key][1]:8.1f}")
     return 0
 
 

@@ -95,13 +95,13 @@ def lag_rate_step(d, u, a, rate, h):
         return d, False
     ae = abs(e)
     if a * ae <= rate:
-        return u - e * math.exp(-a * h), False
+        return d - e * math.expm1(-a * h), False      # = u - e exp(-a h), exact at h = 0
     s = 1.0 if e > 0.0 else -1.0
     e_knee = rate / a                        # |u - d| at which the lag rate falls to the limit
     t_knee = (ae - e_knee) / rate
     if h <= t_knee:
         return d + s * rate * h, True
-    return u - s * e_knee * math.exp(-a * (h - t_knee)), True
+    return (u - s * e_knee) - s * e_knee * math.expm1(-a * (h - t_knee)), True
 
 
 @dataclass

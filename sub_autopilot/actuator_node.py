@@ -59,6 +59,7 @@ def _make_node_class():
             self.wait_subs = int(p('lockstep_wait_subscribers', 2).value)
             self.resend_s = float(p('lockstep_resend_s', 1.0).value)
             self.command_timeout_s = float(p('lockstep_command_timeout_s', 0.0).value)
+            self.duration_s = float(p('duration_s', 0.0).value)
             if len(travel) != 3:
                 raise ValueError(f'travel_rad must have 3 values {SURFACES}, got {travel!r}')
             # Validate now (ValueError names the value): the real model is built at initialization.
@@ -161,8 +162,10 @@ def _make_node_class():
                     self._last_send = time.monotonic()
                     self.rate_out.tick()
                 return
-            if self.model is None:
+            if self.model is None or self.k is None:
                 return
+            if self.duration_s > 0 and self.k * self.period_s > self.duration_s + 1e-9:
+                return                           # the run is over: nothing more will come
             idle = time.monotonic() - self._last_send
             if self.command_timeout_s > 0 and idle > self.command_timeout_s:
                 self.timeouts += 1

@@ -239,6 +239,7 @@ class Autopilot:
             if not (lp > 0 and lz > 0 and math.isfinite(lp) and math.isfinite(lz)):
                 raise ValueError(f"error_limits must be positive finite (rad, ft), got {error_limits!r}")
             self._limits = lambda _s, _l=(lp, lz): _l
+        self._trim_checked = trim is not None
         if trim is None:
             trims = _design_trims(schedule)
             self._trim = lambda s: schedule_trim(schedule, s, trims)
@@ -305,10 +306,11 @@ class Autopilot:
 
     def _trim_floats(self, sched_speed):
         if sched_speed != self._trim_cache[0]:
-            v = np.asarray(self._trim(sched_speed), dtype=float).reshape(-1)
-            if v.shape != (3,) or not np.all(np.isfinite(v)):
+            v = self._trim(sched_speed)
+            out = (float(v[0]), float(v[1]), float(v[2]))
+            if self._trim_checked and (len(v) != 3 or not all(math.isfinite(x) for x in out)):
                 raise ValueError(f"trim at {sched_speed} kt must be 3 finite deflections rad, got {v!r}")
-            self._trim_cache = (sched_speed, (float(v[0]), float(v[1]), float(v[2])))
+            self._trim_cache = (sched_speed, out)
         return self._trim_cache[1]
 
     def _measurement_problem(self, t, m):

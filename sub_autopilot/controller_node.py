@@ -23,7 +23,8 @@ Time modes (parameter ``time_mode``)
     deflection stamped with the same ``t_k`` (matched by stamp, oldest first), so its
     output depends on the data only, never on arrival order.  ``realtime``: a wall timer of
     ``period_s`` steps with the latest measurement and deflection (staleness checked by the
-    core against the measurement's stamp).
+    core against the measurement's stamp).  While the lockstep chain is stalled (a node
+    restarted) the last command is re-sent every ``lockstep_resend_s`` wall seconds.
 """
 from __future__ import annotations
 
@@ -70,6 +71,8 @@ def _make_node_class():
             min_depth = m_to_ft(float(p('min_depth_m', 0.0).value))
             max_depth = m_to_ft(float(p('max_depth_m', ft_to_m(1000.0)).value))
             self.wait_subs = int(p('lockstep_wait_subscribers', 1).value)
+            self.resend_s = float(p('lockstep_resend_s', 1.0).value)
+            self.duration_s = float(p('duration_s', 0.0).value)
             self.frame_id = p('frame_id', 'base_link_fsd').value
             for v in lim_hi + lim_lo:
                 if not (math.isfinite(v) and v > 0):
@@ -95,6 +98,9 @@ def _make_node_class():
             self._latest_meas = None  # realtime
             self._latest_act = None
             self._pending = []       # messages waiting for the actuator to match (lockstep start)
+            self._last_cmd_msg = None
+            self._last_send = time.monotonic()
+            self.resends = 0
             self._order_faults = []
             self.orders_accepted = 0
             self.orders_rejected = 0
@@ -211,6 +217,8 @@ def _make_node_class():
             self.pub_cmd.publish(c)              # first: it is on the handshake chain
             self.rate_cmd.tick()
             self.pub_status.publish(s)
+            self._last_cmd_msg = c
+            self._last_send = time.monotonic()
 
         def _status_msg(self, st, stamp):
             s = self._ControllerStatus()
@@ -237,13 +245,24 @@ def _make_node_class():
             return s
 
         def on_idle(self):
-            if self._pending and self.pub_cmd.get_subscription_count() >= self.wait_subs:
-                c, s = self._pending
-                self._pending = []
-                self.pub_cmd.publish(c)
-                self.rate_cmd.tick()
-                self.pub_status.publish(s)
-                self._try_step()
+            if self._pending:
+                if self.pub_cmd.get_subscription_count() >= self.wait_subs:
+                    c, s = self._pending
+                    self._pending = []
+                    self.pub_cmd.publish(c)
+                    self.rate_cmd.tick()
+                    self.pub_status.publish(s)
+                    self._last_cmd_msg = c
+                    self._last_send = time.monotonic()
+                    self._try_step()
+                return
+            # Chain stalled (e.g. a restarted actuator missed our command): send it again.
+            ended = self.duration_s > 0 and self._t_last is not None and self._t_last >= self.duration_s - 1e-9
+            if (self._last_cmd_msg is not None and not ended
+                    and time.monotonic() - self._last_send > self.resend_s):
+                self.pub_cmd.publish(self._last_cmd_msg)
+                self._last_send = time.monotonic()
+                self.resends += 1
 
         def _on_timer(self):
             t = self.get_clock().now().nanoseconds * 1e-9
@@ -274,6 +293,7 @@ def _make_node_class():
                 'scheduled_speed_kt': st.scheduled_speed_kt, 'speed_clamped': st.speed_clamped,
                 'orders_accepted': self.orders_accepted, 'orders_rejected': self.orders_rejected,
                 'last_order_rejection': st.last_order_rejection, 'estimator_resets': st.estimator_resets,
+                'stalled_resends': self.resends,
             }
             return level, msg, vals
 

@@ -45,6 +45,7 @@ import math
 
 import numpy as np
 from scipy.signal import cont2discrete
+from threadpoolctl import threadpool_limits
 
 from .schedule import GainSchedule, error_limits
 
@@ -139,9 +140,12 @@ class DiscreteMBC:
         nodes[-1] = sp[-1]
         self.grid_kt = tuple(float(s) for s in nodes)
         mats = []
-        for s in self.grid_kt:
-            A, G, H = schedule.at(s)
-            mats.append(discretize(A, schedule.B, C, G, H, ts))
+        # 12x12 matrix exponentials: one BLAS thread is fastest, and several threads on a
+        # loaded 2-core machine spin for tens of ms per call (measured 80 ms vs 1-10 s for the grid).
+        with threadpool_limits(limits=1, user_api="blas"):
+            for s in self.grid_kt:
+                A, G, H = schedule.at(s)
+                mats.append(discretize(A, schedule.B, C, G, H, ts))
         self._K = mats
         self._dK = [mats[i + 1] - mats[i] for i in range(len(mats) - 1)]
         self._v = np.zeros(self.n + 2)

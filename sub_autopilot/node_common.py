@@ -141,7 +141,8 @@ def spin_node(node, fast_subscriptions: Sequence = (), lockstep: bool = False,
             for s in subs:
                 ws.add_subscription(s.handle)
             ws.wait(timeout_ns)
-            # Drain in priority order; a callback may make another subscription's data usable.
+            # Drain in priority order: after each message start again from the first
+            # subscription (a callback may also destroy a subscription: re-read the list).
             progressed = True
             while progressed:
                 progressed = False
@@ -150,6 +151,9 @@ def spin_node(node, fast_subscriptions: Sequence = (), lockstep: bool = False,
                     if r is not None:
                         s.callback(r[0])
                         progressed = True
+                        break
+                if progressed:
+                    subs = [s for s in get_subs() if s is not None]
             if on_idle is not None:
                 on_idle()
             now = time.monotonic()

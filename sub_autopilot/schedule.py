@@ -85,6 +85,8 @@ class GainSchedule:
         self._A = np.array([np.asarray(d.A, float) for d in designs])
         self._G = np.array([np.asarray(d.G, float) for d in designs])
         self._H = np.array([np.asarray(d.H, float) for d in designs])
+        self._u0 = np.array([np.asarray((getattr(d, "trim", None) or {}).get("u0", np.zeros(3)), float).reshape(3)
+                             for d in designs])
 
     @classmethod
     def from_records(cls, paths) -> "GainSchedule":
@@ -153,6 +155,17 @@ class GainSchedule:
         j = i + 1
         return ((1.0 - w) * self._A[i] + w * self._A[j], (1.0 - w) * self._G[i] + w * self._G[j],
                 (1.0 - w) * self._H[i] + w * self._H[j])
+
+    def trim_deflections(self, speed_kt: float) -> np.ndarray:
+        """Trim deflections [sternplane, fairwater, rudder] (rad) of the designs, interpolated like A, G, H.
+
+        The compensator works in deviations from trim; the runtime adds these to its output
+        (or the plant's own trim, where known).  Zero for records without a trim.
+        """
+        i, w = self.bracket(speed_kt)
+        if len(self.speeds_kt) == 1:
+            return self._u0[0].copy()
+        return (1.0 - w) * self._u0[i] + w * self._u0[i + 1]
 
     def __repr__(self):
         return f"GainSchedule(speeds_kt={self.speeds_kt})"

@@ -18,8 +18,9 @@ Time modes (parameter ``time_mode``)
     ``[t_k, t_{k+1}]`` each time the actual deflection stamped ``t_{k+1}`` arrives and publishes
     ``y_{k+1}`` and ``/clock``; ``t_k = k * period_s`` exactly.  It stops after ``duration_s``
     (0: runs until stopped).  While the chain is stalled (a node killed) it re-sends its last
-    measurement every ``lockstep_resend_s`` of wall time so that a restarted controller can
-    resume (the duplicate carries the same stamp and is ignored by a live controller).
+    measurement and state every ``lockstep_resend_s`` of wall time so that a restarted
+    controller or actuator can resume (the duplicates carry the same stamp and are ignored by
+    live nodes).
     ``realtime``: a wall timer of ``period_s`` integrates one period with the latest actual
     deflection held and publishes, stamped with the ROS clock.
 
@@ -142,6 +143,8 @@ def _make_node_class():
             self.rate_in = nc.RateMeter()
             self.rate_out = nc.RateMeter()
             self.stale_actual = 0                # messages with an unexpected stamp (lockstep)
+            self.resends = 0
+            self._last_wait_log = time.monotonic()
             self.diagnostics = nc.Diagnostics(self, 'plant', self._diag)
             self._msg_types = (Measurement, VehicleState, Odometry, Clock,
                                TFMessage, TransformStamped if TFMessage is not None else None)
@@ -157,9 +160,17 @@ def _make_node_class():
         def _try_start(self):
             if self.started or self.time_mode != 'lockstep':
                 return
-            if (self.pub_meas.get_subscription_count() >= self.wait_meas_subs
-                    and self.pub_state.get_subscription_count() >= self.wait_state_subs
-                    and self.count_publishers('/sub/surfaces/actual') >= 1):
+            nm, ns_ = self.pub_meas.get_subscription_count(), self.pub_state.get_subscription_count()
+            na = self.count_publishers('/sub/surfaces/actual')
+            if not (nm >= self.wait_meas_subs and ns_ >= self.wait_state_subs and na >= 1):
+                now = time.monotonic()
+                if now - self._last_wait_log > 10.0:
+                    self._last_wait_log = now
+                    self.get_logger().info(
+                        f'waiting for the graph: /sub/measurement subscribers {nm}/{self.wait_meas_subs}, '
+                        f'/sub/state subscribers {ns_}/{self.wait_state_subs}, /sub/surfaces/actual publishers {na}/1')
+                return
+            if True:
                 self.started = True
                 self.get_logger().info('graph matched: lockstep run starts at t = 0')
                 self._publish_all(0)
@@ -228,6 +239,7 @@ def _make_node_class():
             s.surfaces.header.frame_id = self.child_frame_id
             s.surfaces.sternplane, s.surfaces.fairwater, s.surfaces.rudder = (float(v) for v in self.delta)
             self.pub_state.publish(s)
+            self._last_state_msg = s
             if k % self.odom_decimation == 0:
                 o = Odometry()
                 o.header.stamp = stamp
@@ -261,7 +273,9 @@ def _make_node_class():
             if (not self.finished and self._last_meas_msg is not None
                     and time.monotonic() - self._last_send > self.resend_s):
                 self.pub_meas.publish(self._last_meas_msg)
+                self.pub_state.publish(self._last_state_msg)   # a restarted actuator starts from it
                 self._last_send = time.monotonic()
+                self.resends += 1
 
         # ------------------------------------------------------------- realtime
         def _on_timer(self):
@@ -292,7 +306,7 @@ def _make_node_class():
             vals = {
                 'time_mode': self.time_mode, 'plant': self.plant_kind, 'sim_time_s': t, 'step': self.k,
                 'measurement_rate_hz': self.rate_out.rate_hz, 'actual_rate_hz': self.rate_in.rate_hz,
-                'unexpected_actual_stamps': self.stale_actual,
+                'unexpected_actual_stamps': self.stale_actual, 'stalled_resends': self.resends,
                 'speed_kt': mps_to_kt(ft_to_m(float(self.x[0]))), 'depth_m': ft_to_m(float(self.x[9])),
                 'heading_deg': float(deg(wrap_angle(float(self.x[8])))),
             }

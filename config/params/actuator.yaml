@@ -19,3 +19,5 @@ actuator:
     # > 0: after this much wall time without a command, advance with the last command held
     # (a dead controller; fault scenarios).  0: wait for the controller.
     lockstep_command_timeout_s: 0.0
+    # Lockstep end of the run, simulated s (0: none); no re-sends after it.
+    duration_s: 0.0

@@ -3,7 +3,7 @@
 Usage::
 
     sub-analyze BAG [--criteria FILE] [--out DIR] [--json] [--no-plot]
-    sub-analyze replay BAG [--tolerance-deg X] [--json]
+    sub-analyze replay BAG [--tolerance-deg X] [--schedule FILE...] [--set NAME=VALUE] [--json]
 
 Exit codes
     0  every criterion passed (replay: commands reproduced within the tolerance)
@@ -109,14 +109,36 @@ def _main_replay(argv):
     ap.add_argument("bag")
     ap.add_argument("--tolerance-deg", type=float, default=1e-6,
                     help="largest acceptable command difference, deg (default 1e-6)")
+    ap.add_argument("--schedule", nargs="+", metavar="FILE",
+                    help="replay with these gains instead (design records or one schedule file)")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="override a recorded controller parameter (YAML value), e.g. "
+                         "estimator_input=commanded")
     ap.add_argument("--json", action="store_true", help="print the result as JSON")
     a = ap.parse_args(argv)
+    import yaml
+
     from .bag import BagError, read_bag
     from .replay import ReplayError, replay_run
     from .report import to_jsonable
+    overrides = {}
+    for item in a.set:
+        if "=" not in item:
+            ap.error(f"--set needs NAME=VALUE, got {item!r}")
+        k, v = item.split("=", 1)
+        overrides[k.strip()] = yaml.safe_load(v)
     try:
         run = read_bag(a.bag)
-        res = replay_run(run)
+        schedule = None
+        if a.schedule:
+            from .replay import load_schedule
+            try:
+                schedule = load_schedule(a.schedule)
+            except (OSError, ValueError, KeyError) as e:
+                print(f"sub-analyze replay: cannot load --schedule {a.schedule}: {e}",
+                      file=sys.stderr)
+                return EXIT_USAGE
+        res = replay_run(run, schedule=schedule, overrides=overrides)
     except BagError as e:
         print(f"sub-analyze replay: {e}", file=sys.stderr)
         return e.exit_code

@@ -4,8 +4,8 @@
 parameters stored in the run's metadata (or from explicit overrides, e.g. other
 gains), feeds it, at every recorded command time ``t_k``,
 
-* the orders whose stamp is ``<= t_k`` (submitted at ``t_k``, as the order
-  topics deliver them: reliable, transient-local),
+* the orders whose stamp is ``<= t_k`` (submitted before the step at ``t_k`` with
+  the time of the previous step, as ``controller_node`` does),
 * the latest recorded measurement stamped ``<= t_k`` (``/sub/measurement``;
   without one, the truth of ``/sub/state``, exact only without sensor noise),
 * the latest actual deflections stamped ``<= t_k`` (``/sub/surfaces/actual``),
@@ -21,6 +21,7 @@ core's ft and kt with :mod:`sub_sim.units`.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -30,7 +31,8 @@ from sub_sim.units import m_to_ft, mps_to_kt
 
 from .metrics import SURFACES
 
-__all__ = ["ReplayError", "ReplayResult", "autopilot_from_parameters", "replay_run"]
+__all__ = ["ReplayError", "ReplayResult", "autopilot_from_parameters", "replay_run",
+           "load_schedule"]
 
 _EPS_S = 1e-9
 
@@ -118,13 +120,16 @@ def _controller_params(meta):
 def autopilot_from_parameters(meta, schedule=None, overrides=None):
     """Build the :class:`~sub_autopilot.autopilot.Autopilot` a run used.
 
-    Recognised parameters (any nesting in ``meta['parameters']``; defaults are the
-    autopilot's): ``period_s`` (or ``control_period_s``), ``measurement_timeout_s``,
-    ``safe_state``, ``estimator_input``, ``schedule`` / ``schedule_file`` (a schedule
-    YAML or record list; default the shipped default schedule),
-    ``heading_error_limit_deg`` + ``depth_error_limit_ft`` (fixed error limits; default
-    the thesis's speed-dependent ones), ``rate_limit_deg_s`` / ``rate_limit_rad_s``,
-    ``lag_rad_s``, ``min_depth_ft`` / ``max_depth_ft``.
+    The parameters are those of the controller node (``sub_autopilot/controller_node.py``,
+    SI as in its ``ros__parameters``), searched in a ``controller`` / ``controller_node``
+    section of ``meta['parameters']`` first, then anywhere in it, then in the top level of
+    ``meta`` (batch runs): ``period_s``, ``schedule_files`` (list of design record or
+    schedule files; empty = the shipped default), ``error_limit_speed_kt``,
+    ``error_limit_heading_high_rad``, ``error_limit_depth_high_m``,
+    ``error_limit_heading_low_rad``, ``error_limit_depth_low_m`` (the node's high/low
+    limits switched at ``error_limit_speed_kt``; absent = the thesis's 10 deg / 10 ft at
+    15 kt and above, 5 deg / 4 ft below), ``measurement_timeout_s``, ``safe_state``,
+    ``estimator_input``, ``min_depth_m``, ``max_depth_m``.
 
     Parameters
     ----------
@@ -133,13 +138,15 @@ def autopilot_from_parameters(meta, schedule=None, overrides=None):
     schedule : GainSchedule, optional
         Use these gains instead of the recorded ones (study a run with other gains).
     overrides : dict, optional
-        Parameters that replace the recorded ones.
+        Parameters that replace the recorded ones (same names).
 
     Returns
     -------
     (Autopilot, dict)
         The autopilot and the parameters it was built with.
     """
+    from sub_sim.units import m_to_ft as _m2ft
+
     from ..autopilot import Autopilot
     from ..orders import Envelope
     from ..schedule import GainSchedule
@@ -148,48 +155,70 @@ def autopilot_from_parameters(meta, schedule=None, overrides=None):
     p.update(overrides or {})
     used = {}
     kw = {}
-    period = p.get("period_s", p.get("control_period_s", 0.1))
-    used["period_s"] = float(period)
-    for k in ("measurement_timeout_s", "lag_rad_s"):
-        if k in p:
-            kw[k] = float(p[k])
-            used[k] = kw[k]
+    used["period_s"] = float(p.get("period_s", 0.1))
+    if "measurement_timeout_s" in p:
+        kw["measurement_timeout_s"] = used["measurement_timeout_s"] = float(p["measurement_timeout_s"])
     for k in ("safe_state", "estimator_input"):
         if k in p:
-            kw[k] = str(p[k])
-            used[k] = kw[k]
-    if "rate_limit_rad_s" in p:
-        kw["rate_limit_rad_s"] = float(p["rate_limit_rad_s"])
-    elif "rate_limit_deg_s" in p:
-        kw["rate_limit_rad_s"] = math.radians(float(p["rate_limit_deg_s"]))
-    if "rate_limit_rad_s" in kw:
-        used["rate_limit_deg_s"] = math.degrees(kw["rate_limit_rad_s"])
-    if "heading_error_limit_deg" in p and "depth_error_limit_ft" in p:
-        kw["error_limits"] = (math.radians(float(p["heading_error_limit_deg"])),
-                              float(p["depth_error_limit_ft"]))
-        used["error_limits"] = (float(p["heading_error_limit_deg"]), float(p["depth_error_limit_ft"]))
-    if "min_depth_ft" in p or "max_depth_ft" in p:
-        kw["envelope"] = Envelope(min_depth_ft=float(p.get("min_depth_ft", 0.0)),
-                                  max_depth_ft=float(p.get("max_depth_ft", 1000.0)))
+            kw[k] = used[k] = str(p[k])
+    lim_keys = ("error_limit_speed_kt", "error_limit_heading_high_rad", "error_limit_depth_high_m",
+                "error_limit_heading_low_rad", "error_limit_depth_low_m")
+    if any(k in p for k in lim_keys):
+        s_kt = float(p.get("error_limit_speed_kt", 15.0))
+        hi = (float(p.get("error_limit_heading_high_rad", math.radians(10.0))),
+              float(_m2ft(float(p.get("error_limit_depth_high_m", 10.0 * 0.3048)))))
+        lo = (float(p.get("error_limit_heading_low_rad", math.radians(5.0))),
+              float(_m2ft(float(p.get("error_limit_depth_low_m", 4.0 * 0.3048)))))
+
+        def limits(speed_kt, _s=s_kt, _hi=hi, _lo=lo):
+            return _hi if speed_kt >= _s else _lo
+        kw["error_limits"] = limits
+        used["error_limits"] = {"switch_kt": s_kt, "high_deg_ft": (math.degrees(hi[0]), hi[1]),
+                                "low_deg_ft": (math.degrees(lo[0]), lo[1])}
+    if "min_depth_m" in p or "max_depth_m" in p:
+        kw["envelope"] = Envelope(min_depth_ft=float(_m2ft(float(p.get("min_depth_m", 0.0)))),
+                                  max_depth_ft=float(_m2ft(float(p.get("max_depth_m", 304.8)))))
         used["envelope_ft"] = (kw["envelope"].min_depth_ft, kw["envelope"].max_depth_ft)
     if schedule is None:
-        path = p.get("schedule") or p.get("schedule_file") or p.get("schedule_path")
-        if path:
-            try:
-                schedule = GainSchedule.from_records(str(path))
-                used["schedule"] = str(path)
-            except (OSError, ValueError, KeyError) as e:
-                raise ReplayError(f"cannot load the recorded gain schedule {path!r}: {e}") from e
-        else:
-            schedule = GainSchedule.default()
-            used["schedule"] = "default"
+        files = p.get("schedule_files") or []
+        if isinstance(files, str):
+            files = [files]
+        files = [str(f) for f in files if f]
+        try:
+            schedule = load_schedule(files) if files else GainSchedule.default()
+        except (OSError, ValueError, KeyError) as e:
+            raise ReplayError(f"cannot load the recorded gain schedule {files or 'default'}: "
+                              f"{e}") from e
+        used["schedule_files"] = files or "default"
     else:
-        used["schedule"] = "given"
+        used["schedule_files"] = "given"
     try:
         ap = Autopilot(schedule, period_s=used["period_s"], **kw)
     except (TypeError, ValueError) as e:
         raise ReplayError(f"the recorded parameters do not build an Autopilot: {e}") from e
     return ap, used
+
+
+def load_schedule(files):
+    """A GainSchedule from design record files, or from one schedule file (``records: [...]``)."""
+    from ..schedule import GainSchedule
+    files = [str(f) for f in files]
+    if len(files) == 1:
+        import yaml
+        with open(files[0], "r", encoding="utf-8") as fh:
+            doc = yaml.safe_load(fh)
+        if isinstance(doc, dict) and "records" in doc:
+            return GainSchedule.from_records(files[0])
+    return GainSchedule.from_records(files)
+
+
+def _core_time(t, period_s):
+    """``k * period_s`` when ``t`` is the k-th period to the nanosecond (as the controller node
+    converts its stamps, ``node_common.stamp_time_s``), else ``t``."""
+    ns = int(round(t * 1e9))
+    pns = int(round(period_s * 1e9))
+    k, rem = divmod(ns, pns)
+    return k * period_s if rem == 0 else t
 
 
 def _orders_for_replay(run):
@@ -259,21 +288,28 @@ def replay_run(run, schedule=None, overrides=None):
 
     ap, used = autopilot_from_parameters(run.meta, schedule, overrides)
     orders = _orders_for_replay(run)
+    ps = used["period_s"]
     out = np.full_like(rec, np.nan)
     modes = {}
     oi = 0
+    t_last = None
     for k, t in enumerate(tc):
+        # Orders due by t_k reach the controller before its step at t_k; the node submits
+        # them with the time of its last step (controller_node._submit).
         while oi < len(orders) and orders[oi].t <= t + _EPS_S:
-            ap.submit(orders[oi], float(t))
+            o = orders[oi]
+            ap.submit(dataclasses.replace(o, t=_core_time(o.t, ps)), t_last)
             oi += 1
         j = int(np.searchsorted(tm, t + _EPS_S, side="right")) - 1
         m = None
         if j >= 0:
-            m = Measurement(t=float(tm[j]), heading_rad=float(ym[j, 0]),
+            m = Measurement(t=_core_time(float(tm[j]), ps), heading_rad=float(ym[j, 0]),
                             depth_ft=float(m_to_ft(ym[j, 1])), speed_kt=float(mps_to_kt(ym[j, 2])))
         i = int(np.searchsorted(ta, t + _EPS_S, side="right")) - 1
         d = ya[i] if i >= 0 else None
-        u, st = ap.step(float(t), m, d)
+        tk = _core_time(float(t), ps)
+        u, st = ap.step(tk, m, d)
+        t_last = tk
         out[k] = u
         modes[st.mode] = modes.get(st.mode, 0) + 1
     diff = np.abs(np.degrees(out - rec))

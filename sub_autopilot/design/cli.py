@@ -5,7 +5,7 @@ Commands::
     sub-design reproduce [--json] [--no-grid]
     sub-design schedule --from thesis|plant|model [--model FILE ...] [--speeds 5 10 20]
                         [--q Q] [--mu MU] [--out DIR] [--prefix NAME] [--schedule-file FILE]
-    sub-design plots --out DIR
+    sub-design plots --out DIR [--no-schedule]
     sub-design grid [--records FILE ...] [--step 0.5] [--against scheduled|plant] [--json]
     sub-design verify [--records FILE ...] [--speeds ...] [--json]   (nonlinear plant)
 
@@ -115,11 +115,17 @@ def _print_reproduce(rep, out=None):
             w(f"      {g['entry']:<8} thesis {_fmt(g['thesis'], 4):>10}  computed {_fmt(g['computed'], 4):>10}  "
               f"{g['rel_err_pct']:5.2f} %{note}\n")
         w(f"      max |H - 0.1 C'| = {d['H_minus_0p1_Ct_max_abs']:.2e}\n")
+    from sub_sim import thesis_tables as T   # noqa: PLC0415
+    thesis_pz = {"20": (list(T.POLES20) + [-0.1, -0.1], T.ZEROS20, "2.2 / 2.3 (+ lag poles)"),
+                 "10": (T.POLES10, T.ZEROS10, "D.2"), "5": (T.POLES5, T.ZEROS5, "E.2")}
     w("\nPoles and transmission zeros (augmented plant), rad/s\n")
     for s in ("20", "10", "5"):
         d = rep["designs"][s]
-        w(f"  {s:>2} kt zeros: " + ", ".join(_cpx(z) for z in d["zeros"]) + "\n")
-        w(f"        poles: " + ", ".join(_cpx(p) for p in d["poles"]) + "\n")
+        tp, tz, table = thesis_pz[s]
+        w(f"  {s:>2} kt zeros  thesis (Table {table}): " + ", ".join(_cpx([c.real, c.imag]) for c in _srt(tz)) + "\n")
+        w("        zeros  computed: " + ", ".join(_cpx(z) for z in d["zeros"]) + "\n")
+        w("        poles  thesis:   " + ", ".join(_cpx([c.real, c.imag]) for c in _srt(tp)) + "\n")
+        w("        poles  computed: " + ", ".join(_cpx(p) for p in d["poles"]) + "\n")
     st = rep["step_20kt"]
     ts = th["step_20kt"]
     w("\n20 kt linear step, 10 deg / 30 ft, error limits 10 deg / 10 ft (section 4.7.4)\n")
@@ -143,6 +149,11 @@ def _print_grid(rows, out, title):
           f"  {_fmt(r['additive_gm_db'], 3):<18} {r['additive_pm_deg']:6.2f}   "
           f"{_fmt(r['multiplicative_gm_db'], 3):<16} {r['multiplicative_pm_deg']:6.2f}  "
           f"{_fmt(r['loop_crossover_rad_s'], 3)}\n")
+
+
+def _srt(values):
+    z = np.asarray(values, dtype=complex)
+    return z[np.lexsort((z.imag, z.real))]
 
 
 def _cpx(p):
@@ -208,7 +219,7 @@ def _cmd_schedule(args):
 
 def _cmd_plots(args):
     from .plots import write_all   # noqa: PLC0415
-    for p in write_all(args.out):
+    for p in write_all(args.out, schedules=not args.no_schedule):
         print(p)
     return 0
 
@@ -242,12 +253,13 @@ def _cmd_verify(args):
     from .records import default_schedule_path   # noqa: PLC0415
     src = args.records or [default_schedule_path()]
     sched = GainSchedule.from_records(src[0] if len(src) == 1 and src[0].endswith("schedule.yaml") else src)
-    rows = nonlinear_table(sched, args.speeds, ramps=not args.no_ramps)
+    rows = nonlinear_table(sched, args.speeds, ramps=not args.no_ramps, rate_limit_deg_s=args.rate_limit_deg_s)
     if args.json:
         json.dump(_sanitize(rows), sys.stdout, default=_json_default, indent=1)
         sys.stdout.write("\n")
         return 0
-    print(f"Nonlinear plant, thesis error limits, 0.1 rad/s lag, 12 deg/s rate limit, +-40 deg travel; "
+    print(f"Nonlinear plant, thesis error limits, 0.1 rad/s lag, {args.rate_limit_deg_s:g} deg/s rate limit, "
+          f"+-40 deg travel; "
           f"schedule {sched.speeds_kt} kt")
     print("Simultaneous 10 deg / 30 ft steps (settle = reach and stay within 10 %):")
     print("  speed  t_end  psi settle  z settle  max stern  max rudder  z overshoot  psi err end  z err end")
@@ -284,6 +296,7 @@ def _parser():
     s.set_defaults(func=_cmd_schedule)
     pl = sub.add_parser("plots", help="write the thesis figures as PNG")
     pl.add_argument("--out", required=True, help="output directory")
+    pl.add_argument("--no-schedule", action="store_true", help="skip schedule_margins.png (a 0.5 kt grid)")
     pl.set_defaults(func=_cmd_plots)
     g = sub.add_parser("grid", help="stability and margins of a schedule on a fine speed grid")
     g.add_argument("--records", nargs="+", help="record files or one schedule file (default: default schedule)")
@@ -298,6 +311,8 @@ def _parser():
     v.add_argument("--records", nargs="+", help="record files or one schedule file (default: default schedule)")
     v.add_argument("--speeds", nargs="+", type=float, default=[5, 7, 7.5, 10, 12.5, 15, 17.5, 20, 25, 30])
     v.add_argument("--no-ramps", action="store_true", help="steps only")
+    v.add_argument("--rate-limit-deg-s", type=float, default=12.0,
+                   help="surface rate limit, deg/s (inf: none, as in the thesis's simulations)")
     v.add_argument("--json", action="store_true")
     v.set_defaults(func=_cmd_verify)
     return p

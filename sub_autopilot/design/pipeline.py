@@ -235,13 +235,15 @@ def discrete_vs_continuous(schedule: GainSchedule, speed_kt: float, period_s=0.1
             "continuous": cl.step_metrics(c), "discrete": cl.step_metrics(d)}
 
 
-def nonlinear_table(schedule, speeds_kt, plant=None, t_end=None, ramps=True) -> list:
+def nonlinear_table(schedule, speeds_kt, plant=None, t_end=None, ramps=True, rate_limit_deg_s=12.0) -> list:
     """The thesis's test manoeuvres on the nonlinear plant at each speed (sections 4.7, 5.2, 5.5.1).
 
     Simultaneous 10 deg / 30 ft steps, and (``ramps``) a 30 deg turn and a 50 ft dive each
     ramped over 100 s, with the error limits of :func:`sub_autopilot.schedule.error_limits`.
     Uses :func:`sub_autopilot.design.closed_loop.nonlinear_step` with the default actuator
-    (0.1 rad/s lag, 12 deg/s, +-40 deg).  ``t_end`` defaults to 600 s below 10 kt, 300 s above.
+    (0.1 rad/s lag, +-40 deg travel) and a rate limit of ``rate_limit_deg_s`` (12 deg/s;
+    ``inf`` for none, as in the thesis's simulations).  ``t_end`` defaults to 600 s below 10 kt,
+    300 s above.
 
     Returns
     -------
@@ -254,22 +256,27 @@ def nonlinear_table(schedule, speeds_kt, plant=None, t_end=None, ramps=True) -> 
     if plant is None:
         from sub_sim.plant import NonlinearPlant   # noqa: PLC0415
         plant = NonlinearPlant()
+    from ..actuator import ActuatorModel   # noqa: PLC0415
+    rate = float(np.radians(rate_limit_deg_s)) if np.isfinite(rate_limit_deg_s) else float("inf")
+
+    def act():
+        return ActuatorModel(rate_limit_rad_s=rate)
     rows = []
     for s in speeds_kt:
         te = t_end if t_end is not None else (600.0 if s < 10.0 else 300.0)
-        r = cl.nonlinear_step(plant, schedule, float(s), t_end=te)
+        r = cl.nonlinear_step(plant, schedule, float(s), t_end=te, actuator=act())
         row = {"speed_kt": float(s), "t_end_s": te}
         row.update(cl.step_metrics(r))
         row["depth_overshoot_ft"] = float(max(0.0, np.max(r.z_ft) - r.z_step_ft))
         row["heading_overshoot_deg"] = float(max(0.0, np.degrees(np.max(r.psi_rad) - r.psi_step_rad)))
         if ramps:
             turn = cl.nonlinear_step(plant, schedule, float(s), psi_step_rad=cl.ramp(np.radians(30.0), 100.0),
-                                     z_step_ft=0.0, t_end=te)
+                                     z_step_ft=0.0, t_end=te, actuator=act())
             row["turn_max_depth_excursion_ft"] = float(np.max(np.abs(turn.z_ft)))
             row["turn_heading_error_pct_end"] = float(100.0 * abs(turn.psi_rad[-1] - turn.psi_step_rad)
                                                       / turn.psi_step_rad)
             dive = cl.nonlinear_step(plant, schedule, float(s), psi_step_rad=0.0, z_step_ft=cl.ramp(50.0, 100.0),
-                                     t_end=te)
+                                     t_end=te, actuator=act())
             row["dive_max_heading_deviation_deg"] = float(np.degrees(np.max(np.abs(dive.psi_rad))))
             row["dive_depth_overshoot_ft"] = float(max(0.0, np.max(dive.z_ft) - 50.0))
             row["dive_depth_error_pct_end"] = float(100.0 * abs(dive.z_ft[-1] - 50.0) / 50.0)

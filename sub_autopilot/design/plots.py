@@ -14,7 +14,7 @@ import numpy as np
 
 from . import analysis as an
 
-__all__ = ["FIGURES", "plot_sv", "write_all"]
+__all__ = ["FIGURES", "plot_sv", "plot_schedule", "write_all"]
 
 #: Figure number -> (speed kt, what, title).
 FIGURES = {
@@ -127,8 +127,55 @@ def _plot_step(design, path):
     return path
 
 
-def write_all(out_dir, designs=None) -> list:
-    """Write every figure of :data:`FIGURES` (``fig_<n>.png``) and ``step_20kt.png`` to ``out_dir``."""
+def plot_schedule(schedules, path, step_kt=0.5, lo=5.0, hi=30.0):
+    """Margins and key gains of gain schedules against speed, saved as a PNG at ``path``.
+
+    Parameters
+    ----------
+    schedules : dict
+        Label -> ``(GainSchedule, plant_at or None)``; ``plant_at(speed) -> (A, B, C)`` closes
+        the loop on that plant (e.g. the linearized nonlinear plant), ``None`` on the scheduled model.
+    step_kt, lo, hi : float
+        Speed grid, kt.
+    """
+    import matplotlib   # noqa: PLC0415
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt   # noqa: PLC0415
+    from .pipeline import grid_table   # noqa: PLC0415
+
+    fig, axes = plt.subplots(3, 1, figsize=(7.0, 8.5), dpi=110, sharex=True)
+    for label, (sched, plant_at) in schedules.items():
+        rows = grid_table(sched, lo=lo, hi=hi, step=step_kt, plant_at=plant_at)
+        sp = [r["speed_kt"] for r in rows]
+        line, = axes[0].plot(sp, [r["additive_gm_db"][1] for r in rows], label=f"{label}: upper GM")
+        axes[0].plot(sp, [r["additive_gm_db"][0] for r in rows], color=line.get_color(), ls="--",
+                     label=f"{label}: lower GM")
+        axes[1].plot(sp, [r["additive_pm_deg"] for r in rows], label=label)
+        fine = np.arange(lo, hi + 1e-9, 0.05)
+        g = np.array([sched.at(v)[1] for v in fine])
+        axes[2].plot(fine, g[:, 0, 9], color=line.get_color(), label=f"{label}: G(1,10) z")
+        axes[2].plot(fine, -g[:, 1, 8], color=line.get_color(), ls=":", label=f"{label}: -G(2,9) psi")
+        axes[2].plot(sched.speeds_kt, [d.G[0, 9] for d in sched.designs], "o", color=line.get_color(), ms=3)
+    axes[0].set_ylabel("additive GM, dB")
+    axes[1].set_ylabel("additive PM, deg")
+    axes[2].set_ylabel("integral gains (sqrt q)")
+    axes[2].set_xlabel("speed, kt (design points marked)")
+    axes[0].set_title("Scheduled compensator against speed (eqs. 3.10-3.11; section 5.5)", fontsize=10)
+    for a in axes:
+        a.grid(True, lw=0.3)
+        a.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def write_all(out_dir, designs=None, schedules=True) -> list:
+    """Write every figure of :data:`FIGURES` (``fig_<n>.png``) and ``step_20kt.png`` to ``out_dir``.
+
+    With ``schedules``, also ``schedule_margins.png``: the thesis schedule on its own models and
+    the default (plant-matched) schedule on the linearized nonlinear plant, every 0.5 kt.
+    """
     from .pipeline import thesis_designs   # noqa: PLC0415
     designs = designs or thesis_designs(analysis=False)
     os.makedirs(out_dir, exist_ok=True)
@@ -137,4 +184,13 @@ def write_all(out_dir, designs=None) -> list:
         path = os.path.join(out_dir, f"fig_{num.replace('.', '_')}.png")
         paths.append(plot_sv(designs[speed], what, f"Figure {num}: {title}", path))
     paths.append(_plot_step(designs[20.0], os.path.join(out_dir, "step_20kt.png")))
+    if schedules:
+        from sub_sim.linearize import linearize   # noqa: PLC0415
+        from sub_sim.plant import NonlinearPlant   # noqa: PLC0415
+        from ..schedule import GainSchedule   # noqa: PLC0415
+        from .ltr import augment   # noqa: PLC0415
+        plant = NonlinearPlant()
+        scheds = {"thesis (5/10/20 kt)": (GainSchedule(designs.values()), None),
+                  "default (plant-matched)": (GainSchedule.default(), lambda v: augment(linearize(plant, v)))}
+        paths.append(plot_schedule(scheds, os.path.join(out_dir, "schedule_margins.png")))
     return paths

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 
 import numpy as np
 import yaml
@@ -102,12 +103,18 @@ def load_record(path) -> Design:
 
 
 def config_dir() -> str:
-    """The repository's ``config/designs`` directory (next to the package), or ``$SUB_DESIGNS_DIR``."""
+    """Directory of the shipped design records.
+
+    ``$SUB_DESIGNS_DIR`` if set, else the first that exists of: the source tree's
+    ``config/designs``, ``<sys.prefix>/share/sub_autopilot/config/designs`` (``pip install .``),
+    the ament share directory of ``sub_autopilot`` (colcon / ROS install).
+    """
     env = os.environ.get("SUB_DESIGNS_DIR")
     if env:
         return env
     here = os.path.dirname(os.path.abspath(__file__))
-    candidates = [os.path.join(here, "..", "..", "config", "designs")]
+    candidates = [os.path.join(here, "..", "..", "config", "designs"),                 # source tree
+                  os.path.join(sys.prefix, "share", "sub_autopilot", "config", "designs")]  # pip install .
     try:   # installed with ament/colcon: share/sub_autopilot/config/designs
         from ament_index_python.packages import get_package_share_directory   # noqa: PLC0415
         candidates.append(os.path.join(get_package_share_directory("sub_autopilot"), "config", "designs"))

@@ -216,7 +216,7 @@ def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, sc
                     rejections.append((t, res.reason))
         # (1) sense, with measurement faults.
         y = ls.sense()
-        y_seen, d_seen, u_fault = y, ls.delta, None
+        y_seen, d_seen, u_fault = y, ls.feedback(), None
         for f in topic_faults:
             if not f.active(t, Ts):
                 if f.kind in ("freeze", "stuck"):

@@ -9,7 +9,10 @@ process, and the lockstep node graph reproduces it message for message
    water), stamped ``t_k`` (:func:`sense`).
 2. **control** -- ``autopilot.step(t_k, y_k, delta_k) -> u_k``, where ``delta_k``
    is the actual deflection at ``t_k`` (the actuator's output at the end of
-   the previous period; the initial deflection for ``k = 0``).
+   the previous period; the initial deflection for ``k = 0``).  With the
+   optional servo in series the controller receives the actuator's limited
+   lag output instead (:meth:`LockstepStep.feedback`); without it the two are
+   the same number.
 3. **actuate** -- the actuator advances ``t_k -> t_{k+1}`` with ``u_k`` held:
    ``delta_{k+1} = actuator.step(u_k, Ts)``.
 4. **integrate** -- the plant integrates ``[t_k, t_{k+1}]`` with the deflection
@@ -146,10 +149,23 @@ class LockstepStep:
         """Step 1 for the present sample."""
         return sense(self.plant, self.x, self.t)
 
+    def feedback(self) -> np.ndarray:
+        """The deflections the controller receives at ``t_k``: the actuator's lag output, rad.
+
+        Without the servo this is the physical deflection ``delta_k`` itself.  With the
+        Table 4.1 servo in series it is the rate/travel-limited lag output that the servo
+        follows: the lag is part of the compensation (thesis eq. 4.20, ``K = G_A K_LQG``),
+        and its limited output is what the estimator's lag states stand for.  Feeding the
+        estimator the servo position instead degrades the loop badly (the lag states are
+        reset each period to a value 0.6 s behind, times G_lag ~ 21): measured, the 20 kt
+        step ends at 9.2 deg / 125.7 ft instead of 9.9 deg / 130.1 ft at 300 s.
+        """
+        return self.actuator.lag_output
+
     def control(self, measurement, delta_seen=None):
         """Step 2: the autopilot's command (the previous command if the controller is dead)."""
         if self.autopilot is not None:
-            d = self.delta if delta_seen is None else delta_seen
+            d = self.feedback() if delta_seen is None else delta_seen
             self.command, self.status = self.autopilot.step(self.t, measurement, d)
         return self.command
 

@@ -19,8 +19,10 @@ writes into ``out_dir``:
 
 Backends
     ``graph``: each cell through the real node graph in lockstep mode
-    (:mod:`sub_autopilot.sil.runner`, separate ROS processes, a bag recorded per
-    cell and read back with :func:`sub_autopilot.analysis.bag.read_bag`).
+    (:func:`sub_autopilot.sil.runner.run`: the installed executables as separate
+    ROS processes), a bag recorded per cell into ``out_dir/bags/`` and read back
+    with :func:`sub_autopilot.analysis.bag.read_bag`.  (The graph runner does not
+    support ``speed_profile`` yet: the speed-ramp cell is then an ERROR cell.)
     ``batch``: the same cores in one process (:func:`sub_autopilot.sil.batch.run`,
     no ROS).  The backend used is printed and written in every output.
 
@@ -176,17 +178,18 @@ def _run_batch(sc, speed_kt, plant):
     return batch.run(sc, speed_kt, plant=plant)
 
 
-def _run_graph(sc, speed_kt, bag_dir):
-    """One cell through the real node graph; returns (Run read back from the bag, bag path)."""
+def _run_graph(sc, speed_kt, out_dir, run_name):
+    """One cell through the real node graph in lockstep (:func:`sub_autopilot.sil.runner.run`:
+    the installed plant, controller, actuator and recorder as separate processes);
+    returns (Run read back from the recorded bag, bag path)."""
     try:
         from . import runner
     except ImportError as e:
-        raise RuntimeError("the graph backend needs sub_autopilot.sil.runner (and rclpy with the "
-                           f"colcon install): {e}; use --backend batch") from e
+        raise RuntimeError(f"the graph backend needs sub_autopilot.sil.runner and rclpy: {e}; "
+                           "use --backend batch") from e
     from ..analysis.bag import read_bag
-    res = runner.run_scenario(sc, speed_kt=speed_kt, bag_dir=bag_dir, lockstep=True)
-    bag = getattr(res, "bag", None) or (res.get("bag") if isinstance(res, dict) else res)
-    return read_bag(bag), str(bag)
+    res = runner.run(sc, speed_kt=speed_kt, bag_dir=Path(out_dir) / "bags", run_name=run_name)
+    return read_bag(res.bag), str(res.bag)
 
 
 def run_cell(scenario, speed_kt, backend="batch", variant="nominal", criteria=None,
@@ -228,9 +231,8 @@ def run_cell(scenario, speed_kt, backend="batch", variant="nominal", criteria=No
         elif backend == "graph":
             if plant is not None:
                 raise ValueError("a perturbed plant needs the batch backend")
-            bag_dir = Path(out_dir or ".") / "bags"
-            bag_dir.mkdir(parents=True, exist_ok=True)
-            run, cell.bag = _run_graph(sc, speed_kt, bag_dir)
+            run, cell.bag = _run_graph(sc, speed_kt, Path(out_dir or "."),
+                                       f"{scenario}_{speed_kt:g}kt_{variant}")
         else:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         run.meta.setdefault("scenario", scenario)
@@ -379,7 +381,10 @@ def summary_markdown(res):
              "Settle times heading / depth, s (Table 3.2 spec at the speed); errors at the end in % "
              "of the change; excursions and deviations are the largest during the maneuver.", ""]
     scen = [s for s in SCENARIOS if any(c.scenario == s for c in res.cells)]
-    lines += ["| speed (kt) | " + " | ".join(scen) + " |", "|---|" + "---|" * len(scen)]
+    if scen:
+        lines += ["| speed (kt) | " + " | ".join(scen) + " |", "|---|" + "---|" * len(scen)]
+    else:
+        lines += ["(no step/turn/dive cells in this run)"]
     speeds = sorted({c.speed_kt for c in res.cells if c.scenario in SCENARIOS})
     for sp in speeds:
         row = [f"{sp:g}"]

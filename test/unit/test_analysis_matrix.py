@@ -47,3 +47,4 @@ def test_matrix_outputs_flag_the_backend(tmp_path):
 def test_unknown_backend_is_an_error_cell(tmp_path):
     c = matrix.run_cell("step", 20.0, backend="nope", duration_s=10.0)
     assert c.verdict == "ERROR" and "backend must be one of" in c.error
+

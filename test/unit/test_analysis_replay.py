@@ -26,7 +26,8 @@ def lockstep(tmp_path_factory):
     orders = [dict(t=o.t, kind=o.kind, value=o.value, ramp=o.ramp, rate=o.rate) for o in r.orders]
     meta = {"scenario": "replay_test", "speed_kt": 20,
             "parameters": {"controller": {"period_s": 0.1, "estimator_input": "actual",
-                                          "schedule": str(sched_path)}}}
+                                          "schedule_files": [str(sched_path)],
+                                          "error_limit_speed_kt": 15.0}}}
     d = tmp_path_factory.mktemp("replay")
     refs = np.column_stack([r.heading_reference, r.depth_reference])
     good = write_bag(d / "lockstep.mcap", r.t, r.heading, r.depth, r.speed, r.surfaces, orders,
@@ -46,7 +47,8 @@ def test_replay_of_a_lockstep_bag_reproduces_the_commands(lockstep):
     assert res.t.size == 401
     assert res.max_diff_deg < 1e-9, f"largest difference {res.max_diff_deg} deg at {res.t_max_diff_s} s"
     assert res.parameters["period_s"] == 0.1 and res.parameters["estimator_input"] == "actual"
-    assert res.parameters["schedule"].endswith("default_schedule.yaml")
+    assert res.parameters["schedule_files"][0].endswith("default_schedule.yaml")
+    assert res.parameters["error_limits"]["high_deg_ft"] == pytest.approx((10.0, 10.0))
 
 
 def test_replay_with_other_gains_shows_the_difference(lockstep):
@@ -54,7 +56,7 @@ def test_replay_with_other_gains_shows_the_difference(lockstep):
     from sub_autopilot.schedule import GainSchedule
     r, _, _, _ = lockstep
     only20 = GainSchedule([load_record(REPO / "config" / "designs" / "thesis_20kt.yaml")])
-    r.meta["parameters"] = {"schedule": str(REPO / "config" / "designs" / "default_schedule.yaml")}
+    r.meta["parameters"] = {"schedule_files": [str(REPO / "config" / "designs" / "default_schedule.yaml")]}
     res = replay_run(r, schedule=only20)
     assert res.max_diff_deg > 1.0, f"thesis 20 kt gains alone vs the default schedule: {res.max_diff_deg} deg"
 
@@ -76,3 +78,13 @@ def test_replay_needs_commands():
             surfaces=np.zeros((3, 3)))
     with pytest.raises(ReplayError, match="no recorded commands"):
         replay_run(r)
+
+
+def test_replay_cli_with_other_gains_reports_the_difference(lockstep, capsys):
+    _, good, _, _ = lockstep
+    rec20 = str(REPO / "config" / "designs" / "thesis_20kt.yaml")
+    assert main(["replay", str(good), "--schedule", rec20, "--json"]) == 5
+    out = capsys.readouterr().out
+    import json
+    d = json.loads(out[out.index("{"):])
+    assert d["max_diff_deg"] > 1.0 and d["parameters"]["schedule_files"] == "given", d

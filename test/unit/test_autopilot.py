@@ -140,19 +140,28 @@ def test_nonfinite_speed_holds_the_schedule_at_the_last_valid_speed(schedule):
     assert st2.mode == "waiting", "no valid speed ever: not tracking"
 
 
-@pytest.mark.parametrize("speed, scheduled, flagged", [(3.0, 5.0, True), (5.0, 5.0, False), (25.0, 20.0, False),
-                                                       (30.0, 20.0, False), (35.0, 20.0, True)])
-def test_speed_outside_the_schedule_is_clamped_never_extrapolated(schedule, speed, scheduled, flagged):
-    # The thesis designs span 5-20 kt; the 20 kt design covers 20-30 kt (section 5.5), a warning outside 5-30.
-    a, b = make(schedule), make(schedule)
-    for ap, s in ((a, speed), (b, scheduled)):
-        ap.submit(HeadingOrder(5 * DEG))
-        res = drive(ap, 20, speed=s)
-    cmd_a, st = drive(a, 1, speed=speed, t0=2.0)[-1]
-    cmd_b, _ = drive(b, 1, speed=scheduled, t0=2.0)[-1]
-    assert st.scheduled_speed_kt == scheduled and st.speed_clamped == flagged, (st.scheduled_speed_kt, st.faults)
-    assert np.array_equal(cmd_a, cmd_b), f"{speed} kt gave {cmd_a}, {scheduled} kt gave {cmd_b}"
-    assert res
+@pytest.mark.parametrize("which", ["default", "thesis"])
+def test_speed_outside_the_schedule_is_clamped_never_extrapolated(schedule, which):
+    # Clamped to the design range, never extrapolated; a warning only outside 5-30 kt.  With the
+    # thesis's 5/10/20 kt designs the 20 kt design covers 20-30 kt without a warning (section 5.5).
+    sch = schedule if which == "default" else GainSchedule.from_records(
+        REPO / "config" / "designs" / "thesis_schedule.yaml")
+    lo, hi = sch.speed_range_kt
+    cases = [(lo - 2.0, lo, True), (lo, lo, False), (hi, hi, False), (35.0, hi, True)]
+    if hi < 30.0:
+        cases.append((25.0, hi, False))
+    proto = DiscreteMBC(sch, TS)
+    for speed, scheduled, flagged in cases:
+        a = Autopilot(sch, mbc=copy.deepcopy(proto))
+        b = Autopilot(sch, mbc=copy.deepcopy(proto))
+        for ap, s in ((a, speed), (b, scheduled)):
+            ap.submit(HeadingOrder(5 * DEG))
+            drive(ap, 20, speed=s)
+        cmd_a, st = drive(a, 1, speed=speed, t0=2.0)[-1]
+        cmd_b, _ = drive(b, 1, speed=scheduled, t0=2.0)[-1]
+        assert st.scheduled_speed_kt == scheduled and st.speed_clamped == flagged, \
+            (speed, st.scheduled_speed_kt, st.faults)
+        assert np.array_equal(cmd_a, cmd_b), f"{speed} kt gave {cmd_a}, {scheduled} kt gave {cmd_b}"
 
 
 def test_rejected_order_is_reported_and_the_previous_one_stays(schedule):

@@ -241,3 +241,46 @@ def test_lockstep_step_and_run_fields(schedule):
     ls = LockstepStep(LinearPlant(thesis_model(20.0)), None, ActuatorModel(), LinearPlant(thesis_model(20.0)).trim(20).x)
     ls.step()
     assert ls.k == 1 and ls.t == pytest.approx(0.1)
+
+
+SHIPPED = sorted(p.stem for p in (REPO / "config" / "scenarios").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_shipped_scenario_runs_in_batch_or_says_why_not(schedule, name):
+    sc = load_scenario(name)
+    if not all(f.batch_supported for f in sc.faults):
+        with pytest.raises(ScenarioError, match="ROS runner"):
+            batch.run(sc, schedule=schedule)
+        return
+    plant = "nonlinear" if sc.speed_profile else "linear"
+    r = batch.run(sc, plant=plant, schedule=schedule)
+    travel = np.radians([40.0, 20.0, 40.0])
+    assert np.all(np.isfinite(r.heading)) and np.all(np.isfinite(r.depth)) and np.all(np.isfinite(r.surfaces))
+    assert np.all(np.abs(r.surfaces) <= travel + 1e-12), np.degrees(np.abs(r.surfaces).max(axis=0))
+    assert np.all(np.abs(np.diff(r.surfaces, axis=0)) <= np.radians(12.0) * 0.1 + 1e-12) or \
+        any(f.kind == "jam" for f in sc.faults), "rate limit"
+
+
+def test_undetectable_depth_bias_settles_the_boat_off_by_the_bias(schedule):
+    r = batch.run("depth_bias", plant="linear", schedule=schedule)
+    assert ft(r)[-1] == pytest.approx(105.0, abs=0.3), f"true depth {ft(r)[-1]:.2f} ft with a -5 ft sensor bias"
+    assert set(r.meta["mode"]) == {"tracking"}
+
+
+def test_nan_actual_feedback_is_reported_and_costs_nothing(schedule):
+    r = batch.run("nan_actual", plant="linear", schedule=schedule)
+    base = batch.run(dataclasses.replace(load_scenario("nan_actual"), faults=()), plant="linear", schedule=schedule)
+    logged = [t for t, fs in r.meta["fault_log"] if any("actual deflections missing" in f for f in fs)]
+    assert logged and logged[0] == pytest.approx(20.0)
+    assert np.abs(r.depth - base.depth).max() / FT < 0.05
+
+
+def test_servo_option_keeps_the_step_response_when_the_estimator_sees_the_lag_output(schedule):
+    # docs/sil.md: with the Table 4.1 servo in series the controller is fed the limited lag output.
+    plain = batch.run("step", schedule=schedule)
+    servo = batch.run("step", schedule=schedule, actuator_options={"servo": True})
+    dh, dz = abs(deg(servo)[-1] - deg(plain)[-1]), abs(ft(servo)[-1] - ft(plain)[-1])
+    assert dh < 0.05 and dz < 0.2, f"servo run ends {dh:.3f} deg / {dz:.3f} ft from the plain one"
+    lag_gap = np.degrees(np.abs(servo.surfaces - plain.surfaces)).max()
+    assert 0.1 < lag_gap < 10.0, f"the servo (0.57 s delay) must delay the surfaces, by less than 10 deg, seen {lag_gap:.3f} deg"

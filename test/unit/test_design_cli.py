@@ -68,8 +68,15 @@ def test_bad_model_file_is_a_clear_error(tmp_path, capsys):
 
 
 def test_plots_writes_one_png_per_thesis_figure(tmp_path, capsys):
-    assert main(["plots", "--out", str(tmp_path)]) == 0
+    assert main(["plots", "--out", str(tmp_path), "--no-schedule"]) == 0
     names = sorted(os.listdir(tmp_path))
     for fig in ("2_6", "4_7", "4_8", "4_9", "4_10", "4_11", "4_12", "5_7", "5_8", "5_9", "5_10"):
         f = tmp_path / f"fig_{fig}.png"
         assert f.exists() and f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", f"{f} missing; have {names}"
+
+
+def test_schedule_figure(tmp_path):
+    from sub_autopilot.design.plots import plot_schedule
+    sched = GainSchedule(thesis_designs(analysis=False).values())
+    p = plot_schedule({"thesis": (sched, None)}, str(tmp_path / "s.png"), step_kt=5.0)
+    assert open(p, "rb").read(8) == b"\x89PNG\r\n\x1a\n"

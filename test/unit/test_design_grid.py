@@ -1,5 +1,4 @@
 """Fine speed grid (every 0.5 kt, 5-30 kt) of the scheduled compensator: stable, margins everywhere."""
-import numpy as np
 import pytest
 
 from sub_autopilot.design.pipeline import grid_table, thesis_schedule

@@ -120,3 +120,19 @@ def test_models_are_controllable_and_observable(designs):
     for s, d in designs.items():
         r = an.ranks(d.A, d.B, d.C)
         assert r["controllability"] == 12 and r["observability"] == 12, f"{s} kt {r}"
+
+
+def test_margin_formulas_at_their_limits():
+    # alpha >= 1: no upper gain limit; alpha >= 2: any phase. beta < 1: finite lower gain margin.
+    assert an.additive_margins(1.0)["gm_db"][1] == float("inf")
+    assert an.additive_margins(2.5)["pm_deg"] == 180.0
+    m = an.multiplicative_margins(0.5)
+    assert m["gm_db"][0] == pytest.approx(20 * np.log10(0.5)) and m["gm_db"][1] == pytest.approx(20 * np.log10(1.5))
+    assert m["pm_deg"] == pytest.approx(np.degrees(np.arccos(1 - 0.125)))
+
+
+def test_crossovers_of_a_known_system():
+    import control as ct
+    # 0.5 / s crosses 0 dB at 0.5 rad/s; 0.5 / (s + 1) never reaches 0 dB.
+    assert an.crossovers(ct.tf([0.5], [1, 0])) == [pytest.approx(0.5, rel=1e-6)]
+    assert an.crossovers(ct.tf([0.5], [1, 1])) == [None]

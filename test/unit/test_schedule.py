@@ -1,5 +1,6 @@
 """Gain schedule of section 5.5: linear interpolation of A, G, H in speed, clamped, continuous."""
 import math
+import os
 
 import numpy as np
 import pytest
@@ -8,7 +9,6 @@ from hypothesis import given, settings, strategies as st
 from sub_autopilot.design.pipeline import thesis_designs
 from sub_autopilot.design.records import config_dir
 from sub_autopilot.schedule import GainSchedule, error_limits
-import os
 
 
 @pytest.fixture(scope="module")
@@ -105,3 +105,12 @@ def test_default_schedule_loads():
     sched = GainSchedule.default()
     lo, hi = sched.speed_range_kt
     assert lo <= 5.0 and hi >= 20.0, sched.speeds_kt
+
+
+def test_trim_deflections_are_interpolated_from_the_records(designs):
+    d5, d10 = thesis_designs(analysis=False)[5.0], thesis_designs(analysis=False)[10.0]
+    d5.trim = {"u0": [0.01, 0.0, -0.02]}
+    d10.trim = {"u0": [0.03, 0.0, 0.02]}
+    s = GainSchedule([d5, d10])
+    np.testing.assert_allclose(s.trim_deflections(7.0), [0.018, 0.0, -0.004], atol=1e-15)
+    np.testing.assert_allclose(s.trim_deflections(12.0), [0.03, 0.0, 0.02])
