@@ -1,63 +1,28 @@
 """Shared helpers of the graph benchmarks (bench_sil, bench_realtime, bench_memory, bench_analysis).
 
-Nothing here is timed by itself.  What it provides:
+Nothing here is timed by itself.  The graph is always started by the graph engineer's runner
+(:func:`sub_autopilot.sil.runner.run`: the installed executables as separate processes, the
+shipped parameter files plus the run's overrides, a ROS domain of its own).  What is here:
 
-* :func:`acquire_domain`: a ``ROS_DOMAIN_ID`` in 1..100 held with the same ``flock`` files as
-  the test harness (``/tmp/sub_autopilot_ros_domain_<id>.lock``), so a benchmark never shares a
-  DDS domain with a test session or another benchmark.
-* :class:`Graph`: the node graph as separate processes, started from the installed executables
-  (``install/sub_autopilot/lib/sub_autopilot/<exe>``, what ``ros2 run`` starts) with the shipped
-  parameter files plus overrides; each node in its own session with its log in a file; stopped
-  with SIGINT (recorder last) and reaped with ``os.wait4`` so that each node's CPU time
-  (user + system) and peak RSS (``ru_maxrss``) are known.  This is a benchmark's own minimal
-  launcher, used when ``sub_autopilot.sil.runner`` is absent or ``--launcher bench`` is asked.
-* :class:`OrderPublisher`: publishes a scenario's orders (reliable, transient_local, as the
-  order topics' contract) from the benchmark process.
-* :func:`bag_timing`: the wall-clock span of the stepping from a recorded bag: the recorder's
-  receive times (``log_time``) of the measurements ``t_0`` and ``t_N``.  Runner-independent.
-* :func:`proc_status`, :func:`descendants`: ``/proc/<pid>/status`` fields and a process tree.
+* :func:`bag_timing`: the wall-clock span of the stepping, from the recorded bag.  The recorder
+  stores the sender's DDS source timestamp (wall clock at ``publish()``) as ``publish_time``;
+  the plant's publications of the measurements stamped ``t_0`` and ``t_N`` bound the stepping,
+  so start-up, discovery and shut-down are excluded, whatever launched the graph.
+  (``log_time`` is the recorder's receive time on the ROS clock: simulated time in lockstep.)
+* :class:`ProcSampler`: VmRSS / VmHWM (``/proc/<pid>/status``) and CPU time (``/proc/<pid>/stat``)
+  of every node process below this one, sampled in a thread.
+* :func:`loadavg`: printed beside every figure (the machine is shared).
 """
 from __future__ import annotations
 
-import fcntl
 import os
-import signal
 import struct
-import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-EXE_DIR = REPO / "install" / "sub_autopilot" / "lib" / "sub_autopilot"
-PARAMS = REPO / "config" / "params"
 NODES = ("plant_node", "controller_node", "actuator_node", "recorder_node")
-
-_domain_lock = None
-
-
-def acquire_domain() -> int:
-    """Take a free ``ROS_DOMAIN_ID`` (1..100) for this process's lifetime and export it."""
-    global _domain_lock
-    if _domain_lock is not None:
-        return int(os.environ["ROS_DOMAIN_ID"])
-    start = 1 + os.getpid() % 100
-    for i in range(100):
-        d = 1 + (start + i - 1) % 100
-        f = open(f"/tmp/sub_autopilot_ros_domain_{d}.lock", "a+")
-        try:
-            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            f.close()
-            continue
-        _domain_lock = f
-        os.environ["ROS_DOMAIN_ID"] = str(d)
-        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-        os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix="bench_roslog_"))
-        return d
-    raise RuntimeError("no free ROS_DOMAIN_ID in 1..100 (all held by other sessions)")
-
 
 def loadavg() -> str:
     """The 1/5/15-minute load averages, as printed beside every figure."""
@@ -119,178 +84,62 @@ def descendants(pid: int) -> list:
 
 
 def node_name_of(cmdline: str):
+    """'plant', 'controller', 'actuator' or 'recorder' for a node's command line, else None."""
     for n in NODES:
-        if n in cmdline:
+        if f"/{n} " in cmdline + " ":
             return n.replace("_node", "")
     return None
 
 
-class Graph:
-    """The node graph as separate processes (see the module docstring).
+class ProcSampler:
+    """Samples every node process below this one (``/proc``) every ``period_s`` in a thread.
 
-    Parameters
-    ----------
-    mode : {"lockstep", "realtime"}
-    speed_kt, duration_s, period_s : plant/controller settings (duration 0: no end)
-    bag_path : path or None (None: no recorder)
-    log_dir : where each node's stdout/stderr goes
-    extra : {node: {param: value}} further overrides
+    ``samples[node]`` is a list of (wall time.time() s, pid, VmRSS kB, VmHWM kB, CPU s); a node that is
+    restarted appears with a new pid.  Sampling costs one ``/proc`` scan per period.
     """
 
-    def __init__(self, mode="lockstep", speed_kt=20.0, duration_s=600.0, period_s=0.1, bag_path=None,
-                 log_dir=None, extra=None, scenario="step"):
-        self.mode = mode
-        self.bag_path = Path(bag_path) if bag_path else None
-        self.log_dir = Path(log_dir or tempfile.mkdtemp(prefix="bench_graph_"))
-        self.log_dir.mkdir(parents=True, exist_ok=True)
-        rec = self.bag_path is not None
-        lock = mode == "lockstep"
-        common = {"time_mode": mode, "use_sim_time": lock, "period_s": period_s}
-        self.params = {
-            "plant": dict(common, speed_kt=float(speed_kt), duration_s=float(duration_s),
-                          lockstep_wait_measurement_subscribers=1 + rec,
-                          lockstep_wait_state_subscribers=1 + rec),
-            "controller": dict(common, lockstep_wait_subscribers=1 + rec),
-            "actuator": dict(common, lockstep_wait_subscribers=2 + rec),
-        }
-        if rec:
-            self.params["recorder"] = {"bag_path": str(self.bag_path), "scenario": scenario,
-                                       "speed_kt": float(speed_kt), "use_sim_time": False}
-        for node, kv in (extra or {}).items():
-            self.params.setdefault(node, {}).update(kv)
-        self.procs = {}
-        self.usage = {}
-        self.returncodes = {}
-
-    @staticmethod
-    def _fmt(v):
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        return repr(v) if isinstance(v, float) else str(v)
+    def __init__(self, period_s=1.0, root_pid=None):
+        import threading
+        self.period_s = period_s
+        self.root = root_pid or os.getpid()
+        self.samples = {}
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=self._loop, daemon=True)
 
     def start(self):
-        """Start the recorder first (so it is matched before t = 0), then the rest."""
-        missing = [n for n in NODES if not (EXE_DIR / n).exists()]
-        if missing:
-            raise RuntimeError(f"not installed: {missing} under {EXE_DIR}; run scripts/setup.sh")
-        for node in ("recorder", "actuator", "controller", "plant"):
-            if node not in self.params:
-                continue
-            cmd = [str(EXE_DIR / f"{node}_node"), "--ros-args", "--params-file", str(PARAMS / f"{node}.yaml")]
-            for k, v in self.params[node].items():
-                cmd += ["-p", f"{k}:={self._fmt(v)}"]
-            log = open(self.log_dir / f"{node}.log", "w")
-            self.procs[node] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
-                                                start_new_session=True, env=os.environ.copy())
-            log.close()
+        self.thread.start()
         return self
 
-    def log(self, node) -> str:
-        try:
-            return (self.log_dir / f"{node}.log").read_text(errors="replace")
-        except FileNotFoundError:
-            return ""
+    def sample(self):
+        now = time.time()
+        for pid in descendants(self.root):
+            name = node_name_of(proc_cmdline(pid))
+            if name is None:
+                continue
+            st = proc_status(pid)
+            if not st:
+                continue
+            self.samples.setdefault(name, []).append((now, pid, st.get("VmRSS", 0), st.get("VmHWM", 0),
+                                                      proc_cpu_s(pid)))
 
-    def wait_log(self, node, text, timeout_s, poll_s=0.05):
-        """Wall time (time.monotonic) when ``text`` first appears in the node's log, or None."""
-        t_end = time.monotonic() + timeout_s
-        while time.monotonic() < t_end:
-            if text in self.log(node):
-                return time.monotonic()
-            for n, p in self.procs.items():
-                if p.poll() is not None:
-                    raise RuntimeError(f"{n} exited with code {p.returncode}:\n{self.log(n)[-3000:]}")
-            time.sleep(poll_s)
-        return None
+    def _loop(self):
+        while not self._stop.is_set():
+            self.sample()
+            self._stop.wait(self.period_s)
 
-    def pids(self) -> dict:
-        return {n: p.pid for n, p in self.procs.items()}
+    def stop(self):
+        self._stop.set()
+        self.thread.join(timeout=10)
+        return self.samples
 
-    def stop(self, timeout_s=20.0):
-        """SIGINT every node (recorder last), reap with wait4: self.usage[node] = rusage."""
-        order = [n for n in ("plant", "controller", "actuator", "recorder") if n in self.procs]
-        for n in order:
-            p = self.procs[n]
-            if n == "recorder":
-                for m in order[:-1]:
-                    self._reap(m, timeout_s)
-            if p.returncode is None:
-                try:
-                    os.killpg(p.pid, signal.SIGINT)
-                except ProcessLookupError:
-                    pass
-        for n in order:
-            self._reap(n, timeout_s)
-        return self.usage
-
-    def _reap(self, n, timeout_s):
-        p = self.procs[n]
-        if n in self.usage:
-            return
-        t_end = time.monotonic() + timeout_s
-        while True:
-            try:
-                pid, status, ru = os.wait4(p.pid, os.WNOHANG)
-            except ChildProcessError:
-                self.usage[n] = None
-                return
-            if pid:
-                p.returncode = os.waitstatus_to_exitcode(status)
-                self.returncodes[n] = p.returncode
-                self.usage[n] = ru
-                return
-            if time.monotonic() > t_end:
-                for sig in (signal.SIGTERM, signal.SIGKILL):
-                    try:
-                        os.killpg(p.pid, sig)
-                    except ProcessLookupError:
-                        pass
-                    time.sleep(1.0)
-                t_end = time.monotonic() + 10
-            time.sleep(0.05)
-
-
-class OrderPublisher:
-    """Publishes a scenario's orders from this process (private rclpy context, spinning thread)."""
-
-    def __init__(self, scenario):
-        import threading
-
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        from sub_interfaces.msg import DepthOrder as DepthMsg
-        from sub_interfaces.msg import HeadingOrder as HeadingMsg
-
-        from sub_autopilot import node_common as nc
-        from sub_autopilot.orders import DepthOrder
-        from sub_sim.units import ft_to_m
-
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx)
-        self.node = rclpy.create_node("bench_orders", context=self.ctx)
-        self.pub_h = self.node.create_publisher(HeadingMsg, "/sub/orders/heading", nc.qos_order())
-        self.pub_d = self.node.create_publisher(DepthMsg, "/sub/orders/depth", nc.qos_order())
-        self.ex = SingleThreadedExecutor(context=self.ctx)
-        self.ex.add_node(self.node)
-        self.thread = threading.Thread(target=self.ex.spin, daemon=True)
-        self.thread.start()
-        for o in scenario.orders:
-            if isinstance(o, DepthOrder):
-                m = DepthMsg(depth=ft_to_m(o.depth_ft), ramp=bool(o.ramp), rate=ft_to_m(o.rate_ft_s))
-                pub = self.pub_d
-            else:
-                m = HeadingMsg(heading=float(o.heading_rad), ramp=bool(o.ramp), rate=float(o.rate_rad_s))
-                pub = self.pub_h
-            m.header.frame_id = "map_ned"
-            nc.set_stamp(m.header.stamp, int(round(o.t * 1e9)))
-            pub.publish(m)
-
-    def close(self):
-        self.ex.shutdown()
-        self.thread.join(timeout=5)
-        self.node.destroy_node()
-        import rclpy
-        rclpy.shutdown(context=self.ctx)
+    def cpu_rate(self, t0, t1):
+        """{node: (CPU s, wall s)} between its first and last samples inside [t0, t1] (time.time())."""
+        out = {}
+        for n, ss in self.samples.items():
+            ok = [s for s in ss if t0 <= s[0] <= t1]
+            if len(ok) >= 2 and ok[0][1] == ok[-1][1]:
+                out[n] = (ok[-1][4] - ok[0][4], ok[-1][0] - ok[0][0])
+        return out
 
 
 def _cdr_stamp_ns(data: bytes) -> int:
@@ -313,28 +162,32 @@ def bag_messages(path, topics=None):
         yield m.topic, m.message.log_time, m.message.publish_time, st, len(d)
 
 
-def bag_timing(path, period_s=0.1):
-    """Stepping span from the recorder's receive times of the measurements (first of each stamp).
+def bag_timing(path, period_s=0.1, topic="/sub/measurement"):
+    """Stepping span from the sender's publish times of ``topic`` (first message of each stamp).
 
-    Returns dict: n_periods, span_s (log_time of the first t_N measurement minus that of t_0),
-    period_cost_ms, and the per-period wall increments' p50/p99/max (ms), counts per topic.
+    Returns dict: n_periods, span_s (publish time of the t_N message minus that of t_0),
+    period_cost_ms (span / N), the per-period increments' p50/p99/max (ms), sim_s, and the
+    message counts and CDR bytes per topic.
     """
     import numpy as np
     first = {}
     counts = {}
     sizes = {}
-    for topic, log_ns, _pub, st, size in bag_messages(path):
-        counts[topic] = counts.get(topic, 0) + 1
-        sizes[topic] = sizes.get(topic, 0) + size
-        if topic == "/sub/measurement" and st is not None and st not in first:
-            first[st] = log_ns
+    for tp, _log_ns, pub_ns, st, size in bag_messages(path):
+        counts[tp] = counts.get(tp, 0) + 1
+        sizes[tp] = sizes.get(tp, 0) + size
+        if tp == topic and st is not None and st not in first:
+            first[st] = pub_ns
     if len(first) < 2:
-        raise RuntimeError(f"{path}: fewer than two measurements recorded")
+        raise RuntimeError(f"{path}: fewer than two {topic} messages recorded")
+    if not all(first.values()):
+        raise RuntimeError(f"{path}: {topic} messages carry no publish_time (source timestamp)")
     stamps = np.array(sorted(first))
     t = np.array([first[s] for s in stamps], dtype=float) * 1e-9
     n = int(round((stamps[-1] - stamps[0]) * 1e-9 / period_s))
-    span = t[-1] - t[0]
+    span = float(t[-1] - t[0])
     inc = np.diff(t) * 1e3
-    return {"n_periods": n, "measurements": len(stamps), "span_s": span, "period_cost_ms": 1e3 * span / n,
+    return {"n_periods": n, "messages": int(len(stamps)), "span_s": span, "period_cost_ms": 1e3 * span / n,
             "period_p50_ms": float(np.percentile(inc, 50)), "period_p99_ms": float(np.percentile(inc, 99)),
-            "period_max_ms": float(inc.max()), "sim_s": n * period_s, "counts": counts, "bytes": sizes}
+            "period_max_ms": float(inc.max()), "sim_s": n * period_s, "counts": counts, "bytes": sizes,
+            "t0_wall": float(t[0]), "t1_wall": float(t[-1])}

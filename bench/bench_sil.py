@@ -1,26 +1,25 @@
 #!/usr/bin/env python3
 """SIL lockstep benchmark: the 20 kt ``step`` scenario, 600 s, through the full node graph.
 
-Separate processes (plant_node, controller_node, actuator_node, recorder_node) in lockstep
-mode at the default controller period (0.1 s), recording on.  Prints:
+Separate processes (plant_node, controller_node, actuator_node, recorder_node) started by
+``sub_autopilot.sil.runner.run`` in lockstep mode at the default controller period (0.1 s),
+nonlinear plant, recording on.  Prints:
 
-* wall time of the whole run (process start to the last node reaped) and of the stepping
-  alone; the stepping span is taken from the bag: the recorder's receive time (``log_time``)
-  of the measurement stamped ``t_N`` minus that of ``t_0`` (so start-up, discovery and
-  shut-down are excluded, and the figure does not depend on which launcher ran the graph);
-* the real-time factor ``simulated s / stepping wall s`` (target >= 50 at Ts = 0.1 s);
-* the period cost ``stepping wall s / N`` and its ratio to the DDS floor, the floor being
-  3 one-hop latencies between two processes (plant -> controller -> actuator -> plant),
-  measured by ``bench/bench_dds.py`` (run here unless ``--floor-ms`` is given; target: <= 2x);
-* CPU seconds of every node (``wait4`` rusage; per period in us) and the load average.
+* wall time of the whole run (start-up, discovery, compensator build and shut-down included)
+  and of the stepping alone.  The stepping span comes from the bag: the plant's publish times
+  (DDS source timestamps, recorded as ``publish_time``) of the measurements stamped ``t_0`` and
+  ``t_N``; the runner's own figure (first to last ``/clock`` it saw) is printed beside it;
+* the real-time factor ``simulated s / stepping wall s`` (issue 7 target: >= 50 at Ts = 0.1 s);
+* the period cost ``stepping wall s / N`` (and the p50/p99/max of the per-period increments),
+  and its ratio to the DDS floor = 3 one-hop latencies between two processes (plant ->
+  controller -> actuator -> plant), measured now by ``bench/bench_dds.py`` unless
+  ``--floor-ms`` is given (target: cost <= 2 x floor);
+* CPU time of each node during the stepping (``/proc/<pid>/stat``, sampled every 0.5 s),
+  per period in microseconds, CPU of all the run's processes (``RUSAGE_CHILDREN``), the load
+  average before and after, and the bag's size.
 
-Launchers: ``runner`` (the graph engineer's ``sub_autopilot.sil.runner.run_scenario``),
-``bench`` (``bench/_graph.py``: the installed executables with the shipped parameter files),
-``auto`` (runner if importable, else bench).  Node CPU times need the ``bench`` launcher (the
-runner reaps its own children; then the summed CPU of all reaped children is printed).
-
-Run:  source scripts/env.sh && python bench/bench_sil.py [--duration 600] [--launcher auto]
-      [--floor-ms X] [--keep-bag] [--json]
+Run:  source scripts/env.sh && python bench/bench_sil.py [--duration 600] [--floor-ms X]
+      [--plant nonlinear] [--keep-bag] [--json]
 """
 from __future__ import annotations
 
@@ -29,6 +28,7 @@ import dataclasses
 import json
 import os
 import resource
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -41,8 +41,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import _graph  # noqa: E402
 
 
-def dds_floor_ms(count=2000):
-    """Run bench_dds.py (a fresh pair of processes) and return its figures."""
+def dds_floor(count=2000):
+    """Run bench_dds.py (a fresh pair of processes) and return its JSON figures."""
     out = subprocess.run([sys.executable, str(Path(__file__).with_name("bench_dds.py")), "--count", str(count),
                           "--json"], capture_output=True, text=True, timeout=600)
     if out.returncode != 0:
@@ -50,29 +50,24 @@ def dds_floor_ms(count=2000):
     return json.loads(out.stdout)
 
 
-def run_bench_launcher(sc, speed_kt, duration_s, period_s, bag, timeout_s):
-    """Graph via bench/_graph.py; returns (wall_total_s, usage {node: rusage})."""
-    t0 = time.perf_counter()
-    orders = _graph.OrderPublisher(sc)
-    g = _graph.Graph("lockstep", speed_kt=speed_kt, duration_s=duration_s, period_s=period_s, bag_path=bag,
-                     scenario=sc.name)
-    try:
-        g.start()
-        if g.wait_log("plant", "run complete", timeout_s) is None:
-            raise RuntimeError(f"plant did not complete within {timeout_s} s:\n{g.log('plant')[-2000:]}")
-    finally:
-        usage = g.stop()
-        orders.close()
-    return time.perf_counter() - t0, usage, g.returncodes
-
-
-def run_runner(sc, speed_kt, bag_dir):
+def run_graph(scenario="step", speed_kt=20.0, duration_s=600.0, period_s=0.1, plant="nonlinear",
+              bag_dir=None, sample_period_s=0.5, realtime=False, log=None, overrides=None):
+    """One runner run with a ProcSampler around it: (RunResult, sampler, wall s, children CPU s)."""
     from sub_autopilot.sil import runner
+    from sub_autopilot.sil.scenarios import load_scenario
+    sc = dataclasses.replace(load_scenario(scenario), duration_s=float(duration_s))
+    sampler = _graph.ProcSampler(sample_period_s).start()
+    ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    res = runner.run_scenario(sc, speed_kt=speed_kt, bag_dir=bag_dir, lockstep=True)
+    try:
+        res = runner.run(sc, speed_kt=speed_kt, plant=plant, realtime=realtime, bag_dir=bag_dir,
+                         period_s=period_s, log=log, overrides=overrides)
+    finally:
+        sampler.stop()
     wall = time.perf_counter() - t0
-    bag = getattr(res, "bag", None) or (res.get("bag") if isinstance(res, dict) else res)
-    return wall, Path(bag), res
+    ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (ru1.ru_utime + ru1.ru_stime) - (ru0.ru_utime + ru0.ru_stime)
+    return res, sampler, wall, cpu
 
 
 def main(argv=None):
@@ -81,84 +76,88 @@ def main(argv=None):
     ap.add_argument("--speed-kt", type=float, default=20.0)
     ap.add_argument("--duration", type=float, default=600.0, help="simulated s")
     ap.add_argument("--period", type=float, default=0.1, help="controller period Ts, s")
-    ap.add_argument("--launcher", choices=("auto", "runner", "bench"), default="auto")
+    ap.add_argument("--plant", default="nonlinear", choices=("nonlinear", "linear"))
     ap.add_argument("--floor-ms", type=float, default=None,
-                    help="lockstep DDS floor per period (default: run bench_dds.py now)")
-    ap.add_argument("--bag-dir", default=None, help="where the bag goes (default a temporary dir)")
-    ap.add_argument("--keep-bag", action="store_true")
-    ap.add_argument("--timeout", type=float, default=3600.0)
+                    help="lockstep DDS floor per period, ms (default: run bench_dds.py now)")
+    ap.add_argument("--bag-dir", default=None, help="where the bag goes (default: a temporary directory)")
+    ap.add_argument("--keep-bag", action="store_true", help="keep the bag and the node logs")
+    ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
+                    help="extra node parameter for the runner (YAML value), e.g. plant.odom_decimation=10; "
+                         "the figures then describe that variant, not the default graph")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
+    import yaml
+    overrides = {}
+    for item in a.set:
+        key, sep, val = item.partition("=")
+        node, dot, param = key.partition(".")
+        if not sep or not dot:
+            ap.error(f"--set needs NODE.PARAM=VALUE, got {item!r}")
+        overrides.setdefault(node.strip(), {})[param.strip()] = yaml.safe_load(val)
 
-    _graph.acquire_domain()
-    from sub_autopilot.sil.scenarios import load_scenario
-    sc = dataclasses.replace(load_scenario(a.scenario), duration_s=a.duration)
-    launcher = a.launcher
-    if launcher == "auto":
-        try:
-            from sub_autopilot.sil import runner  # noqa: F401
-            launcher = "runner" if hasattr(runner, "run_scenario") else "bench"
-        except ImportError:
-            launcher = "bench"
-    bag_dir = Path(a.bag_dir or tempfile.mkdtemp(prefix="bench_sil_"))
-    bag_dir.mkdir(parents=True, exist_ok=True)
+    tmp = None
+    bag_dir = a.bag_dir
+    if bag_dir is None:
+        tmp = bag_dir = tempfile.mkdtemp(prefix="bench_sil_")
     load0 = _graph.loadavg()
-    ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    usage, rcs, res = {}, {}, None
-    if launcher == "bench":
-        bag = bag_dir / f"bench_sil_{a.scenario}_{a.speed_kt:g}kt_{os.getpid()}.mcap"
-        wall, usage, rcs = run_bench_launcher(sc, a.speed_kt, a.duration, a.period, bag, a.timeout)
-    else:
-        wall, bag, res = run_runner(sc, a.speed_kt, bag_dir)
-    ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    res, sampler, wall, children_cpu = run_graph(a.scenario, a.speed_kt, a.duration, a.period, a.plant, bag_dir,
+                                                 overrides=overrides or None)
     load1 = _graph.loadavg()
-    timing = _graph.bag_timing(bag, a.period)
-    floor = {"lockstep_period_floor_ms": a.floor_ms} if a.floor_ms else dds_floor_ms()
+    timing = _graph.bag_timing(res.bag, a.period)
+    floor = {"lockstep_period_floor_ms": a.floor_ms} if a.floor_ms else dds_floor()
+    load2 = _graph.loadavg()
     floor_ms = floor["lockstep_period_floor_ms"]
     n = timing["n_periods"]
+    node_cpu = {}
+    for node, (cpu_s, span_s) in sampler.cpu_rate(timing["t0_wall"], timing["t1_wall"]).items():
+        if span_s > 0:
+            node_cpu[node] = {"cpu_s": cpu_s, "wall_s": span_s, "cpu_fraction": cpu_s / span_s,
+                              "us_per_period": 1e6 * cpu_s / (span_s / timing["period_cost_ms"] * 1e3)}
     out = {
-        "launcher": launcher, "scenario": a.scenario, "speed_kt": a.speed_kt, "period_s": a.period,
+        "scenario": a.scenario, "speed_kt": a.speed_kt, "plant": a.plant, "period_s": a.period,
+        "overrides": overrides,
         "sim_s": timing["sim_s"], "n_periods": n, "wall_total_s": wall, "stepping_wall_s": timing["span_s"],
+        "runner_wall_s": res.wall_s,
         "real_time_factor": timing["sim_s"] / timing["span_s"],
         "real_time_factor_total": timing["sim_s"] / wall,
         "period_cost_ms": timing["period_cost_ms"], "period_p50_ms": timing["period_p50_ms"],
         "period_p99_ms": timing["period_p99_ms"], "period_max_ms": timing["period_max_ms"],
         "dds_floor_ms": floor_ms, "dds_one_hop_median_us": floor.get("one_hop_median_us"),
+        "dds_one_hop_p99_us": floor.get("one_hop_p99_us"),
         "cost_over_floor": timing["period_cost_ms"] / floor_ms,
         "rtf_at_floor": 1e3 * a.period / floor_ms,
-        "bag_bytes": bag.stat().st_size, "bag_messages": sum(timing["counts"].values()),
-        "node_cpu_s": {}, "children_cpu_s": (ru1.ru_utime + ru1.ru_stime) - (ru0.ru_utime + ru0.ru_stime),
-        "node_maxrss_kb": {}, "returncodes": rcs, "loadavg_before": load0, "loadavg_after": load1,
-        "cpu_count": os.cpu_count(),
+        "node_cpu": node_cpu, "children_cpu_s": children_cpu,
+        "bag_bytes": Path(res.bag).stat().st_size, "bag_messages": sum(timing["counts"].values()),
+        "returncodes": res.returncodes, "loadavg_before": load0, "loadavg_after_run": load1,
+        "loadavg_after_dds": load2, "cpu_count": os.cpu_count(),
     }
-    for node, ru in usage.items():
-        if ru is not None:
-            out["node_cpu_s"][node] = ru.ru_utime + ru.ru_stime
-            out["node_maxrss_kb"][node] = ru.ru_maxrss
-    if not a.keep_bag and a.bag_dir is None:
-        bag.unlink(missing_ok=True)
-    else:
-        out["bag"] = str(bag)
+    if a.keep_bag or a.bag_dir:
+        out["bag"] = str(res.bag)
+    if tmp and not a.keep_bag:
+        shutil.rmtree(tmp, ignore_errors=True)
     if a.json:
         print(json.dumps(out, indent=2))
         return 0
-    print(f"SIL lockstep, {a.scenario} at {a.speed_kt:g} kt, {out['sim_s']:g} s simulated, Ts = {a.period:g} s, "
-          f"recording on, launcher {launcher}")
-    print(f"  load average {load0} (before)  {load1} (after), {out['cpu_count']} cores")
-    print(f"  wall total {wall:.1f} s (start-up and shut-down included) -> {out['real_time_factor_total']:.1f}x")
-    print(f"  stepping   {out['stepping_wall_s']:.1f} s for {n} periods -> real-time factor "
-          f"{out['real_time_factor']:.1f}x (target >= 50)")
-    print(f"  period cost {out['period_cost_ms']:.3f} ms (p50 {out['period_p50_ms']:.3f}, "
+    print(f"SIL lockstep, {a.scenario} at {a.speed_kt:g} kt, {a.plant} plant, {out['sim_s']:g} s simulated, "
+          f"Ts = {a.period:g} s, separate processes, recording on"
+          + (f", overrides {overrides}" if overrides else ""))
+    print(f"  load average {load0} (before)  {load1} (after the run), {out['cpu_count']} cores")
+    print(f"  wall total  {wall:7.1f} s (start-up, compensator build, shut-down included) -> "
+          f"{out['real_time_factor_total']:.1f}x")
+    print(f"  stepping    {out['stepping_wall_s']:7.2f} s for {n} periods (runner: {res.wall_s:.2f} s) -> "
+          f"real-time factor {out['real_time_factor']:.1f}x (target >= 50)")
+    print(f"  period cost {out['period_cost_ms']:.3f} ms (increments p50 {out['period_p50_ms']:.3f}, "
           f"p99 {out['period_p99_ms']:.3f}, max {out['period_max_ms']:.1f} ms)")
-    print(f"  DDS floor {floor_ms:.3f} ms (3 one-hop medians) -> cost/floor {out['cost_over_floor']:.2f} "
-          f"(target <= 2); at the floor {out['rtf_at_floor']:.0f}x")
-    if out["node_cpu_s"]:
-        cpu = "  ".join(f"{k} {v:.1f} s ({1e6 * v / n:.0f} us/period)" for k, v in out["node_cpu_s"].items())
-        print(f"  node CPU: {cpu}")
-        print(f"  node peak RSS: " + "  ".join(f"{k} {v / 1024:.0f} MB" for k, v in out["node_maxrss_kb"].items()))
-    else:
-        print(f"  CPU of all reaped child processes: {out['children_cpu_s']:.1f} s")
-    print(f"  bag {out['bag_bytes'] / 1e6:.1f} MB, {out['bag_messages']} messages")
+    src = "given" if a.floor_ms else (f"bench_dds now: one-hop median {floor['one_hop_median_us']:.0f} us, "
+                                      f"p99 {floor['one_hop_p99_us']:.0f} us, load {load2}")
+    print(f"  DDS floor   {floor_ms:.3f} ms per period (3 hops; {src})")
+    print(f"  cost/floor  {out['cost_over_floor']:.2f} (target <= 2); the floor alone allows "
+          f"{out['rtf_at_floor']:.0f}x")
+    for node, c in sorted(node_cpu.items()):
+        print(f"  CPU {node:10s} {c['cpu_s']:6.2f} s over {c['wall_s']:.1f} s of stepping "
+              f"({100 * c['cpu_fraction']:.0f} % of a core, {c['us_per_period']:.0f} us per period)")
+    print(f"  CPU of all the run's processes (RUSAGE_CHILDREN): {children_cpu:.1f} s")
+    print(f"  bag {out['bag_bytes'] / 1e6:.2f} MB, {out['bag_messages']} messages; exit codes {res.returncodes}")
     return 0
 
 

@@ -1,3 +1,4 @@
+# shellcheck shell=bash
 # Source this file (bash) to use the project's environment in the current shell:
 #
 #   source scripts/env.sh

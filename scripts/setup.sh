@@ -11,7 +11,8 @@
 #      with the CMake workaround for the wheels' hard-coded /opt/python paths
 #      (scripts/cmake/fix_wheel_include_dirs.cmake);
 #   4. an editable install of the root package into the venv, which puts sub-sim,
-#      sub-design, sub-analyze, sub-sil and sub-order on the venv's PATH.
+#      sub-design, sub-analyze, sub-sil and sub-order on the venv's PATH;
+#   5. a small .pth hook so the venv's Pythons find the workspace without sourcing it.
 #
 # Idempotent: every step is skipped when its inputs have not changed since it last
 # succeeded (stamps in .venv/.sub_autopilot/), so a second run takes about a second.
@@ -30,12 +31,13 @@ FORCE=0
 
 log() { printf '[setup] %s\n' "$*" >&2; }
 die() { printf '\n[setup] ERROR: %s\n' "$*" >&2; exit 1; }
+# shellcheck disable=SC2154  # rc is assigned inside the trap string
 trap 'rc=$?; printf "\n[setup] ERROR: command failed (exit %s) at %s line %s: %s\n" "$rc" "${BASH_SOURCE[0]}" "$LINENO" "$BASH_COMMAND" >&2; exit "$rc"' ERR
 
 for arg in "$@"; do
   case "$arg" in
     --force) FORCE=1 ;;
-    -h|--help) sed -n '2,26p' "${BASH_SOURCE[0]}"; exit 0 ;;
+    -h|--help) awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' "${BASH_SOURCE[0]}"; exit 0 ;;
     *) die "unknown argument '$arg' (usage: scripts/setup.sh [--force])" ;;
   esac
 done
@@ -59,6 +61,15 @@ REQ_FILES=(requirements/core.txt requirements/dev.txt requirements/ros.txt)
 
 start_s=$(date +%s)
 cd "$ROOT"
+
+# One setup at a time per work tree (run-tests.sh and run-sil.sh both call this).
+command -v flock >/dev/null 2>&1 || die "'flock' not found on PATH: install util-linux"
+mkdir -p build
+exec 9>"build/.sub_autopilot_setup.lock"
+if ! flock -n 9; then
+  log "another scripts/setup.sh is running in $ROOT; waiting for it"
+  flock 9
+fi
 
 # ---------------------------------------------------------------- tools on the machine
 need() { command -v "$1" >/dev/null 2>&1 || die "'$1' not found on PATH: $2"; }
@@ -160,13 +171,17 @@ env -i HOME="${HOME:-/tmp}" PATH=/usr/bin:/bin sh -uc ". '$VENV/local_setup.sh';
 # Inputs of the build: sources colcon installs (not the Python modules themselves: the
 # symlink install of the root package serves them from the source tree).
 build_inputs() {
+  local p inputs=() pkgs=()
   "$PYTHON" -VV
   echo "$pip_hash"
-  find sub_interfaces package.xml setup.py setup.cfg MANIFEST.in resource config launch \
-       scripts/cmake scripts/setup.sh \
-       -path '*/__pycache__' -prune -o -type f -print 2>/dev/null | LC_ALL=C sort | xargs -r sha256sum
-  # New or removed top-level Python (sub)packages change what setup.py installs.
-  find sub_sim sub_autopilot -name __init__.py 2>/dev/null | LC_ALL=C sort
+  for p in sub_interfaces package.xml setup.py setup.cfg pyproject.toml MANIFEST.in resource config launch \
+           scripts/cmake scripts/setup.sh; do
+    [[ -e "$p" ]] && inputs+=("$p")
+  done
+  find "${inputs[@]}" -path '*/__pycache__' -prune -o -type f -print | LC_ALL=C sort | xargs -r sha256sum
+  # New or removed Python (sub)packages change what setup.py installs.
+  for p in sub_sim sub_autopilot; do [[ -d "$p" ]] && pkgs+=("$p"); done
+  if (( ${#pkgs[@]} )); then find "${pkgs[@]}" -name __init__.py | LC_ALL=C sort; fi
 }
 build_hash="$(build_inputs | sha256sum | cut -d' ' -f1)"
 EXES=(plant_node controller_node actuator_node recorder_node sub-sil sub-order sub-sim sub-design sub-analyze)
@@ -178,11 +193,11 @@ install_complete() {
 if stamp_ok build "$build_hash" && install_complete; then
   log "colcon build: up to date"
 else
-  log "colcon build of sub_interfaces and sub_autopilot into install/ (about 20 s)"
+  log "colcon build of sub_interfaces and sub_autopilot into install/ (about a minute)"
   t0=$(date +%s)
   # The build must see the venv as its only underlay (no stray ROS from the caller).
   if ! env -u AMENT_PREFIX_PATH -u CMAKE_PREFIX_PATH -u COLCON_PREFIX_PATH -u PYTHONPATH \
-        bash -c '
+        SUB_AUTOPILOT_NO_WORKSPACE_HOOK=1 bash -c '
           set -eo pipefail
           . "$1/local_setup.sh"
           shift
@@ -206,17 +221,55 @@ fi
 # ---------------------------------------------------------------- 5. CLIs in the venv
 # An editable install (no deps: step 2 installed them) gives .venv/bin/sub-sim etc.,
 # working from the source tree.
-dev_hash="$( { echo "$pip_hash"; sha256sum setup.py setup.cfg; } | sha256sum | cut -d' ' -f1)"
-if stamp_ok editable "$dev_hash" && [[ -x "$VENV/bin/sub-sim" && -x "$VENV/bin/sub-analyze" ]]; then
+CLIS=(sub-sim sub-design sub-analyze sub-sil sub-order)
+clis_present() {
+  local c
+  for c in "${CLIS[@]}"; do [[ -x "$VENV/bin/$c" ]] || return 1; done
+}
+dev_hash="$( { echo "$pip_hash"; sha256sum setup.py setup.cfg pyproject.toml; } | sha256sum | cut -d' ' -f1)"
+if stamp_ok editable "$dev_hash" && clis_present; then
   log "editable install of sub_autopilot in .venv: up to date"
 else
   log "editable install of the root package into .venv (sub-sim, sub-design, sub-analyze, sub-sil, sub-order)"
-  "$PYTHON" -m pip install --disable-pip-version-check --quiet --no-deps -e "$ROOT" \
+  PYTHONWARNINGS=ignore "$PYTHON" -m pip install --disable-pip-version-check --quiet --no-deps \
+      --no-build-isolation -e "$ROOT" \
     || die "pip install -e . failed"
+  clis_present || die "pip install -e . did not put ${CLIS[*]} into $VENV/bin (an old pip ignoring pyproject.toml?)"
   echo "$dev_hash" > "$STAMPS/editable"
 fi
 
-# ---------------------------------------------------------------- 6. smoke check
+# ---------------------------------------------------------------- 6. workspace hook
+# Make every Python of the venv see the workspace even when install/setup.bash was not
+# sourced (`.venv/bin/python -m pytest test/ros`, `.venv/bin/sub-sil`): a .pth hook that
+# runs before ros_wheels_bootstrapper's (names sort '_' < 'r') adds install/ to
+# LD_LIBRARY_PATH, AMENT_PREFIX_PATH and PYTHONPATH, which the bootstrapper's re-exec then
+# applies.  It does nothing once the environment has them (scripts/env.sh), after that
+# re-exec, or with SUB_AUTOPILOT_NO_WORKSPACE_HOOK=1 (set for the colcon build itself).
+site="$("$PYTHON" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
+pyver="$("$PYTHON" -c 'import sys; print(f"{sys.version_info[0]}.{sys.version_info[1]}")')"
+write_if_changed "$site/_sub_autopilot_workspace.py" <<HOOK
+# Generated by scripts/setup.sh: see the comment at step 6 there.
+import os as _os
+def _hook():
+    env = _os.environ
+    if env.get('SUB_AUTOPILOT_NO_WORKSPACE_HOOK') or env.get('_ROS_WHEELS_BOOTSTRAP_COMPLETE'):
+        return
+    install = '$ROOT/install'
+    if not _os.path.isfile(install + '/setup.bash'):
+        return
+    def prepend(var, *dirs):
+        parts = [p for p in env.get(var, '').split(_os.pathsep) if p]
+        env[var] = _os.pathsep.join([d for d in dirs if d not in parts] + parts)
+    prepend('LD_LIBRARY_PATH', install + '/sub_interfaces/lib')
+    prepend('AMENT_PREFIX_PATH', install + '/sub_autopilot', install + '/sub_interfaces', '$VENV')
+    prepend('PYTHONPATH', install + '/sub_interfaces/lib/python$pyver/site-packages')
+    prepend('CMAKE_PREFIX_PATH', install + '/sub_interfaces', '$VENV')
+_hook()
+del _hook
+HOOK
+echo "import _sub_autopilot_workspace" | write_if_changed "$site/_sub_autopilot_workspace.pth"
+
+# ---------------------------------------------------------------- 7. smoke check
 # The installed interfaces import through the chained environment.
 env -u AMENT_PREFIX_PATH -u CMAKE_PREFIX_PATH -u COLCON_PREFIX_PATH -u PYTHONPATH \
   bash -c '. "$1/scripts/env.sh" && python -c "import sub_interfaces.msg, sub_interfaces.action, rclpy; from ament_index_python.packages import get_package_share_directory as g; g(\"sub_interfaces\"); g(\"sub_autopilot\"); g(\"std_msgs\")"' _ "$ROOT" \

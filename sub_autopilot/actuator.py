@@ -201,6 +201,11 @@ class ActuatorModel:
         return np.array(self._lag)
 
     # ------------------------------------------------------------------ faults
+    @property
+    def jams(self) -> tuple:
+        """Jam angle per surface, rad, or None where the surface is free (3,)."""
+        return tuple(self._jam)
+
     def jam(self, surface, angle_rad):
         """Jam ``surface`` (name or index) at ``angle_rad`` (within its travel) from now on."""
         i = surface_index(surface)

@@ -77,6 +77,7 @@ def _make_node_class():
             self.timeouts = 0
             q = nc.qos_stream()
             self.pub = self.create_publisher(SurfaceDeflections, '/sub/surfaces/actual', q)
+            self._msg = SurfaceDeflections()
             self.sub_cmd = self.create_subscription(SurfaceDeflections, '/sub/surfaces/command', self._on_command, q)
             self.sub_state = self.create_subscription(VehicleState, '/sub/state', self._on_state, q)
             self.diagnostics = nc.Diagnostics(self, 'actuator', self._diag)
@@ -139,7 +140,7 @@ def _make_node_class():
                 self._publish(d, None)
 
         def _publish(self, d, ns):
-            m = SurfaceDeflections()
+            m = self._msg                        # reused: publish() serializes at once
             if ns is None:
                 m.header.stamp = self.get_clock().now().to_msg()
             else:

@@ -60,7 +60,7 @@ Deterministic: no clock, no randomness; the same inputs give the same outputs.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 

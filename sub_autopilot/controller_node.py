@@ -81,9 +81,12 @@ def _make_node_class():
             def limits(speed_kt, _s=lim_speed, _hi=lim_hi, _lo=lim_lo):
                 return _hi if speed_kt >= _s else _lo
 
-            files = [f for f in files if f]
+            files = [self._design_path(f) for f in files if f]
             t0 = time.monotonic()
-            self.schedule = GainSchedule.from_records(files) if files else GainSchedule.default()
+            if not files:
+                self.schedule = GainSchedule.default()
+            else:                               # one schedule file (records: [...]) or design records
+                self.schedule = GainSchedule.from_records(files[0] if len(files) == 1 else files)
             envelope = core_orders.Envelope(min_depth_ft=min_depth, max_depth_ft=max_depth)
             self.autopilot = Autopilot(self.schedule, period_s=self.period_s, error_limits=limits,
                                        measurement_timeout_s=timeout, envelope=envelope,
@@ -120,10 +123,23 @@ def _make_node_class():
             self.sub_meas = self.create_subscription(Measurement, '/sub/measurement', self._on_measurement, q)
             self.diagnostics = nc.Diagnostics(self, 'controller', self._diag)
             self._ControllerStatus, self._SurfaceDeflections = ControllerStatus, SurfaceDeflections
+            self._cmd_msg, self._status = SurfaceDeflections(), ControllerStatus()
             self._HeadingOrder, self._DepthOrder = core_orders.HeadingOrder, core_orders.DepthOrder
             self._CoreMeasurement = CoreMeasurement
             if self.time_mode == 'realtime':
                 self.timer = self.create_timer(self.period_s, self._on_timer)
+
+        @staticmethod
+        def _design_path(f):
+            """A design or schedule file: as given, else relative to config/designs."""
+            import os
+            if os.path.exists(f):
+                return f
+            from sub_autopilot.design.records import config_dir
+            alt = os.path.join(config_dir(), f)
+            if os.path.exists(alt):
+                return alt
+            raise ValueError(f'schedule_files: {f!r} not found (nor in {config_dir()})')
 
         # ------------------------------------------------------------- orders
         def _submit(self, order, what):
@@ -203,7 +219,7 @@ def _make_node_class():
             self._last_ns = ns
             self._t_last = t
             self.steps += 1
-            c = self._SurfaceDeflections()
+            c = self._cmd_msg                    # reused: publish() serializes at once
             if self.time_mode == 'lockstep':
                 nc.set_stamp(c.header.stamp, ns)
             else:
@@ -221,7 +237,7 @@ def _make_node_class():
             self._last_send = time.monotonic()
 
         def _status_msg(self, st, stamp):
-            s = self._ControllerStatus()
+            s = self._status
             s.header.stamp = stamp
             s.header.frame_id = 'map_ned'
             s.mode = st.mode

@@ -245,3 +245,17 @@ class DiscreteMBC:
     def state(self) -> np.ndarray:
         """Copy of the estimate z (12,) at the start of the next update (lag states predicted)."""
         return self.z.copy()
+
+    def restore(self, state) -> None:
+        """Continue from a saved :attr:`state` (n,) -- a warm restart of the same compensator.
+
+        ``z`` is the compensator's internal state, not an estimate of the vehicle's state
+        relative to the orders: with clipped errors the reference it tracks moves with the
+        vehicle.  A restart that zeroes it in mid-manoeuvre starts a slow, large excursion
+        (20 kt linear loop, reset 3 s into the thesis step: 210 ft extra depth excursion);
+        saving the state every period and restoring it reproduces the uninterrupted run.
+        """
+        z = np.asarray(state, dtype=float).ravel()
+        if z.shape != (self.n,) or not np.all(np.isfinite(z)):
+            raise ValueError(f"state must be {self.n} finite values, got shape {z.shape}")
+        self.z = z.copy()

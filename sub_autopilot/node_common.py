@@ -20,6 +20,7 @@ and this module holds what the three adapters have in common.
 from __future__ import annotations
 
 import math
+import os
 import signal
 import sys
 import time
@@ -158,9 +159,11 @@ def spin_node(node, fast_subscriptions: Sequence = (), lockstep: bool = False,
                 on_idle()
             now = time.monotonic()
             if now >= next_service:
-                next_service = now + service_period_s
-                for _ in range(20):
-                    executor.spin_once(timeout_sec=0.0)
+                # One executor pass (it rebuilds its whole wait set on each call, ~0.5 ms):
+                # timers, parameter services, the /clock time source (keep_last: only the
+                # latest clock matters).
+                executor.spin_once(timeout_sec=0.0)
+                next_service = time.monotonic() + service_period_s
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -172,7 +175,8 @@ def run_main(make_node: Callable[[], object], args=None) -> int:
 
     ``make_node()`` returns the node; it must have ``spin()`` (its own spin loop).
     A ValueError while building the node (bad parameter) is printed and exits 2; an
-    exception while running propagates (traceback, exit 1).
+    exception while running propagates (traceback, exit 1).  With ``SUB_NODE_PROFILE_DIR``
+    set, the spin loop runs under cProfile and ``<dir>/<node>.prof`` is written at exit.
     """
     rclpy.init(args=args)
     node = None
@@ -183,7 +187,16 @@ def run_main(make_node: Callable[[], object], args=None) -> int:
         except ValueError as exc:           # a bad parameter: say which, no traceback
             print(f'error: {exc}', file=sys.stderr)
             return 2
-        node.spin()
+        prof_dir = os.environ.get('SUB_NODE_PROFILE_DIR')
+        if prof_dir:                         # developer aid: cProfile of the spin loop
+            import cProfile
+            prof = cProfile.Profile()
+            try:
+                prof.runcall(node.spin)
+            finally:
+                prof.dump_stats(os.path.join(prof_dir, f'{node.get_name()}.prof'))
+        else:
+            node.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

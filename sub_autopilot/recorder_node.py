@@ -28,10 +28,12 @@ Parameters (``config/params/recorder.yaml``)
     empty: taken from the source tree).
 
 QoS: orders are requested reliable + transient_local (their publishers are latched, so a
-recorder started after the order still records it), ``/clock`` best effort (what rclpy's
-own time source requests: matches any publisher), everything else reliable + volatile.
-If a publisher turns out incompatible, the subscription is re-created best effort +
-volatile (matches every publisher) and a warning logged.
+recorder started after the order still records it), everything else (``/clock`` too)
+reliable + volatile.  If a publisher turns out incompatible (a best-effort one), the
+subscription is re-created best effort + volatile (matches every publisher) and a
+warning logged.  Nothing is lost as long as each publisher's own history (keep_last N)
+is deeper than the recorder's lag behind it: a reliable writer overwrites its oldest
+unacknowledged samples when its history is full.
 
 Exit: SIGINT or SIGTERM closes the bag cleanly (summary and footer) and exits 0.  A bag
 that cannot be created (directory missing or unwritable, disk full, file exists) is a
@@ -73,8 +75,9 @@ TOPIC_TYPES: Dict[str, str] = {
     '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
     '/clock': 'rosgraph_msgs/msg/Clock',
 }
+DRAIN_BATCH = 500  # messages taken per callback, at most
 LATCHED_TOPICS = frozenset(('/sub/orders/heading', '/sub/orders/depth'))
-BEST_EFFORT_TOPICS = frozenset(('/clock',))
+BEST_EFFORT_TOPICS: frozenset = frozenset()  # requested best effort from the start
 
 
 def _tf_available() -> bool:
@@ -233,12 +236,27 @@ class RecorderNode(Node):
     def _on_message(self, topic: str, data: bytes, info) -> None:
         if self.write_error is not None:
             return
-        log_ns = self.get_clock().now().nanoseconds
+        clock = self.get_clock()
+        writer = self.writer
         try:
-            if not self.writer.has_topic(topic):
-                self.writer.add_topic(topic, self._types[topic], _offered_profiles(self, topic),
-                                      type_hash=_publisher_type_hash(self, topic))
-            self.writer.write(topic, data, log_ns, info.get('source_timestamp') or log_ns)
+            if not writer.has_topic(topic):
+                writer.add_topic(topic, self._types[topic], _offered_profiles(self, topic),
+                                 type_hash=_publisher_type_hash(self, topic))
+            writer.write(topic, data, clock.now().nanoseconds, info.get('source_timestamp') or None)
+            # Drain what else is queued on this subscription without a round trip through
+            # the executor per message (the executor's per-message cost dominates at the
+            # rates of a lockstep run at 50x real time).  Bounded so timers still run.
+            sub = self._subs.get(topic)
+            if sub is None:
+                return
+            with sub.handle:
+                for _ in range(DRAIN_BATCH):
+                    taken = sub.handle.take_message(sub.msg_type, True)
+                    if taken is None:
+                        break
+                    data, info = taken
+                    writer.write(topic, data, clock.now().nanoseconds,
+                                 info.get('source_timestamp') or None)
         except (bagio.BagWriteError, bagio.DefinitionNotFound) as exc:
             self._fail(exc)
 
@@ -278,20 +296,6 @@ class RecorderNode(Node):
             raise
 
 
-def make_executor():
-    """The executor: rclpy's C++ EventsExecutor where available (several times the message
-    throughput of the SingleThreadedExecutor), else the SingleThreadedExecutor.
-    ``SUB_RECORDER_EXECUTOR=single`` forces the latter."""
-    if os.environ.get('SUB_RECORDER_EXECUTOR', 'events') != 'single':
-        try:
-            from rclpy.experimental import EventsExecutor
-            return EventsExecutor()
-        except (ImportError, AttributeError):
-            pass
-    from rclpy.executors import SingleThreadedExecutor
-    return SingleThreadedExecutor()
-
-
 def main(args=None) -> int:
     rclpy.init(args=args)
     node = None
@@ -302,9 +306,7 @@ def main(args=None) -> int:
         except bagio.BagWriteError as exc:
             print(f'recorder_node: cannot record: {exc}', file=sys.stderr, flush=True)
             return 2
-        executor = make_executor()
-        executor.add_node(node)
-        executor.spin()
+        rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except SystemExit as exc:

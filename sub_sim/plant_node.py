@@ -148,6 +148,7 @@ def _make_node_class():
             self.diagnostics = nc.Diagnostics(self, 'plant', self._diag)
             self._msg_types = (Measurement, VehicleState, Odometry, Clock,
                                TFMessage, TransformStamped if TFMessage is not None else None)
+            self._mm, self._clk, self._st, self._od = Measurement(), Clock(), VehicleState(), Odometry()
             if self.time_mode == 'realtime':
                 self._t0_ns = None
                 self.timer = self.create_timer(self.period_s, self._on_timer)
@@ -206,7 +207,7 @@ def _make_node_class():
             t = k * self.period_s
             m = sense(self.plant, self.x, t)
             Measurement, VehicleState, Odometry, Clock, TFMessage, TransformStamped = self._msg_types
-            mm = Measurement()
+            mm = self._mm                       # messages are reused: publish() serializes at once
             if self.time_mode == 'lockstep':
                 nc.set_stamp(mm.header.stamp, ns)
             else:
@@ -221,11 +222,11 @@ def _make_node_class():
             self._last_send = time.monotonic()
             self.rate_out.tick()
             if self.pub_clock is not None:
-                c = Clock()
+                c = self._clk
                 c.clock = stamp
                 self.pub_clock.publish(c)
             x = self.x
-            s = VehicleState()
+            s = self._st
             s.header.stamp = stamp
             s.header.frame_id = self.frame_id
             s.u, s.v, s.w = ft_to_m(float(x[0])), ft_to_m(float(x[1])), ft_to_m(float(x[2]))
@@ -241,7 +242,7 @@ def _make_node_class():
             self.pub_state.publish(s)
             self._last_state_msg = s
             if k % self.odom_decimation == 0:
-                o = Odometry()
+                o = self._od
                 o.header.stamp = stamp
                 o.header.frame_id = self.frame_id
                 o.child_frame_id = self.child_frame_id

@@ -21,6 +21,13 @@
 # `model: linear` entries are the thesis's linear-model simulation (kept for
 # reference; the SIL runs compare with the nonlinear ones).
 format: sub_autopilot.thesis_figures/1
+# The thesis's own gains for each `gains` label (files in config/designs/), so that a
+# run can reproduce a case with the gains the thesis used: its 20 kt design alone
+# (sections 4.7, 5.2: also at 15 and 30 kt), or its 5/10/20 kt interpolation (5.5.1).
+gains_files:
+  "20 kt": [thesis_20kt.yaml]
+  "scheduled (5/10 kt)": [thesis_schedule.yaml]
+  "scheduled (10/20 kt)": [thesis_schedule.yaml]
 source: "D. G. Milliken, Multivariable Control of an Underwater Vehicle, MIT/CSDL 1984"
 speed_ranges:
   - {section: "5.2.1", gains: "20 kt", meets_specs_kt: [15, 30]}

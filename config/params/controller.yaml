@@ -5,7 +5,9 @@ controller:
     use_sim_time: true
     # Controller period Ts, s.
     period_s: 0.1
-    # Design records of the gain schedule ([""]: config/designs/default_schedule.yaml).
+    # Gain schedule: one schedule file or design records, as paths or names in config/designs
+    # ([""]: config/designs/default_schedule.yaml, matched to the nonlinear vehicle;
+    # thesis_schedule.yaml: the thesis's 5/10/20 kt designs, for the linear thesis models).
     schedule_files: [""]
     # The thesis's error limits: 10 deg / 10 ft at and above 15 kt, 5 deg / 4 ft below.
     error_limit_speed_kt: 15.0

@@ -410,8 +410,10 @@ def read_bag(path):
                              ("/sub/orders/depth", "depth", "depth")):
         for lt, m in bc.messages.get(topic, []):
             ts_o = _stamp(m)
-            if ts_o == 0.0:      # unstamped: the sim time of the truth sample received last
-                k = int(np.searchsorted(truth_log, lt, side="right")) - 1
+            if ts_o == 0.0:
+                # Unstamped ("at once"): effective at the first truth sample logged at or after
+                # the order's reception (the controller's next step).
+                k = int(np.searchsorted(truth_log, lt, side="left"))
                 ts_o = float(t[max(0, min(k, len(t) - 1))]) + origin
             ev = OrderEvent(t=ts_o - origin, kind=kind, value=float(getattr(m, fld)),
                             ramp=bool(m.ramp), rate=float(m.rate))

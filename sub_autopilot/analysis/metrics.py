@@ -59,7 +59,7 @@ import numpy as np
 
 from sub_sim.units import m_to_ft, mps_to_kt, wrap_angle
 
-from .run import OrderEvent, Run
+from .run import OrderEvent
 
 __all__ = [
     "SurfaceLimits", "settling_time", "overshoot", "error_pct", "iae", "order_windows",
@@ -294,7 +294,8 @@ def order_windows(run):
     -------
     list of dict
         One per order, in time order, with ``order`` (OrderEvent), ``t0`` and
-        ``t_end`` (s), ``start`` (reference the order starts from), ``y0`` (truth
+        ``t_end`` (s), ``start`` (reference the order starts from: the previous
+        order's target, or the truth at t0 for the first order of its kind), ``y0`` (truth
         at t0), ``target`` (unwrapped, report units), ``ramp_end`` (s, when the
         ramped reference reaches the target; t0 for a step), ``hold`` (True when
         the target is within 0.05 deg / 0.05 ft of the reference in force: no
@@ -311,14 +312,12 @@ def order_windows(run):
         t_end = min(later) if later else float(t[-1])
         y = _series(run, o.kind)
         y0 = float(np.interp(o.t, t, y))
-        rec = _recorded_reference(run, o.kind)
         if o.kind in last_target:
             start = last_target[o.kind]
-        elif rec is not None and rec[0][0] < o.t - _SIMULTANEOUS_S:
-            # the recorded reference just before the order (at t0 it may already be the target)
-            k = int(np.searchsorted(rec[0], o.t - _SIMULTANEOUS_S, side="left")) - 1
-            start = float(rec[1][k])
         else:
+            # The first order of its kind starts from where the vehicle is (the reference
+            # generator starts from the measured value); not from the recorded reference,
+            # which may already show the order if it reached the controller before its stamp.
             start = y0
         v = _value(o)
         if o.kind == "heading":

@@ -23,7 +23,7 @@ from .criteria import _config_candidates
 from .metrics import SURFACES, channel_series, order_metrics, order_windows
 
 __all__ = ["load_thesis_figures", "our_value", "side_by_side", "side_by_side_markdown",
-           "QUANTITY_UNITS"]
+           "thesis_gains_cases", "QUANTITY_UNITS"]
 
 FORMAT = "sub_autopilot.thesis_figures/1"
 
@@ -132,7 +132,30 @@ def our_value(run, fig):
     raise ValueError(f"unknown quantity {q!r}")
 
 
-def side_by_side(runs, path=None, models=("nonlinear",)):
+def thesis_gains_cases(path=None):
+    """The nonlinear cases of the figures file with the thesis's own gains.
+
+    Returns
+    -------
+    list of (scenario, speed_kt, gains_label, [schedule file paths])
+        One per distinct (scenario, speed, gains) of the entries; the files are
+        ``config/designs/<file>`` as listed under ``gains_files``.
+    """
+    doc = load_thesis_figures(path)
+    files = doc.get("gains_files") or {}
+    designs = figures_path().parents[1] / "designs"
+    out, seen = [], set()
+    for e in doc["entries"]:
+        if e.get("model", "nonlinear") != "nonlinear" or e["gains"] not in files:
+            continue
+        key = (e["scenario"], float(e["speed_kt"]), e["gains"])
+        if key not in seen:
+            seen.add(key)
+            out.append(key + ([str(designs / f) for f in files[e["gains"]]],))
+    return out
+
+
+def side_by_side(runs, path=None, models=("nonlinear",), thesis_gain_runs=None):
     """Comparison rows for every thesis figure that has a run.
 
     Parameters
@@ -141,6 +164,9 @@ def side_by_side(runs, path=None, models=("nonlinear",)):
         ``{(scenario, speed_kt): Run}`` (speed as a number; matched within 0.01 kt).
     models : tuple of str
         Which thesis simulations to compare with (``nonlinear``, ``linear``).
+    thesis_gain_runs : dict, optional
+        ``{(scenario, speed_kt, gains_label): Run}``: the same cases run with the thesis's
+        own gains (:func:`thesis_gains_cases`); their values go in ``ours_thesis_gains``.
 
     Returns
     -------
@@ -157,13 +183,20 @@ def side_by_side(runs, path=None, models=("nonlinear",)):
         for (sc, sp), r in runs.items():
             if sc == e["scenario"] and abs(float(sp) - float(e["speed_kt"])) < 0.01:
                 run = r
+        run_tg = None
+        for (sc, sp, g), r in (thesis_gain_runs or {}).items():
+            if (sc == e["scenario"] and abs(float(sp) - float(e["speed_kt"])) < 0.01
+                    and g == e["gains"]):
+                run_tg = r
         for f in e["figures"]:
             ours = our_value(run, f) if run is not None else None
+            ours_tg = our_value(run_tg, f) if run_tg is not None else None
             rows.append(dict(id=e["id"], section=e["section"], figure=e.get("figure", ""),
                              speed_kt=e["speed_kt"], scenario=e["scenario"], gains=e["gains"],
                              model=e.get("model", "nonlinear"), quantity=f["quantity"],
                              what=f.get("kind") or f.get("surface"), at_s=f.get("at_s"),
                              unit=_unit(f), thesis=f["value"], ours=ours,
+                             ours_thesis_gains=ours_tg,
                              note=_note(f, run, ours)))
     return rows
 
@@ -185,11 +218,14 @@ def _f(v):
 
 def side_by_side_markdown(rows):
     """Markdown table of :func:`side_by_side` rows."""
+    tg = any(r.get("ours_thesis_gains") is not None for r in rows)
     out = ["| section | fig. | speed (kt) | scenario | thesis gains | quantity | of | at (s) | "
-           "unit | thesis | ours | note |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+           "unit | thesis | ours |" + (" ours, thesis gains |" if tg else "") + " note |",
+           "|---|---|---|---|---|---|---|---|---|---|---|" + ("---|" if tg else "") + "---|"]
     for r in rows:
         out.append(f"| {r['section']} | {r['figure']} | {r['speed_kt']} | {r['scenario']} | "
                    f"{r['gains']} | {r['quantity']} | {r['what'] or ''} | "
                    f"{'' if r['at_s'] is None else r['at_s']} | {r['unit']} | "
-                   f"{_f(r['thesis'])} | {_f(r['ours'])} | {r['note']} |")
+                   f"{_f(r['thesis'])} | {_f(r['ours'])} |"
+                   + (f" {_f(r.get('ours_thesis_gains'))} |" if tg else "") + f" {r['note']} |")
     return "\n".join(out) + "\n"

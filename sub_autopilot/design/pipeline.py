@@ -159,10 +159,9 @@ def design_schedule(model_at, speeds_kt, out_dir, prefix, mu=0.01, q=None, sched
 
 
 def _speed_tag(s) -> str:
-    s = float(s)
-    whole = int(math.floor(s + 1e-9))
-    frac = s - whole
-    return f"{whole:02d}" if abs(frac) < 1e-9 else f"{whole:02d}p{int(round(frac * 10)):d}"
+    """File-name tag of a speed: 5 -> "05", 12.5 -> "12p5", 7.25 -> "07p25"."""
+    whole, _, frac = f"{float(s):g}".partition(".")
+    return f"{int(whole):02d}" + (f"p{frac}" if frac else "")
 
 
 def scheduled_margins(schedule: GainSchedule, speed_kt: float, plant=None) -> dict:

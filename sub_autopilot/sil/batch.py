@@ -32,7 +32,7 @@ from ..orders import DepthOrder, Envelope
 from .lockstep import LockstepStep
 from .scenarios import Scenario, ScenarioError, load_scenario
 
-__all__ = ["run", "make_plant", "PLANTS", "compensator_prototype"]
+__all__ = ["run", "make_plant", "default_schedule", "PLANTS", "compensator_prototype"]
 
 PLANTS = ("nonlinear", "linear")
 _PROTOTYPES = []          # [(schedule, period_s, DiscreteMBC)], most recent last
@@ -52,6 +52,18 @@ def compensator_prototype(schedule, period_s):
     _PROTOTYPES.append((schedule, period_s, mbc))
     del _PROTOTYPES[:-4]
     return mbc
+
+
+def default_schedule(plant):
+    """The schedule a batch run uses by default: the thesis's own 5/10/20 kt designs
+    (``config/designs/thesis_schedule.yaml``) for ``plant="linear"`` (the thesis's models),
+    :meth:`GainSchedule.default` (matched to the project's vehicle) otherwise."""
+    import os   # noqa: PLC0415
+    from ..design.records import config_dir   # noqa: PLC0415
+    from ..schedule import GainSchedule   # noqa: PLC0415
+    if plant == "linear":
+        return GainSchedule.from_records(os.path.join(config_dir(), "thesis_schedule.yaml"))
+    return GainSchedule.default()
 
 
 def make_plant(kind, speed_kt, environment=None):
@@ -92,7 +104,8 @@ def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, sc
     substeps : int
         RK4 substeps of the plant per period (the plant step is ``period_s / substeps``).
     schedule : GainSchedule or None
-        Default :meth:`GainSchedule.default` (``config/designs/default_schedule.yaml``).
+        Default :func:`default_schedule` (the thesis's designs for the linear plant, the
+        plant-matched ``config/designs/default_schedule.yaml`` for the nonlinear one).
     estimator_input : {"actual", "commanded"}
         See :class:`~sub_autopilot.autopilot.Autopilot` (``"commanded"`` is the naive variant).
     actuator_options, autopilot_options : dict or None
@@ -122,8 +135,7 @@ def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, sc
     if sc.speed_profile and not hasattr(p, "set_speed_command"):
         raise ScenarioError(f"{sc.source or sc.name}: speed_profile needs the nonlinear plant (plant={plant!r})")
     if schedule is None:
-        from ..schedule import GainSchedule   # noqa: PLC0415
-        schedule = GainSchedule.default()
+        schedule = default_schedule(plant)
     tr = p.trim(spd)
     x0 = np.array(tr.x, dtype=float)
     x0[8] = sc.initial_heading_rad
@@ -165,6 +177,7 @@ def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, sc
     freeze_y = {}
     dead_until = {"controller": None, "actuator": None}
     eps = 1e-9
+    started = set()                        # (what, id(fault)) already triggered
     wall0 = time.perf_counter()
     for k in range(N):
         t = k * Ts
@@ -173,7 +186,8 @@ def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, sc
             ls.x = p.set_speed_command(ls.x, sc.speed_command_kt(t))
         # Node kills and restarts.
         for f in kills:
-            if abs(t - f.t) < Ts / 2:
+            if t >= f.t - eps and ("kill", id(f)) not in started:     # first sample at or after t_s
+                started.add(("kill", id(f)))
                 dead_until[f.node] = math.inf if f.restart_after_s is None else f.t + f.restart_after_s
                 if f.node == "controller":
                     ls.autopilot = None
@@ -188,15 +202,17 @@ def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, sc
                             if not res.accepted:
                                 rejections.append((t, res.reason))
                 else:
-                    jammed = [(i, a) for i, a in enumerate(ls.actuator._jam) if a is not None]
+                    jammed = [(i, a) for i, a in enumerate(ls.actuator.jams) if a is not None]
                     ls.actuator = new_actuator(ls.actuator.actual)
                     for i, a in jammed:
                         ls.actuator.jam(i, a)
         # Jams.
         for f in jams:
-            if abs(t - f.t) < Ts / 2:
+            if t >= f.t - eps and ("jam", id(f)) not in started:
+                started.add(("jam", id(f)))
                 ls.actuator.jam(f.surface, f.value)
-            if f.duration_s is not None and abs(t - (f.t + f.duration_s)) < Ts / 2:
+            if f.duration_s is not None and t >= f.t + f.duration_s - eps and ("release", id(f)) not in started:
+                started.add(("release", id(f)))
                 ls.actuator.release(f.surface)
         # Orders (valid scenario orders and injected raw ones) reach the controller.
         due = []

@@ -12,7 +12,9 @@ writes into ``out_dir``:
 * ``summary.md``: one row per speed, PASS/FAIL and the headline figures per
   scenario, the failures spelled out, and the backend that produced the runs;
 * ``side_by_side.md``: every figure the thesis reports (sections 4.7, 5.2,
-  5.5.1) next to ours (:mod:`sub_autopilot.analysis.thesis_figures`);
+  5.5.1) next to ours (:mod:`sub_autopilot.analysis.thesis_figures`), with a second
+  column where the same case is run with the thesis's own gains (its 20 kt design
+  alone at 15/20/30 kt, its 5/10/20 kt interpolation at 7 and 15 kt);
 * ``matrix.json``: every cell's metrics and criteria results;
 * ``grid.png``: heading and depth changes of every cell against time;
 * ``cells/<scenario>_<speed>kt.{md,json,png}``: the full report of each cell.
@@ -52,7 +54,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["SPEEDS_KT", "SCENARIOS", "BACKENDS", "VARIANTS", "Cell", "MatrixResult",
-           "cell_duration_s", "run_cell", "run_matrix", "write_outputs", "main",
+           "cell_duration_s", "run_cell", "run_matrix", "rejudge_bags", "write_outputs", "main",
            "perturbed_vehicle"]
 
 SPEEDS_KT = (5.0, 6.0, 7.0, 8.0, 9.0, 10.0, 12.0, 15.0, 18.0, 20.0, 25.0, 30.0)
@@ -111,6 +113,7 @@ class MatrixResult:
     criteria_path: str
     wall_s: float = 0.0
     monte_carlo: list = field(default_factory=list)
+    thesis_gains: list = field(default_factory=list)
 
     @property
     def passed(self):
@@ -173,12 +176,16 @@ def _scenario_for(name, speed_kt, variant, duration_s):
     return dataclasses.replace(sc, **changes)
 
 
-def _run_batch(sc, speed_kt, plant):
+def _run_batch(sc, speed_kt, plant, schedule_files=None):
     from . import batch
-    return batch.run(sc, speed_kt, plant=plant)
+    schedule = None
+    if schedule_files:
+        from ..analysis.replay import load_schedule
+        schedule = load_schedule(schedule_files)
+    return batch.run(sc, speed_kt, plant=plant, schedule=schedule)
 
 
-def _run_graph(sc, speed_kt, out_dir, run_name):
+def _run_graph(sc, speed_kt, out_dir, run_name, schedule_files=None):
     """One cell through the real node graph in lockstep (:func:`sub_autopilot.sil.runner.run`:
     the installed plant, controller, actuator and recorder as separate processes);
     returns (Run read back from the recorded bag, bag path)."""
@@ -188,12 +195,18 @@ def _run_graph(sc, speed_kt, out_dir, run_name):
         raise RuntimeError(f"the graph backend needs sub_autopilot.sil.runner and rclpy: {e}; "
                            "use --backend batch") from e
     from ..analysis.bag import read_bag
-    res = runner.run(sc, speed_kt=speed_kt, bag_dir=Path(out_dir) / "bags", run_name=run_name)
+    bag_dir = Path(out_dir) / "bags"
+    base, k = run_name, 1
+    while (bag_dir / f"{run_name}.mcap").exists():      # the recorder never overwrites a bag
+        k += 1
+        run_name = f"{base}_{k}"
+    over = {"controller": {"schedule_files": list(schedule_files)}} if schedule_files else None
+    res = runner.run(sc, speed_kt=speed_kt, bag_dir=bag_dir, run_name=run_name, overrides=over)
     return read_bag(res.bag), str(res.bag)
 
 
 def run_cell(scenario, speed_kt, backend="batch", variant="nominal", criteria=None,
-             out_dir=None, duration_s=None, plant=None, vehicle_label=""):
+             out_dir=None, duration_s=None, plant=None, vehicle_label="", schedule_files=None):
     """Run, measure and judge one case.
 
     Parameters
@@ -208,6 +221,10 @@ def run_cell(scenario, speed_kt, backend="batch", variant="nominal", criteria=No
         Where the cell's report (and, for the graph backend, its bag) goes.
     duration_s : float, optional (default :func:`cell_duration_s`)
     plant : plant object, optional (batch only; e.g. a perturbed vehicle's NonlinearPlant)
+    vehicle_label : str, optional
+        Suffix of the cell's report files (Monte Carlo vehicle, thesis gains).
+    schedule_files : list of path, optional
+        Gains to use instead of the default schedule (design records or one schedule file).
 
     Returns
     -------
@@ -227,12 +244,15 @@ def run_cell(scenario, speed_kt, backend="batch", variant="nominal", criteria=No
     try:
         sc = _scenario_for(scenario, speed_kt, variant, dur)
         if backend == "batch":
-            run = _run_batch(sc, speed_kt, plant if plant is not None else "nonlinear")
+            run = _run_batch(sc, speed_kt, plant if plant is not None else "nonlinear",
+                             schedule_files)
         elif backend == "graph":
             if plant is not None:
                 raise ValueError("a perturbed plant needs the batch backend")
             run, cell.bag = _run_graph(sc, speed_kt, Path(out_dir or "."),
-                                       f"{scenario}_{speed_kt:g}kt_{variant}")
+                                       f"{scenario}_{speed_kt:g}kt_{variant}"
+                                       + (f"_{vehicle_label}" if vehicle_label else ""),
+                                       schedule_files)
         else:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         run.meta.setdefault("scenario", scenario)
@@ -248,7 +268,7 @@ def run_cell(scenario, speed_kt, backend="batch", variant="nominal", criteria=No
                 + (f"_{vehicle_label}" if vehicle_label else "")
             write_report(run, cell.metrics, cell.results, Path(out_dir) / "cells", stem=stem,
                          criteria_name=getattr(criteria, "path", "thesis"),
-                         plot=not vehicle_label)
+                         plot=not vehicle_label.startswith("mc"))
     except Exception as e:       # a cell that cannot run is reported, the matrix goes on
         cell.verdict = "ERROR"
         cell.error = f"{type(e).__name__}: {e}"
@@ -288,7 +308,7 @@ class _Progress:
 
 def run_matrix(speeds=SPEEDS_KT, scenarios=SCENARIOS, speed_ramp=True, backend="graph",
                variant="nominal", criteria_path=None, out_dir=None, progress=True,
-               monte_carlo=0, seed=0):
+               monte_carlo=0, seed=0, thesis_gains=True):
     """Run the matrix and write its outputs (see the module docstring).
 
     Parameters
@@ -307,6 +327,11 @@ def run_matrix(speeds=SPEEDS_KT, scenarios=SCENARIOS, speed_ramp=True, backend="
         Number of perturbed vehicles (batch backend only; 0 = none).
     seed : int
         Seed of the first Monte Carlo vehicle (vehicle i uses seed + i).
+    thesis_gains : bool
+        Also run the cases the thesis reports with the thesis's own gains (its 20 kt design
+        alone at 15, 20, 30 kt; its 5/10/20 kt interpolation at 7 and 15 kt), for the
+        ``ours, thesis gains`` column of the side-by-side table (reported apart, not part
+        of the verdict).
 
     Returns
     -------
@@ -324,13 +349,27 @@ def run_matrix(speeds=SPEEDS_KT, scenarios=SCENARIOS, speed_ramp=True, backend="
         cases.append(("speed_ramp", 5.0))
     if monte_carlo and backend != "batch":
         raise ValueError("the Monte Carlo of perturbed vehicles needs --backend batch")
-    bar = _Progress(len(cases) + int(monte_carlo), progress)
+    tg_cases = []
+    if thesis_gains:
+        from ..analysis.thesis_figures import thesis_gains_cases
+        sp_set = {float(s) for s in speeds}
+        tg_cases = [c for c in thesis_gains_cases()
+                    if c[0] in scenarios and any(abs(c[1] - s) < 0.01 for s in sp_set)]
+    bar = _Progress(len(cases) + len(tg_cases) + int(monte_carlo), progress)
     t0 = time.perf_counter()
     cells = []
     for sc, sp in cases:
         c = run_cell(sc, sp, backend=backend, variant=variant, criteria=crit, out_dir=out)
         cells.append(c)
         bar.update(f"{sc} {sp:g} kt", c.verdict)
+    tg = []
+    for sc, sp, gains, files in tg_cases:
+        label = "thesis_" + Path(files[0]).stem.replace("thesis_", "")
+        c = run_cell(sc, sp, backend=backend, variant=variant, criteria=crit, out_dir=out,
+                     vehicle_label=label, schedule_files=files)
+        c.vehicle = gains
+        tg.append(c)
+        bar.update(f"{sc} {sp:g} kt with the thesis's {gains} gains", c.verdict)
     mc = []
     if monte_carlo:
         from sub_sim.plant import NonlinearPlant
@@ -343,7 +382,62 @@ def run_matrix(speeds=SPEEDS_KT, scenarios=SCENARIOS, speed_ramp=True, backend="
             mc.append(c)
             bar.update(f"Monte Carlo vehicle {i + 1} (step {sp:g} kt)", c.verdict)
     res = MatrixResult(cells=cells, backend=backend, variant=variant, criteria_path=crit.path,
-                       wall_s=time.perf_counter() - t0, monte_carlo=mc)
+                       wall_s=time.perf_counter() - t0, monte_carlo=mc, thesis_gains=tg)
+    return res, write_outputs(res, out)
+
+
+def rejudge_bags(bag_dir, out_dir=None, criteria_path=None, progress=True):
+    """Re-judge the bags of an earlier graph matrix (``<out>/bags/<scenario>_<speed>kt_<variant>
+    [_<label>].mcap``) without running anything: new criteria, or a fixed analysis.
+
+    Returns ``(MatrixResult, paths)`` like :func:`run_matrix` (backend ``graph``; cells whose
+    label starts with ``thesis_`` go to ``thesis_gains``).
+    """
+    import re
+
+    from ..analysis.bag import read_bag
+    from ..analysis.criteria import check, load_criteria
+    from ..analysis.metrics import run_metrics
+    from ..analysis.report import verdict, write_report
+    crit = load_criteria(criteria_path)
+    bag_dir = Path(bag_dir)
+    out = Path(out_dir) if out_dir is not None else bag_dir.parent
+    pat = re.compile(r"^(?P<sc>[a-z_]+?)_(?P<sp>[0-9.]+)kt_(?P<var>nominal|current|noise)"
+                     r"(?:_(?P<label>.+?))?(?:_\d+)?$")
+    files = sorted(bag_dir.glob("*.mcap"))
+    bar = _Progress(len(files), progress)
+    cells, tg, variant = [], [], "nominal"
+    t0 = time.perf_counter()
+    for f in files:
+        m = pat.match(f.stem)
+        if not m:
+            bar.update(f"{f.name} (name not understood, skipped)")
+            continue
+        variant = m["var"]
+        c = Cell(scenario=m["sc"], speed_kt=float(m["sp"]), variant=variant, backend="graph",
+                 bag=str(f), vehicle=m["label"] or "")
+        try:
+            run = read_bag(f)
+            run.meta["speed_kt"] = c.speed_kt
+            c.run, c.duration_s = run, float(run.t[-1] - run.t[0])
+            c.metrics = run_metrics(run)
+            c.results = check(c.metrics, crit)
+            c.verdict = verdict(c.results)
+            write_report(run, c.metrics, c.results, out / "cells", stem=f.stem,
+                         criteria_name=crit.path)
+        except Exception as e:   # an unreadable bag is an ERROR cell
+            c.error = f"{type(e).__name__}: {e}"
+        if c.vehicle.startswith("thesis_"):
+            gains = {"thesis_20kt": "20 kt"}.get(c.vehicle)
+            if gains is None:
+                gains = "scheduled (5/10 kt)" if c.speed_kt < 10 else "scheduled (10/20 kt)"
+            c.vehicle = gains
+            tg.append(c)
+        else:
+            cells.append(c)
+        bar.update(f"{f.name}", c.verdict)
+    res = MatrixResult(cells=cells, backend="graph", variant=variant, criteria_path=crit.path,
+                       wall_s=time.perf_counter() - t0, thesis_gains=tg)
     return res, write_outputs(res, out)
 
 
@@ -407,6 +501,12 @@ def summary_markdown(res):
         for c in bad:
             what = c.error if c.verdict == "ERROR" else "; ".join(c.failures)
             lines.append(f"- {c.scenario} {c.speed_kt:g} kt: {what}")
+    if res.thesis_gains:
+        lines += ["", "## The thesis's own gains on our plant (not part of the verdict)", "",
+                  "| case | gains | verdict | failures |", "|---|---|---|---|"]
+        for c in res.thesis_gains:
+            lines.append(f"| {c.scenario} {c.speed_kt:g} kt | {c.vehicle} | {c.verdict} | "
+                         f"{c.error or '; '.join(c.failures)} |")
     if res.monte_carlo:
         n = len(res.monte_carlo)
         ok = sum(c.verdict == "PASS" for c in res.monte_carlo)
@@ -469,17 +569,22 @@ def write_outputs(res, out_dir):
     paths["summary"].write_text(summary_markdown(res), encoding="utf-8")
     runs = {(c.scenario, c.speed_kt): c.run for c in res.cells
             if c.run is not None and c.variant == res.variant}
-    rows = side_by_side(runs)
+    tg_runs = {(c.scenario, c.speed_kt, c.vehicle): c.run for c in res.thesis_gains
+               if c.run is not None}
+    rows = side_by_side(runs, thesis_gain_runs=tg_runs)
     head = [f"# Side by side with the thesis ({res.variant}, backend {res.backend})", "",
             "Thesis: Milliken 1984, nonlinear simulations (sections 4.7.4-4.7.5, 5.2.2-5.2.3, "
             "5.5.1).  Ours: the matrix cell of the same scenario and speed (scheduled gains; "
             "above 20 kt the 20 kt design, as in the thesis).  Note the thesis's 5.2.2 runs use "
-            "the 20 kt gains at 15 kt ('thesis gains' column).", "", ""]
+            "the 20 kt gains at 15 kt ('thesis gains' column).  'ours, thesis gains': the same "
+            "case run with the thesis's own gains (config/designs/thesis_20kt.yaml, or "
+            "thesis_schedule.yaml for 5.5.1).", "", ""]
     paths["side_by_side"].write_text("\n".join(head) + side_by_side_markdown(rows), encoding="utf-8")
     paths["json"].write_text(json.dumps(to_jsonable(
         {"backend": res.backend, "variant": res.variant, "criteria": res.criteria_path,
          "passed": res.passed, "wall_s": res.wall_s, "cells": [c.as_dict() for c in res.cells],
-         "monte_carlo": [c.as_dict() for c in res.monte_carlo], "side_by_side": rows}),
+         "monte_carlo": [c.as_dict() for c in res.monte_carlo],
+         "thesis_gains": [c.as_dict() for c in res.thesis_gains], "side_by_side": rows}),
         indent=1), encoding="utf-8")
     g = grid_plot(res, out / "grid.png")
     if g is not None:
@@ -517,7 +622,23 @@ def main(argv=None):
     ap.add_argument("--criteria", help="criteria YAML (default config/criteria/thesis.yaml)")
     ap.add_argument("--out", help="output directory (default bags/matrix-<backend>-<variant>-<time>)")
     ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--no-thesis-gains", action="store_true",
+                    help="skip re-running the thesis's cases with the thesis's own gains")
+    ap.add_argument("--from-bags", metavar="DIR",
+                    help="run nothing: re-judge the bags of an earlier graph matrix (DIR/*.mcap)")
     a = ap.parse_args(argv)
+    if a.from_bags:
+        from ..analysis.criteria import CriteriaError
+        try:
+            res, paths = rejudge_bags(a.from_bags, a.out, a.criteria, not a.no_progress)
+        except CriteriaError as e:
+            print(f"sub-sil matrix: criteria: {e}", file=sys.stderr)
+            return 2
+        print(summary_markdown(res))
+        print("outputs: " + ", ".join(str(p) for p in paths.values()))
+        if any(c.verdict == "ERROR" for c in res.cells):
+            return 3
+        return 0 if res.passed else 1
     try:
         speeds = _parse_list(a.speeds, float)
         scen = _parse_list(a.scenarios, str)
@@ -531,7 +652,8 @@ def main(argv=None):
     from ..analysis.criteria import CriteriaError
     try:
         res, paths = run_matrix(speeds, scen, not a.no_speed_ramp, a.backend, a.variant,
-                                a.criteria, a.out, not a.no_progress, a.monte_carlo, a.seed)
+                                a.criteria, a.out, not a.no_progress, a.monte_carlo, a.seed,
+                                not a.no_thesis_gains)
     except CriteriaError as e:
         print(f"sub-sil matrix: criteria: {e}", file=sys.stderr)
         return 2

@@ -4,15 +4,20 @@
 ``ros2 run sub_autopilot <exe>`` runs), each with ``--ros-args --params-file
 config/params/<node>.yaml`` and a second, generated parameter file with the run's
 overrides, in a ROS domain of its own (``ROS_DOMAIN_ID`` taken with the same lock files as
-the test harness; ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``):
+the test harness).  Discovery: ``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET`` by default
+(``SUB_SIL_DISCOVERY_RANGE`` overrides it): with ``LOCALHOST``, Fast DDS announces itself
+only to the first four participant ports of the domain (its default initial-peers range),
+and the fifth process of the graph (recorder, actuator, controller, runner, plant) was
+measured never to match all of its peers; the domain id keeps runs apart either way:
 
 1. the recorder, confirmed subscribed to every topic before anything else starts;
 2. the actuator and the controller; once the controller's order subscriptions are matched,
    the orders due at t = 0 are published (reliable, transient_local) and acknowledged;
 3. the plant, which starts the lockstep chain when the graph is matched.
 
-Later orders are published ``order_lead_s`` of simulated time ahead of their stamp (the
-stamp is the time they take effect, so the result does not depend on delivery time).
+In lockstep mode every valid order of the scenario is published before the run starts,
+stamped with the time it takes effect (the controller schedules it; nothing depends on
+delivery times); a restarted controller therefore receives the last order of each kind.
 Faults of the scenario that the graph can inject are applied at their simulated time
 (read from ``/clock``): ``kill`` of a node (SIGKILL; ``restart_after_s`` starts it again)
 and ``order`` (a raw, possibly invalid, order).  The run ends when the plant has published
@@ -197,7 +202,7 @@ def _git_revision() -> str:
 
 def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None, run_name=None,
         period_s=0.1, substeps=1, domain_id=None, timeout_s=None, startup_timeout_s=180.0,
-        order_lead_s=5.0, overrides=None, log=None) -> RunResult:
+        overrides=None, log=None) -> RunResult:
     """Run ``scenario`` through the node graph; see the module docstring.
 
     Parameters
@@ -220,8 +225,6 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
         Wall-time limit of the run proper (default ``120 + duration`` s).
     startup_timeout_s : float
         Wall-time limit for each start-up wait (discovery, building the compensator).
-    order_lead_s : float
-        Lockstep: later orders are published this much simulated time before they take effect.
     overrides : dict or None
         ``{node: {parameter: value}}`` added to the generated parameter files.
     log : callable or None
@@ -276,7 +279,9 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
                      'git_revision': _git_revision()},
         'actuator': dict(common, period_s=period_s, lockstep_wait_subscribers=3, duration_s=sc.duration_s,
                          lockstep_command_timeout_s=0.05 if kills_controller else 0.0),
+        # The batch runner's default schedules: the thesis's own designs for its linear models.
         'controller': dict(common, period_s=period_s, lockstep_wait_subscribers=2, duration_s=sc.duration_s,
+                           schedule_files=['thesis_schedule.yaml' if plant == 'linear' else ''],
                            min_depth_m=ft_to_m(sc.min_depth_ft), max_depth_m=ft_to_m(sc.max_depth_ft)),
         'plant': dict(common, plant=plant, speed_kt=spd, initial_heading_rad=sc.initial_heading_rad,
                       initial_depth_m=ft_to_m(sc.initial_depth_ft), period_s=period_s, substeps=int(substeps),
@@ -284,7 +289,7 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
                       current_north_mps=kt_to_mps(sc.current_north_kt),
                       current_east_mps=kt_to_mps(sc.current_east_kt),
                       noise_heading_rad=sc.noise_heading_rad, noise_depth_m=ft_to_m(sc.noise_depth_ft),
-                      seed=int(sc.seed), lockstep_wait_measurement_subscribers=2,
+                      seed=int(sc.seed), odom_decimation=10, lockstep_wait_measurement_subscribers=2,
                       lockstep_wait_state_subscribers=2),
     }
     for node, extra in (overrides or {}).items():
@@ -304,7 +309,7 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
     domain = _Domain(domain_id)
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str(domain.id)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = os.environ.get('SUB_SIL_DISCOVERY_RANGE', 'SUBNET')
     env.pop('ROS_LOCALHOST_ONLY', None)
     env.setdefault('HOME', tempfile.gettempdir())
     env['ROS_LOG_DIR'] = str(log_dir / 'ros_log')
@@ -333,7 +338,15 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
     from ..node_common import qos_order, qos_status, set_stamp
 
     ctx = Context()
-    rclpy.init(context=ctx, domain_id=domain.id)
+    saved = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = env['ROS_AUTOMATIC_DISCOVERY_RANGE']
+    try:
+        rclpy.init(context=ctx, domain_id=domain.id)
+    finally:
+        if saved is None:
+            os.environ.pop('ROS_AUTOMATIC_DISCOVERY_RANGE', None)
+        else:
+            os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = saved
     node = rclpy.create_node('sil_runner', context=ctx)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
@@ -346,11 +359,23 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
         for st in m.status:
             if st.name == 'recorder':
                 state['rec_counts'] = {kv.key[6:]: int(kv.value) for kv in st.values if kv.key.startswith('count ')}
-    node.create_subscription(Clock, '/clock', on_clock,
-                             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    # /clock arrives at hundreds of Hz: it lives on a second node that no executor serves and
+    # is taken directly in pump(); an executor would rebuild its wait set for every message.
+    clock_node = rclpy.create_node('sil_runner_clock', context=ctx)
+    clock_sub = clock_node.create_subscription(Clock, '/clock', on_clock,
+                                               QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
     node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, qos_status())
     pub_h = node.create_publisher(HeadingOrderMsg, '/sub/orders/heading', qos_order())
     pub_d = node.create_publisher(DepthOrderMsg, '/sub/orders/depth', qos_order())
+
+    def pump():
+        """Take every /clock message directly, then serve the rest (diagnostics) for up to 20 ms."""
+        while True:
+            r = clock_sub.handle.take_message(Clock, False)
+            if r is None:
+                break
+            on_clock(r[0])
+        ex.spin_once(timeout_sec=0.02)
 
     def spin_until(pred, timeout, what, watch=()):
         deadline = time.monotonic() + timeout
@@ -363,7 +388,7 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
             if time.monotonic() > deadline:
                 tails = ''.join(f'\n--- {n} ({p.log_path}):\n{p.tail(1200)}' for n, p in procs.items())
                 raise RunnerError(f'timed out after {timeout:g} s waiting for {what}{tails}')
-            ex.spin_once(timeout_sec=0.02)
+            pump()
 
     def send_order(o, stamp_s):
         if o.kind == 'heading':
@@ -393,13 +418,19 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
         spin_until(lambda: pub_h.get_subscription_count() >= 2 and pub_d.get_subscription_count() >= 2,
                    startup_timeout_s, 'the controller (building its compensator) to subscribe to the orders',
                    watch=('recorder', 'actuator', 'controller'))
-        # Orders (valid ones and injected raw ones) in time order.
-        pending = sorted([(o.t, 0, o) for o in sc.orders] +
-                         [(f.t, 1, f.order) for f in sc.faults if f.kind == 'order'], key=lambda e: (e[0], e[1]))
-        if not realtime:
-            while pending and pending[0][0] <= order_lead_s:
-                t_o, _, o = pending.pop(0)
+        # Lockstep: every valid order of the scenario is sent now, stamped with the time it takes
+        # effect, one after the other, each acknowledged by every reader (the controller's keeps
+        # 10 per topic), so that the run does not depend on delivery times.  Injected raw orders
+        # (faults; they cannot change the trajectory, only be rejected) go at their time.
+        # Realtime: every order at its wall time after the start.
+        valid = sorted(((o.t, 0, o) for o in sc.orders), key=lambda e: e[0])
+        raw = sorted(((f.t, 1, f.order) for f in sc.faults if f.kind == 'order'), key=lambda e: e[0])
+        if realtime:
+            pending = sorted(valid + raw, key=lambda e: (e[0], e[1]))
+        else:
+            for t_o, _, o in valid:
                 send_order(o, t_o)
+            pending = raw
         start('plant')
         kills = sorted((f for f in sc.faults if f.kind == 'kill'), key=lambda f: f.t)
         restart_at = []
@@ -421,7 +452,7 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
                 break
             if not realtime and state['clock_ns'] >= end_ns:
                 break
-            while pending and now_sim >= pending[0][0] - (0.0 if realtime else order_lead_s):
+            while pending and now_sim >= pending[0][0] - 1e-9:
                 t_o, _, o = pending.pop(0)
                 send_order(o, 0.0 if realtime else t_o)
             while kills and now_sim >= kills[0].t - 1e-9:
@@ -449,7 +480,7 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
                 raise RunnerError(f'run not complete after {limit:g} s of wall time (simulated time '
                                   f'{now_sim:.2f} of {sc.duration_s:g} s)' +
                                   ''.join(f'\n--- {n}:\n{p.tail(800)}' for n, p in procs.items()))
-            ex.spin_once(timeout_sec=0.01)
+            pump()
         t_run1 = time.monotonic()
         say(f'run complete: {sc.duration_s:g} s simulated in {t_run1 - t_run0:.2f} s of wall time')
         # Let the recorder take what is still queued: wait until it has counted the last period.
@@ -468,6 +499,7 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
             if name in procs:
                 codes[name] = procs[name].stop()
         ex.shutdown(timeout_sec=2.0)
+        clock_node.destroy_node()
         node.destroy_node()
         if ctx.ok():
             rclpy.shutdown(context=ctx)

@@ -96,3 +96,20 @@ def test_wheel_has_the_cli_entry_points_and_no_ros_requirement(tmp_path):
     assert any(n.startswith('sub_autopilot/') for n in names)
     assert not any(n.startswith(('test/', 'scripts/')) for n in names)
     assert any('/share/sub_autopilot/package.xml' in n for n in names)
+
+
+@pytest.mark.parametrize('script', sorted(ROS_FREE_CLIS))
+def test_ros_free_cli_runs_where_rclpy_cannot_be_imported(script, tmp_path):
+    """`sub-sim`, `sub-design`, `sub-analyze` must work after a plain `pip install .`."""
+    module, func = ROS_FREE_CLIS[script].split(':')
+    code = ('import sys\n'
+            'for name in ("rclpy", "rosidl_runtime_py", "sub_interfaces", "std_msgs"):\n'
+            '    sys.modules[name] = None  # any import of them raises ImportError\n'
+            f'sys.argv = ["{script}", "--help"]\n'
+            f'from {module} import {func}\n'
+            f'sys.exit({func}())\n')
+    env = {k: v for k, v in os.environ.items() if k != 'PYTHONPATH'}
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         timeout=120, cwd=tmp_path, env=env)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert 'usage' in out.stdout.lower(), out.stdout[:500]

@@ -19,6 +19,7 @@ from mcap_ros2.decoder import DecoderFactory
 
 from sub_autopilot import bagio
 
+pytest.importorskip('sub_interfaces.msg', reason='sub_interfaces not built: run scripts/setup.sh')
 from sub_interfaces.msg import HeadingOrder, Measurement  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 
@@ -188,6 +189,7 @@ def test_sigkilled_recorder_loses_at_most_the_last_second(ros_process, ros_node,
     assert seqs, 'nothing readable in the killed bag'
     assert seqs == list(range(len(seqs))), 'gap in the recorded prefix'
     lost_s = (kill_ns - pub_times[-1]) / 1e9
+    print(f'SIGKILL: {len(seqs)} of {published} recorded, last one sent {lost_s:.3f} s before the kill')
     assert lost_s <= 1.0, (f'last recorded message was sent {lost_s:.2f} s before the kill '
                            f'({len(seqs)} of {published} recorded)')
     # bagio's tolerant reader and recover() give the same prefix, recover a complete file.
@@ -222,3 +224,37 @@ def test_recorder_refuses_to_start_without_a_writable_bag(ros_process, tmp_path,
     assert 'cannot record' in rec.output() and expect in rec.output(), rec.output()
     if case == 'existing_file':
         assert bag.read_bytes() == b'earlier run'
+
+
+def test_recorder_adapts_to_best_effort_publishers_and_discovers_unknown_topics(
+        ros_process, ros_node, wait_for, tmp_path):
+    from std_msgs.msg import String
+    node = ros_node
+    # A best-effort publisher is incompatible with the recorder's reliable request: the
+    # recorder must notice and re-subscribe best effort.
+    meas_pub = node.publisher('/sub/measurement', Measurement,
+                              node.qos(depth=100, best_effort=True))
+    # A topic outside the built-in table: its type comes from the graph.
+    str_pub = node.publisher('/extra/note', String, node.qos(depth=100))
+    diags = node.collect('/diagnostics', DiagnosticArray)
+    bag = tmp_path / 'adapt.mcap'
+    rec = _start_recorder(ros_process, bag, topics=['/sub/measurement', '/extra/note'])
+    node.wait_for_subscribers(meas_pub, proc=rec)
+    node.wait_for_subscribers(str_pub, proc=rec)
+
+    def both_recorded():
+        for i in range(5):
+            meas_pub.publish(Measurement(depth=float(i)))
+            str_pub.publish(String(data=f'note {i}'))
+        return (_diag_count(diags, '/sub/measurement') >= 5
+                and _diag_count(diags, '/extra/note') >= 5)
+    wait_for(both_recorded, timeout=30, interval=0.2, proc=rec,
+             what='messages of the best-effort and the discovered topic in the bag')
+    assert 're-subscribing best effort' in rec.output(), rec.output()
+    assert rec.stop() == 0, rec.output()
+    with open(bag, 'rb') as f:
+        r = make_reader(f, decoder_factories=[DecoderFactory()])
+        schemas = {sc.name for sc in r.get_summary().schemas.values()}
+        notes = [d.data for _, ch, _, d in r.iter_decoded_messages(topics=['/extra/note'])]
+    assert 'std_msgs/msg/String' in schemas
+    assert notes[:5] == [f'note {i}' for i in range(5)]

@@ -84,7 +84,8 @@ def _defl(v):
 
 def write_bag(path, t, heading, depth, speed, surfaces, orders, *, commands=None,
               references=None, meta=None, topics=None, measurement_noise=None,
-              chunk_size=4096, compression=CompressionType.NONE, extra_topic=False):
+              chunk_size=4096, compression=CompressionType.NONE, extra_topic=False,
+              clock_start_s=0.0):
     """Write a run to ``path``.
 
     Parameters
@@ -98,6 +99,8 @@ def write_bag(path, t, heading, depth, speed, surfaces, orders, *, commands=None
         ``parameters`` YAML-dumped); None writes no record
     topics : set of topic names to write (default all the above)
     extra_topic : also write an unrelated /chatter topic (std_msgs/Header) to be ignored
+    clock_start_s : messages stamped before this are logged at time 0 (a recorder on sim
+        time before its first /clock message)
     """
     from sub_sim.units import wrap_angle
     all_topics = {"/sub/state", "/sub/measurement", "/sub/surfaces/actual",
@@ -129,7 +132,7 @@ def write_bag(path, t, heading, depth, speed, surfaces, orders, *, commands=None
         ev = sorted(orders, key=lambda o: o["t"])
         k = 0
         for i, ti in enumerate(t):
-            ns = int(round(ti * 1e9)) + 1
+            ns = int(round(ti * 1e9)) + 1 if ti >= clock_start_s else 0
             while k < len(ev) and ev[k]["t"] <= ti + 1e-12:
                 o = ev[k]
                 topic = f"/sub/orders/{o['kind']}"

@@ -203,3 +203,15 @@ def test_rosbag2_bag_directory_with_split_files_is_read_as_one_run(bag, tmp_path
     run = read_bag(d)
     assert np.allclose(run.t, t) and np.allclose(run.depth, z)
     assert run.meta["scenario"] == "step" and len(run.orders) == 2
+
+
+def test_unstamped_orders_take_effect_at_the_first_step_after_reception(tmp_path):
+    # Orders with stamp 0 ("at once") received before the run: effective at t = 0 even when
+    # the first few truth samples share log time 0 (a recorder on sim time before /clock).
+    t, psi, z, sp, s, orders = first_order_run(t_end=50.0)
+    p = write_bag(tmp_path / "unstamped.mcap", t, psi, z, sp, s, orders, meta=META,
+                  clock_start_s=0.35)
+    run = read_bag(p)
+    assert [o.t for o in run.orders] == [0.0, 0.0]
+    (h,) = [o for o in run_metrics(run)["orders"] if o["kind"] == "heading"]
+    assert h["shape"] == "step" and h["change"] == pytest.approx(10.0)

@@ -41,6 +41,11 @@ def test_matrix_outputs_flag_the_backend(tmp_path):
     assert data["backend"] == "batch" and data["cells"][0]["metrics"]["max_heading_deviation_deg"] < 3.0
     sbs = paths["side_by_side"].read_text()
     assert "| 4.7.5 | 4.15 | 20 | dive |" in sbs
+    # The same case with the thesis's own 20 kt design, in its own column.
+    assert [(c.scenario, c.speed_kt, c.vehicle) for c in res.thesis_gains] == [("dive", 20.0, "20 kt")]
+    assert "ours, thesis gains" in sbs
+    row = [r for r in data["side_by_side"] if r["id"] == "20kt_dive" and r["quantity"] == "overshoot"][0]
+    assert row["ours_thesis_gains"] is not None and row["ours"] is not None
     assert paths["grid"].read_bytes()[:4] == b"\x89PNG"
 
 
@@ -48,3 +53,19 @@ def test_unknown_backend_is_an_error_cell(tmp_path):
     c = matrix.run_cell("step", 20.0, backend="nope", duration_s=10.0)
     assert c.verdict == "ERROR" and "backend must be one of" in c.error
 
+
+
+def test_rejudge_bags_of_an_earlier_graph_matrix(tmp_path):
+    from analysis_bagfactory import first_order_run, write_bag
+    d = tmp_path / "bags"
+    d.mkdir()
+    meta = {"scenario": "step", "speed_kt": 20}
+    write_bag(d / "step_20kt_nominal.mcap", *first_order_run(tau_h=30.0, tau_z=40.0), meta=meta)
+    write_bag(d / "step_30kt_nominal.mcap", *first_order_run(tau_h=60.0, tau_z=40.0, speed_kt=30.0),
+              meta=dict(meta, speed_kt=30))
+    (d / "notes.mcap").write_bytes(b"not a bag")
+    res, paths = matrix.rejudge_bags(d, tmp_path / "out", progress=False)
+    got = {(c.scenario, c.speed_kt): c.verdict for c in res.cells}
+    # 30 kt: tau 60 s settles at 138 s > 100 s (Table 3.2 at 30 kt).
+    assert got == {("step", 20.0): "PASS", ("step", 30.0): "FAIL"}, got
+    assert "backend: **graph" in paths["summary"].read_text()

@@ -23,7 +23,14 @@ DEG = math.pi / 180.0
 
 @pytest.fixture(scope="module")
 def schedule():
+    """The default schedule (designs matched to the project's nonlinear plant)."""
     return GainSchedule.from_records(REPO / "config" / "designs" / "default_schedule.yaml")
+
+
+@pytest.fixture(scope="module")
+def thesis_schedule():
+    """The thesis's own 5/10/20 kt designs, for runs on the thesis's linear models."""
+    return GainSchedule.from_records(REPO / "config" / "designs" / "thesis_schedule.yaml")
 
 
 def settle(t, y, target, size):
@@ -53,10 +60,11 @@ def test_integrate_period_is_rk4_with_the_linearly_interpolated_deflection():
         assert np.abs(a - b).max() < 1e-14, f"{n} substeps differ by {np.abs(a - b).max()}"
 
 
-def test_batch_follows_the_documented_step_sequence_exactly(schedule):
+def test_batch_follows_the_documented_step_sequence_exactly(thesis_schedule):
+    schedule = thesis_schedule
     # The batch run equals a hand-written loop of: sense, autopilot.step, actuator.step, integrate.
     sc = dataclasses.replace(load_scenario("step"), duration_s=20.0)
-    r = batch.run(sc, plant="linear", schedule=schedule)
+    r = batch.run(sc, plant="linear", schedule=thesis_schedule)
     p = LinearPlant(thesis_model(20.0))
     tr = p.trim(20.0)
     x = tr.x.copy()
@@ -76,20 +84,21 @@ def test_batch_follows_the_documented_step_sequence_exactly(schedule):
         assert np.array_equal(delta, r.surfaces[k + 1]) and x[9] * FT == r.depth[k + 1], f"state differs at {k + 1}"
 
 
-def test_two_runs_are_identical(schedule):
-    a = batch.run("nan_measurement", plant="linear", schedule=schedule)
-    b = batch.run("nan_measurement", plant="linear", schedule=schedule)
+def test_two_runs_are_identical(thesis_schedule):
+    a = batch.run("nan_measurement", plant="linear", schedule=thesis_schedule)
+    b = batch.run("nan_measurement", plant="linear", schedule=thesis_schedule)
     for f in ("heading", "depth", "surfaces", "commands"):
         assert np.array_equal(getattr(a, f), getattr(b, f)), f
 
 
-def test_20kt_linear_step_reproduces_section_4_7_4(schedule):
+def test_20kt_linear_step_reproduces_section_4_7_4(thesis_schedule):
     # Thesis 4.7.4 (linear model, 20 kt): heading within 10 % at 28 s, depth at 54 s; largest
     # sternplane 16.2 deg near 2 s, rudder 4.5 deg near 7 s; errors at 200 s 0.8 % and 1.0 %.
     # Here with the 12 deg/s rate limit active (the thesis did not model it): the sternplane's
     # first second is rate-limited, so the compensator holds its command longer and the peak
-    # is higher (18.2 deg; 17.5 deg with the rate limit off).  Tolerances 15 %.
-    r = batch.run("step", plant="linear", schedule=schedule)
+    # is higher (18.2 deg; 17.5 deg with the rate limit off, when the surface reaches 16.8 deg/s).
+    # Thesis designs on the thesis model.  Tolerances 15 %.
+    r = batch.run("step", plant="linear", schedule=thesis_schedule)
     hs, zs = settle(r.t, deg(r), 10.0, 10.0), settle(r.t, ft(r), 130.0, 30.0)
     stern, rud = np.degrees(np.abs(r.surfaces[:, 0])), np.degrees(np.abs(r.surfaces[:, 2]))
     seen = dict(heading_settle=hs, depth_settle=zs, stern=stern.max(), t_stern=r.t[stern.argmax()],
@@ -102,11 +111,15 @@ def test_20kt_linear_step_reproduces_section_4_7_4(schedule):
         (deg(r)[k200], ft(r)[k200])
 
 
-def test_rate_limit_off_gives_the_unlimited_linear_peak(schedule):
-    r = batch.run(dataclasses.replace(load_scenario("step"), duration_s=10.0), plant="linear", schedule=schedule,
-                  actuator_options={"rate_limit_rad_s": math.inf})
+def test_rate_limit_off_gives_the_unlimited_linear_peak(thesis_schedule):
+    # Without the rate limit the peak is the thesis's 16.2 deg within 10 %, but the surface moves
+    # faster than the 12-15 deg/s the thesis says were not exceeded (section 4.7.4).
+    r = batch.run(dataclasses.replace(load_scenario("step"), duration_s=10.0), plant="linear",
+                  schedule=thesis_schedule, actuator_options={"rate_limit_rad_s": math.inf})
     peak = np.degrees(np.abs(r.surfaces[:, 0])).max()
+    rate = np.degrees(np.abs(np.diff(r.surfaces[:, 0])) / 0.1).max()
     assert peak == pytest.approx(16.2, rel=0.10), f"{peak:.2f} deg"
+    assert rate > 15.0, f"largest sternplane rate {rate:.2f} deg/s"
 
 
 def test_20kt_nonlinear_step_meets_the_specification(schedule):
@@ -132,8 +145,8 @@ def test_nonlinear_turn_and_dive_keep_the_other_axis(schedule):
     assert abs(deg(turn)[-1] - 30.0) < 0.9 and abs(ft(dive)[-1] - 150.0) < 1.5, (deg(turn)[-1], ft(dive)[-1])
 
 
-def test_heading_order_across_north_turns_20_deg_to_starboard(schedule):
-    r = batch.run("wrap_turn", plant="linear", schedule=schedule)
+def test_heading_order_across_north_turns_20_deg_to_starboard(thesis_schedule):
+    r = batch.run("wrap_turn", plant="linear", schedule=thesis_schedule)
     h = deg(r)                       # unwrapped; starts at 350
     assert h.min() > 350.0 - 1.0, f"turned to port: min {h.min():.2f} deg"
     assert h[-1] == pytest.approx(370.0, abs=0.5), f"ended at {h[-1]:.2f} deg (370 = 10 deg)"
@@ -159,14 +172,14 @@ def test_large_order_no_windup_with_actual_deflections_versus_naive(schedule):
     assert worse > 10.0 or n["z_settle"] > 1.3 * g["z_settle"], f"naive not worse: {figs}"
 
 
-def test_stale_measurement_goes_safe_after_2_s_and_comes_back(schedule):
-    r = batch.run("stale_measurement", plant="linear", schedule=schedule)
+def test_stale_measurement_goes_safe_after_2_s_and_comes_back(thesis_schedule):
+    r = batch.run("stale_measurement", plant="linear", schedule=thesis_schedule)
     modes = np.array(r.meta["mode"])
     safe_t = r.t[modes == "safe_hold"]
     assert safe_t.size and safe_t[0] == pytest.approx(52.0, abs=0.11) and safe_t[-1] < 60.0 + 1e-9, safe_t[[0, -1]]
     assert np.all(modes[r.t >= 60.0] == "tracking")
     base = batch.run(dataclasses.replace(load_scenario("stale_measurement"), faults=()), plant="linear",
-                     schedule=schedule)
+                     schedule=thesis_schedule)
     dz = np.abs(ft(r) - ft(base)).max()
     assert dz < 25.0, f"depth deviated {dz:.1f} ft from the fault-free run"
     assert abs(ft(r)[-1] - 150.0) < 1.0
@@ -182,8 +195,8 @@ def test_neutral_safe_state_beats_hold_last_during_a_dive(schedule):
     assert dn < dh, f"neutral deviates {dn:.1f} ft, hold-last {dh:.1f} ft"
 
 
-def test_nan_orders_are_rejected_and_the_references_stay(schedule):
-    r = batch.run("nan_order", plant="linear", schedule=schedule)
+def test_nan_orders_are_rejected_and_the_references_stay(thesis_schedule):
+    r = batch.run("nan_order", plant="linear", schedule=thesis_schedule)
     assert np.allclose(r.heading_reference[r.t >= 1.0], 10 * DEG) and np.allclose(r.depth_reference / FT, 130.0)
     assert len(r.orders) == 2, [o.kind for o in r.orders]
     reasons = [why for _, why in r.meta["order_rejections"]]
@@ -192,8 +205,8 @@ def test_nan_orders_are_rejected_and_the_references_stay(schedule):
         assert words in why, (words, why)
 
 
-def test_nan_command_never_reaches_the_surfaces(schedule):
-    r = batch.run("nan_command", plant="linear", schedule=schedule)
+def test_nan_command_never_reaches_the_surfaces(thesis_schedule):
+    r = batch.run("nan_command", plant="linear", schedule=thesis_schedule)
     assert np.all(np.isfinite(r.surfaces)) and np.all(np.isfinite(r.heading))
     assert r.meta["actuator_rejected"] == 3 * 30, r.meta["actuator_rejected"]
     k0, k1 = int(20 / 0.1), int(23 / 0.1)
@@ -234,11 +247,12 @@ def test_unsupported_faults_and_plants_are_clear_errors(schedule):
         batch.run("step", speed_kt=40.0, schedule=schedule)
 
 
-def test_lockstep_step_and_run_fields(schedule):
-    r = batch.run(dataclasses.replace(load_scenario("step"), duration_s=1.0), plant="linear", schedule=schedule)
+def test_lockstep_step_and_run_fields(thesis_schedule):
+    r = batch.run(dataclasses.replace(load_scenario("step"), duration_s=1.0), plant="linear", schedule=thesis_schedule)
     assert r.t.shape == (11,) and r.surfaces.shape == (11, 3) and r.commands.shape == (11, 3)
     assert r.meta["scenario"] == "step" and r.meta["speed_kt"] == 20.0
-    ls = LockstepStep(LinearPlant(thesis_model(20.0)), None, ActuatorModel(), LinearPlant(thesis_model(20.0)).trim(20).x)
+    plant = LinearPlant(thesis_model(20.0))
+    ls = LockstepStep(plant, None, ActuatorModel(), plant.trim(20).x)
     ls.step()
     assert ls.k == 1 and ls.t == pytest.approx(0.1)
 
@@ -247,14 +261,14 @@ SHIPPED = sorted(p.stem for p in (REPO / "config" / "scenarios").glob("*.yaml"))
 
 
 @pytest.mark.parametrize("name", SHIPPED)
-def test_every_shipped_scenario_runs_in_batch_or_says_why_not(schedule, name):
+def test_every_shipped_scenario_runs_in_batch_or_says_why_not(schedule, thesis_schedule, name):
     sc = load_scenario(name)
     if not all(f.batch_supported for f in sc.faults):
         with pytest.raises(ScenarioError, match="ROS runner"):
             batch.run(sc, schedule=schedule)
         return
     plant = "nonlinear" if sc.speed_profile else "linear"
-    r = batch.run(sc, plant=plant, schedule=schedule)
+    r = batch.run(sc, plant=plant, schedule=schedule if sc.speed_profile else thesis_schedule)
     travel = np.radians([40.0, 20.0, 40.0])
     assert np.all(np.isfinite(r.heading)) and np.all(np.isfinite(r.depth)) and np.all(np.isfinite(r.surfaces))
     assert np.all(np.abs(r.surfaces) <= travel + 1e-12), np.degrees(np.abs(r.surfaces).max(axis=0))
@@ -262,15 +276,16 @@ def test_every_shipped_scenario_runs_in_batch_or_says_why_not(schedule, name):
         any(f.kind == "jam" for f in sc.faults), "rate limit"
 
 
-def test_undetectable_depth_bias_settles_the_boat_off_by_the_bias(schedule):
-    r = batch.run("depth_bias", plant="linear", schedule=schedule)
+def test_undetectable_depth_bias_settles_the_boat_off_by_the_bias(thesis_schedule):
+    r = batch.run("depth_bias", plant="linear", schedule=thesis_schedule)
     assert ft(r)[-1] == pytest.approx(105.0, abs=0.3), f"true depth {ft(r)[-1]:.2f} ft with a -5 ft sensor bias"
     assert set(r.meta["mode"]) == {"tracking"}
 
 
-def test_nan_actual_feedback_is_reported_and_costs_nothing(schedule):
-    r = batch.run("nan_actual", plant="linear", schedule=schedule)
-    base = batch.run(dataclasses.replace(load_scenario("nan_actual"), faults=()), plant="linear", schedule=schedule)
+def test_nan_actual_feedback_is_reported_and_costs_nothing(thesis_schedule):
+    r = batch.run("nan_actual", plant="linear", schedule=thesis_schedule)
+    base = batch.run(dataclasses.replace(load_scenario("nan_actual"), faults=()), plant="linear",
+                     schedule=thesis_schedule)
     logged = [t for t, fs in r.meta["fault_log"] if any("actual deflections missing" in f for f in fs)]
     assert logged and logged[0] == pytest.approx(20.0)
     assert np.abs(r.depth - base.depth).max() / FT < 0.05
@@ -283,4 +298,12 @@ def test_servo_option_keeps_the_step_response_when_the_estimator_sees_the_lag_ou
     dh, dz = abs(deg(servo)[-1] - deg(plain)[-1]), abs(ft(servo)[-1] - ft(plain)[-1])
     assert dh < 0.05 and dz < 0.2, f"servo run ends {dh:.3f} deg / {dz:.3f} ft from the plain one"
     lag_gap = np.degrees(np.abs(servo.surfaces - plain.surfaces)).max()
-    assert 0.1 < lag_gap < 10.0, f"the servo (0.57 s delay) must delay the surfaces, by less than 10 deg, seen {lag_gap:.3f} deg"
+    assert 0.1 < lag_gap < 10.0, f"the servo (0.57 s) must delay the surfaces by < 10 deg, seen {lag_gap:.3f} deg"
+
+
+def test_faults_between_samples_act_at_the_next_sample(thesis_schedule):
+    sc = dataclasses.replace(load_scenario("jammed_sternplane"), duration_s=25.0)
+    f = dataclasses.replace(sc.faults[0], t=20.05)
+    r = batch.run(dataclasses.replace(sc, faults=(f,)), plant="linear", schedule=thesis_schedule)
+    k = int(round(20.1 / 0.1))
+    assert r.surfaces[k + 1, 0] == pytest.approx(10 * DEG) and r.surfaces[k, 0] != pytest.approx(10 * DEG)

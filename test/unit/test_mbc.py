@@ -186,3 +186,19 @@ def test_update_is_cheap(mbc_factory):
             m.update(0.01, 1.0, (0.0, 0.0), 5.0 + 0.01 * k)
         best = min(best, (time.perf_counter() - t0) / 1000)
     assert best < 200e-6, f"update takes {best * 1e6:.1f} us"
+
+
+def test_restored_state_continues_the_run_exactly(sched, mbc_factory):
+    # Warm restart: a new compensator given the saved state produces the same commands.
+    a = mbc_factory()
+    for k in range(30):
+        a.update(0.1, 8.0, (0.01 * k, -0.002 * k), 20.0)
+    saved = a.state
+    b = mbc_factory()
+    b.restore(saved)
+    for k in range(30):
+        ua = a.update(0.05, 4.0, (0.1, -0.03), 20.0)
+        ub = b.update(0.05, 4.0, (0.1, -0.03), 20.0)
+        assert np.array_equal(ua, ub)
+    with pytest.raises(ValueError, match="12 finite values"):
+        b.restore(np.zeros(5))
