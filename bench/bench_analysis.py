@@ -75,8 +75,13 @@ def main(argv=None):
         made = wall
         source = f"recorded now: {a.hours:g} h lockstep graph run ({wall:.0f} s of wall time)"
     size_mb = bag.stat().st_size / 1e6
-    from sub_autopilot import bagio
-    n_msgs = sum(1 for _ in bagio.iter_messages(bag))
+    n_msgs = 0
+    stamps = []
+    for tp, _log, _pub, st, _size in _graph.bag_messages(bag):
+        n_msgs += 1
+        if tp == "/sub/measurement" and st is not None:
+            stamps.append(st)
+    sim_s = (max(stamps) - min(stamps)) * 1e-9 if stamps else float("nan")
     load0 = _graph.loadavg()
     exe = shutil.which("sub-analyze") or str(Path(sys.executable).with_name("sub-analyze"))
     fig = {"cli_no_plot": [], "cli_plot": [], "read_bag": [], "analyze_no_plot": []}
@@ -94,7 +99,7 @@ def main(argv=None):
         fig["analyze_no_plot"].append(timed_call(lambda i=i: analyze(bag, None, os.path.join(tmp, f"a{i}"),
                                                                      plot=False)))
     load1 = _graph.loadavg()
-    out = {"bag": str(bag), "bag_source": source, "bag_mb": size_mb, "messages": n_msgs,
+    out = {"bag": str(bag), "bag_source": source, "bag_mb": size_mb, "messages": n_msgs, "bag_sim_s": sim_s,
            "sub_analyze_exit": rc, "loadavg_before": load0, "loadavg_after": load1, "repeat": a.repeat}
     for k, v in fig.items():
         walls = [x[0] for x in v]
@@ -111,7 +116,7 @@ def main(argv=None):
     if a.json:
         print(json.dumps(out, indent=2))
         return 0
-    print(f"sub-analyze throughput on a {size_mb:.1f} MB bag ({n_msgs} messages; {source}), "
+    print(f"sub-analyze throughput on a {size_mb:.1f} MB bag ({n_msgs} messages, {sim_s:.0f} s simulated; {source}), "
           f"best / median of {a.repeat}")
     print(f"  load average {load0} (before)  {load1} (after), {os.cpu_count()} cores")
     names = {"cli_no_plot": "sub-analyze --no-plot (process)", "cli_plot": "sub-analyze with plot (process)",

@@ -100,12 +100,11 @@ def rows(out):
             f"python bench/bench_realtime.py --minutes {rt['minutes_requested']:g}")
     a = _load(out, "analysis")
     if a:
-        add("analysis", f"sub-analyze on a {a['bag_mb']:.1f} MB bag ({a['messages']} messages; 1 h lockstep run) "
-                        "(bench_analysis)",
+        add("analysis", f"sub-analyze on a {a['bag_mb']:.1f} MB bag ({a['messages']} messages, "
+                        f"{a.get('bag_sim_s', float('nan')) / 3600:.2g} h lockstep graph run) (bench_analysis)",
             f"command, no plot: {a['cli_no_plot']['mb_per_s_best']:.2f} MB/s ({a['cli_no_plot']['wall_s_best']:.2f} s); "
             f"with plot: {a['cli_plot']['mb_per_s_best']:.2f} MB/s; read_bag in-process "
             f"{a['read_bag']['mb_per_cpu_s']:.2f} MB per CPU s", "", "python bench/bench_analysis.py --bag BAG")
-    m = _load(out, "matrix")
     for key in ("matrix", "matrix_graph"):
         m = _load(out, key)
         if m:

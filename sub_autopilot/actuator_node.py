@@ -76,7 +76,7 @@ def _make_node_class():
             self.unexpected = 0
             self.timeouts = 0
             q = nc.qos_stream()
-            self.pub = self.create_publisher(SurfaceDeflections, '/sub/surfaces/actual', q)
+            self.pub = self.create_publisher(SurfaceDeflections, '/sub/surfaces/actual', nc.qos_stream_writer())
             self._msg = SurfaceDeflections()
             self.sub_cmd = self.create_subscription(SurfaceDeflections, '/sub/surfaces/command', self._on_command, q)
             self.sub_state = self.create_subscription(VehicleState, '/sub/state', self._on_state, q)

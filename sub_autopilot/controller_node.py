@@ -32,7 +32,6 @@ import math
 import sys
 import time
 
-import numpy as np
 
 from sub_sim.units import ft_to_m, kt_to_mps, m_to_ft, mps_to_kt
 
@@ -114,8 +113,8 @@ def _make_node_class():
             self.rate_act = nc.RateMeter()
             self.rate_cmd = nc.RateMeter()
             q = nc.qos_stream()
-            self.pub_cmd = self.create_publisher(SurfaceDeflections, '/sub/surfaces/command', q)
-            self.pub_status = self.create_publisher(ControllerStatus, '/sub/controller/status', nc.qos_status())
+            self.pub_cmd = self.create_publisher(SurfaceDeflections, '/sub/surfaces/command', nc.qos_stream_writer())
+            self.pub_status = self.create_publisher(ControllerStatus, '/sub/controller/status', nc.qos_stream_writer())
             qo = nc.qos_order_reader()
             self.sub_heading = self.create_subscription(HeadingOrder, '/sub/orders/heading', self._on_heading, qo)
             self.sub_depth = self.create_subscription(DepthOrder, '/sub/orders/depth', self._on_depth, qo)

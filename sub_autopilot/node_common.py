@@ -21,10 +21,9 @@ from __future__ import annotations
 
 import math
 import os
-import signal
 import sys
 import time
-from typing import Callable, Iterable, List, Optional, Sequence
+from typing import Callable, Optional, Sequence
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -32,7 +31,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ['TIME_MODES', 'qos_stream', 'qos_order', 'qos_order_reader', 'qos_status', 'qos_clock',
+__all__ = ['TIME_MODES', 'WRITER_DEPTH', 'qos_stream', 'qos_stream_writer', 'qos_order', 'qos_order_reader', 'qos_status', 'qos_clock',
            'stamp_ns', 'set_stamp', 'stamp_time_s', 'period_ns_of', 'spin_node', 'Diagnostics',
            'RateMeter', 'check_time_mode']
 
@@ -52,6 +51,19 @@ def qos_stream(depth: int = 100) -> QoSProfile:
     """Measurement, state, commands, actual deflections: reliable, volatile, keep_last 100."""
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+
+#: History of the graph's publishers of per-period topics.  The recorder may fall behind the
+#: lockstep chain (it writes every message of every topic): with the contract's keep_last 100 on
+#: the writer, a recorder 100 periods (0.2 s at 50x real time) behind lost samples (measured: 49
+#: measurements of a 300 s run on the loaded 2-core machine).  Readers keep depth 100.
+WRITER_DEPTH = 10000
+
+
+def qos_stream_writer() -> QoSProfile:
+    """Publishers of measurement, state, commands, actual deflections, status, odometry:
+    reliable, volatile, keep_last :data:`WRITER_DEPTH` (lossless recording, see above)."""
+    return qos_stream(WRITER_DEPTH)
 
 
 def qos_order() -> QoSProfile:

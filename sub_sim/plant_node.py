@@ -128,10 +128,10 @@ def _make_node_class():
             self.finished = False
             self.last_error = ''
 
-            q = nc.qos_stream()
-            self.pub_meas = self.create_publisher(Measurement, '/sub/measurement', q)
-            self.pub_state = self.create_publisher(VehicleState, '/sub/state', q)
-            self.pub_odom = self.create_publisher(Odometry, '/sub/odom', nc.qos_status())
+            q, qw = nc.qos_stream(), nc.qos_stream_writer()
+            self.pub_meas = self.create_publisher(Measurement, '/sub/measurement', qw)
+            self.pub_state = self.create_publisher(VehicleState, '/sub/state', qw)
+            self.pub_odom = self.create_publisher(Odometry, '/sub/odom', qw)
             self.pub_tf = self.create_publisher(TFMessage, '/tf', 100) if TFMessage is not None else None
             self.pub_clock = (self.create_publisher(Clock, '/clock', nc.qos_clock())
                               if self.time_mode == 'lockstep' else None)
@@ -171,10 +171,9 @@ def _make_node_class():
                         f'waiting for the graph: /sub/measurement subscribers {nm}/{self.wait_meas_subs}, '
                         f'/sub/state subscribers {ns_}/{self.wait_state_subs}, /sub/surfaces/actual publishers {na}/1')
                 return
-            if True:
-                self.started = True
-                self.get_logger().info('graph matched: lockstep run starts at t = 0')
-                self._publish_all(0)
+            self.started = True
+            self.get_logger().info('graph matched: lockstep run starts at t = 0')
+            self._publish_all(0)
 
         def _on_actual(self, msg):
             self.rate_in.tick()

@@ -359,6 +359,10 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
         for st in m.status:
             if st.name == 'recorder':
                 state['rec_counts'] = {kv.key[6:]: int(kv.value) for kv in st.values if kv.key.startswith('count ')}
+            elif st.name.startswith('plant:'):
+                for kv in st.values:
+                    if kv.key == 'step':
+                        state['plant_step'] = max(state.get('plant_step', -1), int(kv.value))
     # /clock arrives at hundreds of Hz: it lives on a second node that no executor serves and
     # is taken directly in pump(); an executor would rebuild its wait set for every message.
     clock_node = rclpy.create_node('sil_runner_clock', context=ctx)
@@ -450,7 +454,8 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
             now_sim = sim_s()
             if realtime and now_sim >= sc.duration_s:
                 break
-            if not realtime and state['clock_ns'] >= end_ns:
+            # The end: the last /clock, or (should it be missed) the plant's diagnostics.
+            if not realtime and (state['clock_ns'] >= end_ns or state.get('plant_step', -1) >= n_steps):
                 break
             while pending and now_sim >= pending[0][0] - 1e-9:
                 t_o, _, o = pending.pop(0)
