@@ -272,7 +272,7 @@ echo "import _sub_autopilot_workspace" | write_if_changed "$site/_sub_autopilot_
 # ---------------------------------------------------------------- 7. smoke check
 # The installed interfaces import through the chained environment.
 env -u AMENT_PREFIX_PATH -u CMAKE_PREFIX_PATH -u COLCON_PREFIX_PATH -u PYTHONPATH \
-  bash -c '. "$1/scripts/env.sh" && python -c "import sub_interfaces.msg, sub_interfaces.action, rclpy; from ament_index_python.packages import get_package_share_directory as g; g(\"sub_interfaces\"); g(\"sub_autopilot\"); g(\"std_msgs\")"' _ "$ROOT" \
+  bash -c '. "$1/scripts/env.sh" && python -c "import sub_interfaces.msg, rclpy; from ament_index_python.packages import get_package_share_directory as g; g(\"sub_interfaces\"); g(\"sub_autopilot\"); g(\"std_msgs\")"' _ "$ROOT" \
   || die "the built workspace does not import (source scripts/env.sh; python -c 'import sub_interfaces.msg')"
 
 log "ready in $(( $(date +%s) - start_s )) s: source scripts/env.sh, or run scripts/run-tests.sh / scripts/run-sil.sh"

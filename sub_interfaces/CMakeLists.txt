@@ -12,7 +12,6 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Measurement.msg"
   "msg/SurfaceDeflections.msg"
   "msg/VehicleState.msg"
-  "action/ChangeOrder.action"
   DEPENDENCIES std_msgs
 )
 

@@ -4,7 +4,7 @@
   <name>sub_interfaces</name>
   <version>0.1.0</version>
   <description>
-    Messages and the order action of the sub_autopilot submarine depth-and-heading
+    Messages of the sub_autopilot submarine depth-and-heading
     autopilot (SI units, REP-103 / draft REP-156 marine frames).
   </description>
   <maintainer email="sub-autopilot@users.noreply.github.com">sub_autopilot maintainers</maintainer>
@@ -14,7 +14,6 @@
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
 
   <depend>std_msgs</depend>
-  <depend>action_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
 

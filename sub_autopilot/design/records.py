@@ -112,7 +112,9 @@ def config_dir() -> str:
     env = os.environ.get("SUB_DESIGNS_DIR")
     if env:
         return env
-    here = os.path.dirname(os.path.abspath(__file__))
+    # realpath: under a colcon --symlink-install the module is imported through build/ and
+    # install/ symlinks, whose config/ copies are stale; the source tree is the truth.
+    here = os.path.dirname(os.path.realpath(__file__))
     candidates = [os.path.join(here, "..", "..", "config", "designs"),                 # source tree
                   os.path.join(sys.prefix, "share", "sub_autopilot", "config", "designs")]  # pip install .
     try:   # installed with ament/colcon: share/sub_autopilot/config/designs

@@ -6,6 +6,7 @@ Usage::
                 [--period-s 0.1] [--substeps 1] [--bag-dir bags] [--run-name NAME]
                 [--timeout-s T] [--criteria FILE] [--report-dir DIR] [--quiet]
     sub-sil list
+    sub-sil matrix [--backend graph|batch] [...]   (see ``sub-sil matrix --help``)
 
 ``run`` starts the installed plant, controller, actuator and recorder executables as
 separate processes (:mod:`sub_autopilot.sil.runner`), records ``bags/<run>.mcap``, analyses
@@ -81,6 +82,11 @@ def _list(args) -> int:
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ['matrix']:
+        # The matrix has its own option set (sub_autopilot.sil.matrix); hand it the rest.
+        from .matrix import main as matrix_main
+        return matrix_main(argv[1:])
     ap = argparse.ArgumentParser(prog='sub-sil', description=__doc__.split('\n\n')[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest='cmd', required=True)
@@ -99,6 +105,7 @@ def main(argv=None) -> int:
     r.add_argument('--report-dir', default=None, help='also write the markdown/JSON/PNG report here')
     r.add_argument('--quiet', action='store_true', help='no progress lines on stderr')
     sub.add_parser('list', help='list the scenarios')
+    sub.add_parser('matrix', help="the thesis's test cases over 5-30 kt (sub-sil matrix --help)", add_help=False)
     args = ap.parse_args(argv)
     try:
         return _run(args) if args.cmd == 'run' else _list(args)

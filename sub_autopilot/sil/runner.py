@@ -4,11 +4,8 @@
 ``ros2 run sub_autopilot <exe>`` runs), each with ``--ros-args --params-file
 config/params/<node>.yaml`` and a second, generated parameter file with the run's
 overrides, in a ROS domain of its own (``ROS_DOMAIN_ID`` taken with the same lock files as
-the test harness).  Discovery: ``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET`` by default
-(``SUB_SIL_DISCOVERY_RANGE`` overrides it): with ``LOCALHOST``, Fast DDS announces itself
-only to the first four participant ports of the domain (its default initial-peers range),
-and the fifth process of the graph (recorder, actuator, controller, runner, plant) was
-measured never to match all of its peers; the domain id keeps runs apart either way:
+the test harness).  Discovery: ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (no discovery traffic leaves the
+machine; ``SUB_SIL_DISCOVERY_RANGE`` overrides it), and the domain id keeps runs apart:
 
 1. the recorder, confirmed subscribed to every topic before anything else starts;
 2. the actuator and the controller; once the controller's order subscriptions are matched,
@@ -309,7 +306,7 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
     domain = _Domain(domain_id)
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str(domain.id)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = os.environ.get('SUB_SIL_DISCOVERY_RANGE', 'SUBNET')
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = os.environ.get('SUB_SIL_DISCOVERY_RANGE', 'LOCALHOST')
     env.pop('ROS_LOCALHOST_ONLY', None)
     env.setdefault('HOME', tempfile.gettempdir())
     env['ROS_LOG_DIR'] = str(log_dir / 'ros_log')

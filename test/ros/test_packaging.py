@@ -65,11 +65,6 @@ def test_interface_types_import_and_carry_their_definitions(install_dir):
         cls = getattr(msg, name)
         cls()  # the type support loads
         assert (share / 'msg' / f'{name}.msg').is_file()
-    action = importlib.import_module('sub_interfaces.action')
-    goal = action.ChangeOrder.Goal(heading=0.1, depth=30.0)
-    assert goal.depth == 30.0
-    assert hasattr(action.ChangeOrder.Result(), 'settled')
-    assert hasattr(action.ChangeOrder.Feedback(), 'heading_error')
 
 
 def test_wheel_has_the_cli_entry_points_and_no_ros_requirement(tmp_path):
