@@ -60,6 +60,9 @@ def _make_node_class():
             self.resend_s = float(p('lockstep_resend_s', 1.0).value)
             self.command_timeout_s = float(p('lockstep_command_timeout_s', 0.0).value)
             self.duration_s = float(p('duration_s', 0.0).value)
+            # Injected jams (SIL): YAML list of sub_autopilot.sil.faults (core units).
+            from sub_autopilot.sil.faults import FaultInjector, faults_from_yaml
+            self.injector = FaultInjector(faults_from_yaml(p('faults', '').value), self.period_s)
             if len(travel) != 3:
                 raise ValueError(f'travel_rad must have 3 values {SURFACES}, got {travel!r}')
             # Validate now (ValueError names the value): the real model is built at initialization.
@@ -125,6 +128,11 @@ def _make_node_class():
             self._advance(u)
 
         def _advance(self, u):
+            if self.injector.jams:
+                t = (self.k * self.period_s if self.time_mode == 'lockstep'
+                     else self.get_clock().now().nanoseconds * 1e-9)
+                for e in self.injector.apply_jams(t, self.model):
+                    self.get_logger().warning(f'fault injected: {e}')
             before = self.model.status.rejected_count
             d = self.model.step(u, self.period_s)
             if self.model.status.rejected_count != before:

@@ -32,6 +32,7 @@ import math
 import sys
 import time
 
+import numpy as np
 
 from sub_sim.units import ft_to_m, kt_to_mps, m_to_ft, mps_to_kt
 
@@ -73,6 +74,9 @@ def _make_node_class():
             self.resend_s = float(p('lockstep_resend_s', 1.0).value)
             self.duration_s = float(p('duration_s', 0.0).value)
             self.frame_id = p('frame_id', 'base_link_fsd').value
+            # Injected topic faults (SIL): YAML list of sub_autopilot.sil.faults (core units).
+            from sub_autopilot.sil.faults import FaultInjector, faults_from_yaml
+            self.injector = FaultInjector(faults_from_yaml(p('faults', '').value), self.period_s)
             for v in lim_hi + lim_lo:
                 if not (math.isfinite(v) and v > 0):
                     raise ValueError(f'error limits must be finite and > 0, got {lim_hi + lim_lo!r}')
@@ -84,8 +88,8 @@ def _make_node_class():
             t0 = time.monotonic()
             if not files:
                 self.schedule = GainSchedule.default()
-            else:                               # one schedule file (records: [...]) or design records
-                self.schedule = GainSchedule.from_records(files[0] if len(files) == 1 else files)
+            else:                               # one schedule file (records: [...]), one record, or records
+                self.schedule = GainSchedule.from_records(files)
             envelope = core_orders.Envelope(min_depth_ft=min_depth, max_depth_ft=max_depth)
             self.autopilot = Autopilot(self.schedule, period_s=self.period_s, error_limits=limits,
                                        measurement_timeout_s=timeout, envelope=envelope,
@@ -214,7 +218,13 @@ def _make_node_class():
 
         # ------------------------------------------------------------- step
         def _step(self, ns, t, m, delta):
+            inj = self.injector
+            if inj and delta is not None:
+                # Injected faults (SIL): the controller's view of its inputs, the actuator's of the command.
+                m, delta = inj.controller_view(t, m, np.asarray(delta, dtype=float))
             cmd, st = self.autopilot.step(t, m, delta)
+            if inj:
+                cmd = inj.command_view(t, cmd)
             self._last_ns = ns
             self._t_last = t
             self.steps += 1

@@ -92,11 +92,15 @@ class GainSchedule:
     def from_records(cls, paths) -> "GainSchedule":
         """Schedule from YAML design records (:func:`sub_autopilot.design.records.load_record`).
 
-        ``paths`` is a list of record files, or one schedule file (``records: [...]``).
+        ``paths`` is a list of record files, or one file: a schedule file (``records: [...]``) or a
+        single design record (a schedule of one design).  A one-element list is read the same way.
         """
-        from .design.records import load_record, load_schedule_paths   # noqa: PLC0415
+        from .design.records import is_schedule_file, load_record, load_schedule_paths   # noqa: PLC0415
         if isinstance(paths, (str, bytes)) or hasattr(paths, "__fspath__"):
-            paths = load_schedule_paths(paths)
+            paths = [paths]
+        paths = list(paths)
+        if len(paths) == 1 and is_schedule_file(paths[0]):
+            paths = load_schedule_paths(paths[0])
         return cls([load_record(p) for p in paths])
 
     @classmethod

@@ -96,6 +96,8 @@ def _make_node_class():
             self.wait_meas_subs = int(p('lockstep_wait_measurement_subscribers', 1).value)
             self.wait_state_subs = int(p('lockstep_wait_state_subscribers', 1).value)
             self.resend_s = float(p('lockstep_resend_s', 1.0).value)
+            # Shaft-speed command profile (scenario speed_profile): YAML [[t_s, speed_kt], ...], "" none.
+            self.speed_profile = self._parse_profile(p('speed_profile', '').value)
             for name, v, lo, hi in (('substeps', self.substeps, 1, 1000),
                                     ('odom_decimation', self.odom_decimation, 1, 100000)):
                 if not lo <= v <= hi:
@@ -118,6 +120,8 @@ def _make_node_class():
             else:
                 raise ValueError(f"plant must be 'nonlinear' or 'linear', got {kind!r}")
             self.plant_kind = kind
+            if self.speed_profile is not None and not hasattr(self.plant, 'set_speed_command'):
+                raise ValueError(f'speed_profile needs the nonlinear plant, got plant={kind!r}')
             tr = self.plant.trim(self.speed_kt)       # ValueError outside 5..30 kt
             self.x = np.array(tr.x, dtype=float)
             self.x[8] = heading0
@@ -156,6 +160,29 @@ def _make_node_class():
                 f'{kind} plant at {self.speed_kt:g} kt, heading {deg(heading0):.2f} deg, depth '
                 f'{depth0_m:.3f} m, {self.time_mode} mode, period {self.period_s:g} s x {self.substeps} '
                 f'RK4 substeps, duration {self.duration_s:g} s')
+
+        def _parse_profile(self, text):
+            """The speed profile as a Scenario (its piecewise-linear ``speed_command_kt``), or None."""
+            import yaml
+            from sub_autopilot.sil.scenarios import Scenario
+            if not text or not str(text).strip():
+                return None
+            pts = yaml.safe_load(text)
+            if not pts:
+                return None
+            try:
+                prof = tuple((float(t), float(v)) for t, v in pts)
+            except (TypeError, ValueError):
+                raise ValueError(f'speed_profile must be a YAML list of [t_s, speed_kt] pairs, got {text!r}') from None
+            for (t0, _), (t1, _) in zip(prof[:-1], prof[1:]):
+                if not t1 > t0:
+                    raise ValueError(f'speed_profile times must increase, got {prof!r}')
+            for _, v in prof:
+                if not 5.0 <= v <= 30.0:
+                    raise ValueError(f'speed_profile speeds must be in [5, 30] kt, got {prof!r}')
+            self.get_logger().info(f'shaft-speed command profile {prof} (t_s, kt)')
+            return Scenario(name='speed_profile', duration_s=max(self.duration_s, prof[-1][0], 1.0),
+                            speed_kt=self.speed_kt, speed_profile=prof)
 
         # ------------------------------------------------------------- lockstep
         def _try_start(self):
@@ -204,6 +231,9 @@ def _make_node_class():
         def _publish_all(self, k):
             ns = k * self.period_ns
             t = k * self.period_s
+            if self.speed_profile is not None:
+                # The shaft-speed command at t_k, before sensing (as the batch runner).
+                self.x = self.plant.set_speed_command(self.x, self.speed_profile.speed_command_kt(t))
             m = sense(self.plant, self.x, t)
             Measurement, VehicleState, Odometry, Clock, TFMessage, TransformStamped = self._msg_types
             mm = self._mm                       # messages are reused: publish() serializes at once

@@ -21,3 +21,6 @@ actuator:
     lockstep_command_timeout_s: 0.0
     # Lockstep end of the run, simulated s (0: none); no re-sends after it.
     duration_s: 0.0
+    # Injected surface jams (SIL fault scenarios; the runner passes them): YAML list in core units
+    # (sub_autopilot/sil/faults.py); "": none.
+    faults: ""

@@ -31,3 +31,6 @@ controller:
     lockstep_resend_s: 1.0
     # Lockstep end of the run, simulated s (0: none); no re-sends after it.
     duration_s: 0.0
+    # Injected topic faults (SIL fault scenarios; the runner passes them): YAML list in core units
+    # (sub_autopilot/sil/faults.py); "": none.
+    faults: ""

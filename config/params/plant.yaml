@@ -37,3 +37,6 @@ plant:
     lockstep_wait_state_subscribers: 1
     # Re-send the last measurement after this much wall time without an actual deflection, s.
     lockstep_resend_s: 1.0
+    # Shaft-speed command profile, YAML [[t_s, speed_kt], ...] (piecewise linear; nonlinear plant only);
+    # "": constant speed (the runner passes a scenario's speed_profile here).
+    speed_profile: ""

@@ -201,14 +201,10 @@ def autopilot_from_parameters(meta, schedule=None, overrides=None):
 
 def load_schedule(files):
     """A GainSchedule from design record files, or from one schedule file (``records: [...]``)."""
+    from ..design.records import resolve_design_path
     from ..schedule import GainSchedule
-    files = [str(f) for f in files]
-    if len(files) == 1:
-        import yaml
-        with open(files[0], "r", encoding="utf-8") as fh:
-            doc = yaml.safe_load(fh)
-        if isinstance(doc, dict) and "records" in doc:
-            return GainSchedule.from_records(files[0])
+    # Names as the controller node reads them: a path, else a file of config/designs.
+    files = [resolve_design_path(str(f)) for f in files]
     return GainSchedule.from_records(files)
 
 

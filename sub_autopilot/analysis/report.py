@@ -65,7 +65,9 @@ def plot_run(run, path, title=None):
     """Write a PNG of psi, z, their errors and the surfaces against time (Figure 4.13 layout).
 
     Heading in deg, depth in ft, surfaces in deg; the references (recorded, or
-    rebuilt from the orders) are dashed; commands, when recorded, dotted.
+    rebuilt from the orders) are dashed; commands, when recorded, dotted.  The commands are
+    the input of the 0.1 rad/s lag, far larger than the deflections it produces, so the
+    surface axis is scaled to the actual deflections and the command traces are cut by it.
     """
     import matplotlib
     matplotlib.use("Agg")
@@ -96,7 +98,10 @@ def plot_run(run, path, title=None):
             if cmd.shape[0] == np.size(run.commands_t) and cmd.shape[0]:
                 ax[4].plot(np.asarray(run.commands_t, float), cmd[:, i], ":",
                            color=line.get_color(), linewidth=0.8)
-    ax[4].set_ylabel("deflection (deg)")
+    if d.shape[0]:
+        span = max(1.0, float(np.nanmax(np.abs(d)))) * 1.25
+        ax[4].set_ylim(-span, span)
+    ax[4].set_ylabel("deflection (deg)\n(dotted: lag input)")
     ax[4].set_xlabel("time (s)")
     for a in ax:
         a.grid(True, alpha=0.3)

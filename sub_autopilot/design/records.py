@@ -133,6 +133,25 @@ def default_schedule_path() -> str:
     return os.path.join(config_dir(), "default_schedule.yaml")
 
 
+def is_schedule_file(path) -> bool:
+    """True if ``path`` is a schedule file (a mapping with a ``records:`` key), False for a design record."""
+    path = os.fspath(path)
+    with open(path, "r", encoding="utf-8") as fh:
+        data = yaml.safe_load(fh)
+    return isinstance(data, dict) and "records" in data
+
+
+def resolve_design_path(name) -> str:
+    """A design record or schedule file: ``name`` as given if it exists, else in ``config/designs``."""
+    p = os.fspath(name)
+    if os.path.exists(p):
+        return p
+    alt = os.path.join(config_dir(), p)
+    if os.path.exists(alt):
+        return alt
+    raise FileNotFoundError(f"design or schedule file {p!r} not found (nor in {config_dir()})")
+
+
 def load_schedule_paths(path) -> list:
     """Record paths listed in a schedule file (``records: [file, ...]``, relative to the file)."""
     path = os.fspath(path)

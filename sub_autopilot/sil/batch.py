@@ -29,6 +29,7 @@ from ..actuator import ActuatorModel
 from ..analysis.run import OrderEvent, Run
 from ..autopilot import Autopilot, Measurement
 from ..orders import DepthOrder, Envelope
+from .faults import FaultInjector
 from .lockstep import LockstepStep
 from .scenarios import Scenario, ScenarioError, load_scenario
 
@@ -164,17 +165,14 @@ def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, sc
     modes, fault_log, last_faults = [], [], ()
     orders = sorted(sc.orders, key=lambda o: o.t)
     injected = sorted((f for f in sc.faults if f.kind == "order"), key=lambda f: f.t)
-    topic_faults = [f for f in sc.faults if f.kind not in ("order", "jam", "kill")]
-    jams = [f for f in sc.faults if f.kind == "jam"]
     kills = [f for f in sc.faults if f.kind == "kill"]
     oi = ii = 0
     last_order_msg = {"heading": None, "depth": None}
     accepted_events = []
     rejections = []                        # (t, reason) of every rejected order
-    y_delivered = None                    # last measurement delivered to the controller
-    d_delivered = ls.delta.copy()          # last actual deflections delivered to the controller
+    # Topic faults and jams: the core the graph's nodes use too (sub_autopilot.sil.faults).
+    inj = FaultInjector(sc.faults, Ts, initial_actual=ls.delta.copy(), initial_command=ls.command.copy())
     u_delivered = ls.command.copy()        # last command delivered to the actuator
-    freeze_y = {}
     dead_until = {"controller": None, "actuator": None}
     eps = 1e-9
     started = set()                        # (what, id(fault)) already triggered
@@ -206,14 +204,6 @@ def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, sc
                     ls.actuator = new_actuator(ls.actuator.actual)
                     for i, a in jammed:
                         ls.actuator.jam(i, a)
-        # Jams.
-        for f in jams:
-            if t >= f.t - eps and ("jam", id(f)) not in started:
-                started.add(("jam", id(f)))
-                ls.actuator.jam(f.surface, f.value)
-            if f.duration_s is not None and t >= f.t + f.duration_s - eps and ("release", id(f)) not in started:
-                started.add(("release", id(f)))
-                ls.actuator.release(f.surface)
         # Orders (valid scenario orders and injected raw ones) reach the controller.
         due = []
         while oi < len(orders) and orders[oi].t <= t + eps:
@@ -232,59 +222,12 @@ def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, sc
                     rejections.append((t, res.reason))
         # (1) sense, with measurement faults.
         y = ls.sense()
-        y_seen, d_seen, u_fault = y, ls.feedback(), None
-        for f in topic_faults:
-            if not f.active(t, Ts):
-                if f.kind in ("freeze", "stuck"):
-                    freeze_y.pop(id(f), None)
-                continue
-            if f.topic == "measurement":
-                if f.kind == "drop":
-                    y_seen = y_delivered
-                elif f.kind == "freeze":
-                    y_seen = freeze_y.setdefault(id(f), y_delivered)
-                elif f.kind == "stuck":
-                    s = freeze_y.setdefault(id(f), y_seen)
-                    y_seen = Measurement(t=t, heading_rad=s.heading_rad, depth_ft=s.depth_ft, speed_kt=s.speed_kt)
-                elif f.kind == "nan" and y_seen is not None:
-                    nan = math.nan
-                    y_seen = Measurement(
-                        t=y_seen.t,
-                        heading_rad=nan if f.field in ("heading", "all") else y_seen.heading_rad,
-                        depth_ft=nan if f.field in ("depth", "all") else y_seen.depth_ft,
-                        speed_kt=nan if f.field in ("speed", "all") else y_seen.speed_kt)
-                elif f.kind == "bias" and y_seen is not None:
-                    y_seen = Measurement(
-                        t=y_seen.t, speed_kt=y_seen.speed_kt,
-                        heading_rad=y_seen.heading_rad + (f.value if f.field == "heading" else 0.0),
-                        depth_ft=y_seen.depth_ft + (f.value if f.field == "depth" else 0.0))
-            elif f.topic == "surfaces/actual":
-                if f.kind in ("drop", "freeze"):
-                    d_seen = d_delivered
-                elif f.kind == "nan":
-                    d_seen = np.array(d_seen, dtype=float)
-                    idx = range(3) if f.field == "all" else [("sternplane", "fairwater", "rudder").index(f.field)]
-                    for i in idx:
-                        d_seen[i] = math.nan
-            elif f.topic == "surfaces/command":
-                u_fault = f
-        if dead_until["actuator"] is not None:
-            d_seen = d_delivered              # no actual messages from a dead actuator
-        y_delivered, d_delivered = y_seen, d_seen
+        y_seen, d_seen = inj.controller_view(t, y, ls.feedback(), actual_missing=dead_until["actuator"] is not None)
         # (2) control.
         u = ls.control(y_seen, d_seen) if ls.autopilot is not None else u_delivered
         st = ls.status if ls.autopilot is not None else None
         # Command faults, then (3) actuate.
-        u_seen = u
-        if u_fault is not None:
-            if u_fault.kind == "drop":
-                u_seen = u_delivered
-            elif u_fault.kind == "nan":
-                u_seen = np.array(u, dtype=float)
-                idx = range(3) if u_fault.field == "all" else \
-                    [("sternplane", "fairwater", "rudder").index(u_fault.field)]
-                for i in idx:
-                    u_seen[i] = math.nan
+        u_seen = inj.command_view(t, u)
         u_delivered = u_seen
         # Record sample k.
         X[k, 0], X[k, 1], X[k, 2] = ls.x[8], ls.x[9], ls.x[0]
@@ -307,6 +250,11 @@ def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, sc
         if dead_until["actuator"] is not None:
             d_next = ls.delta.copy()
         else:
+            # Jams act from the period that starts at t: the controller's feedback at t is the
+            # physical deflection delta_k (what the plant integrates from); the jammed surface
+            # shows from delta_{k+1} on -- the same instant as in the node graph, where the
+            # actuator node jams before stepping the period (sub_autopilot.sil.faults).
+            inj.apply_jams(t, ls.actuator)
             d_next = ls.actuate(u_seen)
         # (4) integrate.
         ls.integrate(d_next)

@@ -45,7 +45,8 @@ from sub_sim.units import FT, ft_to_m, kt_to_mps
 
 from .scenarios import Scenario, ScenarioError, load_scenario
 
-__all__ = ['RunResult', 'RunnerError', 'run', 'executable', 'params_dir', 'GRAPH_FAULTS', 'NODES']
+__all__ = ['RunResult', 'RunnerError', 'run', 'executable', 'params_dir', 'effective_parameters', 'GRAPH_FAULTS',
+           'NODES']
 
 PACKAGE = 'sub_autopilot'
 REPO = Path(__file__).resolve().parents[2]
@@ -53,7 +54,8 @@ REPO = Path(__file__).resolve().parents[2]
 NODES = {'recorder': 'recorder_node', 'actuator': 'actuator_node', 'controller': 'controller_node',
          'plant': 'plant_node'}
 #: Fault kinds the graph runner injects (kind, node-or-"*").
-GRAPH_FAULTS = {('kill', 'controller'), ('kill', 'actuator'), ('kill', 'recorder'), ('order', '*')}
+GRAPH_FAULTS = {('kill', 'controller'), ('kill', 'actuator'), ('kill', 'recorder'), ('order', '*'),
+                ('drop', '*'), ('freeze', '*'), ('stuck', '*'), ('nan', '*'), ('bias', '*'), ('jam', '*')}
 TOPICS_RECORDED = ('/sub/measurement', '/sub/state', '/sub/odom', '/sub/orders/heading', '/sub/orders/depth',
                    '/sub/surfaces/command', '/sub/surfaces/actual', '/sub/controller/status', '/diagnostics',
                    '/clock')
@@ -188,6 +190,17 @@ def _clean_shm():
 
 
 # --------------------------------------------------------------------------- the run
+def effective_parameters(node: str, overrides: dict, pdir=None) -> dict:
+    """``config/params/<node>.yaml``'s ``ros__parameters`` with ``overrides`` on top (what the node runs with)."""
+    path = Path(pdir if pdir is not None else params_dir()) / f'{node}.yaml'
+    shipped = {}
+    if path.is_file():
+        data = yaml.safe_load(path.read_text()) or {}
+        shipped = dict((data.get(node) or {}).get('ros__parameters') or {})
+    shipped.update(overrides or {})
+    return shipped
+
+
 def _git_revision() -> str:
     try:
         out = subprocess.run(['git', 'rev-parse', 'HEAD'], cwd=str(REPO), capture_output=True, text=True,
@@ -250,8 +263,8 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
         raise ScenarioError(f'{sc.source or sc.name}: the graph runner cannot inject '
                             f'{[(f.kind, f.node or f.topic) for f in unsupported]} yet; '
                             'use the batch runner (sub_autopilot.sil.batch)')
-    if sc.speed_profile:
-        raise ScenarioError(f'{sc.source or sc.name}: speed_profile is not supported by the graph runner yet')
+    if sc.speed_profile and plant != 'nonlinear':
+        raise ScenarioError(f'{sc.source or sc.name}: speed_profile needs the nonlinear plant (plant={plant!r})')
     say = log or (lambda s: None)
     mode = 'realtime' if realtime else 'lockstep'
     from ..node_common import period_ns_of
@@ -268,6 +281,12 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
     log_dir = bag_dir / f'{run_name}.logs'
     log_dir.mkdir(parents=True, exist_ok=True)
     kills_controller = any(f.kind == 'kill' and f.node == 'controller' for f in sc.faults)
+    from .faults import faults_to_yaml, jam_faults, topic_faults
+    # Topic faults act in the controller's view (measurement, actual feedback) and on the command it
+    # publishes; jams in the actuator: the same core as the batch runner (sub_autopilot.sil.faults).
+    faults_controller = faults_to_yaml(topic_faults(sc.faults)) if topic_faults(sc.faults) else ''
+    faults_actuator = faults_to_yaml(jam_faults(sc.faults)) if jam_faults(sc.faults) else ''
+    profile = yaml.safe_dump([[float(t), float(v)] for t, v in sc.speed_profile]) if sc.speed_profile else ''
 
     # ---- parameters: the shipped files, plus one generated override file per node
     common = {'time_mode': mode, 'use_sim_time': not realtime}
@@ -275,27 +294,30 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
         'recorder': {'bag_path': str(bag), 'scenario': sc.name, 'speed_kt': spd, 'use_sim_time': not realtime,
                      'git_revision': _git_revision()},
         'actuator': dict(common, period_s=period_s, lockstep_wait_subscribers=3, duration_s=sc.duration_s,
-                         lockstep_command_timeout_s=0.05 if kills_controller else 0.0),
+                         lockstep_command_timeout_s=0.05 if kills_controller else 0.0, faults=faults_actuator),
         # The batch runner's default schedules: the thesis's own designs for its linear models.
         'controller': dict(common, period_s=period_s, lockstep_wait_subscribers=2, duration_s=sc.duration_s,
                            schedule_files=['thesis_schedule.yaml' if plant == 'linear' else ''],
-                           min_depth_m=ft_to_m(sc.min_depth_ft), max_depth_m=ft_to_m(sc.max_depth_ft)),
+                           min_depth_m=ft_to_m(sc.min_depth_ft), max_depth_m=ft_to_m(sc.max_depth_ft),
+                           faults=faults_controller),
         'plant': dict(common, plant=plant, speed_kt=spd, initial_heading_rad=sc.initial_heading_rad,
                       initial_depth_m=ft_to_m(sc.initial_depth_ft), period_s=period_s, substeps=int(substeps),
                       duration_s=sc.duration_s,
                       current_north_mps=kt_to_mps(sc.current_north_kt),
                       current_east_mps=kt_to_mps(sc.current_east_kt),
                       noise_heading_rad=sc.noise_heading_rad, noise_depth_m=ft_to_m(sc.noise_depth_ft),
-                      seed=int(sc.seed), odom_decimation=10, lockstep_wait_measurement_subscribers=2,
+                      seed=int(sc.seed), odom_decimation=10, speed_profile=profile, lockstep_wait_measurement_subscribers=2,
                       lockstep_wait_state_subscribers=2),
     }
     for node, extra in (overrides or {}).items():
         over.setdefault(node, {}).update(extra)
-    run_params = {n: dict(v) for n, v in over.items() if n != 'recorder'}
+    pdir = params_dir()
+    # The full effective parameters of each node (shipped file merged with the overrides), so
+    # that a bag alone rebuilds the run (sub-analyze replay).
+    run_params = {n: effective_parameters(n, v, pdir) for n, v in over.items() if n != 'recorder'}
     run_params['runner'] = {'scenario': sc.name, 'speed_kt': spd, 'plant': plant, 'time_mode': mode,
                             'period_s': period_s, 'substeps': int(substeps)}
     over['recorder']['run_parameters'] = yaml.safe_dump(run_params, sort_keys=True)
-    pdir = params_dir()
 
     def argv(node):
         f = log_dir / f'{node}_overrides.yaml'
@@ -440,9 +462,13 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
         def sim_s():
             if realtime:
                 return time.monotonic() - t_run0 if t_run0 is not None else -1.0
-            return state['clock_ns'] * 1e-9 if state['clock_ns'] >= 0 else -1.0
+            t_clock = state['clock_ns'] * 1e-9 if state['clock_ns'] >= 0 else -1.0
+            return max(t_clock, state.get('plant_step', -1) * period_s)
 
-        spin_until(lambda: state['clock_ns'] >= 0 or (realtime and node.count_publishers('/sub/measurement') > 0),
+        # (The plant's diagnostics count too: a short lockstep run can be over before the
+        # runner's /clock reader has matched the plant's writer.)
+        spin_until(lambda: state['clock_ns'] >= 0 or state.get('plant_step', -1) >= 0
+                   or (realtime and node.count_publishers('/sub/measurement') > 0),
                    startup_timeout_s, 'the plant to start the run', watch=live)
         t_run0 = time.monotonic()
         limit = timeout_s if timeout_s is not None else 120.0 + sc.duration_s * (1.5 if realtime else 1.0)

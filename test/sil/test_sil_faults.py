@@ -5,6 +5,7 @@ the bag it recorded.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -18,7 +19,7 @@ from mcap_ros2.decoder import DecoderFactory  # noqa: E402
 
 from sub_autopilot.analysis.bag import read_bag  # noqa: E402
 from sub_autopilot.sil import runner  # noqa: E402
-from sub_autopilot.sil.scenarios import ScenarioError, load_scenario  # noqa: E402
+from sub_autopilot.sil.scenarios import Fault, ScenarioError, load_scenario  # noqa: E402
 
 pytestmark = [pytest.mark.sil, pytest.mark.ros]
 RATE_LIMIT = math.radians(12.0)
@@ -105,5 +106,9 @@ def test_recorder_killed_leaves_a_readable_bag(tmp_path):
 
 
 def test_runner_refuses_faults_the_graph_cannot_inject():
+    # Topic faults and jams are injected now (test_sil_fault_injection.py); killing the plant,
+    # which owns simulated time, is not.
+    sc = load_scenario('nan_measurement')
+    sc = dataclasses.replace(sc, faults=sc.faults + (Fault(t=10.0, kind='kill', node='plant'),))
     with pytest.raises(ScenarioError, match='cannot inject'):
-        runner.run(load_scenario('nan_measurement'), plant='linear')
+        runner.run(sc, plant='linear')
