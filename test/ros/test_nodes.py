@@ -190,3 +190,30 @@ def test_sub_order_sends_degrees_and_feet_as_si_transient_local_orders(ros_env, 
     bad = subprocess.run([str(exe_dir / 'sub-order'), '--rate-deg-s', '1'], env=dict(ros_env),
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and 'heading' in bad.stderr
+
+
+@pytest.mark.parametrize('files', [['thesis_20kt.yaml'], ['thesis_schedule.yaml']])
+def test_controller_takes_a_single_design_record_or_a_schedule_file(files, ros_process, ros_node, wait_for):
+    """``schedule_files`` with one design record (a schedule of one design) or one schedule file."""
+    n = ros_node
+    meas = n.publisher('/sub/measurement', Measurement, nc.qos_stream())
+    act = n.publisher('/sub/surfaces/actual', SurfaceDeflections, nc.qos_stream())
+    status = n.collect('/sub/controller/status', ControllerStatus, nc.qos_status())
+    proc = ros_process('controller_node', params_file=PARAMS / 'controller.yaml',
+                       params=dict(REALTIME, schedule_files=files))
+    n.wait_for_subscribers(meas, proc=proc, timeout=180)
+    clock = n.node.get_clock()
+    speed_mps = 12 * 1852 / 3600
+
+    def feed():
+        m = Measurement(depth=30.48, speed=speed_mps)
+        m.header.stamp = clock.now().to_msg()
+        meas.publish(m)
+        act.publish(SurfaceDeflections())
+        return any(s.mode == 'tracking' for s in status)
+    wait_for(feed, timeout=60, what='tracking', proc=proc)
+    assert proc.poll() is None
+    sched_kt = [s for s in status if s.mode == 'tracking'][-1].scheduled_speed * 3600 / 1852
+    # One 20 kt record: the schedule is that design at every speed (12 kt clamped to 20 kt);
+    # the 5/10/20 kt schedule interpolates at 12 kt.
+    assert sched_kt == pytest.approx(20.0 if files == ['thesis_20kt.yaml'] else 12.0, abs=1e-6)

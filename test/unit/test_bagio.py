@@ -274,8 +274,17 @@ def test_directory_that_is_a_file_is_an_error_at_start(tmp_path):
         bagio.BagWriter(tmp_path / 'file' / 'run.mcap', _definitions())
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason='root can write into a read-only directory')
-def test_read_only_directory_is_an_error_at_start(tmp_path):
+def test_unwritable_directory_is_an_error_at_start(tmp_path):
+    """A directory the recorder cannot write into fails at start, with the path in the message.
+
+    Permission bits do not stop root (CI runs as root), so as root the directory is sysfs,
+    which nobody can create files in.
+    """
+    if os.geteuid() == 0:
+        with pytest.raises(bagio.BagWriteError, match=r'(not writable|cannot create).*'):
+            bagio.BagWriter(Path('/sys') / 'sub_autopilot_probe.mcap', _definitions(), min_free_bytes=0)
+        assert not (Path('/sys') / 'sub_autopilot_probe.mcap').exists()
+        return
     d = tmp_path / 'ro'
     d.mkdir()
     d.chmod(0o500)

@@ -114,3 +114,14 @@ def test_trim_deflections_are_interpolated_from_the_records(designs):
     s = GainSchedule([d5, d10])
     np.testing.assert_allclose(s.trim_deflections(7.0), [0.018, 0.0, -0.004], atol=1e-15)
     np.testing.assert_allclose(s.trim_deflections(12.0), [0.03, 0.0, 0.02])
+
+
+def test_from_records_takes_one_design_record_as_a_schedule_of_one_design():
+    import os
+    from sub_autopilot.design.records import config_dir
+    rec = os.path.join(config_dir(), "thesis_20kt.yaml")
+    for arg in (rec, [rec]):
+        s = GainSchedule.from_records(arg)
+        assert s.speeds_kt == (20.0,)
+    sch = GainSchedule.from_records([os.path.join(config_dir(), "thesis_schedule.yaml")])
+    assert sch.speeds_kt == (5.0, 10.0, 20.0)
