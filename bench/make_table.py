@@ -108,9 +108,12 @@ def rows(out):
     for key in ("matrix", "matrix_graph"):
         m = _load(out, key)
         if m:
-            add(key, f"scenario matrix, {m['backend']} backend, {m['cells']} cells (bench_matrix)",
+            sp = m.get("speeds_kt") or []
+            sub = f" --speeds {','.join(f'{x:g}' for x in sp)}" if 0 < len(sp) < 12 else ""
+            add(key, f"scenario matrix, {m['backend']} backend, {m['cells']} cells"
+                     + (f" ({','.join(f'{x:g}' for x in sp)} kt only)" if sub else "") + " (bench_matrix)",
                 f"total {m['wall_s']:.1f} s wall ({m['sim_s']:.0f} s simulated; verdicts {m['verdicts']})", "",
-                f"python bench/bench_matrix.py --backend {m['backend']}")
+                f"python bench/bench_matrix.py --backend {m['backend']}{sub}")
     mem = _load(out, "memory")
     if mem:
         parts = []

@@ -95,6 +95,7 @@ def _make_node_class():
             self.odom_decimation = int(p('odom_decimation', 1).value)
             self.wait_meas_subs = int(p('lockstep_wait_measurement_subscribers', 1).value)
             self.wait_state_subs = int(p('lockstep_wait_state_subscribers', 1).value)
+            self.wait_clock_subs = int(p('lockstep_wait_clock_subscribers', 0).value)
             self.resend_s = float(p('lockstep_resend_s', 1.0).value)
             # Shaft-speed command profile (scenario speed_profile): YAML [[t_s, speed_kt], ...], "" none.
             self.speed_profile = self._parse_profile(p('speed_profile', '').value)
@@ -190,13 +191,16 @@ def _make_node_class():
                 return
             nm, ns_ = self.pub_meas.get_subscription_count(), self.pub_state.get_subscription_count()
             na = self.count_publishers('/sub/surfaces/actual')
-            if not (nm >= self.wait_meas_subs and ns_ >= self.wait_state_subs and na >= 1):
+            nc_ = self.pub_clock.get_subscription_count()
+            if not (nm >= self.wait_meas_subs and ns_ >= self.wait_state_subs and na >= 1
+                    and nc_ >= self.wait_clock_subs):
                 now = time.monotonic()
                 if now - self._last_wait_log > 10.0:
                     self._last_wait_log = now
                     self.get_logger().info(
                         f'waiting for the graph: /sub/measurement subscribers {nm}/{self.wait_meas_subs}, '
-                        f'/sub/state subscribers {ns_}/{self.wait_state_subs}, /sub/surfaces/actual publishers {na}/1')
+                        f'/sub/state subscribers {ns_}/{self.wait_state_subs}, /clock subscribers '
+                        f'{nc_}/{self.wait_clock_subs}, /sub/surfaces/actual publishers {na}/1')
                 return
             self.started = True
             self.get_logger().info('graph matched: lockstep run starts at t = 0')

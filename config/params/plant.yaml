@@ -35,6 +35,8 @@ plant:
     # and of /sub/state (actuator [+ recorder]) before publishing t = 0.
     lockstep_wait_measurement_subscribers: 1
     lockstep_wait_state_subscribers: 1
+    # ... and of /clock (lockstep; 0: do not wait), so that the recorded /clock starts at t = 0.
+    lockstep_wait_clock_subscribers: 0
     # Re-send the last measurement after this much wall time without an actual deflection, s.
     lockstep_resend_s: 1.0
     # Shaft-speed command profile, YAML [[t_s, speed_kt], ...] (piecewise linear; nonlinear plant only);

@@ -208,6 +208,21 @@ def load_schedule(files):
     return GainSchedule.from_records(files)
 
 
+def _recorded_faults(meta, period_s):
+    """The controller's injected topic faults of a graph run (its ``faults`` parameter), or None."""
+    params = (meta or {}).get("parameters") or {}
+    sec = params.get("controller") if isinstance(params, dict) else None
+    text = sec.get("faults") if isinstance(sec, dict) else None
+    if not text or not isinstance(text, str):
+        return None
+    from ..sil.faults import FaultInjector, faults_from_yaml
+    try:
+        faults = faults_from_yaml(text)
+    except ValueError as e:
+        raise ReplayError(f"the recorded controller faults parameter is malformed: {e}") from e
+    return FaultInjector(faults, period_s) if faults else None
+
+
 def _core_time(t, period_s):
     """``k * period_s`` when ``t`` is the k-th period to the nanosecond (as the controller node
     converts its stamps, ``node_common.stamp_time_s``), else ``t``."""
@@ -285,6 +300,9 @@ def replay_run(run, schedule=None, overrides=None):
     ap, used = autopilot_from_parameters(run.meta, schedule, overrides)
     orders = _orders_for_replay(run)
     ps = used["period_s"]
+    injector = _recorded_faults(run.meta, ps)
+    if injector:
+        used["faults"] = f"{len(injector.topic)} injected topic fault(s) applied as in the run"
     out = np.full_like(rec, np.nan)
     modes = {}
     oi = 0
@@ -304,7 +322,12 @@ def replay_run(run, schedule=None, overrides=None):
         i = int(np.searchsorted(ta, t + _EPS_S, side="right")) - 1
         d = ya[i] if i >= 0 else None
         tk = _core_time(float(t), ps)
+        if injector and d is not None:
+            # The controller node saw its inputs through the run's injected faults (sil.faults).
+            m, d = injector.controller_view(tk, m, np.asarray(d, dtype=float))
         u, st = ap.step(tk, m, d)
+        if injector:
+            u = injector.command_view(tk, u)
         t_last = tk
         out[k] = u
         modes[st.mode] = modes.get(st.mode, 0) + 1

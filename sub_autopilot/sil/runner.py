@@ -17,7 +17,10 @@ stamped with the time it takes effect (the controller schedules it; nothing depe
 delivery times); a restarted controller therefore receives the last order of each kind.
 Faults of the scenario that the graph can inject are applied at their simulated time
 (read from ``/clock``): ``kill`` of a node (SIGKILL; ``restart_after_s`` starts it again)
-and ``order`` (a raw, possibly invalid, order).  The run ends when the plant has published
+and ``order`` (a raw, possibly invalid, order).  Topic faults go to the controller and jams to
+the actuator as their ``faults`` parameter, a speed profile to the plant as ``speed_profile``;
+the nodes apply them with the batch runner's core (:mod:`sub_autopilot.sil.faults`).  The bag's
+run metadata records the full effective parameters of every node (shipped file + overrides).  The run ends when the plant has published
 its last period and the recorder has counted it; the nodes get SIGINT (then SIGTERM,
 then SIGKILL of their process group), the recorder last.
 
@@ -307,7 +310,9 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
                       current_east_mps=kt_to_mps(sc.current_east_kt),
                       noise_heading_rad=sc.noise_heading_rad, noise_depth_m=ft_to_m(sc.noise_depth_ft),
                       seed=int(sc.seed), odom_decimation=10, speed_profile=profile, lockstep_wait_measurement_subscribers=2,
-                      lockstep_wait_state_subscribers=2),
+                      lockstep_wait_state_subscribers=2,
+                      # the runner and the recorder: /clock is recorded from t = 0 too
+                      lockstep_wait_clock_subscribers=0 if realtime else 2),
     }
     for node, extra in (overrides or {}).items():
         over.setdefault(node, {}).update(extra)

@@ -80,10 +80,11 @@ def _t(msg):
 
 
 def _decoded(bag):
+    """topic -> [(raw CDR bytes, decoded message)] in log order."""
     out = defaultdict(list)
     with open(bag, 'rb') as f:
-        for _, channel, _, d in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
-            out[channel.topic].append(d)
+        for _, channel, message, d in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            out[channel.topic].append((bytes(message.data), d))
     return out
 
 
@@ -91,7 +92,10 @@ class _Graph:
     def __init__(self, key, tmp):
         self.sc = _sc(key)
         self.result = runner.run(self.sc, plant=PLANT[key], bag_dir=tmp, run_name=self.sc.name)
-        self.msgs = _decoded(self.result.bag)
+        self.raw = _decoded(self.result.bag)
+        # Decoded messages without the stall re-sends (same bytes as the message before).
+        self.msgs = {t: [d for i, (b, d) in enumerate(v) if i == 0 or b != v[i - 1][0]]
+                     for t, v in self.raw.items()}
         self.run = read_bag(self.result.bag)
         self.ref = batch.run(self.sc, plant=PLANT[key])
 
@@ -117,17 +121,34 @@ def graph(tmp_path_factory):
     return get
 
 
+def _stamp_ns(m):
+    s = m.clock if hasattr(m, 'clock') else m.header.stamp
+    return s.sec * 1_000_000_000 + s.nanosec
+
+
 def _assert_bag_complete(g):
-    """One message per period on every lockstep topic, stamps k * Ts, none lost or duplicated."""
+    """Every period k * Ts on every lockstep topic, in order, none lost.
+
+    The only extra messages allowed are the nodes' stall re-sends (``lockstep_resend_s``: the
+    previous message again, same stamp, byte-identical content), which a loaded machine can
+    trigger at start-up; they are counted in ``g.resends``.
+    """
     n = int(round(g.sc.duration_s / TS)) + 1
     assert g.result.returncodes == {'plant': 0, 'controller': 0, 'actuator': 0, 'recorder': 0}, \
         g.result.returncodes
     want = {'/sub/measurement': n, '/sub/state': n, '/sub/surfaces/command': n,
             '/sub/controller/status': n, '/sub/surfaces/actual': n + 1, '/clock': n}
+    period_ns = int(round(TS * 1e9))
+    g.resends = {}
     for topic, count in want.items():
-        stamps = [int(round(_t(m) * 10)) for m in g.msgs[topic]] if topic != '/clock' else \
-            [int(round((m.clock.sec + m.clock.nanosec * 1e-9) * 10)) for m in g.msgs[topic]]
-        assert stamps == list(range(count)), (topic, len(stamps), count)
+        msgs = g.raw[topic]
+        stamps = [_stamp_ns(d) for _, d in msgs]
+        assert sorted(set(stamps)) == [k * period_ns for k in range(count)], (topic, len(set(stamps)), count)
+        assert stamps == sorted(stamps), f'{topic}: stamps out of order'
+        dups = [i for i in range(1, len(msgs)) if stamps[i] == stamps[i - 1]]
+        for i in dups:
+            assert msgs[i][0] == msgs[i - 1][0], f'{topic}: two different messages stamped {stamps[i]} ns'
+        g.resends[topic] = len(dups)
     assert g.run.meta.get('truncated') is not True
 
 
@@ -277,6 +298,17 @@ def test_runner_records_the_full_effective_parameters(graph):
     assert ctl['schedule_files'] == ['thesis_schedule.yaml']
     assert 'jam' not in ctl['faults'] and 'jam' in params['actuator']['faults']
     assert 'lag_rad_s' in params['actuator'] and 'substeps' in params['plant']
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize('key', ['measurement', 'surfaces'])
+def test_replay_from_the_bag_alone_reproduces_a_fault_run(graph, key):
+    """The bag's metadata (full controller parameters, its faults included) rebuilds the run."""
+    from sub_autopilot.analysis.replay import replay_run
+    g = graph(key)
+    res = replay_run(g.run)
+    assert res.max_diff_deg <= 1e-6, (res.max_diff_deg, res.t_max_diff_s, res.warnings)
+    assert 'faults' in res.parameters
 
 
 def test_runner_still_refuses_a_fault_the_graph_cannot_inject():
