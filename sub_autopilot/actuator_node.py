@@ -17,8 +17,9 @@ Time modes (parameter ``time_mode``)
     ``lockstep``: on the first ``/sub/state`` (stamp ``t_k``) the model starts at the plant's
     deflection and ``delta_k`` is published; then each command stamped ``t_k`` advances the model
     one period, ``delta_{k+1} = step(u_k, Ts)``, published stamped ``t_{k+1}``.  While no command
-    arrives, ``delta_k`` is re-sent every ``lockstep_resend_s`` wall seconds (a restarted
-    controller needs it); with ``lockstep_command_timeout_s`` > 0 the actuator advances with the
+    arrives for ``lockstep_resend_s`` wall seconds and a subscriber joined since the last send
+    (a restarted controller needs ``delta_k``), it is sent again
+    (:class:`~sub_autopilot.node_common.Redelivery`); with ``lockstep_command_timeout_s`` > 0 the actuator advances with the
     last command held after that much wall time without one (a dead controller: simulated time
     goes on, slowly).  ``realtime``: a wall timer of ``period_s`` advances the model with the
     latest command held, stamped with the ROS clock.
@@ -73,6 +74,7 @@ def _make_node_class():
             self.command = None               # last command received (3,)
             self._pending = None              # deflection message waiting for subscribers
             self._last_send = time.monotonic()
+            self.redelivery = nc.Redelivery(self, ('/sub/surfaces/actual',), self.resend_s)
             self.rejected_logged = 0
             self.rate_in = nc.RateMeter()
             self.rate_out = nc.RateMeter()
@@ -161,6 +163,7 @@ def _make_node_class():
                 return
             self.pub.publish(m)
             self._last_send = time.monotonic()
+            self.redelivery.sent()
             self.rate_out.tick()
 
         def on_idle(self):
@@ -169,6 +172,7 @@ def _make_node_class():
                     m, self._pending = self._pending, None
                     self.pub.publish(m)
                     self._last_send = time.monotonic()
+                    self.redelivery.sent()
                     self.rate_out.tick()
                 return
             if self.model is None or self.k is None:
@@ -179,9 +183,8 @@ def _make_node_class():
             if self.command_timeout_s > 0 and idle > self.command_timeout_s:
                 self.timeouts += 1
                 self._advance(self.command)      # dead controller: the last command stays in force
-            elif idle > self.resend_s:
+            elif self.redelivery.due():
                 self.pub.publish(self._last)
-                self._last_send = time.monotonic()
 
         def _on_timer(self):
             if self.model is not None:

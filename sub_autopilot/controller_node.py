@@ -23,8 +23,9 @@ Time modes (parameter ``time_mode``)
     deflection stamped with the same ``t_k`` (matched by stamp, oldest first), so its
     output depends on the data only, never on arrival order.  ``realtime``: a wall timer of
     ``period_s`` steps with the latest measurement and deflection (staleness checked by the
-    core against the measurement's stamp).  While the lockstep chain is stalled (a node
-    restarted) the last command is re-sent every ``lockstep_resend_s`` wall seconds.
+    core against the measurement's stamp).  While the lockstep chain is stalled for
+    ``lockstep_resend_s`` wall seconds and a subscriber joined since the last send (a restarted
+    actuator), the last command is sent again (:class:`~sub_autopilot.node_common.Redelivery`).
 """
 from __future__ import annotations
 
@@ -105,7 +106,7 @@ def _make_node_class():
             self._latest_act = None
             self._pending = []       # messages waiting for the actuator to match (lockstep start)
             self._last_cmd_msg = None
-            self._last_send = time.monotonic()
+            self.redelivery = nc.Redelivery(self, ('/sub/surfaces/command',), self.resend_s)
             self.resends = 0
             self._order_faults = []
             self.orders_accepted = 0
@@ -243,7 +244,7 @@ def _make_node_class():
             self.rate_cmd.tick()
             self.pub_status.publish(s)
             self._last_cmd_msg = c
-            self._last_send = time.monotonic()
+            self.redelivery.sent()
 
         def _status_msg(self, st, stamp):
             s = self._status
@@ -278,15 +279,13 @@ def _make_node_class():
                     self.rate_cmd.tick()
                     self.pub_status.publish(s)
                     self._last_cmd_msg = c
-                    self._last_send = time.monotonic()
+                    self.redelivery.sent()
                     self._try_step()
                 return
             # Chain stalled (e.g. a restarted actuator missed our command): send it again.
             ended = self.duration_s > 0 and self._t_last is not None and self._t_last >= self.duration_s - 1e-9
-            if (self._last_cmd_msg is not None and not ended
-                    and time.monotonic() - self._last_send > self.resend_s):
+            if self._last_cmd_msg is not None and not ended and self.redelivery.due():
                 self.pub_cmd.publish(self._last_cmd_msg)
-                self._last_send = time.monotonic()
                 self.resends += 1
 
         def _on_timer(self):

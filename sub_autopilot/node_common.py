@@ -33,7 +33,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 __all__ = ['TIME_MODES', 'WRITER_DEPTH', 'qos_stream', 'qos_stream_writer', 'qos_order', 'qos_order_reader', 'qos_status', 'qos_clock',
            'stamp_ns', 'set_stamp', 'stamp_time_s', 'period_ns_of', 'spin_node', 'Diagnostics',
-           'RateMeter', 'check_time_mode']
+           'RateMeter', 'Redelivery', 'check_time_mode']
 
 #: Time modes of the graph (parameter ``time_mode`` of every node).
 TIME_MODES = ('lockstep', 'realtime')
@@ -223,6 +223,64 @@ def run_main(make_node: Callable[[], object], args=None) -> int:
 
 
 # --------------------------------------------------------------------------- diagnostics
+class Redelivery:
+    """When a stalled lockstep node sends its last message again.
+
+    The handshake topics are reliable, so live peers lose nothing; a message needs sending
+    again only when a subscriber appeared that cannot have received it: a restarted node,
+    seen as a subscription endpoint GID that was not there before.  A peer that is merely
+    slow (a loaded machine) therefore never causes a duplicate in the bag, which keeps
+    lockstep bags identical run to run.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+    topics : sequence of str
+        Topics whose subscribers the last message went to.
+    stall_s : float
+        Wall seconds without a send before new subscribers are looked for.
+    check_every_s : float
+        Smallest wall interval between two graph queries.
+    """
+
+    def __init__(self, node, topics: Sequence[str], stall_s: float, check_every_s: float = 0.2):
+        self.node = node
+        self.topics = tuple(topics)
+        self.stall_s = float(stall_s)
+        self.check_every_s = float(check_every_s)
+        self.count = 0
+        self._known = None
+        self._t_send = time.monotonic()
+        self._t_known = -math.inf
+        self._t_check = -math.inf
+
+    def _gids(self) -> set:
+        return {(topic, bytes(info.endpoint_gid)) for topic in self.topics
+                for info in self.node.get_subscriptions_info_by_topic(topic)}
+
+    def sent(self) -> None:
+        """Call after every publish of the message that may need sending again."""
+        now = time.monotonic()
+        self._t_send = now
+        if now - self._t_known > 0.5:       # refresh the receivers at most twice a second
+            self._known = self._gids()
+            self._t_known = now
+
+    def due(self) -> bool:
+        """True when the node is stalled and a subscriber joined after the last send."""
+        now = time.monotonic()
+        if now - self._t_send <= self.stall_s or now - self._t_check < self.check_every_s:
+            return False
+        self._t_check = now
+        gids = self._gids()
+        fresh = self._known is not None and bool(gids - self._known)
+        self._known, self._t_known = gids, now
+        if fresh:
+            self.count += 1
+            self._t_send = now
+        return fresh
+
+
 class RateMeter:
     """Messages per second of wall time over the last window (for diagnostics)."""
 

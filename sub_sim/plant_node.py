@@ -17,10 +17,10 @@ Time modes (parameter ``time_mode``)
     whose deflection the actuator starts from) once the graph is matched, then integrates
     ``[t_k, t_{k+1}]`` each time the actual deflection stamped ``t_{k+1}`` arrives and publishes
     ``y_{k+1}`` and ``/clock``; ``t_k = k * period_s`` exactly.  It stops after ``duration_s``
-    (0: runs until stopped).  While the chain is stalled (a node killed) it re-sends its last
-    measurement and state every ``lockstep_resend_s`` of wall time so that a restarted
-    controller or actuator can resume (the duplicates carry the same stamp and are ignored by
-    live nodes).
+    (0: runs until stopped).  While the chain is stalled for ``lockstep_resend_s`` of wall time
+    and a subscriber has joined since the last send (a restarted controller or actuator), it
+    sends its last measurement and state again (same stamp; live nodes ignore the copy); a
+    merely slow peer never causes a copy (:class:`~sub_autopilot.node_common.Redelivery`).
     ``realtime``: a wall timer of ``period_s`` integrates one period with the latest actual
     deflection held and publishes, stamped with the ROS clock.
 
@@ -143,7 +143,7 @@ def _make_node_class():
             self.sub_actual = self.create_subscription(SurfaceDeflections, '/sub/surfaces/actual',
                                                        self._on_actual, q)
             self._latest_actual = None           # realtime: (3,) latest actual deflection
-            self._last_send = time.monotonic()
+            self.redelivery = nc.Redelivery(self, ('/sub/measurement', '/sub/state'), self.resend_s)
             self._last_meas_msg = None
             self.rate_in = nc.RateMeter()
             self.rate_out = nc.RateMeter()
@@ -252,7 +252,7 @@ def _make_node_class():
             mm.speed = kt_to_mps(float(m.speed_kt))
             self.pub_meas.publish(mm)           # first: it is on the handshake chain
             self._last_meas_msg = mm
-            self._last_send = time.monotonic()
+            self.redelivery.sent()
             self.rate_out.tick()
             if self.pub_clock is not None:
                 c = self._clk
@@ -304,11 +304,9 @@ def _make_node_class():
             if not self.started:
                 self._try_start()
                 return
-            if (not self.finished and self._last_meas_msg is not None
-                    and time.monotonic() - self._last_send > self.resend_s):
+            if not self.finished and self._last_meas_msg is not None and self.redelivery.due():
                 self.pub_meas.publish(self._last_meas_msg)
                 self.pub_state.publish(self._last_state_msg)   # a restarted actuator starts from it
-                self._last_send = time.monotonic()
                 self.resends += 1
 
         # ------------------------------------------------------------- realtime

@@ -59,8 +59,10 @@ def test_controller_killed_and_restarted_mid_turn_picks_up_the_order(tmp_path):
     k = int(np.argmax(gaps))
     t_dead, t_back = ts[k], ts[k + 1]
     # (The runner kills at the first /clock >= 40 s it sees: in lockstep, simulated time runs
-    # tens of times faster than wall time, so the kill lands up to a few seconds later.)
-    assert 40.0 - 0.2 <= t_dead <= 44.0 and gaps[k] >= 2.0 - 1e-6, (t_dead, gaps[k])
+    # tens of times faster than wall time, so the kill lands later: a few seconds on an idle
+    # machine, up to about a minute of simulated time on a loaded one (a 1 s stall of the
+    # runner is 50 s simulated).  Still mid-run, with 150 s left to finish the turn.)
+    assert 40.0 - 0.2 <= t_dead <= 150.0 and gaps[k] >= 2.0 - 1e-6, (t_dead, gaps[k])
     # ... after which the new controller's first command equals the present deflection
     # (bumpless re-initialization from the measured surfaces): no jump is commanded.
     first = cmd[k + 1]
