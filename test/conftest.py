@@ -45,9 +45,7 @@ Fixtures and helpers
 """
 from __future__ import annotations
 
-import fcntl
 import os
-import random
 import shutil
 import signal
 import subprocess
@@ -75,18 +73,9 @@ def _acquire_domain() -> int:
     forced = os.environ.get('SUB_TEST_DOMAIN_ID')
     if forced:
         return int(forced)
-    ids = list(range(1, 101))
-    random.Random(os.getpid() ^ int(time.time())).shuffle(ids)
-    for domain in ids:
-        f = open(f'/tmp/sub_autopilot_ros_domain_{domain}.lock', 'a+')
-        try:
-            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            f.close()
-            continue
-        _domain_lock = f
-        return domain
-    raise RuntimeError('no free ROS domain id in 1..100 (100 test sessions running?)')
+    from sub_autopilot.sil.runner import lock_free_domain   # the same locks as the SIL runner
+    domain, _domain_lock = lock_free_domain()
+    return domain
 
 
 def _env_sh_environment() -> Dict[str, str]:

@@ -116,26 +116,35 @@ def params_dir() -> Path:
 
 
 # --------------------------------------------------------------------------- domain
+def lock_free_domain(lock_dir: str = '/tmp'):
+    """Take an exclusive ROS domain id in 1..100; returns ``(id, open lock file)``.
+
+    The lock is a ``flock`` on ``<lock_dir>/sub_autopilot_ros_domain_<id>.lock``, held as long
+    as the file stays open; the SIL runner and the test harness (test/conftest.py) share it, so
+    runs and test sessions running side by side never meet in one domain.
+    """
+    ids = list(range(1, 101))
+    random.Random(os.getpid() ^ time.time_ns()).shuffle(ids)
+    for d in ids:
+        f = open(os.path.join(lock_dir, f'sub_autopilot_ros_domain_{d}.lock'), 'a+')
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.close()
+            continue
+        return d, f
+    raise RunnerError('no free ROS domain id in 1..100')
+
+
 class _Domain:
-    """An exclusive ROS domain id (flock on /tmp/sub_autopilot_ros_domain_<id>.lock, as the tests)."""
+    """An exclusive ROS domain id for one run (:func:`lock_free_domain`), or a forced one."""
 
     def __init__(self, forced: Optional[int] = None):
         self.file = None
         if forced is not None:
             self.id = int(forced)
             return
-        ids = list(range(1, 101))
-        random.Random(os.getpid() ^ time.time_ns()).shuffle(ids)
-        for d in ids:
-            f = open(f'/tmp/sub_autopilot_ros_domain_{d}.lock', 'a+')
-            try:
-                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
-                f.close()
-                continue
-            self.file, self.id = f, d
-            return
-        raise RunnerError('no free ROS domain id in 1..100')
+        self.id, self.file = lock_free_domain()
 
     def release(self):
         if self.file is not None:
