@@ -44,7 +44,6 @@ import bisect
 import math
 
 import numpy as np
-from scipy.signal import cont2discrete
 from threadpoolctl import threadpool_limits
 
 from .schedule import GainSchedule, error_limits
@@ -86,6 +85,9 @@ def discretize(A, B, C, G, H, period_s: float):
     G = np.asarray(G, float)
     H = np.asarray(H, float)
     n = A.shape[0]
+    # Imported here: scipy.signal costs ~80 MB and ~0.8 s at import, and the actuator node
+    # reaches this module through the fault injector without ever discretizing anything.
+    from scipy.signal import cont2discrete   # noqa: PLC0415
     phi, gam, _, _, _ = cont2discrete((A, np.hstack([B, H]), np.zeros((1, n)), np.zeros((1, 4))),
                                       period_s, method="zoh")
     gam_u, gam_h = gam[:, :2], gam[:, 2:]

@@ -100,11 +100,16 @@ def test_recorder_killed_leaves_a_readable_bag(tmp_path):
     assert r.returncodes['plant'] == 0 and r.returncodes['controller'] == 0
     run = read_bag(r.bag)
     assert run.meta.get('truncated') is True
-    # Readable up to the kill (t = 100 s of simulated time), minus what the recorder had not
-    # flushed: at most flush_interval_s (0.5 s) of wall time, i.e. x_real_time * 0.5 s simulated.
+    # The runner kills when it sees /clock reach 100 s; under load that lands later (its
+    # reaction time times the real-time factor), so the reference is the kill it reports.
+    kill = next(e for e in r.events if e.startswith('kill recorder at t='))
+    t_kill = float(kill.split('t=')[1].rstrip('s'))
+    assert t_kill >= 100.0 - 1e-6, kill
+    # Readable up to the kill, minus what the recorder had not flushed: at most one second of
+    # wall time (flush_interval_s is 0.5 s), i.e. x_real_time * 1 s simulated.
     lost_bound = 1.0 * r.x_real_time + 1.0
-    assert run.t[-1] >= 100.0 - lost_bound, (run.t[-1], r.x_real_time)
-    assert run.t[-1] <= 100.0 + 1.0
+    assert run.t[-1] >= t_kill - lost_bound, (run.t[-1], t_kill, r.x_real_time)
+    assert run.t[-1] <= t_kill + lost_bound, (run.t[-1], t_kill)   # the runner lags the plant a little
 
 
 def test_runner_refuses_faults_the_graph_cannot_inject():
