@@ -14,7 +14,8 @@ actuator:
     # Lockstep start: wait for this many /sub/surfaces/actual subscribers (plant and controller
     # [+ recorder]) before publishing the initial deflection.
     lockstep_wait_subscribers: 2
-    # Re-send the last deflection after this much wall time without a command, s.
+    # Stalled this long (wall s) without a command: send the last deflection again to subscribers
+    # that joined since it was sent (a restarted controller); slow peers never get copies.
     lockstep_resend_s: 1.0
     # > 0: after this much wall time without a command, advance with the last command held
     # (a dead controller; fault scenarios).  0: wait for the controller.

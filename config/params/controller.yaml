@@ -27,7 +27,8 @@ controller:
     frame_id: base_link_fsd
     # Lockstep start: wait for this many /sub/surfaces/command subscribers (actuator [+ recorder]).
     lockstep_wait_subscribers: 1
-    # Re-send the last command after this much wall time without a new step, s.
+    # Stalled this long (wall s) without a new step: send the last command again to subscribers
+    # that joined since it was sent (a restarted actuator); slow peers never get copies.
     lockstep_resend_s: 1.0
     # Lockstep end of the run, simulated s (0: none); no re-sends after it.
     duration_s: 0.0

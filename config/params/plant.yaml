@@ -37,7 +37,8 @@ plant:
     lockstep_wait_state_subscribers: 1
     # ... and of /clock (lockstep; 0: do not wait), so that the recorded /clock starts at t = 0.
     lockstep_wait_clock_subscribers: 0
-    # Re-send the last measurement after this much wall time without an actual deflection, s.
+    # Stalled this long (wall s) without an actual deflection: send the last measurement and state
+    # again to subscribers that joined since they were sent (a restarted node).
     lockstep_resend_s: 1.0
     # Shaft-speed command profile, YAML [[t_s, speed_kt], ...] (piecewise linear; nonlinear plant only);
     # "": constant speed (the runner passes a scenario's speed_profile here).
