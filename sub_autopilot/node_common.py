@@ -85,8 +85,10 @@ def qos_status() -> QoSProfile:
 
 
 def qos_clock() -> QoSProfile:
-    """/clock publisher: reliable keep_last 1 (matches rclpy's best-effort time source too)."""
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+    """/clock publisher: reliable, keep_last :data:`WRITER_DEPTH` (matches rclpy's best-effort
+    time source too).  A shallow writer history loses /clock samples in the bag whenever the
+    recorder falls behind the lockstep chain (measured with depth 1: 65 of 601 lost under load)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=WRITER_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 
