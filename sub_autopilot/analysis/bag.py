@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import math
 import os
-import struct
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -141,7 +140,6 @@ def scan_bag(path, topics=None):
     ------
     BagCorrupt, BagTruncated
     """
-    from mcap.exceptions import McapError
     from mcap.records import Channel, Footer, Header, Message, Metadata, Schema
     from mcap.stream_reader import StreamReader
     from mcap_ros2.decoder import DecoderFactory
@@ -212,8 +210,7 @@ def scan_bag(path, topics=None):
                     footer = True
         except BagError:
             raise
-        except (McapError, struct.error, EOFError, ValueError, KeyError, IndexError,
-                MemoryError, OSError) as e:
+        except Exception as e:  # McapError, struct/EOF/decode errors, zstd/lz4's own types, OSError
             kind = type(e).__name__
             if intact:
                 raise BagCorrupt(f"{path}: damaged record after {n_records} complete records "
@@ -226,15 +223,6 @@ def scan_bag(path, topics=None):
                 f"killed); read up to the last complete record ({n_records} records, "
                 f"{sum(len(v) for v in out.messages.values())} messages decoded; stopped at "
                 f"{kind}: {e})")
-        except Exception as e:  # zstd/lz4 errors have library-specific types
-            if intact:
-                raise BagCorrupt(f"{path}: damaged record after {n_records} complete records "
-                                 f"({type(e).__name__}: {e})") from e
-            if n_records == 0:
-                raise BagTruncated(f"{path}: truncated before the first complete record") from e
-            out.truncated = True
-            out.warnings.append(f"{path} is truncated; read up to the last complete record "
-                                f"({n_records} records; stopped at {type(e).__name__}: {e})")
         if not footer and not out.truncated:
             out.truncated = True
             out.warnings.append(f"{path} has no footer (truncated); all complete records read")
