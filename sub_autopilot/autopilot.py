@@ -1,15 +1,33 @@
-"""The depth-and-heading autopilot: orders, error limits, the scheduled MBC and its safety logic.
+"""The depth-and-heading autopilot: orders, references, the scheduled MBC and its safety logic.
 
 One :meth:`Autopilot.step` per controller period ``Ts``::
 
-    orders --> ReferenceGenerator --> e = r - y (heading wrapped) --> clip to error limits
-           --> DiscreteMBC (estimator fed the ACTUAL deflections) --> u = trim + [du_s, 0, du_r]
+    orders --> ReferenceGenerator --> e = r - y (heading wrapped) --> limit to the error limits
+           --> DiscreteMBC (estimator fed the ACTUAL deflections; integral action and turn
+               feedforward with the plant designs) --> u = trim + [du_s, 0, du_r]
 
 Units: heading rad, depth ft, speed kt, deflections rad, time s.  The command
 ``u`` is the input of the actuator's 0.1 rad/s lag (:mod:`sub_autopilot.actuator`),
 not a deflection: a lag input beyond the travel limit is legal (the thesis's
 10 deg / 30 ft step asks for about 90 deg of lag input to get 16 deg of
 sternplane in 2 s) and is flagged as saturating (``sternplane_saturated``).
+
+Order modes (``order_mode``)
+    ``shaped`` (default): every accepted order, step or ramp, of any size, becomes a
+    rate- and acceleration-limited reference (:class:`~sub_autopilot.orders.Shaping`,
+    limits per speed from ``config/shaping.yaml``), so the compensator only ever sees
+    small errors; the error limits are wide (a safety net, ``error_limits`` of the shaping file);
+    with a schedule that has them, the integrators are held while their own reference
+    moves and the turn feedforward (:mod:`sub_autopilot.design.feedforward`) is added.
+    ``thesis``: the thesis's simulation device -- steps jump, ramps move at their rate,
+    and the errors are clipped to the thesis's limits (10 deg / 10 ft at and above
+    15 kt, 5 deg / 4 ft below; :func:`sub_autopilot.schedule.error_limits`), so every
+    thesis figure can be reproduced.
+
+Integral action (plant designs): the integrators of the error are held while their
+surface is at its travel limit, while their own reference moves and while their error is
+outside the shaping file's integration band (anti-windup, conditional integration), and
+are clamped to the error limits.
 
 Modes (``Status.mode``)
     ``waiting``  no valid measurement yet: the command is the trim deflection.
@@ -24,23 +42,17 @@ Modes (``Status.mode``)
     (the sensor's zero-order hold).
 
 Resumption.  When a valid, fresh measurement returns, the estimator is
-re-initialized from the actual deflections (``resume="reset"``, default):
-:meth:`DiscreteMBC.reset` (state deviations zero, lag states = measured
-surfaces -- the thesis's activation condition, section 4.7.2), then with
-``reinit="bumpless"`` (default) the unmeasured plant states of the estimate
-are set to the least-norm solution of ``-G z = delta``, so the first command
-equals the present deflection.  The errors (clipped to the error limits) then
-enter through the estimator as at activation; the references continue from
-where the orders have taken them.  The physical surfaces cannot jump: the
-actuator moves them by at most ``rate_limit * Ts`` per period.
-``resume="coast"`` (propagating the estimate without measurement correction
-during the outage, and continuing with it) is kept for comparison only: the
-LTR estimate is not a state observer one can coast (its filter gain is set
-for loop recovery), and docs/safety.md shows it diverging.  A restarted
-controller (new instance) re-initializes the same way on its first valid
-measurement; its references start at the measured heading and depth, and the
-re-delivered (transient-local) orders are applied from there (a ramp
-restarts from the measured value).
+re-initialized from the actual deflections: :meth:`DiscreteMBC.reset` (state
+deviations, integrators and feedforward lag zero, lag states = measured surfaces --
+the thesis's activation condition, section 4.7.2), then the unmeasured plant states
+of the estimate are set to the least-norm solution of ``-G z = delta``, so the
+first command equals the present deflection (bumpless).  The errors then enter
+through the estimator as at activation; the references continue from where the
+orders have taken them.  The physical surfaces cannot jump: the actuator moves
+them by at most ``rate_limit * Ts`` per period.  A restarted controller (new
+instance) re-initializes the same way on its first valid measurement; its
+references start at the measured heading and depth, and the re-delivered
+(transient-local) orders are applied from there.
 
 Other faults.  A non-finite speed holds the schedule at the last valid speed
 (fault reported); a speed outside ``operating_range_kt`` (default 5-30 kt) is
@@ -71,9 +83,13 @@ from .mbc import DiscreteMBC
 from .orders import Envelope, ReferenceGenerator
 from .schedule import error_limits as thesis_error_limits
 
-__all__ = ["MODES", "Measurement", "Status", "Autopilot", "schedule_trim"]
+__all__ = ["MODES", "ORDER_MODES", "Measurement", "Status", "Autopilot"]
 
 MODES = ("waiting", "tracking", "safe_hold")
+#: Order handling (see the module docstring); ``shaped`` is the default.
+ORDER_MODES = ("shaped", "thesis")
+#: A surface this close to its travel limit (rad) holds its channel's integrator (anti-windup).
+_AT_TRAVEL_RAD = math.radians(0.5)
 
 
 @dataclass(frozen=True)
@@ -127,27 +143,21 @@ class Status:
     last_order_rejection: str = ""
     estimator_resets: int = 0
     command_rad: tuple = (0.0, 0.0, 0.0)
+    heading_rate_reference_rad_s: float = 0.0
+    depth_rate_reference_ft_s: float = 0.0
+    feedforward_rad: tuple = (0.0, 0.0)
+    integrators: tuple = (0.0, 0.0)
 
 
-def _design_trims(schedule):
-    out = []
-    for d in schedule.designs:
-        t = getattr(d, "trim", None) or {}
-        v = np.asarray(t.get("u0", (0.0, 0.0, 0.0)), dtype=float).reshape(-1)
-        out.append(v if v.size == 3 and np.all(np.isfinite(v)) else np.zeros(3))
-    return out
+_SHAPING = []
 
 
-def schedule_trim(schedule, speed_kt, _trims=None):
-    """Trim deflections (3,) rad of the schedule's designs, interpolated like the gains.
-
-    Uses each design's ``trim["u0"]``; designs without one count as zero trim.
-    """
-    trims = _design_trims(schedule) if _trims is None else _trims
-    if len(trims) == 1:
-        return trims[0].copy()
-    i, w = schedule.bracket(speed_kt)
-    return (1.0 - w) * trims[i] + w * trims[i + 1]
+def _default_shaping():
+    """``config/shaping.yaml``, read once per process."""
+    if not _SHAPING:
+        from .orders import load_shaping_table   # noqa: PLC0415
+        _SHAPING.append(load_shaping_table())
+    return _SHAPING[0]
 
 
 def _check_range(name, value, lo, hi, unit):
@@ -158,7 +168,7 @@ def _check_range(name, value, lo, hi, unit):
 
 
 class Autopilot:
-    """Reference generation, error limits, the scheduled discrete MBC and the safe state.
+    """References, error limits, the scheduled discrete MBC and the safe state.
 
     Parameters
     ----------
@@ -166,18 +176,24 @@ class Autopilot:
         The compensator designs (:class:`sub_autopilot.schedule.GainSchedule`).
     period_s : float
         Controller period Ts, s, in (0, 1].  :meth:`step` must be called once per period.
+    order_mode : {"shaped", "thesis"}
+        Order handling (see the module docstring).
+    shaping : ShapingTable or None
+        Shaping limits against speed for the shaped mode; default ``config/shaping.yaml``
+        (:func:`sub_autopilot.orders.load_shaping_table`).  Ignored in the thesis mode.
     error_limits : callable, (psi_rad, z_ft) tuple or None
         ``f(speed_kt) -> (psi_limit_rad, z_limit_ft)``, or fixed limits; default the
-        thesis's (10 deg / 10 ft at and above 15 kt, 5 deg / 4 ft below).
+        thesis's in the thesis mode, the shaping table's ``error_limits`` in the shaped mode.
     measurement_timeout_s : float
         Age beyond which a measurement is stale, s, in (0, 60].  Default 2.
     envelope : Envelope
-        Depth envelope and accepted frames for orders.
+        Depth envelope, accepted frames and queue bounds for orders.
     trim : None, (3,) array or callable
         Trim deflections added to the compensator's deviations, rad; ``callable(speed_kt)``;
-        default the designs' trims interpolated (:func:`schedule_trim`).
+        default the designs' trims interpolated (:meth:`GainSchedule.trim_deflections`).
     travel_rad, rate_limit_rad_s, lag_rad_s
-        The actuator's limits and lag (for flags and the actuator model used as a fallback).
+        The actuator's limits and lag (for flags, anti-windup and the actuator model used as a
+        fallback).
     operating_range_kt : (float, float)
         Speeds the autopilot is meant for; outside it the speed is flagged ``speed_clamped``.
     safe_state : {"neutral", "hold"}
@@ -189,36 +205,26 @@ class Autopilot:
         ignores the actuator limits would; it winds up under saturation.
     surface_check_tol_rad, surface_check_s : float or None
         Surface-following check: tolerance rad (None disables) and persistence s.
-    resume : {"reset", "coast"}
-        Estimator handling across a safe hold (see the module docstring; "coast" for comparison).
-    estimator_coast_s : float
-        With ``resume="coast"``, outages longer than this (s) reset anyway.
-    reinit : {"bumpless", "zero"}
-        How the estimate is re-initialized (see the module docstring).
+    feedforward : bool
+        Use the schedule's turn feedforward in the shaped mode (default True).
     mbc : DiscreteMBC or None
         A ready compensator (otherwise built from ``schedule`` and ``period_s``).
     """
 
-    def __init__(self, schedule, period_s=0.1, *, error_limits=None, measurement_timeout_s=2.0,
-                 envelope=Envelope(), trim=None, travel_rad=DEFAULT_TRAVEL_RAD,
+    def __init__(self, schedule, period_s=0.1, *, order_mode="shaped", shaping=None, error_limits=None,
+                 measurement_timeout_s=2.0, envelope=Envelope(), trim=None, travel_rad=DEFAULT_TRAVEL_RAD,
                  rate_limit_rad_s=DEFAULT_RATE_LIMIT_RAD_S, lag_rad_s=DEFAULT_LAG_RAD_S,
                  operating_range_kt=(5.0, 30.0), safe_state="neutral", estimator_input="actual",
-                 surface_check_tol_rad=math.radians(0.5), surface_check_s=2.0, resume="reset",
-                 estimator_coast_s=30.0, reinit="bumpless", mbc=None):
+                 surface_check_tol_rad=math.radians(0.5), surface_check_s=2.0, feedforward=True, mbc=None):
         self.period_s = _check_range("period_s", period_s, 1e-4, 1.0, "s")
         self.measurement_timeout_s = _check_range("measurement_timeout_s", measurement_timeout_s, 1e-3, 60.0, "s")
+        if order_mode not in ORDER_MODES:
+            raise ValueError(f"order_mode must be one of {ORDER_MODES}, got {order_mode!r}")
+        self.order_mode = order_mode
         if safe_state not in ("neutral", "hold"):
             raise ValueError(f"safe_state must be 'neutral' or 'hold', got {safe_state!r}")
         if estimator_input not in ("actual", "commanded"):
             raise ValueError(f"estimator_input must be 'actual' or 'commanded', got {estimator_input!r}")
-        if resume not in ("coast", "reset"):
-            raise ValueError(f"resume must be 'coast' or 'reset', got {resume!r}")
-        self.resume = resume
-        if reinit not in ("bumpless", "zero"):
-            raise ValueError(f"reinit must be 'bumpless' or 'zero', got {reinit!r}")
-        self.reinit = reinit
-        self._reinit_speed = None
-        self.estimator_coast_s = _check_range("estimator_coast_s", estimator_coast_s, 0.0, 3600.0, "s")
         lo, hi = (float(v) for v in operating_range_kt)
         if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo < hi):
             raise ValueError(f"operating_range_kt must be finite with 0 <= lo < hi, got {operating_range_kt!r}")
@@ -230,8 +236,16 @@ class Autopilot:
         self.mbc = mbc if mbc is not None else DiscreteMBC(schedule, period_s=self.period_s)
         if abs(self.mbc.period_s - self.period_s) > 1e-12:
             raise ValueError(f"mbc.period_s {self.mbc.period_s} differs from period_s {self.period_s}")
+        if order_mode == "shaped":
+            self.shaping = shaping if shaping is not None else _default_shaping()
+        else:
+            self.shaping = None
+        self._feedforward = bool(feedforward) and order_mode == "shaped" and schedule.has_feedforward
         if error_limits is None:
-            self._limits = thesis_error_limits
+            if order_mode == "thesis":
+                self._limits = thesis_error_limits
+            else:
+                self._limits = lambda _s, _l=self.shaping.error_limits: _l
         elif callable(error_limits):
             self._limits = error_limits
         else:
@@ -241,8 +255,7 @@ class Autopilot:
             self._limits = lambda _s, _l=(lp, lz): _l
         self._trim_checked = trim is not None
         if trim is None:
-            trims = _design_trims(schedule)
-            self._trim = lambda s: schedule_trim(schedule, s, trims)
+            self._trim = schedule.trim_deflections
         elif callable(trim):
             self._trim = trim
         else:
@@ -254,6 +267,7 @@ class Autopilot:
                 raise ValueError(f"trim must be 3 finite deflections {SURFACES} rad, got {trim!r}")
             self._trim = lambda _s, _t=t.copy(): _t
         self._trim_cache = (None, None)
+        self._shaping_key = None
         self.travel_rad = tuple(float(v) for v in travel_rad)
         self.rate_limit_rad_s = float(rate_limit_rad_s)
         self.lag_rad_s = float(lag_rad_s)
@@ -265,7 +279,7 @@ class Autopilot:
         self._t = -math.inf
         self._speed_kt = None               # last valid speed
         self._needs_reset = True
-        self._outage_start = None          # time the present safe hold began
+        self._reinit_speed = None
         self._last_cmd = None               # last command issued (3,)
         self._last_track_cmd = None
         self._last_actual = None            # last valid actual deflections (3,)
@@ -285,7 +299,11 @@ class Autopilot:
         """
         from .orders import OrderResult, validate_order   # noqa: PLC0415
         if self.reference is None:
-            reason = validate_order(order, self.envelope)
+            now = self._t if t_now is None else float(t_now)
+            reason = validate_order(order, self.envelope, now if math.isfinite(now) else None)
+            if reason is None and len(self._pending_orders) >= self.envelope.max_pending:
+                reason = (f"{order.kind} order rejected: {len(self._pending_orders)} orders already wait for the "
+                          f"first measurement (max_pending {self.envelope.max_pending})")
             if reason is None:
                 self._pending_orders.append(order)
                 res = OrderResult(True, None, order)
@@ -432,20 +450,19 @@ class Autopilot:
                 cmd = trim
             else:
                 st.mode = "safe_hold"
-                if self._outage_start is None:
-                    self._outage_start = t
+                self._needs_reset = True
                 if self.safe_state == "hold" and self._last_track_cmd is not None:
                     cmd = self._last_track_cmd
                 else:
                     cmd = trim
-                h, d = self.reference.advance(t)
+                h, d = self._advance_reference(t, sched_speed)
                 self._fill_reference(st, h, d)
-                self._coast(actual, trim, sched_speed)
             return self._finish(st, cmd, actual, faults)
 
         psi_m, z_m = float(measurement.heading_rad), float(measurement.depth_ft)
         if self.reference is None:
-            self.reference = ReferenceGenerator(psi_m, z_m, t=t, envelope=self.envelope)
+            self.reference = ReferenceGenerator(psi_m, z_m, t=t, envelope=self.envelope,
+                                                shaping=self._shaping_at(sched_speed))
             for o in self._pending_orders:
                 self.reference.submit(o, t)
             self._pending_orders = []
@@ -453,15 +470,7 @@ class Autopilot:
             actual = trim
         dev = (actual[0] - trim[0], actual[1] - trim[1], actual[2] - trim[2])
         self._reinit_speed = sched_speed
-        if self._outage_start is not None:
-            if self.resume == "reset" or t - self._outage_start > self.estimator_coast_s:
-                self._needs_reset = True
-            self._outage_start = None
-        if self._needs_reset:
-            self._reinitialize((dev[0], dev[2]))
-            self._needs_reset = False
-            self._resets += 1
-        h_ref, z_ref = self.reference.advance(t)
+        h_ref, z_ref = self._advance_reference(t, sched_speed)
         self._fill_reference(st, h_ref, z_ref)
         e_psi = wrap_angle(h_ref - psi_m)
         e_z = z_ref - z_m
@@ -470,8 +479,35 @@ class Autopilot:
         ez = min(max(e_z, -lz), lz)
         st.heading_error_rad, st.depth_error_ft = e_psi, e_z
         st.heading_error_limited, st.depth_error_limited = ep != e_psi, ez != e_z
+        mbc = self.mbc
+        ff = None
+        hold_h = hold_z = False
+        if self.shaping is not None:
+            r_ref, zdot_ref = self.reference.rates(t)
+            st.heading_rate_reference_rad_s, st.depth_rate_reference_ft_s = r_ref, zdot_ref
+            # Anti-windup under shaping: an integrator rests while its own reference moves or
+            # while its error is outside the integration band (conditional integration).
+            band = self.shaping.integrator_band
+            hold_h = r_ref != 0.0 or abs(ep) > band[0]
+            hold_z = zdot_ref != 0.0 or abs(ez) > band[1]
+            if self._feedforward and not self.reference.heading_at_rest(t):
+                ref = self.reference
+                rs, as_ = ref.heading_motion(t + self.shaping.sternplane_preview_s)
+                ff = self.schedule.feedforward(sched_speed, rs, as_,
+                                               rudder_turn=ref.heading_motion(t + self.shaping.rudder_preview_s))
+                st.feedforward_rad = ff
+        if self._needs_reset:
+            self._reinitialize((dev[0], dev[2]), ff)
+            self._needs_reset = False
+            self._resets += 1
         lag_in = (dev[0], dev[2]) if self.estimator_input == "actual" else self._naive_lag
-        du = self.mbc.update(ep, ez, lag_in, speed)
+        if mbc.integral:
+            # Anti-windup under saturation: a surface at its travel limit holds its channel.
+            tr = self.travel_rad
+            hold_z = hold_z or abs(actual[0]) >= tr[0] - _AT_TRAVEL_RAD
+            hold_h = hold_h or abs(actual[2]) >= tr[2] - _AT_TRAVEL_RAD
+            mbc.integrator_limit = (lp, lz)
+        du = mbc.update(ep, ez, lag_in, speed, feedforward=ff, hold=(hold_h, hold_z))
         if not (math.isfinite(du[0]) and math.isfinite(du[1])):   # defensive: never pass on NaN
             faults.append(f"compensator output non-finite {du!r}; safe state")
             st.mode = "safe_hold"
@@ -479,55 +515,58 @@ class Autopilot:
             return self._finish(st, trim, actual, faults)
         if self.estimator_input == "commanded":
             self._naive_lag = self._lag_decay * np.asarray(self._naive_lag) + (1.0 - self._lag_decay) * du
-        inn = self.mbc.innovation
+        inn = mbc.innovation
         st.heading_innovation_rad, st.depth_innovation_ft = float(inn[0]), float(inn[1])
+        st.integrators = (mbc.xi[0], mbc.xi[1])
         cmd = (trim[0] + float(du[0]), trim[1], trim[2] + float(du[1]))
         st.mode = "tracking"
         self._last_track_cmd = cmd
         return self._finish(st, cmd, actual, faults)
 
-    def _reinitialize(self, lag_dev):
+    def _shaping_at(self, sched_speed):
+        """The shaping limits at ``sched_speed`` (None in the thesis mode), on a 0.5 kt grid."""
+        if self.shaping is None:
+            return None
+        return self.shaping.at(round(sched_speed * 2.0) / 2.0)
+
+    def _advance_reference(self, t, sched_speed):
+        """Advance the references to ``t``; in the shaped mode re-limit them when the speed moved.
+
+        The limits follow the scheduled speed on a 0.5 kt grid, so that the small speed changes
+        of a manoeuvre do not replan the references every period.
+        """
+        if self.shaping is not None:
+            key = round(sched_speed * 2.0) / 2.0
+            if key != self._shaping_key:
+                self._shaping_key = key
+                self.reference.set_shaping(t, self.shaping.at(key))
+        return self.reference.advance(t)
+
+    def _reinitialize(self, lag_dev, ff=None):
         """Re-initialize the estimate from the actual deflections (deviations from trim, rad).
 
-        ``reinit="zero"``: :meth:`DiscreteMBC.reset` (state deviations zero, lag states =
-        deflections).  ``reinit="bumpless"`` (default) then sets the plant-state part of
-        the estimate that is not measured (all but psi, z) to the least-norm solution of
-        ``-G z = delta``, so that the first command equals the present deflection (the
-        lag is at rest: no surface motion is commanded by the re-initialization itself).
+        :meth:`DiscreteMBC.reset` (state deviations and integrators zero, lag states =
+        deflections); the feedforward ``ff`` of this period counts as already applied (its lag
+        state is ``ff``, so the estimator sees ``delta - ff``); then the plant-state part of the
+        estimate that is not measured (all but psi, z and the integrators) is set to the
+        least-norm solution of ``-G z = delta - ff``, so that the first command equals the
+        present deflection (the lag is at rest: no surface motion is commanded by the
+        re-initialization itself; a restart in mid-turn keeps the turn's rudder).
         """
+        if ff is not None:
+            lag_dev = (lag_dev[0] - ff[0], lag_dev[1] - ff[1])
         self.mbc.reset(lag_dev)
-        if self.reinit == "bumpless":
-            z = self.mbc.z
-            G = self._G_at(self._reinit_speed)
-            n = z.size
-            free = [i for i in range(n - 2) if not np.any(self.schedule.C[:, i])]
-            rhs = -np.asarray(lag_dev, dtype=float) - G[:, n - 2:] @ z[n - 2:]
-            sol, *_ = np.linalg.lstsq(G[:, free], rhs, rcond=None)
-            if np.all(np.isfinite(sol)):
-                z[free] = sol
+        if ff is not None:
+            self.mbc.ff_lag = [float(ff[0]), float(ff[1])]
+        z = self.mbc.z
+        G = self.schedule.at(self._reinit_speed)[1]
+        n = z.size
+        free = [i for i in range(n - 2) if not np.any(self.schedule.C[:, i])]
+        rhs = -np.asarray(lag_dev, dtype=float) - G[:, n - 2:] @ z[n - 2:]
+        sol, *_ = np.linalg.lstsq(G[:, free], rhs, rcond=None)
+        if np.all(np.isfinite(sol)):
+            z[free] = sol
         self._naive_lag = np.array(lag_dev, dtype=float)
-
-    def _G_at(self, speed):
-        return self.schedule.at(speed)[1]
-
-    def _coast(self, actual, trim, speed):
-        """Safe hold: propagate the estimate on its model with the actual deflections, no correction.
-
-        The compensator is updated with the error that makes its innovation zero
-        (``e = -C z``), so the estimate follows the model and the measured surfaces
-        without the missing measurement.  Nothing is done before the first initialization
-        or while a reset is pending.
-        """
-        if self._needs_reset or actual is None or self.resume == "reset":
-            return
-        yhat = self.schedule.C @ self.mbc.z
-        dev = (actual[0] - trim[0], actual[1] - trim[1], actual[2] - trim[2])
-        lag_in = (dev[0], dev[2]) if self.estimator_input == "actual" else self._naive_lag
-        du = self.mbc.update(-float(yhat[0]), -float(yhat[1]), lag_in, speed)
-        if self.estimator_input == "commanded":
-            self._naive_lag = self._lag_decay * np.asarray(self._naive_lag) + (1.0 - self._lag_decay) * du
-        if not np.all(np.isfinite(self.mbc.z)):
-            self._needs_reset = True
 
     def _fill_reference(self, st, h, d):
         st.heading_reference_unwrapped_rad = h

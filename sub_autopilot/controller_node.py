@@ -49,7 +49,7 @@ def _make_node_class():
     from sub_autopilot import orders as core_orders
     from sub_autopilot.autopilot import Autopilot
     from sub_autopilot.autopilot import Measurement as CoreMeasurement
-    from sub_autopilot.schedule import GainSchedule
+    from sub_autopilot.schedule import load_schedule
 
     class ControllerNode(Node):
         """See the module docstring."""
@@ -60,7 +60,8 @@ def _make_node_class():
             self.time_mode = nc.check_time_mode(p('time_mode', 'lockstep').value)
             self.period_s = float(p('period_s', 0.1).value)
             self.period_ns = nc.period_ns_of(self.period_s)
-            files = list(p('schedule_files', ['']).value)
+            schedule_name = str(p('schedule', 'plant').value)
+            order_mode = str(p('order_mode', 'shaped').value)
             lim_speed = float(p('error_limit_speed_kt', 15.0).value)
             lim_hi = (float(p('error_limit_heading_high_rad', math.radians(10.0)).value),
                       m_to_ft(float(p('error_limit_depth_high_m', ft_to_m(10.0)).value)))
@@ -85,18 +86,16 @@ def _make_node_class():
             def limits(speed_kt, _s=lim_speed, _hi=lim_hi, _lo=lim_lo):
                 return _hi if speed_kt >= _s else _lo
 
-            files = [self._design_path(f) for f in files if f]
             t0 = time.monotonic()
-            if not files:
-                self.schedule = GainSchedule.default()
-            else:                               # one schedule file (records: [...]), one record, or records
-                self.schedule = GainSchedule.from_records(files)
+            self.schedule = load_schedule(schedule_name)
             envelope = core_orders.Envelope(min_depth_ft=min_depth, max_depth_ft=max_depth)
-            self.autopilot = Autopilot(self.schedule, period_s=self.period_s, error_limits=limits,
+            # The error_limit_* parameters are the thesis's clip: they apply in the thesis order mode.
+            self.autopilot = Autopilot(self.schedule, period_s=self.period_s, order_mode=order_mode,
+                                       error_limits=limits if order_mode == 'thesis' else None,
                                        measurement_timeout_s=timeout, envelope=envelope,
                                        safe_state=safe_state, estimator_input=estimator_input)
             self.get_logger().info(
-                f'schedule {files or "default"} over {self.schedule.speed_range_kt} kt, period '
+                f'schedule {schedule_name} over {self.schedule.speed_range_kt} kt, {order_mode} orders, period '
                 f'{self.period_s:g} s, {self.time_mode} mode (compensator built in {time.monotonic() - t0:.1f} s)')
             self._meas = {}          # lockstep: stamp ns -> CoreMeasurement
             self._act = {}           # lockstep: stamp ns -> (3,) deflections
@@ -132,18 +131,6 @@ def _make_node_class():
             self._CoreMeasurement = CoreMeasurement
             if self.time_mode == 'realtime':
                 self.timer = self.create_timer(self.period_s, self._on_timer)
-
-        @staticmethod
-        def _design_path(f):
-            """A design or schedule file: as given, else relative to config/designs."""
-            import os
-            if os.path.exists(f):
-                return f
-            from sub_autopilot.design.records import config_dir
-            alt = os.path.join(config_dir(), f)
-            if os.path.exists(alt):
-                return alt
-            raise ValueError(f'schedule_files: {f!r} not found (nor in {config_dir()})')
 
         # ------------------------------------------------------------- orders
         def _submit(self, order, what):

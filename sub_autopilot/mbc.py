@@ -35,6 +35,19 @@ at construction), and cheap per update (two small matrix-vector products).
 Speeds outside the schedule are clamped to the nearest design and flagged
 (:attr:`DiscreteMBC.speed_clamped`), never extrapolated.
 
+Integral action and feedforward (designs of :mod:`sub_autopilot.design.ltr` with
+``integrator_rad_s``; beyond the thesis).  The estimator then has 14 states and
+is driven by ``e_d = e + xi``, where the controller integrates its own error,
+``xi_{k+1} = xi_k + Ts wi e_k`` (forward Euler, ``wi`` scheduled like the gains):
+the flown compensator is ``K_LQG(s) (1 + wi/s)``.  Anti-windup: a channel's
+integrator is held while the caller says so (its surface at its travel limit,
+its reference moving) and is clamped to ``integrator_limit``.  A feedforward
+lag input ``u_ff`` (sternplane, rudder) is added to the command; the estimator
+works on the deviation from the feedforward's own trajectory (two degrees of
+freedom), so its lag states are the actual deflections minus the exact lag
+response to ``u_ff``.  Without integral action and feedforward this is the
+thesis's compensator, to the bit.
+
 Units: errors psi in rad, z in ft; deflections and commands in rad, deviations
 from trim; speed in knots; period in seconds.
 """
@@ -46,20 +59,9 @@ import math
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from .schedule import GainSchedule, error_limits
+from .schedule import GainSchedule
 
-__all__ = ["DiscreteMBC", "discretize", "error_limits", "clip_errors"]
-
-
-def clip_errors(error_psi_rad: float, error_z_ft: float, speed_kt: float):
-    """Clip tracking errors to the thesis's error limits at ``speed_kt`` (see :func:`error_limits`).
-
-    Returns ``(psi_rad, z_ft, clipped)`` with ``clipped`` True when either was limited.
-    """
-    lp, lz = error_limits(speed_kt)
-    ep = min(max(float(error_psi_rad), -lp), lp)
-    ez = min(max(float(error_z_ft), -lz), lz)
-    return ep, ez, (ep != error_psi_rad) or (ez != error_z_ft)
+__all__ = ["DiscreteMBC", "discretize"]
 
 
 def discretize(A, B, C, G, H, period_s: float):
@@ -151,6 +153,10 @@ class DiscreteMBC:
         self._K = mats
         self._dK = [mats[i + 1] - mats[i] for i in range(len(mats) - 1)]
         self._v = np.zeros(self.n + 2)
+        self.integral = bool(schedule.integral)
+        self._wi = [schedule.integrator_rad_s(s) for s in self.grid_kt]
+        self._ff_decay = math.exp(-schedule.lag_rad_s * ts)
+        self.integrator_limit = (math.inf, math.inf)
         self.scheduled_speed_kt = float(sp[0])
         self.speed_clamped = False
         self.innovation = np.zeros(2)
@@ -169,6 +175,8 @@ class DiscreteMBC:
         self.z = np.zeros(self.n)
         self.z[self._lags] = d
         self.innovation = np.zeros(2)
+        self.xi = [0.0, 0.0]            # error integrators (psi rad, z ft), integral action only
+        self.ff_lag = [0.0, 0.0]        # the feedforward's lag output (sternplane, rudder), rad
 
     def _deltas(self, delta_actual):
         d = np.asarray(delta_actual, dtype=float).ravel()
@@ -189,25 +197,30 @@ class DiscreteMBC:
         w = (s - grid[i]) / (grid[i + 1] - grid[i])
         return self._K[i] + w * self._dK[i]
 
-    def update(self, error_psi_rad: float, error_z_ft: float, delta_actual, speed_kt: float) -> np.ndarray:
+    def update(self, error_psi_rad: float, error_z_ft: float, delta_actual, speed_kt: float,
+               feedforward=None, hold=(False, False)) -> np.ndarray:
         """One controller period.
 
         Parameters
         ----------
         error_psi_rad : float
-            Heading error ``reference - measured``, rad, wrapped and already clipped by the caller.
+            Heading error ``reference - measured``, rad, wrapped and already limited by the caller.
         error_z_ft : float
-            Depth error ``reference - measured``, ft (positive: go deeper), already clipped.
+            Depth error ``reference - measured``, ft (positive: go deeper), already limited.
         delta_actual : (2,) array_like
             Actual surface deflections [sternplane, rudder], rad, deviation from trim
             (a 3-vector [sternplane, fairwater, rudder] is accepted too).
         speed_kt : float
             Vehicle speed for the schedule, kt; clamped to the schedule's range (flagged).
+        feedforward : (2,) or None
+            Feedforward lag input [sternplane, rudder], rad, added to the command (None: zero).
+        hold : (bool, bool)
+            Hold the heading and depth integrators this period (anti-windup; integral action only).
 
         Returns
         -------
         (2,) ndarray
-            Lag input command [sternplane, rudder], rad, deviation from trim.
+            Lag input command [sternplane, rudder], rad, deviation from trim (feedforward included).
         """
         ep = float(error_psi_rad)
         ez = float(error_z_ft)
@@ -217,6 +230,12 @@ class DiscreteMBC:
         s = float(speed_kt)
         if not math.isfinite(s):
             raise ValueError(f"speed_kt must be finite, got {speed_kt!r}")
+        if feedforward is None:
+            fs = fr = 0.0
+        else:
+            fs, fr = float(feedforward[0]), float(feedforward[1])
+            if not (math.isfinite(fs) and math.isfinite(fr)):
+                raise ValueError(f"feedforward must be finite, got {feedforward!r}")
         lo, hi = self.schedule.speed_range_kt
         self.speed_clamped = s < lo or s > hi
         s = lo if s < lo else (hi if s > hi else s)
@@ -225,11 +244,15 @@ class DiscreteMBC:
         n = self.n
         v = self._v
         z = self.z
-        z[n - 2:] = d
+        fl = self.ff_lag
+        z[n - 2] = d[0] - fl[0]
+        z[n - 1] = d[1] - fl[1]
         v[:n] = z
-        v[n] = ep
-        v[n + 1] = ez
+        xi = self.xi
+        v[n] = ep + xi[0]
+        v[n + 1] = ez + xi[1]
         if len(grid) == 1:
+            i, w = 0, 0.0
             out = self._K[0] @ v
         else:
             i = bisect.bisect_right(grid, s) - 1
@@ -239,14 +262,33 @@ class DiscreteMBC:
             if w != 0.0:
                 out += w * (self._dK[i] @ v)
         yhat = self._C @ z
-        self.innovation = np.array([-ep - yhat[0], -ez - yhat[1]])
+        self.innovation = np.array([-v[n] - yhat[0], -v[n + 1] - yhat[1]])
         self.z = out[2:]
-        return out[:2].copy()
+        if self.integral:
+            wi = self._wi[i] if w == 0.0 else (1.0 - w) * self._wi[i] + w * self._wi[i + 1]
+            k = self.period_s * wi
+            lim = self.integrator_limit
+            if not hold[0]:
+                x = xi[0] + k * ep
+                xi[0] = lim[0] if x > lim[0] else (-lim[0] if x < -lim[0] else x)
+            if not hold[1]:
+                x = xi[1] + k * ez
+                xi[1] = lim[1] if x > lim[1] else (-lim[1] if x < -lim[1] else x)
+        if feedforward is not None or fl[0] != 0.0 or fl[1] != 0.0:
+            # The feedforward's lag output, exactly (None: no feedforward input, it decays).
+            a = self._ff_decay
+            fl[0] = a * fl[0] + (1.0 - a) * fs
+            fl[1] = a * fl[1] + (1.0 - a) * fr
+        u = out[:2].copy()
+        u[0] += fs
+        u[1] += fr
+        return u
 
     @property
     def state(self) -> np.ndarray:
-        """Copy of the estimate z (12,) at the start of the next update (lag states predicted)."""
-        return self.z.copy()
+        """Copy of the compensator's state at the start of the next update: the estimate ``z``
+        (n,) (lag states predicted), then the integrators ``xi`` (2) and the feedforward lag (2)."""
+        return np.concatenate([self.z, self.xi, self.ff_lag])
 
     def restore(self, state) -> None:
         """Continue from a saved :attr:`state` (n,) -- a warm restart of the same compensator.
@@ -258,6 +300,9 @@ class DiscreteMBC:
         saving the state every period and restoring it reproduces the uninterrupted run.
         """
         z = np.asarray(state, dtype=float).ravel()
-        if z.shape != (self.n,) or not np.all(np.isfinite(z)):
-            raise ValueError(f"state must be {self.n} finite values, got shape {z.shape}")
-        self.z = z.copy()
+        if z.shape != (self.n + 4,) or not np.all(np.isfinite(z)):
+            raise ValueError(f"state must be {self.n + 4} finite values (estimate, integrators, feedforward lag), "
+                             f"got shape {z.shape}")
+        self.z = z[:self.n].copy()
+        self.xi = [float(z[self.n]), float(z[self.n + 1])]
+        self.ff_lag = [float(z[self.n + 2]), float(z[self.n + 3])]

@@ -30,17 +30,20 @@ tables:
 
 criteria:
   # --- settling (steps only: Table 3.2 is stated for step changes) ---
+  # Counted from when the reference reaches the target (issue 10: "settling for a shaped order
+  # counts from when the reference reaches the target"); for a step flown in the thesis order
+  # mode the reference jumps at the order, so this is the thesis's time from the order.
   - id: heading_settle
     description: heading step reaches and stays within 10% of the change within the Table 3.2 time
     order: {kind: heading, shape: step}
-    metric: settle_s
+    metric: settle_after_reference_s
     max: {table: settle_time_s}
     if_missing: fail          # None = never settled
     source: "Table 3.2, section 3.3"
   - id: depth_settle
     description: depth step reaches and stays within 10% of the change within the Table 3.2 time
     order: {kind: depth, shape: step}
-    metric: settle_s
+    metric: settle_after_reference_s
     max: {table: settle_time_s}
     if_missing: fail
     source: "Table 3.2, section 3.3"

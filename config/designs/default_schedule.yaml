@@ -1,4 +1,6 @@
-description: LQG/LTR designs from linearizations of sub_sim.plant.NonlinearPlant
+description: LQG/LTR designs from linearizations of sub_sim.plant.NonlinearPlant,
+  with integral action (PI corner per design, sub_autopilot.design.pipeline.INTEGRATOR_SCHEDULE)
+  and the turn feedforward measured on the same plant
 records:
 - plant_05kt.yaml
 - plant_06kt.yaml

@@ -5,11 +5,16 @@ controller:
     use_sim_time: true
     # Controller period Ts, s.
     period_s: 0.1
-    # Gain schedule: one schedule file or design records, as paths or names in config/designs
-    # ([""]: config/designs/default_schedule.yaml, matched to the nonlinear vehicle;
-    # thesis_schedule.yaml: the thesis's 5/10/20 kt designs, for the linear thesis models).
-    schedule_files: [""]
-    # The thesis's error limits: 10 deg / 10 ft at and above 15 kt, 5 deg / 4 ft below.
+    # Gain schedule (sub_autopilot.schedule.SCHEDULES): plant (default: designs at the plant's own
+    # linearization, with integral action and turn feedforward), thesis (the thesis's 5/10/20 kt
+    # designs), plant-noint (the wave-1 plant designs, no integral action), or a path to a schedule
+    # file or design record (as given, else relative to config/designs).
+    schedule: plant
+    # Order handling: shaped (default; rate- and acceleration-limited references, limits in
+    # config/shaping.yaml) or thesis (steps jump, errors clipped to the limits below: the thesis's
+    # simulation device, to reproduce its figures).
+    order_mode: shaped
+    # The thesis's error limits (order_mode thesis): 10 deg / 10 ft at and above 15 kt, 5 deg / 4 ft below.
     error_limit_speed_kt: 15.0
     error_limit_heading_high_rad: 0.17453292519943295
     error_limit_depth_high_m: 3.048

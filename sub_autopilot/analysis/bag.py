@@ -10,7 +10,7 @@ Topics used (docs/ARCHITECTURE.md):
 =========================  ==============================  ==========================
 topic                      type                            gives
 =========================  ==============================  ==========================
-/sub/state                 sub_interfaces/msg/VehicleState truth psi (unwrapped), z, u
+/sub/state                 sub_interfaces/msg/VehicleState truth psi (unwrapped), z, u, theta
 /sub/measurement           sub_interfaces/msg/Measurement  truth fallback; replay input
 /sub/orders/heading        sub_interfaces/msg/HeadingOrder orders
 /sub/orders/depth          sub_interfaces/msg/DepthOrder   orders
@@ -360,11 +360,15 @@ def read_bag(path):
                             "heading unwrapped from the wrapped values instead")
             heading = np.unwrap(v[:, 0])
         depth, speed = v[:, 2], v[:, 3]
+        # Pitch (theta, rad), when the recorded VehicleState definition has the field.
+        pitch = (_series(items, ["pitch"])[1][:, 0] if hasattr(items[0][1], "pitch")
+                 else np.zeros(0))
     else:
         meta["truth_topic"] = "/sub/measurement"
         warnings.append("no /sub/state: truth taken from /sub/measurement (sensor noise included)")
         t, v = _series(bc.messages["/sub/measurement"], ["heading", "depth", "speed"])
         heading, depth, speed = np.unwrap(v[:, 0]), v[:, 1], v[:, 2]
+        pitch = np.zeros(0)
     origin = float(t[0]) if t[0] > _WALL_CLOCK_S else 0.0
     meta["t_origin_s"] = origin
     truth_log = np.array(sorted(lt for lt, _ in bc.messages[meta["truth_topic"]]), float)
@@ -427,4 +431,4 @@ def read_bag(path):
                reference_t=ts - origin if ts.size else np.zeros(0),
                orders=orders, meta=meta,
                measurements_t=tm - origin, measurements=vm,
-               surfaces_actual_t=ta - origin, surfaces_actual=va)
+               surfaces_actual_t=ta - origin, surfaces_actual=va, pitch=pitch)

@@ -5,12 +5,16 @@ a list of criteria; the default, ``config/criteria/thesis.yaml``, is the
 time-domain specification of Milliken (1984) chapter 3.  See docs/analysis.md
 for the format.  In short::
 
+    include_tables: [thesis.yaml]               # optional: the tables of these files (paths
+                                                # relative to this one), not their criteria
     tables:
       settle_time_s: {interpolation: linear, speed_kt: [5, 10, 20, 30], value: [400, 300, 200, 100]}
       depth_excursion_ft: {interpolation: bands, bands: [{below_kt: 10, value: 10}, ...]}
     criteria:
       - id: heading_settle
-        order: {kind: heading, shape: step}     # per order; omit for a run-level metric
+        order: {kind: heading, shape: step}     # per order; omit for a run-level metric;
+                                                # a list matches any of its values:
+                                                # {kind: heading, shape: [step, ramp]}
         metric: settle_s                        # key of the per-order record / run metrics
         max: {table: settle_time_s}             # or a number; also min, max_abs
         if_missing: fail                        # None value: fail or skip (default skip)
@@ -20,6 +24,15 @@ for the format.  In short::
 Speed-dependent limits are evaluated at the speed of the order (``speed_kt`` of
 the per-order record) or, for run-level criteria, the run's speed.  Outside the
 table's speed range the limit is clamped to the end rows (stated in the result).
+
+A table name defined twice (in the file and in an included one, or in two
+included files) is an error: one name, one definition.
+
+A value that is None is never a pass: ``if_missing: fail`` (use it where a
+missing value means the run did not do it, e.g. never settled, never reached
+90 % of the change, no pitch recorded) makes it a failure with a note saying
+why; ``skip`` is for a criterion that does not apply (e.g. the depth excursion
+"during a course change" when a depth change was ordered too).
 """
 from __future__ import annotations
 
@@ -34,7 +47,8 @@ import numpy as np
 import yaml
 
 __all__ = ["Criteria", "CriteriaError", "CheckResult", "load_criteria", "default_criteria_path",
-           "thesis_settle_time_s", "thesis_depth_excursion_ft", "check"]
+           "criteria_path", "thesis_settle_time_s", "thesis_depth_excursion_ft",
+           "large_order_min_rate", "MIN_RATE_TABLES", "check"]
 
 FORMAT = "sub_autopilot.criteria/1"
 
@@ -52,13 +66,19 @@ def _config_candidates(rel):
             yield Path(prefix) / "share" / "sub_autopilot" / "config" / rel
 
 
-def default_criteria_path():
-    """Path of ``config/criteria/thesis.yaml`` (source tree, then installed share/)."""
-    for p in _config_candidates("criteria/thesis.yaml"):
+def criteria_path(name):
+    """Path of the shipped criteria file ``config/criteria/<name>`` (source tree, then
+    installed share/)."""
+    for p in _config_candidates(f"criteria/{name}"):
         if p.is_file():
             return p
-    raise CriteriaError("config/criteria/thesis.yaml not found in the source tree, "
+    raise CriteriaError(f"config/criteria/{name} not found in the source tree, "
                         f"{sys.prefix}/share/sub_autopilot/config or AMENT_PREFIX_PATH")
+
+
+def default_criteria_path():
+    """Path of ``config/criteria/thesis.yaml`` (source tree, then installed share/)."""
+    return criteria_path("thesis.yaml")
 
 
 @dataclass
@@ -148,22 +168,56 @@ def _parse_table(name, d, path):
     raise CriteriaError(f"{path}: table {name!r}: interpolation {interp!r} is not linear or bands")
 
 
-def load_criteria(path=None):
-    """Load and validate a criteria file (default: the thesis's chapter 3 file).
-
-    Raises
-    ------
-    CriteriaError
-        Unreadable file, wrong format tag, unknown table, a criterion without a limit.
-    """
-    p = Path(path) if path is not None else default_criteria_path()
+def _read_doc(p):
     try:
         doc = yaml.safe_load(p.read_text(encoding="utf-8"))
     except (OSError, yaml.YAMLError) as e:
         raise CriteriaError(f"cannot read criteria file {p}: {e}") from e
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise CriteriaError(f"{p}: not a criteria file (format must be {FORMAT!r})")
-    tables = {k: _parse_table(k, v, p) for k, v in (doc.get("tables") or {}).items()}
+    return doc
+
+
+def _load_tables(p, doc, chain):
+    """Tables of ``doc`` (file ``p``) and of the files it includes; ``chain``: includers."""
+    inc = doc.get("include_tables") or []
+    if isinstance(inc, str):
+        inc = [inc]
+    if not isinstance(inc, list) or not all(isinstance(x, str) for x in inc):
+        raise CriteriaError(f"{p}: include_tables must be a file name or a list of them")
+    tables = {}
+    for name in inc:
+        q = (p.parent / name).resolve()
+        if q in chain:
+            raise CriteriaError(f"{p}: include_tables {name!r} includes itself "
+                                f"({' -> '.join(str(c) for c in chain + [q])})")
+        for k, tab in _load_tables(q, _read_doc(q), chain + [q]).items():
+            if k in tables:
+                raise CriteriaError(f"{p}: table {k!r} is defined in two included files")
+            tables[k] = tab
+    own = doc.get("tables") or {}
+    if not isinstance(own, dict):
+        raise CriteriaError(f"{p}: tables must be a mapping")
+    for k, v in own.items():
+        if k in tables:
+            raise CriteriaError(f"{p}: table {k!r} is also defined in an included file "
+                                f"({tables[k].source or 'no source'}); define it once")
+        tables[k] = _parse_table(k, v, p)
+    return tables
+
+
+def load_criteria(path=None):
+    """Load and validate a criteria file (default: the thesis's chapter 3 file).
+
+    Raises
+    ------
+    CriteriaError
+        Unreadable file, wrong format tag, unknown table, a criterion without a limit,
+        an ``include_tables`` loop or a table defined twice.
+    """
+    p = Path(path) if path is not None else default_criteria_path()
+    doc = _read_doc(p)
+    tables = _load_tables(p, doc, [p.resolve()])
     crits = []
     for i, c in enumerate(doc.get("criteria") or []):
         if not isinstance(c, dict) or "id" not in c or "metric" not in c:
@@ -178,6 +232,8 @@ def load_criteria(path=None):
             if isinstance(spec, dict) and spec.get("table") not in tables:
                 raise CriteriaError(f"{p}: criterion {cr.id!r} refers to unknown table "
                                     f"{spec.get('table')!r}")
+        if cr.order is not None and not isinstance(cr.order, dict):
+            raise CriteriaError(f"{p}: criterion {cr.id!r}: order must be a mapping")
         if cr.if_missing not in ("fail", "skip"):
             raise CriteriaError(f"{p}: criterion {cr.id!r}: if_missing must be fail or skip")
         if cr.severity not in ("fail", "warn"):
@@ -199,6 +255,22 @@ def thesis_settle_time_s(speed_kt):
 def thesis_depth_excursion_ft(speed_kt):
     """Table 3.3 allowable depth excursion during a course change at ``speed_kt`` (ft)."""
     return _thesis().tables["depth_excursion_ft"](speed_kt)
+
+
+@lru_cache(maxsize=1)
+def _large_orders():
+    return load_criteria(criteria_path("large_orders.yaml"))
+
+
+#: Table of ``large_orders.yaml`` holding the smallest acceptable mean rate of each kind.
+MIN_RATE_TABLES = {"heading": "min_turn_rate_deg_s", "depth": "min_depth_rate_ft_s"}
+
+
+def large_order_min_rate(kind, speed_kt):
+    """Smallest acceptable mean rate over 10-90 % of a change at ``speed_kt`` (issue 10):
+    deg/s for ``kind="heading"``, ft/s for ``"depth"`` (tables of
+    ``config/criteria/large_orders.yaml``, linear in speed, clamped)."""
+    return _large_orders().tables[MIN_RATE_TABLES[kind]](speed_kt)
 
 
 @dataclass
@@ -224,6 +296,11 @@ class CheckResult:
 
 _MISSING_NOTES = {
     "settle_s": "not settled within the order's window",
+    "settle_margin_s": "not within 10 % of the change by the end of the order's window",
+    "settle_after_reference_s": "not settled, or the reference never reached the target",
+    "mean_rate_10_90": "90 % of the change not reached within the order's window",
+    "max_pitch_deg": "undecided: the run has no pitch record",
+    "overshoot": "no change ordered",
     "error_pct_spec": "the order's window is shorter than the spec time",
     "depth_excursion_ft": "not applicable: a depth order was given in the window",
     "heading_deviation_deg": "not applicable: a heading order was given in the window",
@@ -231,7 +308,9 @@ _MISSING_NOTES = {
 
 
 def _matches(sel, rec):
-    return all(rec.get(k) == v for k, v in (sel or {}).items())
+    """``rec`` has every value of the selector ``sel`` (a list value: any of its items)."""
+    return all((rec.get(k) in v) if isinstance(v, list) else (rec.get(k) == v)
+               for k, v in (sel or {}).items())
 
 
 def _check_one(cr, crit, value, speed_kt, **where):
@@ -243,8 +322,13 @@ def _check_one(cr, crit, value, speed_kt, **where):
         if spec is None:
             continue
         if isinstance(spec, dict) and speed_kt is None:
-            return CheckResult(cr.id, cr.description, cr.metric, value, "speed unknown", "skip",
-                               source=cr.source, note="no speed for a speed table", **where)
+            # Undecidable: a failure where a missing value is one (if_missing: fail).
+            status = "fail" if cr.if_missing == "fail" else "skip"
+            if status == "fail" and cr.severity == "warn":
+                status = "warn"
+            return CheckResult(cr.id, cr.description, cr.metric, value, "speed unknown", status,
+                               source=cr.source, note="undecided: no speed for a speed table",
+                               **where)
         lim = crit.limit(spec, speed_kt)
         if isinstance(spec, dict):
             tab = crit.tables[spec["table"]]

@@ -11,8 +11,14 @@ Definitions (Milliken 1984, chapter 3 unless stated)
 ----------------------------------------------------
 change
     ``target - y(t_order)`` where ``y`` is the true heading (unwrapped) or depth
-    and ``target`` the ordered value; a heading order goes the short way from
-    the reference in force (``wrap_angle``), as the reference generator does.
+    and ``target`` the ordered value.  A heading target is unwrapped in the
+    direction the compensator's reference actually took: of ``value + k 360 deg``,
+    the one nearest the recorded reference at the end of the order's window
+    (``target_from = "reference"``), so a 180 deg turn the reference made either way
+    round is judged against where it went.  Without a recorded reference, the
+    short way from the reference in force (``wrap_angle``, ``"order"``); an order
+    within 1 deg of 180 deg away that the record cannot resolve (no reference, or
+    a ~180 deg jump in a wrapped record) goes the way the truth went (``"truth"``).
 hold
     An order whose target is within 0.05 deg / 0.05 ft of the reference in
     force just before it (e.g. "keep 100 ft" during a turn) orders no change:
@@ -28,6 +34,26 @@ settle_s (Table 3.2, section 3.3)
     run).  ``None`` when the response is still outside the band at the end of
     the window (``settled`` False).  For a ramp order the time is also given
     after the end of the ramp (``settle_after_ramp_s``).
+reference_time_s, settle_after_reference_s
+    When the reference reaches the target, s after the order: the first recorded
+    reference sample from which it stays within ``max(0.05, 0.001 |change|)`` deg/ft
+    of the target to the end of the window (``reference_from = "recorded"``;
+    None if it never does); without a recorded reference, 0 for a step and the
+    end of the ramp for a ramp (``"order"``).  ``settle_after_reference_s`` is
+    ``settle_s`` counted from then (>= 0): the settling of a shaped order.
+settle_deadline_s, settle_margin_s, deadline_rate (issue 10, "Targets")
+    A change must be within 10 % by ``|change| / rate + spec_time_s`` after the
+    order, where ``rate`` (``deadline_rate``, deg/s or ft/s) is the smallest
+    acceptable mean rate at the speed of the order (``min_rate``; default the
+    tables of ``config/criteria/large_orders.yaml``), or the ordered ramp rate
+    when that is slower.  ``settle_margin_s = settle_deadline_s - settle_s``
+    (>= 0: met; None when not settled in the window).
+mean_rate_10_90
+    Mean rate of the true heading/depth over 10 % to 90 % of the change (deg/s or
+    ft/s, >= 0; first crossings, interpolated); None when 90 % is not reached.
+max_pitch_deg, max_depth_rate_ft_s
+    Largest ``|theta|`` (deg; None when the run has no pitch record) and largest
+    ``|dz/dt|`` of the true depth (ft/s, finite differences) over the window.
 overshoot
     Largest travel beyond the target in the direction of the change, >= 0,
     deg or ft (section 3.3: acceptable 5 deg / 20 ft).
@@ -35,6 +61,9 @@ error_pct_spec, error_pct_end
     ``|target - y| / |change| * 100`` at ``spec_time_s`` after the order (the
     Table 3.2 settling time at the run's speed; the thesis quotes the error
     "at 200 seconds" at 20 kt, section 4.7.4) and at the end of the window.
+error_end
+    ``target - y`` at the end of the window, deg or ft (signed; section 3.3 asks
+    for under 1 deg / 5 ft).
 depth_excursion_ft (Table 3.3)
     For a heading order with no depth order inside its window: largest
     ``|z - z_held|``, where ``z_held`` is the target of the depth order in
@@ -64,7 +93,8 @@ from .run import OrderEvent
 __all__ = [
     "SurfaceLimits", "settling_time", "overshoot", "error_pct", "iae", "order_windows",
     "order_metrics", "surface_metrics", "run_metrics", "run_speed_kt", "speed_at_kt", "reference_series",
-    "SURFACES", "RUN_METRIC_KEYS", "channel_series",
+    "SURFACES", "RUN_METRIC_KEYS", "channel_series", "mean_rate_10_90", "max_abs_rate",
+    "pitch_deg",
 ]
 
 #: Surface names in the order of ``Run.surfaces`` columns.
@@ -74,7 +104,7 @@ SURFACES = ("sternplane", "fairwater", "rudder")
 RUN_METRIC_KEYS = (
     "heading_settle_s", "depth_settle_s", "heading_error_pct_end", "depth_error_pct_end",
     "max_rudder_deg", "max_sternplane_deg", "max_depth_excursion_ft",
-    "max_heading_deviation_deg",
+    "max_heading_deviation_deg", "max_pitch_deg", "max_depth_rate_ft_s",
 )
 
 #: Simultaneous orders closer than this (s) count as given together.
@@ -83,6 +113,19 @@ _SIMULTANEOUS_S = 1e-6
 #: An order whose target is within this of the reference it starts from is a "hold"
 #: (deg, ft): no change is ordered, so settle/overshoot/percent errors do not apply.
 _HOLD_TOL = {"heading": 0.05, "depth": 0.05}
+
+#: A heading order this close to 180 deg away (deg) is a tie for the analysis: the reference
+#: generator starts from the measured heading (sensor noise included), which can differ from
+#: the truth the analysis starts from by that much, so the short way cannot be told from the
+#: order alone.  The direction is then that of the recorded reference, or of the truth.
+_TIE_TOL_DEG = 1.0
+
+#: The reference has reached the target when it is within this fraction of the change (at
+#: least the hold tolerance) and stays there until the end of the order's window.  Both
+#: reference generators end exactly on the target (a ramp, or a rate profile ending at rest);
+#: the tolerance absorbs float round-off and unit conversion, and is reached by a shaped
+#: reference ending at rest at 0.04 deg/s^2 about 3 s before the end of a 180 deg turn.
+_REACH_FRAC = 0.001
 
 
 @dataclass
@@ -215,6 +258,46 @@ def iae(t, e):
     return float(np.sum(0.5 * (e[1:] + e[:-1]) * np.diff(t)))
 
 
+def mean_rate_10_90(t, y, y0, change):
+    """Mean rate of ``y`` over 10 % to 90 % of ``change`` from ``y0`` (unit of y per s, >= 0).
+
+    ``0.8 |change| / (t90 - t10)`` where ``t10`` and ``t90`` are the first times ``y`` has
+    travelled 10 % and 90 % of the change in its direction (interpolated linearly between
+    samples; ``t10`` is ``t[0]`` when ``y`` starts past 10 %).  ``None`` when ``y`` does not
+    reach 90 % within the samples, or ``change`` is 0.
+    """
+    t = np.asarray(t, float)
+    y = np.asarray(y, float)
+    if t.size == 0 or change == 0:
+        return None
+    frac = (y - y0) / change
+
+    def first(level):
+        k = np.nonzero(frac >= level)[0]
+        if not k.size:
+            return None
+        k = int(k[0])
+        if k == 0:
+            return float(t[0])
+        f0, f1 = frac[k - 1], frac[k]
+        return float(t[k - 1] + (level - f0) / (f1 - f0) * (t[k] - t[k - 1]))
+    t10, t90 = first(0.1), first(0.9)
+    if t10 is None or t90 is None or not t90 > t10:
+        return None
+    return float(0.8 * abs(change) / (t90 - t10))
+
+
+def max_abs_rate(t, y):
+    """Largest ``|dy/dt|`` by finite differences (unit of y per s); None with < 2 samples."""
+    t = np.asarray(t, float)
+    y = np.asarray(y, float)
+    dt = np.diff(t)
+    ok = dt > 0
+    if not ok.any():
+        return None
+    return float(np.max(np.abs(np.diff(y)[ok] / dt[ok])))
+
+
 # --------------------------------------------------------------------------- run helpers
 
 def run_speed_kt(run):
@@ -249,6 +332,14 @@ def channel_series(run, kind):
     return _series(run, kind)
 
 
+def pitch_deg(run):
+    """True pitch theta at ``run.t``, deg; None when the run has no pitch record."""
+    p = np.asarray(getattr(run, "pitch", np.zeros(0)), float)
+    if p.size == 0 or p.size != np.size(run.t):
+        return None
+    return np.degrees(p)
+
+
 def _series(run, kind):
     """Truth of one channel in report units: heading deg (unwrapped) or depth ft."""
     if kind == "heading":
@@ -279,12 +370,68 @@ def _recorded_reference(run, kind):
         return None
     ref, tc = ref[ok], tc[ok]
     if kind == "heading":
-        # Unwrap, then shift by whole turns to sit on the truth's unwrapped branch.
+        # Unwrap, then shift by the whole turns that put it on the truth's unwrapped branch:
+        # the median of truth - reference over the record, not the first sample alone (a
+        # wrapped record that starts with a 180 deg step already in it is ambiguous there).
         r = np.unwrap(ref)
-        y0 = float(np.interp(tc[0], np.asarray(run.t, float), np.asarray(run.heading, float)))
-        r = r + 2.0 * math.pi * round((y0 - r[0]) / (2.0 * math.pi))
+        y = np.interp(tc, np.asarray(run.t, float), np.asarray(run.heading, float))
+        r = r + 2.0 * math.pi * round(float(np.median(y - r)) / (2.0 * math.pi))
         return tc, np.degrees(r)
     return tc, m_to_ft(ref)
+
+
+def _window_mask(tc, t0, t_end, last):
+    """Samples ``tc`` inside an order's window: from ``t0`` until before the next order of
+    the kind (whose first sample may already show it), or to the end of the run (``last``)."""
+    m = tc >= t0 - _SIMULTANEOUS_S
+    return m & ((tc <= t_end + _SIMULTANEOUS_S) if last else (tc < t_end - _SIMULTANEOUS_S))
+
+
+def _heading_target(v, start, t0, t_end, last, rec, t, y):
+    """Unwrapped target (deg) of a heading order to ``v`` deg, and what decided its direction.
+
+    The target is one of ``v + k 360``:
+
+    * ``"reference"``: the one nearest the recorded reference at the end of the window (the
+      direction the reference actually took, whatever its shaping or tie-break);
+    * ``"truth"``: the order is within ``_TIE_TOL_DEG`` of 180 deg away and the recorded
+      reference cannot tell the way (none recorded; it jumped by ~180 deg in one sample, which a
+      wrapped record cannot resolve; or it has not moved): the way the truth went;
+    * ``"order"``: the short way from ``start`` (``wrap_angle``: exactly 180 deg is +180).
+    """
+    short = start + math.degrees(wrap_angle(math.radians(v - start)))
+    if rec is not None:
+        tc, r = rec
+        idx = np.nonzero(_window_mask(tc, t0, t_end, last))[0]
+        if idx.size:
+            seg = r[max(int(idx[0]) - 1, 0):int(idx[-1]) + 1]     # from the sample before
+            jump = float(np.max(np.abs(np.diff(seg)))) if seg.size > 1 else 0.0
+            r_end = float(r[idx[-1]])
+            cand = v + 360.0 * round((r_end - v) / 360.0)
+            if jump < 180.0 - _TIE_TOL_DEG and abs(cand - r_end) < 180.0 - _TIE_TOL_DEG:
+                return cand, "reference"
+    if abs(abs(short - start) - 180.0) <= _TIE_TOL_DEG:
+        moved = float(np.interp(t_end, t, y) - np.interp(t0, t, y))
+        if abs(moved) > _TIE_TOL_DEG:
+            aim = start + math.copysign(180.0, moved)
+            return v + 360.0 * round((aim - v) / 360.0), "truth"
+    return short, "order"
+
+
+def _reference_time(rec, t0, t_end, last, target, change, kind):
+    """Seconds after ``t0`` when the recorded reference comes within the reach tolerance of
+    ``target`` and stays there until the end of the window; None if it is outside at the end."""
+    tc, r = rec
+    m = _window_mask(tc, t0, t_end, last)
+    tw, rw = tc[m], r[m]
+    tol = max(_HOLD_TOL[kind], _REACH_FRAC * abs(change))
+    out = np.abs(rw - target) > tol
+    if out[-1]:
+        return None
+    if not out.any():
+        return max(0.0, float(tw[0]) - t0)
+    k = int(np.nonzero(out)[0][-1])
+    return float(tw[k + 1]) - t0
 
 
 def order_windows(run):
@@ -296,19 +443,27 @@ def order_windows(run):
         One per order, in time order, with ``order`` (OrderEvent), ``t0`` and
         ``t_end`` (s), ``start`` (reference the order starts from: the previous
         order's target, or the truth at t0 for the first order of its kind), ``y0`` (truth
-        at t0), ``target`` (unwrapped, report units), ``ramp_end`` (s, when the
-        ramped reference reaches the target; t0 for a step), ``hold`` (True when
-        the target is within 0.05 deg / 0.05 ft of the reference in force: no
-        change is ordered).
+        at t0), ``target`` (unwrapped, report units; for a heading, in the direction the
+        recorded reference took, see :func:`_heading_target`), ``target_from``
+        (``"reference"``, ``"truth"`` or ``"order"``; ``"order"`` for depth), ``ramp_end``
+        (s, when the ramped reference reaches the target; t0 for a step), ``reference_time``
+        (s after t0 when the reference reaches the target: from the recorded reference when
+        the run has one in the window, else ``ramp_end - t0``; None when the recorded reference
+        is still away from the target at the end of the window), ``reference_from``
+        (``"recorded"`` or ``"order"``), ``hold`` (True when the target is within
+        0.05 deg / 0.05 ft of the reference in force: no change is ordered).
     """
     t = np.asarray(run.t, float)
     if t.size == 0:
         return []
     orders = sorted(run.orders, key=lambda o: o.t)
+    recs = {k: _recorded_reference(run, k) for k in ("heading", "depth")
+            if any(o.kind == k for o in orders)}
     out = []
     last_target = {}
     for i, o in enumerate(orders):
         later = [p.t for p in orders[i + 1:] if p.kind == o.kind and p.t > o.t + _SIMULTANEOUS_S]
+        last = not later
         t_end = min(later) if later else float(t[-1])
         y = _series(run, o.kind)
         y0 = float(np.interp(o.t, t, y))
@@ -320,18 +475,25 @@ def order_windows(run):
             # which may already show the order if it reached the controller before its stamp.
             start = y0
         v = _value(o)
+        rec = recs.get(o.kind)
         if o.kind == "heading":
-            target = start + math.degrees(wrap_angle(math.radians(v - start)))
+            target, target_from = _heading_target(v, start, float(o.t), t_end, last, rec, t, y)
         else:
-            target = v
+            target, target_from = v, "order"
         if o.ramp and o.rate > 0:
             ramp_end = o.t + abs(target - start) / abs(_rate(o))
         else:
             ramp_end = o.t
         last_target[o.kind] = target
         hold = abs(target - start) <= _HOLD_TOL[o.kind]
+        if rec is not None and _window_mask(rec[0], float(o.t), t_end, last).any():
+            ref_time = _reference_time(rec, float(o.t), t_end, last, target, target - y0, o.kind)
+            ref_from = "recorded"
+        else:
+            ref_time, ref_from = float(ramp_end - o.t), "order"
         out.append(dict(order=o, t0=float(o.t), t_end=float(t_end), start=start, y0=y0,
-                        target=target, ramp_end=float(ramp_end), hold=hold))
+                        target=target, target_from=target_from, ramp_end=float(ramp_end),
+                        reference_time=ref_time, reference_from=ref_from, hold=hold))
     return out
 
 
@@ -363,25 +525,33 @@ def reference_series(run, kind, t_eval=None):
 
 # --------------------------------------------------------------------------- per order
 
-def order_metrics(run, spec_time_s=None):
+def order_metrics(run, spec_time_s=None, min_rate=None):
     """Metrics of every order of ``run`` (see the module docstring for the definitions).
 
     Parameters
     ----------
     run : Run
     spec_time_s : float, optional
-        Time after the order at which ``error_pct_spec`` is taken, s.  Default:
-        the thesis's Table 3.2 settling time at the speed at the order
-        (:func:`speed_at_kt`; interpolated,
+        Time after the order at which ``error_pct_spec`` is taken, s, and the settling part of
+        ``settle_deadline_s``.  Default: the thesis's Table 3.2 settling time at the speed at
+        the order (:func:`speed_at_kt`; interpolated,
         :func:`sub_autopilot.analysis.criteria.thesis_settle_time_s`).
+    min_rate : callable, optional
+        ``min_rate(kind, speed_kt)``: the smallest acceptable mean rate of a change, deg/s or
+        ft/s, for ``settle_deadline_s``.  Default: the issue-10 targets of
+        ``config/criteria/large_orders.yaml``
+        (:func:`sub_autopilot.analysis.criteria.large_order_min_rate`).
 
     Returns
     -------
     list of dict
         One per order; units in the ``unit`` field (``deg`` or ``ft``) and in the key names.
     """
-    from .criteria import thesis_settle_time_s
+    from .criteria import large_order_min_rate, thesis_settle_time_s
+    min_rate = min_rate or large_order_min_rate
     t = np.asarray(run.t, float)
+    theta = pitch_deg(run)
+    z_ft = _series(run, "depth")
     windows = order_windows(run)
     out = []
     for w in windows:
@@ -399,30 +569,50 @@ def order_metrics(run, spec_time_s=None):
         change = 0.0 if hold else w["target"] - w["y0"]
         rec = dict(kind=o.kind, shape="hold" if hold else ("ramp" if o.ramp else "step"),
                    unit=unit, t_s=w["t0"], end_s=w["t_end"], start=w["y0"], target=w["target"],
-                   change=change, ramp_end_s=w["ramp_end"],
+                   target_from=w["target_from"], change=change, ramp_end_s=w["ramp_end"],
                    rate=(_rate(o) if o.ramp else None), speed_kt=sp, spec_time_s=spec_s)
-        if hold or not tw.size:
-            rec.update(settle_s=None, settled=False, settle_after_ramp_s=None, overshoot=None,
-                       overshoot_pct=None, error_pct_spec=None, error_pct_end=None)
-        else:
+        none = dict(settle_s=None, settled=False, settle_after_ramp_s=None,
+                    reference_time_s=None, reference_from=w["reference_from"],
+                    settle_after_reference_s=None, overshoot=None, overshoot_pct=None,
+                    error_pct_spec=None, error_pct_end=None, mean_rate_10_90=None,
+                    deadline_rate=None, settle_deadline_s=None, settle_margin_s=None)
+        rec.update(none)
+        if not hold and tw.size:
             st = settling_time(tw, yw, w["target"], change, t0=w["t0"])
             rec["settle_s"] = st
             rec["settled"] = st is not None
             rec["settle_after_ramp_s"] = (None if st is None or not o.ramp
                                           else max(0.0, st - (w["ramp_end"] - w["t0"])))
+            rt = w["reference_time"]
+            rec["reference_time_s"] = rt
+            rec["settle_after_reference_s"] = (None if st is None or rt is None
+                                               else max(0.0, st - rt))
             rec["overshoot"] = overshoot(yw, w["target"], change)
-            rec["overshoot_pct"] = rec["overshoot"] / abs(change) * 100.0
+            rec["overshoot_pct"] = (rec["overshoot"] / abs(change) * 100.0 if change
+                                    else None)    # the truth already sat on the target
             if spec_s is not None and w["t0"] + spec_s <= w["t_end"] + 1e-9:
                 rec["error_pct_spec"] = error_pct(float(np.interp(w["t0"] + spec_s, tw, yw)),
                                                   w["target"], change)
             else:
                 rec["error_pct_spec"] = None      # window shorter than the spec time
             rec["error_pct_end"] = error_pct(float(yw[-1]), w["target"], change)
+            rec["mean_rate_10_90"] = mean_rate_10_90(tw, yw, w["y0"], change)
+            if sp is not None and spec_s is not None:
+                r_min = float(min_rate(o.kind, sp))
+                if o.ramp and o.rate > 0:
+                    r_min = min(r_min, abs(_rate(o)))   # a slower ramp was ordered
+                rec["deadline_rate"] = r_min
+                rec["settle_deadline_s"] = abs(change) / r_min + spec_s
+                if st is not None:
+                    rec["settle_margin_s"] = rec["settle_deadline_s"] - st
         rec["error_end"] = float(w["target"] - yw[-1]) if tw.size else None
         rec["max_deviation"] = float(np.max(np.abs(w["target"] - yw))) if (hold and tw.size) \
             else None
         ref = reference_series(run, o.kind, tw) if tw.size else tw
         rec["iae"] = iae(tw, ref - yw)
+        rec["max_pitch_deg"] = (float(np.max(np.abs(theta[m]))) if theta is not None and tw.size
+                                else None)
+        rec["max_depth_rate_ft_s"] = max_abs_rate(tw, z_ft[m])
         # Cross-coupling: depth excursion during a course change, and vice versa.
         other = "depth" if o.kind == "heading" else "heading"
         key = "depth_excursion_ft" if o.kind == "heading" else "heading_deviation_deg"
@@ -498,7 +688,13 @@ def _worst(values, key=max):
     return key(vals) if vals else None
 
 
-def run_metrics(run, spec_time_s=None, limits=None):
+def _slowest(values):
+    """Smallest value, or None when there is none or any is None (an order that did not do it)."""
+    vals = list(values)
+    return None if not vals or any(v is None for v in vals) else min(vals)
+
+
+def run_metrics(run, spec_time_s=None, limits=None, min_rate=None):
     """Headline metrics of a run (degrees, feet, seconds, percent) plus the per-order detail.
 
     The always-present keys (:data:`RUN_METRIC_KEYS`) summarise the worst order of
@@ -517,9 +713,18 @@ def run_metrics(run, spec_time_s=None, limits=None):
 
     Also: ``speed_kt``, ``spec_time_s``, overshoots (``heading_overshoot_deg``,
     ``depth_overshoot_ft``), errors at the spec time, IAE, every surface metric of
-    :func:`surface_metrics`, ``orders`` (list of per-order dicts), ``duration_s``.
+    :func:`surface_metrics`, ``orders`` (list of per-order dicts), ``duration_s``, and
+
+    * ``max_pitch_deg``: largest ``|theta|`` over the run, deg (None without a pitch record);
+    * ``max_depth_rate_ft_s``: largest ``|dz/dt|`` of the true depth over the run, ft/s;
+    * ``heading_mean_rate_deg_s`` / ``depth_mean_rate_ft_s``: the slowest ``mean_rate_10_90``
+      of the (non-hold) orders of that kind; None when one did not reach 90 % of its change;
+    * ``heading_settle_margin_s`` / ``depth_settle_margin_s``: the smallest ``settle_margin_s``
+      (negative: a deadline missed); None when one did not settle.
+
+    ``min_rate`` is passed to :func:`order_metrics`.
     """
-    per = order_metrics(run, spec_time_s=spec_time_s)
+    per = order_metrics(run, spec_time_s=spec_time_s, min_rate=min_rate)
     out = {"speed_kt": run_speed_kt(run),
            "spec_time_s": (spec_time_s if spec_time_s is not None
                            else _worst(r["spec_time_s"] for r in per)),
@@ -537,6 +742,11 @@ def run_metrics(run, spec_time_s=None, limits=None):
         out[f"{kind}_error_pct_spec"] = _worst(r["error_pct_spec"] for r in rs)
         out[f"{kind}_overshoot_{unit}"] = _worst(r["overshoot"] for r in rs)
         out[f"{kind}_iae_{unit}_s"] = _worst(r["iae"] for r in rs)
+        out[f"{kind}_mean_rate_{unit}_s"] = _slowest(r["mean_rate_10_90"] for r in rs)
+        out[f"{kind}_settle_margin_s"] = _slowest(r["settle_margin_s"] for r in rs)
+    theta = pitch_deg(run)
+    out["max_pitch_deg"] = float(np.max(np.abs(theta))) if theta is not None else None
+    out["max_depth_rate_ft_s"] = max_abs_rate(run.t, _series(run, "depth"))
     out["max_depth_excursion_ft"] = _worst(r.get("depth_excursion_ft") for r in per)
     out["max_heading_deviation_deg"] = _worst(r.get("heading_deviation_deg") for r in per)
     out.update(surface_metrics(run, limits))

@@ -123,8 +123,9 @@ def autopilot_from_parameters(meta, schedule=None, overrides=None):
     The parameters are those of the controller node (``sub_autopilot/controller_node.py``,
     SI as in its ``ros__parameters``), searched in a ``controller`` / ``controller_node``
     section of ``meta['parameters']`` first, then anywhere in it, then in the top level of
-    ``meta`` (batch runs): ``period_s``, ``schedule_files`` (list of design record or
-    schedule files; empty = the shipped default), ``error_limit_speed_kt``,
+    ``meta`` (batch runs): ``period_s``, ``schedule`` (a name of
+    :data:`sub_autopilot.schedule.SCHEDULES` or a path; absent = ``plant``), ``order_mode``
+    (absent = ``shaped``), ``error_limit_speed_kt``,
     ``error_limit_heading_high_rad``, ``error_limit_depth_high_m``,
     ``error_limit_heading_low_rad``, ``error_limit_depth_low_m`` (the node's high/low
     limits switched at ``error_limit_speed_kt``; absent = the thesis's 10 deg / 10 ft at
@@ -149,13 +150,14 @@ def autopilot_from_parameters(meta, schedule=None, overrides=None):
 
     from ..autopilot import Autopilot
     from ..orders import Envelope
-    from ..schedule import GainSchedule
 
     p = _controller_params(meta)
     p.update(overrides or {})
     used = {}
     kw = {}
+    legacy = "schedule" not in p and "schedule_files" in p
     used["period_s"] = float(p.get("period_s", 0.1))
+    kw["order_mode"] = used["order_mode"] = str(p.get("order_mode", "thesis" if legacy else "shaped"))
     if "measurement_timeout_s" in p:
         kw["measurement_timeout_s"] = used["measurement_timeout_s"] = float(p["measurement_timeout_s"])
     for k in ("safe_state", "estimator_input"):
@@ -163,7 +165,7 @@ def autopilot_from_parameters(meta, schedule=None, overrides=None):
             kw[k] = used[k] = str(p[k])
     lim_keys = ("error_limit_speed_kt", "error_limit_heading_high_rad", "error_limit_depth_high_m",
                 "error_limit_heading_low_rad", "error_limit_depth_low_m")
-    if any(k in p for k in lim_keys):
+    if any(k in p for k in lim_keys) and kw["order_mode"] == "thesis":
         s_kt = float(p.get("error_limit_speed_kt", 15.0))
         hi = (float(p.get("error_limit_heading_high_rad", math.radians(10.0))),
               float(_m2ft(float(p.get("error_limit_depth_high_m", 10.0 * 0.3048)))))
@@ -180,18 +182,27 @@ def autopilot_from_parameters(meta, schedule=None, overrides=None):
                                   max_depth_ft=float(_m2ft(float(p.get("max_depth_m", 304.8)))))
         used["envelope_ft"] = (kw["envelope"].min_depth_ft, kw["envelope"].max_depth_ft)
     if schedule is None:
-        files = p.get("schedule_files") or []
-        if isinstance(files, str):
-            files = [files]
-        files = [str(f) for f in files if f]
-        try:
-            schedule = load_schedule(files) if files else GainSchedule.default()
-        except (OSError, ValueError, KeyError) as e:
-            raise ReplayError(f"cannot load the recorded gain schedule {files or 'default'}: "
-                              f"{e}") from e
-        used["schedule_files"] = files or "default"
+        from ..schedule import load_schedule as load_named
+        if legacy:
+            files = p.get("schedule_files") or []
+            if isinstance(files, str):
+                files = [files]
+            files = [str(f) for f in files if f]
+            try:
+                schedule = load_schedule(files) if files else load_named("plant-noint")
+            except (OSError, ValueError, KeyError) as e:
+                raise ReplayError(f"cannot load the recorded gain schedule {files or 'plant-noint'}: "
+                                  f"{e}") from e
+            used["schedule"] = files or "plant-noint"
+        else:
+            name = str(p.get("schedule") or "plant")
+            try:
+                schedule = load_named(name)
+            except ValueError as e:
+                raise ReplayError(f"cannot load the recorded gain schedule: {e}") from e
+            used["schedule"] = name
     else:
-        used["schedule_files"] = "given"
+        used["schedule"] = "given"
     try:
         ap = Autopilot(schedule, period_s=used["period_s"], **kw)
     except (TypeError, ValueError) as e:

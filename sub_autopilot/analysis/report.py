@@ -124,6 +124,15 @@ _ORDER_COLS = [("kind", "order"), ("shape", "shape"), ("t_s", "t (s)"), ("change
                ("depth_excursion_ft", "depth exc. (ft)"),
                ("heading_deviation_deg", "hdg dev. (deg)")]
 
+#: Second order table: the large-order figures (issue 10).
+_ORDER_COLS_2 = [("kind", "order"), ("target", "target"), ("target_from", "direction from"),
+                 ("error_end", "end error"), ("mean_rate_10_90", "mean rate 10-90 (/s)"),
+                 ("reference_time_s", "ref. reached (s)"),
+                 ("settle_after_reference_s", "settle after ref. (s)"),
+                 ("settle_deadline_s", "deadline (s)"), ("settle_margin_s", "margin (s)"),
+                 ("max_pitch_deg", "max pitch (deg)"),
+                 ("max_depth_rate_ft_s", "max depth rate (ft/s)")]
+
 
 def markdown_report(run, metrics, results, criteria_name=""):
     """Markdown text: run, verdict, criteria, orders, surfaces, warnings."""
@@ -152,6 +161,11 @@ def markdown_report(run, metrics, results, criteria_name=""):
               "|" + "---|" * (len(_ORDER_COLS) + 1)]
     for i, o in enumerate(metrics.get("orders", [])):
         lines.append(f"| {i + 1} | " + " | ".join(_fmt(o.get(k)) for k, _ in _ORDER_COLS) + " |")
+    lines += ["", "| # | " + " | ".join(c for _, c in _ORDER_COLS_2) + " |",
+              "|" + "---|" * (len(_ORDER_COLS_2) + 1)]
+    for i, o in enumerate(metrics.get("orders", [])):
+        lines.append(f"| {i + 1} | " + " | ".join(_fmt(o.get(k)) for k, _ in _ORDER_COLS_2)
+                     + " |")
     lines += ["", "## Surfaces", "", "| surface | max (deg) | at (s) | max change from trim (deg) | "
               "max rate (deg/s) | at travel limit (s) | at rate limit (s) | max command (deg) |",
               "|---|---|---|---|---|---|---|---|"]

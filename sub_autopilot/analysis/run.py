@@ -70,6 +70,9 @@ class Run:
         at their stamps (sensor noise included); used by the bag replay.
     surfaces_actual_t, surfaces_actual : (a,) s and (a, 3) rad, optional
         Actual deflections at their own stamps, as the controller received them.
+    pitch : (n,) array, rad, optional
+        True pitch angle theta at ``t`` (positive bow up); empty when the source has
+        none (metrics that need it are then None).
     """
 
     t: np.ndarray
@@ -88,3 +91,4 @@ class Run:
     measurements: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     surfaces_actual_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
     surfaces_actual: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    pitch: np.ndarray = field(default_factory=lambda: np.zeros(0))

@@ -223,7 +223,8 @@ def design_summary(design, omega=None) -> dict:
     omega = DEFAULT_OMEGA if omega is None else omega
     A, B, C, G, H = design.A, design.B, design.C, design.G, design.H
     n = A.shape[0]
-    Ap, Bp, Cp = A[:n - 2, :n - 2], A[:n - 2, n - 2:], C[:, :n - 2]
+    m = 10 if n == 14 else n - 2        # the vehicle's states (with integral action: not xi)
+    Ap, Bp, Cp = A[:m, :m], A[:m, n - 2:], C[:, :m]
 
     def pairs(z):
         return [[float(np.real(v)), float(np.imag(v))] for v in z]

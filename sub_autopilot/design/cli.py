@@ -93,6 +93,19 @@ def _print_reproduce(rep, out=None):
           f"{'   (' + t['note'] + ')' if 'note' in t else ''}\n")
         w(f"        multiplicative GM / PM     [-inf, 6.000] / 60.0     "
           f"{_fmt(m['multiplicative_gm_db'], 3)} / {_fmt(m['multiplicative_pm_deg'], 3)}\n")
+    w("\nThe shipped plant designs (config/designs/default_schedule.yaml: integral action, PI corner wi),\n"
+      "loop broken at the plant output, next to the thesis's design (its speed; above 20 kt its 20 kt\n"
+      "design) and the first release's designs without integral action (plant-noint)\n")
+    w("  speed  wi rad/s  additive GM dB / PM deg        mult. PM   thesis GM / PM              "
+      "before (no integral)         floors target\n")
+    for r in rep["plant_designs"]:
+        m, t, b = r["margins"], r["thesis"], r["before"]
+        tt = f"{_fmt(t['additive_gm_db'], 3)} / {t['additive_pm_deg']:.1f}" if t else "-"
+        be = f"{_fmt(b['additive_gm_db'], 3)} / {b['additive_pm_deg']:.1f}" if b else "-"
+        tgt = "-" if r["target_ok"] is None else ("ok" if r["target_ok"] else "MISSED")
+        w(f"  {r['speed_kt']:>5g}  {r['integrator_rad_s']:<8g}  {_fmt(m['additive_gm_db'], 3):<18} / "
+          f"{m['additive_pm_deg']:5.1f}   {m['multiplicative_pm_deg']:5.1f}    {tt:<27} {be:<28} "
+          f"{'ok' if r['floors_ok'] else 'MISSED':<6} {tgt}\n")
     for s in ("7", "15"):
         m = rep["interpolated"][s]
         t = th["margins"][s]
@@ -190,12 +203,21 @@ def _cmd_schedule(args):
     elif args.source == "plant":
         from sub_sim.linearize import linearize   # noqa: PLC0415
         from sub_sim.plant import NonlinearPlant   # noqa: PLC0415
+        from .pipeline import integrator_for_speed   # noqa: PLC0415
         plant = NonlinearPlant()
         speeds = args.speeds or [5.0, 6.0, 7.0, 7.5, 8.0, 9.0, 10.0, 12.5, 15.0, 17.5, 20.0, 25.0, 30.0]
         model_at = lambda s: linearize(plant, s)   # noqa: E731
         q = args.q if args.q is not None else q_for_speed
         prefix = args.prefix or "plant"
-        desc = "LQG/LTR designs from linearizations of sub_sim.plant.NonlinearPlant"
+        if args.no_integral:
+            integrator, ff_plant = None, None
+            desc = "LQG/LTR designs from linearizations of sub_sim.plant.NonlinearPlant, no integral action"
+        else:
+            integrator = args.integrator if args.integrator is not None else integrator_for_speed
+            ff_plant = plant
+            desc = ("LQG/LTR designs from linearizations of sub_sim.plant.NonlinearPlant, with integral action "
+                    "(PI corner per design, sub_autopilot.design.pipeline.INTEGRATOR_SCHEDULE) and the turn "
+                    "feedforward measured on the same plant")
     else:
         if not args.model:
             raise SystemExit("sub-design schedule --from model needs --model FILE [FILE ...]")
@@ -208,12 +230,33 @@ def _cmd_schedule(args):
         q = args.q if args.q is not None else q_for_speed
         prefix = args.prefix or "model"
         desc = "LQG/LTR designs from " + ", ".join(args.model)
+    if args.source != "plant":
+        if args.integrator is not None and args.source == "thesis":
+            raise SystemExit("sub-design: --integrator applies to --from plant or model designs")
+        integrator = args.integrator
+        ff_plant = None
     paths = design_schedule(model_at, speeds, out, prefix, mu=args.mu, q=q, schedule_file=args.schedule_file,
-                            description=desc)
+                            description=desc, integrator=integrator, feedforward_plant=ff_plant)
     for p in paths:
         print(p)
     if args.schedule_file:
         print(args.schedule_file)
+    return 0
+
+
+def _cmd_tradeoff(args):
+    from .pipeline import trade_off   # noqa: PLC0415
+    rows = trade_off(corners=args.corners, speed_kt=args.speed_kt, scenario=args.scenario)
+    if args.json:
+        print(json.dumps(_sanitize(rows), indent=1, default=_json_default))
+        return 0
+    print(f"Integral action: margin against the {args.scenario} depth excursion at {args.speed_kt:g} kt "
+          "(one design, shaped orders, batch core)")
+    print("  wi rad/s  feedforward  additive GM dB        PM deg  mult. PM  depth exc. ft  hdg over deg  turn deg/s")
+    for r in rows:
+        print(f"  {r['integrator_rad_s']:<8g}  {'yes' if r['feedforward'] else 'no':<11}  "
+              f"{_fmt(r['additive_gm_db'], 3):<20}  {r['additive_pm_deg']:6.1f}  {r['multiplicative_pm_deg']:8.1f}  "
+              f"{r['depth_excursion_ft']:13.2f}  {r['heading_overshoot_deg']:12.2f}  {_fmt(r['turn_rate_deg_s'], 3)}")
     return 0
 
 
@@ -293,7 +336,19 @@ def _parser():
     s.add_argument("--out", help="output directory (default config/designs)")
     s.add_argument("--prefix", help="record file prefix")
     s.add_argument("--schedule-file", help="also write a schedule file listing the records")
+    s.add_argument("--integrator", type=float, default=None,
+                   help="PI corner wi of the integral action, rad/s (default for --from plant: the "
+                        "speed schedule of sub_autopilot.design.pipeline.INTEGRATOR_SCHEDULE)")
+    s.add_argument("--no-integral", action="store_true",
+                   help="--from plant: no integral action and no feedforward (the wave-1 designs)")
     s.set_defaults(func=_cmd_schedule)
+    t = sub.add_parser("tradeoff", help="integral action: margins against a large turn's depth excursion")
+    t.add_argument("--corners", nargs="+", type=float, default=[0.0, 0.005, 0.0075, 0.01, 0.02],
+                   help="PI corners wi to design with, rad/s (0: no integral action)")
+    t.add_argument("--speed-kt", type=float, default=30.0, help="design and run speed, kt (default 30)")
+    t.add_argument("--scenario", default="turn_90", help="scenario flown (default turn_90)")
+    t.add_argument("--json", action="store_true", help="machine-readable output")
+    t.set_defaults(func=_cmd_tradeoff)
     pl = sub.add_parser("plots", help="write the thesis figures as PNG")
     pl.add_argument("--out", required=True, help="output directory")
     pl.add_argument("--no-schedule", action="store_true", help="skip schedule_margins.png (a 0.5 kt grid)")

@@ -22,6 +22,22 @@ Units are the thesis's: states ft, ft/s, rad, rad/s; inputs rad; outputs
 reproduces the thesis's gains (``G[1, 8] = -sqrt(q)``) and margins; designing
 with psi in degrees gives a different compensator (see ``docs/design.md``).
 
+Integral action (beyond the thesis).  With ``integrator_rad_s = wi > 0`` the
+design model is the plant with a PI corner ``(1 + wi/s)`` on each output,
+``y_d = (1 + wi/s) y``: two states ``xi' = wi y`` are inserted after the ten
+plant states (the lag states stay last), ``C_d = [C_p, I, 0]``, and the whole
+recipe (loop shape ``L = sqrt(mu) C_d'`` of the model written with the unscaled
+integrator ``xi' = y``, ``y_d = y + wi xi`` -- rows ``wi^2 sqrt(mu)`` on the scaled
+integrator states; recovery ``Q = q C_d'C_d``) runs on this 14-state model.  Because ``L`` has rows on the integrator states they are
+driven by the filter's noise, so the filter stabilizes them (an integrator
+appended at the plant INPUT with ``L = sqrt(mu) C'`` would leave them
+undetectable, poles at 0).  The compensator that is flown is
+``K(s) = K_LQG(s) (1 + wi/s)``: the controller integrates the error itself
+(:meth:`Design.compensator`, :class:`sub_autopilot.mbc.DiscreteMBC`).  Since
+``(1 + wi/s) I`` is scalar it commutes with the plant, so the loop broken at the
+plant output, ``G(s) K(s)``, is exactly the design model's loop and its margins
+are those of the 14-state design.
+
 The Riccati equations are solved by :func:`control.lqe` and
 :func:`control.lqr`.
 """
@@ -32,13 +48,15 @@ from dataclasses import dataclass, field
 import numpy as np
 import control as ct
 
-__all__ = ["INPUT_COLUMNS", "AUG_STATES", "Design", "augment", "design_ltr", "design_from_matrices",
-           "compensator", "DEFAULT_Q_BY_SPEED"]
+__all__ = ["INPUT_COLUMNS", "AUG_STATES", "INT_STATES", "Design", "augment", "augment_integrators", "design_ltr",
+           "design_from_matrices", "compensator", "integral_compensator", "DEFAULT_Q_BY_SPEED"]
 
 #: Columns of the 10x3 model input matrix kept by the augmentation (sternplane, rudder).
 INPUT_COLUMNS = (0, 2)
 #: State names of the augmented model (Table 2.1 then the two lag outputs).
 AUG_STATES = ("u", "v", "w", "p", "q", "r", "phi", "theta", "psi", "z", "sternplane", "rudder")
+#: State names of the integrator-augmented design model (integral action): the lag states stay last.
+INT_STATES = AUG_STATES[:10] + ("xi_psi", "xi_z") + AUG_STATES[10:]
 #: The thesis's recovery parameter q at its three design speeds (sections 4.6, 5.3, 5.4).
 DEFAULT_Q_BY_SPEED = {20.0: 100.0, 10.0: 300.0, 5.0: 100.0}
 
@@ -73,6 +91,9 @@ class Design:
         ``x0`` (10,) trim state and ``u0`` (3,) trim deflections of the model, rad.
     extra : dict
         Free-form analysis results stored with the record (poles, zeros, crossovers).
+    feedforward : dict
+        Turn feedforward table (:func:`sub_autopilot.design.feedforward.steady_turn_table`);
+        empty for designs without one (the thesis's).
     """
 
     speed_kt: float
@@ -86,6 +107,7 @@ class Design:
     source: str = ""
     trim: dict = field(default_factory=dict)
     extra: dict = field(default_factory=dict)
+    feedforward: dict = field(default_factory=dict)
 
     def __post_init__(self):
         self.A = np.asarray(self.A, dtype=float)
@@ -102,11 +124,22 @@ class Design:
 
     @property
     def n_states(self) -> int:
-        """Number of compensator states (12 for the thesis's augmentation)."""
+        """Number of estimator states (12 for the thesis's augmentation, 14 with integral action)."""
         return self.A.shape[0]
 
+    @property
+    def integrator_rad_s(self) -> float:
+        """PI corner ``wi`` of the integral action, rad/s; 0 for the thesis's designs."""
+        return float(self.params.get("integrator_rad_s", 0.0) or 0.0)
+
     def compensator(self) -> ct.StateSpace:
-        """The compensator ``K_LQG(s)`` of eq. 4.6 from error e (psi rad, z ft) to lag input u (rad)."""
+        """The compensator flown, from error e (psi rad, z ft) to lag input u (rad).
+
+        ``K_LQG(s)`` of eq. 4.6 for the thesis's designs; ``K_LQG(s) (1 + wi/s)`` with
+        integral action (:func:`integral_compensator`).
+        """
+        if self.integrator_rad_s > 0.0:
+            return integral_compensator(self.A, self.B, self.C, self.G, self.H, self.integrator_rad_s)
         return compensator(self.A, self.B, self.C, self.G, self.H)
 
     def plant(self) -> ct.StateSpace:
@@ -151,6 +184,40 @@ def augment(model, lag_rad_s: float = 0.1):
     return A, B, C
 
 
+def augment_integrators(A, B, C, integrator_rad_s: float):
+    """Insert the integral action's two states after the ten plant states (see the module docstring).
+
+    Parameters
+    ----------
+    A, B, C : ndarray
+        The 12-state augmented plant of :func:`augment` (plant states, then the two lags).
+    integrator_rad_s : float
+        PI corner ``wi`` > 0, rad/s: ``xi' = wi y`` and ``y_d = y + xi``.
+
+    Returns
+    -------
+    A_d (14, 14), B_d (14, 2), C_d (2, 14) : ndarray
+        States :data:`INT_STATES`; ``C_d = [C_p, I, 0]`` does not depend on speed or ``wi``.
+    """
+    wi = float(integrator_rad_s)
+    if not np.isfinite(wi) or wi <= 0.0:
+        raise ValueError(f"integrator_rad_s must be a positive finite corner frequency, got {integrator_rad_s!r}")
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    C = np.asarray(C, dtype=float)
+    n = A.shape[0]
+    keep = list(range(n - 2)) + [n, n + 1]          # old states in the new numbering
+    Ad = np.zeros((n + 2, n + 2))
+    Ad[np.ix_(keep, keep)] = A
+    Ad[n - 2:n, keep] = wi * C
+    Bd = np.zeros((n + 2, 2))
+    Bd[keep, :] = B
+    Cd = np.zeros((2, n + 2))
+    Cd[:, keep] = C
+    Cd[:, n - 2:n] = np.eye(2)
+    return Ad, Bd, Cd
+
+
 def _square(name, value, default):
     if value is None:
         return np.array(default, dtype=float)
@@ -165,13 +232,14 @@ def _square(name, value, default):
 
 
 def design_from_matrices(A, B, C, speed_kt, mu=0.01, q=100.0, theta=None, R=None, lag_rad_s=0.1,
-                         source="", trim=None, with_margins=True) -> Design:
+                         source="", trim=None, with_margins=True, integrator_rad_s=None) -> Design:
     """LQG/LTR design from already augmented matrices (see :func:`design_ltr`).
 
     Parameters
     ----------
     A, B, C : ndarray
-        Augmented plant (n x n, n x 2, 2 x n).
+        Augmented plant (n x n, n x 2, 2 x n); with ``integrator_rad_s`` the 12-state plant of
+        :func:`augment`, which is then augmented by :func:`augment_integrators`.
     speed_kt : float
         Design speed, knots (stored only).
     mu, q, theta, R, lag_rad_s
@@ -182,6 +250,8 @@ def design_from_matrices(A, B, C, speed_kt, mu=0.01, q=100.0, theta=None, R=None
         ``x0``, ``u0`` of the model (stored only).
     with_margins : bool
         Compute the MIMO margins (a frequency sweep, about 0.1 s).
+    integrator_rad_s : float or None
+        PI corner of the integral action, rad/s (None or 0: the thesis's design, no integral action).
     """
     mu = float(mu)
     q = float(q)
@@ -194,12 +264,22 @@ def design_from_matrices(A, B, C, speed_kt, mu=0.01, q=100.0, theta=None, R=None
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float)
     C = np.asarray(C, dtype=float)
+    wi = float(integrator_rad_s or 0.0)
+    if wi:
+        A, B, C = augment_integrators(A, B, C, wi)
     # Loop shape L = sqrt(mu) C' (eq. 4.53); FARE 4.33 with process noise L L' and sensor noise theta.
     L = np.sqrt(mu) * C.T
+    if wi:
+        # L = sqrt(mu) C_d' of the design model written with the unscaled integrator (xi' = y,
+        # y_d = y + wi xi); in the scaled states used here (xi_s = wi xi) its rows are wi^2.
+        n = A.shape[0]
+        L[n - 4:n - 2, :] *= wi * wi
     H, _F, _ = ct.lqe(A, L, C, np.eye(L.shape[1]), theta_m)
     # CARE 4.38 with Q = q C'C (eq. 4.39).
     G, _P, _ = ct.lqr(A, B, q * C.T @ C, R_m)
     params = {"mu": mu, "q": q, "theta": theta_m.tolist(), "R": R_m.tolist(), "lag_rad_s": float(lag_rad_s)}
+    if wi:
+        params["integrator_rad_s"] = wi
     design = Design(speed_kt=float(speed_kt), A=A, B=B, C=C, G=np.asarray(G), H=np.asarray(H),
                     params=params, source=source, trim=dict(trim or {}))
     if with_margins:
@@ -208,7 +288,7 @@ def design_from_matrices(A, B, C, speed_kt, mu=0.01, q=100.0, theta=None, R=None
     return design
 
 
-def design_ltr(model, mu=0.01, q=100.0, theta=None, R=None, lag_rad_s=0.1) -> Design:
+def design_ltr(model, mu=0.01, q=100.0, theta=None, R=None, lag_rad_s=0.1, integrator_rad_s=None) -> Design:
     """Design the LQG/LTR compensator of chapter 4 for a 10-state linear model.
 
     Parameters
@@ -225,6 +305,8 @@ def design_ltr(model, mu=0.01, q=100.0, theta=None, R=None, lag_rad_s=0.1) -> De
         Control weight of the control Riccati equation (default identity).
     lag_rad_s : float
         Input lag break frequency, rad/s (default 0.1).
+    integrator_rad_s : float or None
+        PI corner of the integral action, rad/s (default None: the thesis's design).
 
     Returns
     -------
@@ -234,7 +316,8 @@ def design_ltr(model, mu=0.01, q=100.0, theta=None, R=None, lag_rad_s=0.1) -> De
     A, B, C = augment(model, lag_rad_s)
     trim = {"x0": np.asarray(model.x0, float).tolist(), "u0": np.asarray(model.u0, float).tolist()}
     return design_from_matrices(A, B, C, model.speed_kt, mu=mu, q=q, theta=theta, R=R,
-                                lag_rad_s=lag_rad_s, source=getattr(model, "source", ""), trim=trim)
+                                lag_rad_s=lag_rad_s, source=getattr(model, "source", ""), trim=trim,
+                                integrator_rad_s=integrator_rad_s)
 
 
 def compensator(A, B, C, G, H) -> ct.StateSpace:
@@ -250,3 +333,20 @@ def compensator(A, B, C, G, H) -> ct.StateSpace:
     G = np.asarray(G, float)
     H = np.asarray(H, float)
     return ct.ss(A - B @ G - H @ C, H, G, np.zeros((G.shape[0], H.shape[1])))
+
+
+def integral_compensator(A, B, C, G, H, integrator_rad_s) -> ct.StateSpace:
+    """``K_LQG(s) (1 + wi/s)``: the 14-state design's compensator behind the error integrator.
+
+    States: the ``n`` estimator states (sign as in :func:`compensator`), then ``xi`` (2) with
+    ``xi' = wi e``; the estimator is driven by ``e + xi``.
+    """
+    K = compensator(A, B, C, G, H)
+    wi = float(integrator_rad_s)
+    n = K.nstates
+    AK = np.zeros((n + 2, n + 2))
+    AK[:n, :n] = K.A
+    AK[:n, n:] = K.B
+    BK = np.vstack([K.B, wi * np.eye(2)])
+    CK = np.hstack([K.C, np.zeros((2, 2))])
+    return ct.ss(AK, BK, CK, np.zeros((2, 2)))

@@ -26,6 +26,7 @@ from .records import save_record, save_schedule_file
 from ..schedule import GainSchedule, error_limits
 
 __all__ = ["THESIS", "THESIS_GAINS", "thesis_designs", "thesis_schedule", "attach_analysis", "design_schedule",
+           "discrete_loop_radius", "integrator_for_speed", "INTEGRATOR_SCHEDULE",
            "grid_table", "scheduled_margins", "step_20kt", "discrete_vs_continuous", "reproduce",
            "q_for_speed", "Q_SCHEDULE", "nonlinear_table"]
 
@@ -85,6 +86,22 @@ THESIS_GAINS = {
 Q_SCHEDULE = ((5.0, 100.0), (10.0, 300.0), (12.5, 200.0), (15.0, 50.0), (20.0, 100.0))
 
 
+#: PI corner wi (rad/s) of the integral action against speed, interpolated linearly, flat outside.
+#: Chosen as the largest corner that keeps every design within 1 dB and 5 deg of the thesis's
+#: additive margins at 5, 10 and 20 kt (above 20 kt: of its 20 kt design), the issue-10 target:
+#: wi = 0.01 at 20 kt costs 1.03 dB of upper gain margin, 0.0075 costs 0.76 dB; at 5 kt 0.0075
+#: costs 1.2 dB, 0.005 costs 0.91 dB (measured, docs/design.md "Integral action").
+INTEGRATOR_SCHEDULE = ((5.0, 0.005), (10.0, 0.0075))
+
+
+def integrator_for_speed(speed_kt: float) -> float:
+    """PI corner wi (rad/s) of a design at ``speed_kt``: :data:`INTEGRATOR_SCHEDULE` interpolated."""
+    s = float(speed_kt)
+    if not math.isfinite(s):
+        raise ValueError(f"speed_kt must be finite, got {speed_kt!r}")
+    return float(np.interp(s, [p[0] for p in INTEGRATOR_SCHEDULE], [p[1] for p in INTEGRATOR_SCHEDULE]))
+
+
 def q_for_speed(speed_kt: float) -> float:
     """Recovery weight q for a design at ``speed_kt``: :data:`Q_SCHEDULE` interpolated, flat outside."""
     s = float(speed_kt)
@@ -117,7 +134,7 @@ def thesis_schedule() -> GainSchedule:
 
 
 def design_schedule(model_at, speeds_kt, out_dir, prefix, mu=0.01, q=None, schedule_file=None,
-                    description="", lag_rad_s=0.1) -> list:
+                    description="", lag_rad_s=0.1, integrator=None, feedforward_plant=None) -> list:
     """Design one record per speed from ``model_at(speed_kt)`` and write them.
 
     Parameters
@@ -138,6 +155,12 @@ def design_schedule(model_at, speeds_kt, out_dir, prefix, mu=0.01, q=None, sched
         Also write a schedule file listing the records.
     description : str
         Stored in the schedule file.
+    integrator : float, callable or None
+        PI corner of the integral action (rad/s), or ``integrator(speed_kt)``; None: none
+        (the thesis's designs).
+    feedforward_plant : plant or None
+        Measure the turn feedforward table on this (nonlinear) plant
+        (:func:`sub_autopilot.design.feedforward.steady_turn_table`); None: no feedforward.
 
     Returns
     -------
@@ -145,11 +168,15 @@ def design_schedule(model_at, speeds_kt, out_dir, prefix, mu=0.01, q=None, sched
         Paths of the records written.
     """
     qf = q if callable(q) else ((lambda _s: float(q)) if q is not None else q_for_speed)
+    wf = integrator if callable(integrator) else (lambda _s: integrator)
     paths = []
     for s in speeds_kt:
         model = model_at(float(s))
-        d = design_ltr(model, mu=mu, q=qf(float(s)), lag_rad_s=lag_rad_s)
+        d = design_ltr(model, mu=mu, q=qf(float(s)), lag_rad_s=lag_rad_s, integrator_rad_s=wf(float(s)))
         d.speed_kt = float(s)
+        if feedforward_plant is not None:
+            from .feedforward import steady_turn_table   # noqa: PLC0415
+            d.feedforward = steady_turn_table(feedforward_plant, float(s), model=model)
         attach_analysis(d)
         name = f"{prefix}_{_speed_tag(s)}kt.yaml"
         paths.append(save_record(d, os.path.join(out_dir, name)))
@@ -171,15 +198,27 @@ def scheduled_margins(schedule: GainSchedule, speed_kt: float, plant=None) -> di
     scheduled (interpolated) ``A`` with the schedule's B and C, as the thesis did for 7 and 15 kt.
     """
     A, G, H = schedule.at(speed_kt)
-    Ap, Bp, Cp = plant if plant is not None else (A, schedule.B, schedule.C)
-    return _loop_margins(Ap, Bp, Cp, A, schedule.B, schedule.C, G, H)
+    wi = schedule.integrator_rad_s(speed_kt)
+    if plant is None:
+        # The scheduled design model; with integral action its loop is that of the flown
+        # compensator on the vehicle (ltr module docstring), so the 14-state model closes it.
+        return _loop_margins(A, schedule.B, schedule.C, A, schedule.B, schedule.C, G, H)
+    Ap, Bp, Cp = plant
+    return _loop_margins(Ap, Bp, Cp, A, schedule.B, schedule.C, G, H, integrator_rad_s=wi)
 
 
-def _loop_margins(Ap, Bp, Cp, A, B, C, G, H) -> dict:
-    """Margins and stability of the compensator (A, B, C, G, H) on the plant (Ap, Bp, Cp)."""
+def _loop_margins(Ap, Bp, Cp, A, B, C, G, H, integrator_rad_s=0.0) -> dict:
+    """Margins and stability of the compensator (A, B, C, G, H) on the plant (Ap, Bp, Cp).
+
+    With ``integrator_rad_s`` the compensator is ``K_LQG (1 + wi/s)``
+    (:func:`sub_autopilot.design.ltr.integral_compensator`) and the plant the vehicle's 12 states.
+    """
     import control as ct   # noqa: PLC0415
-    from .ltr import compensator   # noqa: PLC0415
-    K = compensator(A, B, C, G, H)
+    from .ltr import compensator, integral_compensator   # noqa: PLC0415
+    if integrator_rad_s:
+        K = integral_compensator(A, B, C, G, H, integrator_rad_s)
+    else:
+        K = compensator(A, B, C, G, H)
     P = an.plant_ss(Ap, Bp, Cp)
     loop = ct.series(K, P)
     cl_sys = ct.feedback(loop, np.eye(2))
@@ -188,6 +227,54 @@ def _loop_margins(Ap, Bp, Cp, A, B, C, G, H) -> dict:
     out.update(an.loop_margins(loop))
     out["loop_crossover_rad_s"] = an.crossovers(loop)
     return out
+
+
+def discrete_loop_radius(schedule: GainSchedule, speed_kt: float, plant=None, period_s: float = 0.1,
+                         mbc=None) -> float:
+    """Largest |eigenvalue| of the discrete closed loop at ``speed_kt`` (< 1: stable).
+
+    The flown compensator -- :class:`sub_autopilot.mbc.DiscreteMBC`'s update matrix at that
+    speed, with its error integrators -- on the ZOH discretization of ``plant`` (the augmented
+    12-state ``(A, B, C)``; default the schedule's own design model at that speed, its vehicle
+    and lag states).  State ``[x (12), z (n), xi (2)]``, regulation (``e = -C x``).
+    """
+    from scipy.linalg import expm   # noqa: PLC0415
+    from ..mbc import DiscreteMBC   # noqa: PLC0415
+    m = mbc if mbc is not None else DiscreteMBC(schedule, period_s=period_s)
+    Ts = m.period_s
+    n = schedule.n_states
+    if plant is None:
+        A, _, _ = schedule.at(speed_kt)
+        keep = list(range(10)) + [n - 2, n - 1]
+        Ap, Bp, Cp = A[np.ix_(keep, keep)], schedule.B[keep, :], schedule.C[:, keep]
+    else:
+        Ap, Bp, Cp = (np.asarray(v, float) for v in plant)
+    npl = Ap.shape[0]
+    M = expm(np.block([[Ap, Bp], [np.zeros((2, npl + 2))]]) * Ts)
+    phi, gam = M[:npl, :npl], M[:npl, npl:]
+    K = m.matrices_at(speed_kt)
+    Kuz, Kue, Kzz, Kze = K[:2, :n], K[:2, n:], K[2:, :n], K[2:, n:]
+    s_used, _ = schedule.clamp(speed_kt)
+    wi = schedule.integrator_rad_s(s_used)
+    N = npl + n + 2
+    F = np.zeros((N, N))
+    ix, iz, ii = slice(0, npl), slice(npl, npl + n), slice(npl + n, N)
+    # u = Kuz z + Kue (e + xi), e = -Cp x
+    Fu = np.zeros((2, N))
+    Fu[:, ix] = -Kue @ Cp
+    Fu[:, iz] = Kuz
+    Fu[:, ii] = Kue if schedule.integral else 0.0
+    F[ix, :] = gam @ Fu
+    F[ix, ix] += phi
+    F[iz, ix] = -Kze @ Cp
+    F[iz, iz] = Kzz
+    F[iz, ii] = Kze if schedule.integral else 0.0
+    F[ii, ii] = np.eye(2)
+    F[ii, ix] = -Ts * wi * Cp
+    if not schedule.integral:       # no integrator states: drop them (they would sit at 1)
+        keep = list(range(npl + n))
+        F = F[np.ix_(keep, keep)]
+    return float(np.max(np.abs(np.linalg.eigvals(F))))
 
 
 def grid_table(schedule: GainSchedule, lo=5.0, hi=30.0, step=0.5, plant_at=None) -> list:
@@ -316,12 +403,91 @@ def reproduce(grid: bool = True) -> dict:
             "H_minus_0p1_Ct_max_abs": float(np.max(np.abs(d.H - 0.1 * d.C.T))),
         }
     sched = GainSchedule(designs.values())
+    out["plant_designs"] = plant_design_margins()
     out["interpolated"] = {f"{s:g}": scheduled_margins(sched, s) for s in (7.0, 15.0)}
     out["step_20kt"] = step_20kt(designs[20.0])
     out["discrete_vs_continuous"] = discrete_vs_continuous(sched, 20.0)
     if grid:
         out["grid"] = grid_table(sched)
     return out
+
+
+def _thesis_reference(speed_kt):
+    """The thesis design a project design is compared with: its own speed (5, 10, 20 kt), the
+    20 kt design above 20 kt, None between (the thesis interpolated there)."""
+    s = float(speed_kt)
+    if s in (5.0, 10.0, 20.0):
+        return s
+    return 20.0 if s > 20.0 else None
+
+
+def plant_design_margins(schedule=None, before=None) -> list:
+    """Margins of the shipped plant designs next to the thesis's and the first release's.
+
+    Rows per design speed: ``speed_kt``, ``integrator_rad_s``, ``margins`` (loop broken at the
+    plant output), ``thesis_speed_kt`` and ``thesis`` (its margins, or None), ``before`` (the
+    ``plant-noint`` design at that speed), ``floors_ok`` (additive PM >= 30 deg, multiplicative
+    PM >= 45 deg), ``target_ok`` (within 1 dB and 5 deg of the thesis's; None where no thesis design).
+    """
+    from ..schedule import load_schedule   # noqa: PLC0415
+    sch = schedule or load_schedule("plant")
+    bef = before or load_schedule("plant-noint")
+    old = {d.speed_kt: d.margins for d in bef.designs}
+    rows = []
+    for d in sch.designs:
+        m = d.margins
+        ts = _thesis_reference(d.speed_kt)
+        t = THESIS["margins"].get(ts) if ts is not None else None
+        target = None
+        if t is not None:
+            lo, hi = t["additive_gm_db"]
+            target = bool(m["additive_gm_db"][1] >= hi - 1.0 and m["additive_gm_db"][0] <= lo + 1.0
+                          and m["additive_pm_deg"] >= t["additive_pm_deg"] - 5.0)
+        rows.append({"speed_kt": d.speed_kt, "integrator_rad_s": d.integrator_rad_s, "margins": m,
+                     "thesis_speed_kt": ts, "thesis": t, "before": old.get(d.speed_kt),
+                     "floors_ok": bool(m["additive_pm_deg"] >= 30.0 and m["multiplicative_pm_deg"] >= 45.0),
+                     "target_ok": target})
+    return rows
+
+
+def trade_off(corners=(0.0, 0.005, 0.0075, 0.01, 0.02), speed_kt=30.0, feedforward=(True, False),
+              scenario="turn_90") -> list:
+    """Margin against the large turn's depth excursion, one design at ``speed_kt`` per corner.
+
+    For each PI corner ``wi`` (0: no integral action) the plant design at ``speed_kt`` (q of
+    :func:`q_for_speed`) with its turn feedforward table is flown through the batch core in the
+    shaped order mode on ``scenario``, with and without the feedforward.  Rows: ``integrator_rad_s``,
+    ``feedforward``, additive GM/PM, multiplicative PM, ``depth_excursion_ft``,
+    ``heading_overshoot_deg``, ``turn_rate_deg_s`` (mean over 10-90 %).
+    """
+    from sub_sim.linearize import linearize   # noqa: PLC0415
+    from sub_sim.plant import NonlinearPlant   # noqa: PLC0415
+    from ..sil import batch   # noqa: PLC0415
+    from .feedforward import steady_turn_table   # noqa: PLC0415
+    plant = NonlinearPlant()
+    model = linearize(plant, speed_kt)
+    table = steady_turn_table(plant, speed_kt, model=model)
+    rows = []
+    for wi in corners:
+        d = design_ltr(model, q=q_for_speed(speed_kt), integrator_rad_s=wi or None)
+        d.feedforward = table if wi else {}
+        sch = GainSchedule([d])
+        for ff in (feedforward if wi else (False,)):
+            r = batch.run(scenario, speed_kt=speed_kt, schedule=sch, autopilot_options={"feedforward": ff})
+            z = r.depth / 0.3048
+            h = np.degrees(r.heading)
+            target = np.degrees(r.orders[0].value) if r.orders[0].kind == "heading" else \
+                np.degrees(r.orders[1].value)
+            prog = h - h[0]
+            ch = target - h[0]
+            i10, i90 = np.argmax(prog >= 0.1 * ch), np.argmax(prog >= 0.9 * ch)
+            rows.append({"integrator_rad_s": float(wi), "feedforward": bool(ff),
+                         "additive_gm_db": d.margins["additive_gm_db"], "additive_pm_deg": d.margins["additive_pm_deg"],
+                         "multiplicative_pm_deg": d.margins["multiplicative_pm_deg"],
+                         "depth_excursion_ft": float(np.max(np.abs(z - z[0]))),
+                         "heading_overshoot_deg": float(np.max(prog) - ch),
+                         "turn_rate_deg_s": float(0.8 * ch / (r.t[i90] - r.t[i10])) if i90 > i10 else None})
+    return rows
 
 
 def _jsonable_thesis():

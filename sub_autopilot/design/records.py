@@ -56,6 +56,7 @@ def design_to_dict(design: Design) -> dict:
         "source": design.source, "units": _UNITS, "params": design.params, "margins": design.margins,
         "trim": design.trim, "A": design.A, "B": design.B, "C": design.C, "G": design.G, "H": design.H,
         "analysis": design.extra,
+        **({"feedforward": design.feedforward} if design.feedforward else {}),
     })
 
 
@@ -71,9 +72,22 @@ def design_from_dict(data: dict, origin: str = "<dict>") -> Design:
         design = Design(speed_kt=float(data["speed_kt"]), A=data["A"], B=data["B"], C=data["C"], G=data["G"],
                         H=data["H"], params=dict(data["params"]), margins=dict(data.get("margins") or {}),
                         source=str(data.get("source", "")), trim=dict(data.get("trim") or {}),
-                        extra=dict(data.get("analysis") or {}))
-    except ValueError as exc:
+                        extra=dict(data.get("analysis") or {}),
+                        feedforward=dict(data.get("feedforward") or {}))
+    except (ValueError, TypeError) as exc:
         raise ValueError(f"{origin}: {exc}") from exc
+    if design.feedforward:
+        from .feedforward import check_table   # noqa: PLC0415
+        check_table(design.feedforward, f"{origin}: feedforward")
+    wi = design.params.get("integrator_rad_s", 0.0)
+    try:
+        wi = float(wi or 0.0)
+    except (TypeError, ValueError):
+        raise ValueError(f"{origin}: params.integrator_rad_s must be a number, got {wi!r}") from None
+    if not (math.isfinite(wi) and wi >= 0.0):
+        raise ValueError(f"{origin}: params.integrator_rad_s must be finite and >= 0, got {wi!r}")
+    if wi and design.n_states != 14:
+        raise ValueError(f"{origin}: a design with integral action has 14 states, got {design.n_states}")
     for name in ("A", "B", "C", "G", "H"):
         m = getattr(design, name)
         if not np.all(np.isfinite(m)):

@@ -55,16 +55,26 @@ def compensator_prototype(schedule, period_s):
     return mbc
 
 
+_SCHEDULES = {}           # name -> GainSchedule, loaded once per process
+
+
 def default_schedule(plant):
-    """The schedule a batch run uses by default: the thesis's own 5/10/20 kt designs
-    (``config/designs/thesis_schedule.yaml``) for ``plant="linear"`` (the thesis's models),
-    :meth:`GainSchedule.default` (matched to the project's vehicle) otherwise."""
-    import os   # noqa: PLC0415
-    from ..design.records import config_dir   # noqa: PLC0415
-    from ..schedule import GainSchedule   # noqa: PLC0415
-    if plant == "linear":
-        return GainSchedule.from_records(os.path.join(config_dir(), "thesis_schedule.yaml"))
-    return GainSchedule.default()
+    """The name of the schedule a batch run uses by default: ``thesis`` (the thesis's own
+    5/10/20 kt designs) for ``plant="linear"`` (the thesis's models), ``plant`` (matched to
+    the project's vehicle, with integral action) otherwise."""
+    return "thesis" if plant == "linear" else "plant"
+
+
+def _schedule(schedule):
+    """A GainSchedule from a name or path (:func:`sub_autopilot.schedule.load_schedule`,
+    cached per process) or a GainSchedule as it is."""
+    if not isinstance(schedule, (str, bytes)) and not hasattr(schedule, "__fspath__"):
+        return schedule
+    from ..schedule import load_schedule   # noqa: PLC0415
+    key = str(schedule)
+    if key not in _SCHEDULES:
+        _SCHEDULES[key] = load_schedule(key)
+    return _SCHEDULES[key]
 
 
 def make_plant(kind, speed_kt, environment=None):
@@ -89,7 +99,8 @@ def _order_event(o):
 
 
 def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, schedule=None,
-        estimator_input="actual", actuator_options=None, autopilot_options=None, record_status=True) -> Run:
+        estimator_input="actual", actuator_options=None, autopilot_options=None, record_status=True,
+        order_mode="shaped") -> Run:
     """Run a scenario in one process.
 
     Parameters
@@ -104,9 +115,11 @@ def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, sc
         Controller period Ts, s.
     substeps : int
         RK4 substeps of the plant per period (the plant step is ``period_s / substeps``).
-    schedule : GainSchedule or None
-        Default :func:`default_schedule` (the thesis's designs for the linear plant, the
-        plant-matched ``config/designs/default_schedule.yaml`` for the nonlinear one).
+    schedule : GainSchedule, str or None
+        A schedule, or its name / path (:data:`sub_autopilot.schedule.SCHEDULES`); default
+        :func:`default_schedule` (``thesis`` for the linear plant, ``plant`` for the nonlinear one).
+    order_mode : {"shaped", "thesis"}
+        The autopilot's order handling (:data:`sub_autopilot.autopilot.ORDER_MODES`).
     estimator_input : {"actual", "commanded"}
         See :class:`~sub_autopilot.autopilot.Autopilot` (``"commanded"`` is the naive variant).
     actuator_options, autopilot_options : dict or None
@@ -135,21 +148,25 @@ def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, sc
     p = make_plant(plant, spd, env)
     if sc.speed_profile and not hasattr(p, "set_speed_command"):
         raise ScenarioError(f"{sc.source or sc.name}: speed_profile needs the nonlinear plant (plant={plant!r})")
+    schedule_name = schedule if isinstance(schedule, str) else None
     if schedule is None:
-        schedule = default_schedule(plant)
+        schedule_name = default_schedule(plant if isinstance(plant, str) else "nonlinear")
+        schedule = schedule_name
+    schedule = _schedule(schedule)
     tr = p.trim(spd)
     x0 = np.array(tr.x, dtype=float)
     x0[8] = sc.initial_heading_rad
     x0[9] = sc.initial_depth_ft
     act_opts = dict(actuator_options or {})
     ap_opts = dict(autopilot_options or {})
+    mode = ap_opts.pop("order_mode", order_mode)
     envelope = Envelope(min_depth_ft=sc.min_depth_ft, max_depth_ft=sc.max_depth_ft)
 
     proto = compensator_prototype(schedule, period_s)
 
     def new_autopilot():
         return Autopilot(schedule, period_s=period_s, envelope=envelope, estimator_input=estimator_input,
-                         mbc=copy.deepcopy(proto), **ap_opts)
+                         order_mode=mode, mbc=copy.deepcopy(proto), **ap_opts)
 
     def new_actuator(initial):
         return ActuatorModel(initial_rad=initial, **act_opts)
@@ -158,7 +175,7 @@ def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, sc
     Ts = period_s
     N = n_steps + 1
     ts = np.arange(N) * Ts
-    X = np.empty((N, 4))                   # psi, z, u, heading ref (unwrapped)
+    X = np.empty((N, 4))                   # psi, z, u, theta
     D = np.empty((N, 3))
     U = np.full((N, 3), np.nan)
     R = np.full((N, 2), np.nan)
@@ -230,7 +247,7 @@ def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, sc
         u_seen = inj.command_view(t, u)
         u_delivered = u_seen
         # Record sample k.
-        X[k, 0], X[k, 1], X[k, 2] = ls.x[8], ls.x[9], ls.x[0]
+        X[k, 0], X[k, 1], X[k, 2], X[k, 3] = ls.x[8], ls.x[9], ls.x[0], ls.x[7]
         D[k] = ls.delta
         U[k] = u_seen
         if st is not None:
@@ -263,6 +280,7 @@ def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, sc
     meta = {
         "scenario": sc.name, "speed_kt": spd, "plant": plant if isinstance(plant, str) else repr(plant),
         "period_s": Ts, "substeps": substeps, "estimator_input": estimator_input,
+        "schedule": schedule_name or "given", "order_mode": mode,
         "source": "sub_autopilot.sil.batch", "wall_s": wall, "x_real_time": sc.duration_s / wall if wall else math.inf,
         "actuator_rejected": ls.actuator.status.rejected_count,
         "order_rejections": rejections,
@@ -272,4 +290,4 @@ def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, sc
         meta["fault_log"] = fault_log
     return Run(t=ts, heading=heading, depth=X[:, 1] * FT, speed=X[:, 2] * FT, surfaces=D,
                commands_t=ts.copy(), commands=U, heading_reference=R[:, 0], depth_reference=R[:, 1] * FT,
-               orders=accepted_events, meta=meta)
+               orders=accepted_events, meta=meta, pitch=X[:, 3].copy())

@@ -5,6 +5,7 @@ Usage::
     sub-sil run --scenario NAME --speed-kt S [--json] [--realtime] [--plant linear|nonlinear]
                 [--period-s 0.1] [--substeps 1] [--bag-dir bags] [--run-name NAME]
                 [--timeout-s T] [--criteria FILE] [--report-dir DIR] [--quiet]
+                [--schedule plant|thesis|plant-noint|PATH] [--order-mode shaped|thesis]
     sub-sil list
     sub-sil matrix [--backend graph|batch] [...]   (see ``sub-sil matrix --help``)
 
@@ -29,6 +30,20 @@ __all__ = ['main']
 EXIT_PASS, EXIT_FAIL, EXIT_USAGE, EXIT_GRAPH, EXIT_BAG = 0, 1, 2, 3, 4
 
 
+def add_gain_options(parser):
+    """``--schedule`` and ``--order-mode`` (shared by ``sub-sil run`` and ``sub-sil matrix``)."""
+    from ..autopilot import ORDER_MODES
+    from ..schedule import SCHEDULES
+    parser.add_argument('--schedule', default=None, metavar='|'.join(SCHEDULES) + '|PATH',
+                        help='gain schedule: plant (default for the nonlinear plant: designs at its own '
+                             'linearization, with integral action and turn feedforward), thesis (the '
+                             "thesis's 5/10/20 kt designs; default for --plant linear), plant-noint (the "
+                             'first release, no integral action), or a schedule file / design record')
+    parser.add_argument('--order-mode', choices=ORDER_MODES, default='shaped',
+                        help='shaped (default): rate- and acceleration-limited references; thesis: steps '
+                             "jump and errors are clipped to the thesis's limits (its figures)")
+
+
 def _run(args) -> int:
     from ..analysis.bag import BagError
     from ..analysis.cli import analyze
@@ -41,7 +56,8 @@ def _run(args) -> int:
     try:
         res = runner.run(args.scenario, speed_kt=args.speed_kt, plant=args.plant, realtime=args.realtime,
                          bag_dir=args.bag_dir, run_name=args.run_name, period_s=args.period_s,
-                         substeps=args.substeps, timeout_s=args.timeout_s, log=log)
+                         substeps=args.substeps, timeout_s=args.timeout_s, log=log,
+                         schedule=args.schedule, order_mode=args.order_mode)
     except (ScenarioError, ValueError, FileNotFoundError) as exc:
         print(f'sub-sil: {exc}', file=sys.stderr)
         return EXIT_USAGE
@@ -93,7 +109,10 @@ def main(argv=None) -> int:
     r = sub.add_parser('run', help='run a scenario through the node graph and print the report')
     r.add_argument('--scenario', required=True, help='scenario name (config/scenarios/NAME.yaml) or path')
     r.add_argument('--speed-kt', type=float, default=None, help="initial speed, kt (default: the scenario's)")
-    r.add_argument('--plant', choices=('nonlinear', 'linear'), default='nonlinear')
+    r.add_argument('--plant', choices=('nonlinear', 'linear'), default='nonlinear',
+                   help="nonlinear: the project's 6-DOF vehicle (default); linear: the thesis's corrected "
+                        "5/10/20 kt models")
+    add_gain_options(r)
     r.add_argument('--realtime', action='store_true', help='wall-clock timers instead of lockstep simulated time')
     r.add_argument('--json', action='store_true', help='print the metrics as JSON')
     r.add_argument('--period-s', type=float, default=0.1, help='controller period, s (default 0.1)')

@@ -33,6 +33,19 @@ that case (600 s at 7 kt, 400 s at 15 kt) and to at least 1.5 times the Table 3.
 settling time rounded up to 100 s (600 s at 5 kt), so that the settling
 criterion can be decided.
 
+Large orders (issue 10, beyond the thesis): at every matrix speed the cells of
+:data:`LARGE_SCENARIOS` (90 and 180 deg turns and 300 and 500 ft depth changes
+ordered as steps, and a 120 deg turn with a 200 ft depth change together), plus
+the cells of :data:`EXTRA_CASES` (a +-20 deg zig-zag at 20 kt, a 90 deg turn
+during the 5 -> 30 kt speed ramp), judged against ``config/criteria/large_orders.yaml``
+(turn and depth rates, pitch, overshoot, end error, settling deadline, Table 3.3).
+``--subset ci`` (:data:`SUBSETS`) is the few cells the test suite runs.
+
+Gains and order handling: ``--schedule`` and ``--order-mode`` as for ``sub-sil run``
+(default the ``plant`` schedule with the ``shaped`` orders).  The re-runs with the
+thesis's own gains use the thesis order mode too, so they reproduce the thesis's
+figures.
+
 Variants (beyond the thesis): ``current`` (a steady 0.5 kt cross current from the
 east), ``noise`` (seeded sensor noise, 0.1 deg heading and 0.5 ft depth RMS), and
 a seeded Monte Carlo of perturbed vehicles (every linear hydrodynamic and control
@@ -53,12 +66,25 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["SPEEDS_KT", "SCENARIOS", "BACKENDS", "VARIANTS", "Cell", "MatrixResult",
+__all__ = ["SPEEDS_KT", "SCENARIOS", "LARGE_SCENARIOS", "EXTRA_CASES", "SUBSETS", "BACKENDS", "VARIANTS",
+           "Cell", "MatrixResult",
            "cell_duration_s", "run_cell", "run_matrix", "rejudge_bags", "write_outputs", "main",
            "perturbed_vehicle"]
 
 SPEEDS_KT = (5.0, 6.0, 7.0, 8.0, 9.0, 10.0, 12.0, 15.0, 18.0, 20.0, 25.0, 30.0)
 SCENARIOS = ("step", "turn", "dive")
+#: Large-order cells at every matrix speed (issue 10), judged with config/criteria/large_orders.yaml.
+LARGE_SCENARIOS = ("turn_90", "turn_180", "depth_300", "depth_500", "turn_depth")
+#: Large-order cells at one speed each: (scenario, speed kt).
+EXTRA_CASES = (("zigzag", 20.0), ("ramp_turn", 5.0))
+#: Named subsets of cells ((scenario, speed kt), ...): ``ci`` is what the test suite runs.
+SUBSETS = {
+    "ci": (("turn_90", 30.0), ("depth_300", 10.0), ("turn_180", 20.0), ("step", 7.0), ("turn", 25.0),
+           ("zigzag", 20.0)),
+}
+#: The criteria file of the large-order cells, and the cells judged by a file of their own.
+LARGE_CRITERIA = "large_orders.yaml"
+CELL_CRITERIA = {"zigzag": "zigzag.yaml"}
 BACKENDS = ("graph", "batch")
 VARIANTS = ("nominal", "current", "noise")
 
@@ -176,17 +202,13 @@ def _scenario_for(name, speed_kt, variant, duration_s):
     return dataclasses.replace(sc, **changes)
 
 
-def _run_batch(sc, speed_kt, plant, schedule_files=None):
+def _run_batch(sc, speed_kt, plant, schedule=None, order_mode="shaped"):
     from . import batch
-    schedule = None
-    if schedule_files:
-        from ..analysis.replay import load_schedule
-        schedule = load_schedule(schedule_files)
-    return batch.run(sc, speed_kt, plant=plant, schedule=schedule)
+    return batch.run(sc, speed_kt, plant=plant, schedule=schedule, order_mode=order_mode)
 
 
 def _as_schedule_file(files, out_dir):
-    """One schedule file (``records: [...]``) for the controller node's ``schedule_files``:
+    """One schedule file (``records: [...]``) for the controller node's ``schedule``:
     the file itself if it already is one, else a generated file listing the design records
     (absolute paths) in ``out_dir/schedules/``."""
     import yaml
@@ -203,7 +225,7 @@ def _as_schedule_file(files, out_dir):
     return p
 
 
-def _run_graph(sc, speed_kt, out_dir, run_name, schedule_files=None):
+def _run_graph(sc, speed_kt, out_dir, run_name, schedule=None, order_mode="shaped"):
     """One cell through the real node graph in lockstep (:func:`sub_autopilot.sil.runner.run`:
     the installed plant, controller, actuator and recorder as separate processes);
     returns (Run read back from the recorded bag, bag path)."""
@@ -218,15 +240,16 @@ def _run_graph(sc, speed_kt, out_dir, run_name, schedule_files=None):
     while (bag_dir / f"{run_name}.mcap").exists():      # the recorder never overwrites a bag
         k += 1
         run_name = f"{base}_{k}"
-    over = None
-    if schedule_files:
-        over = {"controller": {"schedule_files": [str(_as_schedule_file(schedule_files, out_dir))]}}
-    res = runner.run(sc, speed_kt=speed_kt, bag_dir=bag_dir, run_name=run_name, overrides=over)
+    if isinstance(schedule, (list, tuple)):
+        schedule = str(_as_schedule_file(schedule, out_dir))
+    res = runner.run(sc, speed_kt=speed_kt, bag_dir=bag_dir, run_name=run_name, schedule=schedule,
+                     order_mode=order_mode)
     return read_bag(res.bag), str(res.bag)
 
 
 def run_cell(scenario, speed_kt, backend="batch", variant="nominal", criteria=None,
-             out_dir=None, duration_s=None, plant=None, vehicle_label="", schedule_files=None):
+             out_dir=None, duration_s=None, plant=None, vehicle_label="", schedule=None,
+             order_mode="shaped"):
     """Run, measure and judge one case.
 
     Parameters
@@ -243,8 +266,10 @@ def run_cell(scenario, speed_kt, backend="batch", variant="nominal", criteria=No
     plant : plant object, optional (batch only; e.g. a perturbed vehicle's NonlinearPlant)
     vehicle_label : str, optional
         Suffix of the cell's report files (Monte Carlo vehicle, thesis gains).
-    schedule_files : list of path, optional
-        Gains to use instead of the default schedule (design records or one schedule file).
+    schedule : str or list of path, optional
+        Gains to use instead of the default schedule: a name of
+        :data:`sub_autopilot.schedule.SCHEDULES`, a path, or design record files.
+    order_mode : {"shaped", "thesis"}
 
     Returns
     -------
@@ -264,15 +289,18 @@ def run_cell(scenario, speed_kt, backend="batch", variant="nominal", criteria=No
     try:
         sc = _scenario_for(scenario, speed_kt, variant, dur)
         if backend == "batch":
-            run = _run_batch(sc, speed_kt, plant if plant is not None else "nonlinear",
-                             schedule_files)
+            sched = schedule
+            if isinstance(sched, (list, tuple)):
+                from ..analysis.replay import load_schedule
+                sched = load_schedule(sched)
+            run = _run_batch(sc, speed_kt, plant if plant is not None else "nonlinear", sched, order_mode)
         elif backend == "graph":
             if plant is not None:
                 raise ValueError("a perturbed plant needs the batch backend")
             run, cell.bag = _run_graph(sc, speed_kt, Path(out_dir or "."),
                                        f"{scenario}_{speed_kt:g}kt_{variant}"
                                        + (f"_{vehicle_label}" if vehicle_label else ""),
-                                       schedule_files)
+                                       schedule, order_mode)
         else:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         run.meta.setdefault("scenario", scenario)
@@ -326,9 +354,10 @@ class _Progress:
         self.stream.flush()
 
 
-def run_matrix(speeds=SPEEDS_KT, scenarios=SCENARIOS, speed_ramp=True, backend="graph",
+def run_matrix(speeds=SPEEDS_KT, scenarios=SCENARIOS + LARGE_SCENARIOS, speed_ramp=True, backend="graph",
                variant="nominal", criteria_path=None, out_dir=None, progress=True,
-               monte_carlo=0, seed=0, thesis_gains=True):
+               monte_carlo=0, seed=0, thesis_gains=True, extra_cases=EXTRA_CASES, cases=None,
+               schedule=None, order_mode="shaped", large_criteria_path=None):
     """Run the matrix and write its outputs (see the module docstring).
 
     Parameters
@@ -340,6 +369,16 @@ def run_matrix(speeds=SPEEDS_KT, scenarios=SCENARIOS, speed_ramp=True, backend="
     backend : {"graph", "batch"}
     variant : {"nominal", "current", "noise"}
     criteria_path : path, optional (default the thesis's chapter 3 file)
+        Criteria of the thesis's cells.
+    large_criteria_path : path, optional (default ``config/criteria/large_orders.yaml``)
+        Criteria of the large-order cells (:data:`LARGE_SCENARIOS`, :data:`EXTRA_CASES`).
+    extra_cases : sequence of (scenario, speed)
+        One-speed cells run as well (default :data:`EXTRA_CASES`).
+    cases : sequence of (scenario, speed), optional
+        Run exactly these cells instead (``speeds``, ``scenarios``, ``speed_ramp`` and
+        ``extra_cases`` are then ignored), e.g. ``SUBSETS["ci"]``.
+    schedule, order_mode
+        Gains and order handling of every cell but the thesis-gain re-runs (see :func:`run_cell`).
     out_dir : path, optional (default ``bags/matrix-<backend>-<variant>-<UTC time>``)
     progress : bool
         Progress bar on stderr.
@@ -358,15 +397,25 @@ def run_matrix(speeds=SPEEDS_KT, scenarios=SCENARIOS, speed_ramp=True, backend="
     (MatrixResult, dict of output paths)
     """
     from ..analysis.criteria import load_criteria
+    from .scenarios import load_scenario
     crit = load_criteria(criteria_path)
+    large_crit = _large_criteria(large_criteria_path)
     if out_dir is None:
         stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
         out_dir = Path("bags") / f"matrix-{backend}-{variant}-{stamp}"
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    cases = [(sc, float(sp)) for sp in speeds for sc in scenarios]
-    if speed_ramp:
-        cases.append(("speed_ramp", 5.0))
+    if cases is not None:
+        cases = [(str(sc), float(sp)) for sc, sp in cases]
+        scenarios = tuple(dict.fromkeys(sc for sc, _ in cases))
+        speeds = tuple(dict.fromkeys(sp for _, sp in cases))
+    else:
+        cases = [(sc, float(sp)) for sp in speeds for sc in scenarios]
+        if speed_ramp:
+            cases.append(("speed_ramp", 5.0))
+        cases += [(sc, float(sp)) for sc, sp in extra_cases]
+    for name in dict.fromkeys(sc for sc, _ in cases):
+        load_scenario(name)          # an unknown scenario is a usage error before anything runs
     if monte_carlo and backend != "batch":
         raise ValueError("the Monte Carlo of perturbed vehicles needs --backend batch")
     tg_cases = []
@@ -379,14 +428,16 @@ def run_matrix(speeds=SPEEDS_KT, scenarios=SCENARIOS, speed_ramp=True, backend="
     t0 = time.perf_counter()
     cells = []
     for sc, sp in cases:
-        c = run_cell(sc, sp, backend=backend, variant=variant, criteria=crit, out_dir=out)
+        c = run_cell(sc, sp, backend=backend, variant=variant,
+                     criteria=_criteria_for(sc, crit, large_crit), out_dir=out,
+                     schedule=schedule, order_mode=order_mode)
         cells.append(c)
         bar.update(f"{sc} {sp:g} kt", c.verdict)
     tg = []
     for sc, sp, gains, files in tg_cases:
         label = "thesis_" + Path(files[0]).stem.replace("thesis_", "")
         c = run_cell(sc, sp, backend=backend, variant=variant, criteria=crit, out_dir=out,
-                     vehicle_label=label, schedule_files=files)
+                     vehicle_label=label, schedule=files, order_mode="thesis")
         c.vehicle = gains
         tg.append(c)
         bar.update(f"{sc} {sp:g} kt with the thesis's {gains} gains", c.verdict)
@@ -397,7 +448,8 @@ def run_matrix(speeds=SPEEDS_KT, scenarios=SCENARIOS, speed_ramp=True, backend="
             sp = SPEEDS_KT[i % len(SPEEDS_KT)]
             veh, factors = perturbed_vehicle(seed + i)
             c = run_cell("step", sp, backend="batch", variant=variant, criteria=crit, out_dir=out,
-                         plant=NonlinearPlant(vehicle=veh), vehicle_label=f"mc{seed + i:03d}")
+                         plant=NonlinearPlant(vehicle=veh), vehicle_label=f"mc{seed + i:03d}",
+                         schedule=schedule, order_mode=order_mode)
             c.metrics = dict(c.metrics, coefficient_factors=factors)
             mc.append(c)
             bar.update(f"Monte Carlo vehicle {i + 1} (step {sp:g} kt)", c.verdict)
@@ -406,7 +458,26 @@ def run_matrix(speeds=SPEEDS_KT, scenarios=SCENARIOS, speed_ramp=True, backend="
     return res, write_outputs(res, out)
 
 
-def rejudge_bags(bag_dir, out_dir=None, criteria_path=None, progress=True):
+def is_large(scenario) -> bool:
+    """True for the large-order cells (judged with the large-orders criteria)."""
+    return scenario in LARGE_SCENARIOS or scenario in {sc for sc, _ in EXTRA_CASES}
+
+
+def _large_criteria(path=None):
+    from ..analysis.criteria import criteria_path, load_criteria
+    return load_criteria(path if path is not None else criteria_path(LARGE_CRITERIA))
+
+
+def _criteria_for(scenario, crit, large_crit):
+    """The criteria a cell is judged with: its own file (:data:`CELL_CRITERIA`), the large-order
+    file, or the thesis's."""
+    if scenario in CELL_CRITERIA:
+        from ..analysis.criteria import criteria_path, load_criteria
+        return load_criteria(criteria_path(CELL_CRITERIA[scenario]))
+    return large_crit if is_large(scenario) else crit
+
+
+def rejudge_bags(bag_dir, out_dir=None, criteria_path=None, progress=True, large_criteria_path=None):
     """Re-judge the bags of an earlier graph matrix (``<out>/bags/<scenario>_<speed>kt_<variant>
     [_<label>].mcap``) without running anything: new criteria, or a fixed analysis.
 
@@ -420,6 +491,7 @@ def rejudge_bags(bag_dir, out_dir=None, criteria_path=None, progress=True):
     from ..analysis.metrics import run_metrics
     from ..analysis.report import verdict, write_report
     crit = load_criteria(criteria_path)
+    large_crit = _large_criteria(large_criteria_path)
     bag_dir = Path(bag_dir)
     out = Path(out_dir) if out_dir is not None else bag_dir.parent
     pat = re.compile(r"^(?P<sc>[a-z_]+?)_(?P<sp>[0-9.]+)kt_(?P<var>nominal|current|noise)"
@@ -441,10 +513,11 @@ def rejudge_bags(bag_dir, out_dir=None, criteria_path=None, progress=True):
             run.meta["speed_kt"] = c.speed_kt
             c.run, c.duration_s = run, float(run.t[-1] - run.t[0])
             c.metrics = run_metrics(run)
-            c.results = check(c.metrics, crit)
+            cr = _criteria_for(c.scenario, crit, large_crit)
+            c.results = check(c.metrics, cr)
             c.verdict = verdict(c.results)
             write_report(run, c.metrics, c.results, out / "cells", stem=f.stem,
-                         criteria_name=crit.path)
+                         criteria_name=cr.path)
         except Exception as e:   # an unreadable bag is an ERROR cell
             c.error = f"{type(e).__name__}: {e}"
         if c.vehicle.startswith("thesis_"):
@@ -477,6 +550,20 @@ def _cell_text(c):
     elif c.scenario == "dive":
         s = (f"{c.verdict}: hdg dev. {_num(m.get('max_heading_deviation_deg'))} deg, "
              f"overshoot {_num(m.get('depth_overshoot_ft'))} ft")
+    elif is_large(c.scenario):
+        parts = []
+        if m.get("n_heading_orders"):
+            parts.append(f"turn {_num(m.get('heading_mean_rate_deg_s'))} deg/s, "
+                         f"over {_num(m.get('heading_overshoot_deg'))} deg")
+        if m.get("n_depth_orders"):
+            parts.append(f"dive {_num(m.get('depth_mean_rate_ft_s'))} ft/s, "
+                         f"over {_num(m.get('depth_overshoot_ft'))} ft")
+        if m.get("depth_hold_max_deviation_ft") is not None:
+            parts.append(f"depth exc. {_num(m.get('depth_hold_max_deviation_ft'))} ft")
+        if m.get("max_heading_deviation_deg") is not None:
+            parts.append(f"hdg dev. {_num(m.get('max_heading_deviation_deg'))} deg")
+        parts.append(f"pitch {_num(m.get('max_pitch_deg'))} deg")
+        s = f"{c.verdict}: " + ", ".join(parts)
     else:
         s = (f"{c.verdict}: held hdg dev. {_num(m.get('heading_hold_max_deviation_deg'))} deg, "
              f"depth dev. {_num(m.get('depth_hold_max_deviation_ft'))} ft")
@@ -506,7 +593,19 @@ def summary_markdown(res):
             cs = [c for c in res.cells if c.scenario == s and c.speed_kt == sp]
             row.append(_cell_text(cs[0]) if cs else "-")
         lines.append("| " + " | ".join(row) + " |")
-    others = [c for c in res.cells if c.scenario not in SCENARIOS]
+    large = [s for s in LARGE_SCENARIOS if any(c.scenario == s for c in res.cells)]
+    if large:
+        lines += ["", "## Large orders (config/criteria/large_orders.yaml)", "",
+                  "Mean rates over 10-90 % of the change; overshoots; depth excursion while the depth is "
+                  "held during a turn; largest |pitch|.", "",
+                  "| speed (kt) | " + " | ".join(large) + " |", "|---|" + "---|" * len(large)]
+        for sp in sorted({c.speed_kt for c in res.cells if c.scenario in large}):
+            row = [f"{sp:g}"]
+            for s in large:
+                cs = [c for c in res.cells if c.scenario == s and c.speed_kt == sp]
+                row.append(_cell_text(cs[0]) if cs else "-")
+            lines.append("| " + " | ".join(row) + " |")
+    others = [c for c in res.cells if c.scenario not in SCENARIOS and c.scenario not in LARGE_SCENARIOS]
     for c in others:
         lines += ["", f"**{c.scenario}** ({c.duration_s:g} s): {_cell_text(c)}"]
     warns = [(c, r) for c in res.cells for r in c.results if r.status == "warn"]
@@ -612,6 +711,63 @@ def write_outputs(res, out_dir):
     return paths
 
 
+# ---------------------------------------------------------------------------- before / after
+
+#: Figures of a large-order cell in the before/after table: (label, metric key, format).
+_COMPARE_FIGS = (("turn deg/s", "heading_mean_rate_deg_s", ".2f"), ("hdg over deg", "heading_overshoot_deg", ".1f"),
+                 ("depth exc ft", "depth_hold_max_deviation_ft", ".1f"), ("dive ft/s", "depth_mean_rate_ft_s", ".2f"),
+                 ("depth over ft", "depth_overshoot_ft", ".1f"), ("hdg dev deg", "max_heading_deviation_deg", ".2f"),
+                 ("pitch deg", "max_pitch_deg", ".1f"))
+
+
+def _end_errors(m):
+    """Largest absolute end errors of a cell's orders: (heading deg, depth ft), None when absent."""
+    out = {"heading": None, "depth": None}
+    for o in m.get("orders") or []:
+        e = o.get("error_end")
+        if e is None or o.get("shape") == "hold":
+            continue
+        out[o["kind"]] = max(abs(e), out[o["kind"]] or 0.0)
+    return out["heading"], out["depth"]
+
+
+def compare_markdown(before, after, title="Before / after"):
+    """A Markdown table of the cells two matrices share: verdict and headline figures of each.
+
+    ``before`` and ``after`` are the ``matrix.json`` documents of two runs (e.g. the first
+    release's gains in the thesis order mode, and the defaults).  Figures that do not apply to
+    a cell are blank.
+    """
+    def cells(doc):
+        return {(c["scenario"], float(c["speed_kt"])): c for c in doc["cells"]}
+    b, a = cells(before), cells(after)
+    keys = sorted(set(a) & set(b), key=lambda k: (k[0], k[1]))
+
+    def fig(c, key, fmt):
+        v = (c.get("metrics") or {}).get(key)
+        return "" if v is None else format(float(v), fmt)
+
+    def ends(c):
+        h, z = _end_errors(c.get("metrics") or {})
+        return " / ".join("" if v is None else f"{v:.1f}" for v in (h, z))
+
+    head = ["case", "kt"] + [f"{lab}" for lab, _, _ in _COMPARE_FIGS] + ["end err deg / ft", "verdict"]
+    lines = [f"## {title}", "", f"before: {before.get('backend')} backend; after: {after.get('backend')} backend; "
+             "each figure: before -> after; verdicts by each cell's criteria (large orders: "
+             "config/criteria/large_orders.yaml).", "",
+             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for k in keys:
+        cb, ca = b[k], a[k]
+        row = [k[0], f"{k[1]:g}"]
+        for _lab, key, fmt in _COMPARE_FIGS:
+            x, y = fig(cb, key, fmt), fig(ca, key, fmt)
+            row.append(f"{x} -> {y}" if (x or y) else "")
+        row.append(f"{ends(cb)} -> {ends(ca)}")
+        row.append(f"{cb['verdict']} -> **{ca['verdict']}**")
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines) + "\n"
+
+
 # ---------------------------------------------------------------------------- CLI
 
 def _parse_list(text, conv):
@@ -624,33 +780,62 @@ def main(argv=None):
     Exit codes: 0 every cell passed; 1 a cell failed a criterion; 2 usage error;
     3 a cell could not be run (ERROR).
     """
+    from .cli import add_gain_options
     ap = argparse.ArgumentParser(
         prog="sub-sil matrix",
-        description="Run the thesis's test cases (step, turn, dive) at 5-30 kt plus a 5 -> 30 kt "
-                    "speed ramp, judge them against the thesis's chapter 3 specifications and "
-                    "write a summary, a grid of plots and a side-by-side table with the thesis.")
+        description="Run the thesis's test cases (step, turn, dive) and the large orders (90/180 deg "
+                    "turns, 300/500 ft depth changes, both together, a zig-zag, a turn in the speed "
+                    "ramp) at 5-30 kt plus a 5 -> 30 kt speed ramp, judge them against the thesis's "
+                    "chapter 3 specifications and the large-order targets, and write a summary, a "
+                    "grid of plots and a side-by-side table with the thesis.")
     ap.add_argument("--backend", choices=BACKENDS, default="graph",
                     help="graph: the real node graph (default); batch: in-process cores, no ROS")
     ap.add_argument("--speeds", default=",".join(f"{s:g}" for s in SPEEDS_KT),
                     help="comma-separated speeds, kt")
-    ap.add_argument("--scenarios", default=",".join(SCENARIOS), help="comma-separated scenarios")
+    ap.add_argument("--scenarios", default=",".join(SCENARIOS + LARGE_SCENARIOS),
+                    help="comma-separated scenarios run at every speed (default: the thesis's cases and "
+                         "the large orders)")
+    ap.add_argument("--subset", choices=sorted(SUBSETS),
+                    help="run a named set of cells instead (ci: the few cells the test suite runs)")
     ap.add_argument("--no-speed-ramp", action="store_true", help="skip the 5 -> 30 kt speed ramp")
-    ap.add_argument("--variant", choices=VARIANTS, default="nominal")
+    ap.add_argument("--no-extra", action="store_true",
+                    help="skip the one-speed large-order cells (zig-zag at 20 kt, turn in the speed ramp)")
+    ap.add_argument("--variant", choices=VARIANTS, default="nominal",
+                    help="nominal; current: a steady 0.5 kt cross current from the east; noise: seeded "
+                         "sensor noise (0.1 deg heading, 0.5 ft depth RMS)")
     ap.add_argument("--monte-carlo", type=int, default=0, metavar="N",
                     help="also N seeded perturbed vehicles (+-20%% linear coefficients; batch)")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--criteria", help="criteria YAML (default config/criteria/thesis.yaml)")
+    ap.add_argument("--seed", type=int, default=0,
+                    help="seed of the first Monte Carlo vehicle (vehicle i uses seed + i)")
+    ap.add_argument("--criteria", help="criteria YAML of the thesis's cases (default config/criteria/thesis.yaml)")
+    ap.add_argument("--large-criteria",
+                    help="criteria YAML of the large-order cells (default config/criteria/large_orders.yaml)")
     ap.add_argument("--out", help="output directory (default bags/matrix-<backend>-<variant>-<time>)")
-    ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     ap.add_argument("--no-thesis-gains", action="store_true",
                     help="skip re-running the thesis's cases with the thesis's own gains")
     ap.add_argument("--from-bags", metavar="DIR",
                     help="run nothing: re-judge the bags of an earlier graph matrix (DIR/*.mcap)")
+    ap.add_argument("--compare", nargs=2, metavar=("BEFORE", "AFTER"),
+                    help="run nothing: print the before/after table of two matrix outputs (directories "
+                         "or their matrix.json files)")
+    add_gain_options(ap)
     a = ap.parse_args(argv)
+    if a.compare:
+        docs = []
+        for p in a.compare:
+            f = Path(p) / "matrix.json" if Path(p).is_dir() else Path(p)
+            try:
+                docs.append(json.loads(f.read_text(encoding="utf-8")))
+            except (OSError, ValueError) as e:
+                print(f"sub-sil matrix: --compare: cannot read {f}: {e}", file=sys.stderr)
+                return 2
+        print(compare_markdown(*docs), end="")
+        return 0
     if a.from_bags:
         from ..analysis.criteria import CriteriaError
         try:
-            res, paths = rejudge_bags(a.from_bags, a.out, a.criteria, not a.no_progress)
+            res, paths = rejudge_bags(a.from_bags, a.out, a.criteria, not a.no_progress, a.large_criteria)
         except CriteriaError as e:
             print(f"sub-sil matrix: criteria: {e}", file=sys.stderr)
             return 2
@@ -670,10 +855,22 @@ def main(argv=None):
     if a.monte_carlo < 0 or (a.monte_carlo and a.backend != "batch"):
         ap.error("--monte-carlo N needs N >= 0 and --backend batch")
     from ..analysis.criteria import CriteriaError
+    from ..schedule import SCHEDULES, resolve_schedule
+    from .scenarios import ScenarioError, load_scenario
+    try:
+        for name in (dict.fromkeys(c for c, _ in SUBSETS[a.subset]) if a.subset else scen):
+            load_scenario(name)
+        if a.schedule is not None and a.schedule not in SCHEDULES:
+            resolve_schedule(a.schedule)
+    except (ScenarioError, ValueError) as e:
+        print(f"sub-sil matrix: {e}", file=sys.stderr)
+        return 2
     try:
         res, paths = run_matrix(speeds, scen, not a.no_speed_ramp, a.backend, a.variant,
                                 a.criteria, a.out, not a.no_progress, a.monte_carlo, a.seed,
-                                not a.no_thesis_gains)
+                                not a.no_thesis_gains, extra_cases=() if a.no_extra else EXTRA_CASES,
+                                cases=SUBSETS[a.subset] if a.subset else None, schedule=a.schedule,
+                                order_mode=a.order_mode, large_criteria_path=a.large_criteria)
     except CriteriaError as e:
         print(f"sub-sil matrix: criteria: {e}", file=sys.stderr)
         return 2

@@ -224,7 +224,7 @@ def _git_revision() -> str:
 
 def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None, run_name=None,
         period_s=0.1, substeps=1, domain_id=None, timeout_s=None, startup_timeout_s=180.0,
-        overrides=None, log=None) -> RunResult:
+        overrides=None, log=None, schedule=None, order_mode='shaped') -> RunResult:
     """Run ``scenario`` through the node graph; see the module docstring.
 
     Parameters
@@ -251,6 +251,11 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
         ``{node: {parameter: value}}`` added to the generated parameter files.
     log : callable or None
         ``log(str)`` for progress lines (default silent).
+    schedule : str or None
+        The controller's gain schedule (:data:`sub_autopilot.schedule.SCHEDULES` name or path);
+        default ``thesis`` for the linear plant (the thesis's own models), ``plant`` otherwise.
+    order_mode : {"shaped", "thesis"}
+        The controller's order handling.
 
     Returns
     -------
@@ -279,6 +284,12 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
         raise ScenarioError(f'{sc.source or sc.name}: speed_profile needs the nonlinear plant (plant={plant!r})')
     say = log or (lambda s: None)
     mode = 'realtime' if realtime else 'lockstep'
+    from ..autopilot import ORDER_MODES
+    from ..schedule import SCHEDULES, resolve_schedule
+    if order_mode not in ORDER_MODES:
+        raise ValueError(f'order_mode must be one of {ORDER_MODES}, got {order_mode!r}')
+    if schedule is not None and str(schedule) not in SCHEDULES:
+        schedule = str(Path(resolve_schedule(schedule)).resolve())     # ValueError when missing
     from ..node_common import period_ns_of
     period_ns = period_ns_of(period_s)
     n_steps = int(round(sc.duration_s / period_s))
@@ -309,7 +320,8 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
                          lockstep_command_timeout_s=0.05 if kills_controller else 0.0, faults=faults_actuator),
         # The batch runner's default schedules: the thesis's own designs for its linear models.
         'controller': dict(common, period_s=period_s, lockstep_wait_subscribers=2, duration_s=sc.duration_s,
-                           schedule_files=['thesis_schedule.yaml' if plant == 'linear' else ''],
+                           schedule=schedule or ('thesis' if plant == 'linear' else 'plant'),
+                           order_mode=order_mode,
                            min_depth_m=ft_to_m(sc.min_depth_ft), max_depth_m=ft_to_m(sc.max_depth_ft),
                            faults=faults_controller),
         'plant': dict(common, plant=plant, speed_kt=spd, initial_heading_rad=sc.initial_heading_rad,
@@ -330,7 +342,9 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
     # that a bag alone rebuilds the run (sub-analyze replay).
     run_params = {n: effective_parameters(n, v, pdir) for n, v in over.items() if n != 'recorder'}
     run_params['runner'] = {'scenario': sc.name, 'speed_kt': spd, 'plant': plant, 'time_mode': mode,
-                            'period_s': period_s, 'substeps': int(substeps)}
+                            'period_s': period_s, 'substeps': int(substeps),
+                            'schedule': over['controller']['schedule'],
+                            'order_mode': over['controller']['order_mode']}
     over['recorder']['run_parameters'] = yaml.safe_dump(run_params, sort_keys=True)
 
     def argv(node):

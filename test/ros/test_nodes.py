@@ -80,7 +80,10 @@ def test_realtime_graph_flows_and_obeys_an_order(ros_process, ros_node, wait_for
     status = n.collect('/sub/controller/status', ControllerStatus, nc.qos_status())
     plant = ros_process('plant_node', params_file=PARAMS / 'plant.yaml', params=dict(REALTIME, plant='linear'))
     actuator = ros_process('actuator_node', params_file=PARAMS / 'actuator.yaml', params=REALTIME)
-    ctl = ros_process('controller_node', params_file=PARAMS / 'controller.yaml', params=REALTIME)
+    # The thesis order mode: the reference is the order at once (the shaped mode's references
+    # are tested through the lockstep graph, test/sil).
+    ctl = ros_process('controller_node', params_file=PARAMS / 'controller.yaml',
+                      params=dict(REALTIME, order_mode='thesis'))
     wait_for(lambda: len(meas) >= 5, timeout=60, what='measurements', proc=plant)
     assert meas[0].header.frame_id == 'map_ned'
     assert meas[0].depth == pytest.approx(30.48, abs=1e-6)           # initial_depth_m of plant.yaml
@@ -143,7 +146,8 @@ def test_controller_rejects_a_bad_order_and_keeps_the_previous_one(ros_process, 
     meas = n.publisher('/sub/measurement', Measurement, nc.qos_stream())
     act = n.publisher('/sub/surfaces/actual', SurfaceDeflections, nc.qos_stream())
     status = n.collect('/sub/controller/status', ControllerStatus, nc.qos_status())
-    proc = ros_process('controller_node', params_file=PARAMS / 'controller.yaml', params=REALTIME)
+    proc = ros_process('controller_node', params_file=PARAMS / 'controller.yaml',
+                       params=dict(REALTIME, order_mode='thesis'))     # the reference is the order
     n.wait_for_subscribers(meas, proc=proc, timeout=180)
     clock = n.node.get_clock()
 
@@ -192,15 +196,15 @@ def test_sub_order_sends_degrees_and_feet_as_si_transient_local_orders(ros_env, 
     assert bad.returncode == 2 and 'heading' in bad.stderr
 
 
-@pytest.mark.parametrize('files', [['thesis_20kt.yaml'], ['thesis_schedule.yaml']])
+@pytest.mark.parametrize('files', ['thesis_20kt.yaml', 'thesis'])
 def test_controller_takes_a_single_design_record_or_a_schedule_file(files, ros_process, ros_node, wait_for):
-    """``schedule_files`` with one design record (a schedule of one design) or one schedule file."""
+    """``schedule`` naming one design record (a schedule of one design) or a schedule (``thesis``)."""
     n = ros_node
     meas = n.publisher('/sub/measurement', Measurement, nc.qos_stream())
     act = n.publisher('/sub/surfaces/actual', SurfaceDeflections, nc.qos_stream())
     status = n.collect('/sub/controller/status', ControllerStatus, nc.qos_status())
     proc = ros_process('controller_node', params_file=PARAMS / 'controller.yaml',
-                       params=dict(REALTIME, schedule_files=files))
+                       params=dict(REALTIME, schedule=files))
     n.wait_for_subscribers(meas, proc=proc, timeout=180)
     clock = n.node.get_clock()
     speed_mps = 12 * 1852 / 3600
@@ -216,4 +220,4 @@ def test_controller_takes_a_single_design_record_or_a_schedule_file(files, ros_p
     sched_kt = [s for s in status if s.mode == 'tracking'][-1].scheduled_speed * 3600 / 1852
     # One 20 kt record: the schedule is that design at every speed (12 kt clamped to 20 kt);
     # the 5/10/20 kt schedule interpolates at 12 kt.
-    assert sched_kt == pytest.approx(20.0 if files == ['thesis_20kt.yaml'] else 12.0, abs=1e-6)
+    assert sched_kt == pytest.approx(20.0 if files == 'thesis_20kt.yaml' else 12.0, abs=1e-6)

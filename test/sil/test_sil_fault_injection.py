@@ -295,7 +295,8 @@ def test_runner_records_the_full_effective_parameters(graph):
                 'error_limit_heading_high_rad', 'error_limit_depth_low_m'):
         assert key in ctl, (key, sorted(ctl))
     # ... and the overrides on top, faults included.
-    assert ctl['schedule_files'] == ['thesis_schedule.yaml']
+    assert ctl['schedule'] == 'thesis' and ctl['order_mode'] == 'shaped'
+    assert params['runner']['schedule'] == 'thesis' and params['runner']['order_mode'] == 'shaped'
     assert 'jam' not in ctl['faults'] and 'jam' in params['actuator']['faults']
     assert 'lag_rad_s' in params['actuator'] and 'substeps' in params['plant']
 

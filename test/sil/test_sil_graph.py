@@ -65,23 +65,34 @@ def _messages(bag):
 
 @pytest.fixture(scope='module')
 def graph_runs(tmp_path_factory):
-    """The three thesis scenarios at 20 kt through the graph with the nonlinear plant."""
+    """The three thesis scenarios at 20 kt through the graph with the nonlinear plant (default
+    gains and orders), and the step once more in the thesis's own setting (its gains, its orders)."""
     bags = tmp_path_factory.mktemp('sil_bags')
     res = {}
     for name in ('step', 'turn', 'dive'):
         r = runner.run(name, speed_kt=20.0, plant='nonlinear', bag_dir=bags, run_name=f'{name}_20kt')
         res[name] = (r, run_metrics(read_bag(r.bag)))
+    r = runner.run('step', speed_kt=20.0, plant='nonlinear', bag_dir=bags, run_name='step_20kt_thesis',
+                   schedule='thesis', order_mode='thesis')
+    res['step_thesis'] = (r, run_metrics(read_bag(r.bag)))
     return res
 
 
 @pytest.mark.timeout(1800)
 def test_step_20kt_nonlinear_meets_the_thesis(graph_runs):
-    r, m = graph_runs['step']
-    assert r.returncodes == {'plant': 0, 'controller': 0, 'actuator': 0, 'recorder': 0}, r.returncodes
-    assert m['heading_settle_s'] is not None and m['heading_settle_s'] <= 200.0, m['heading_settle_s']
-    assert m['depth_settle_s'] is not None and m['depth_settle_s'] <= 200.0, m['depth_settle_s']
-    assert abs(m['heading_error_pct_end']) < 3.0, m['heading_error_pct_end']
-    assert abs(m['depth_error_pct_end']) < 3.0, m['depth_error_pct_end']
+    # Default gains (integral action) and shaped orders: Table 3.2 and 3 % with a few degrees of
+    # surface; the thesis's setting (its 5/10/20 kt gains, steps, clipped errors) still gives
+    # its deflections (section 4.7.4: 4.5 deg rudder, 16.2 deg sternplane).
+    for key in ('step', 'step_thesis'):
+        r, m = graph_runs[key]
+        assert r.returncodes == {'plant': 0, 'controller': 0, 'actuator': 0, 'recorder': 0}, r.returncodes
+        assert m['heading_settle_s'] is not None and m['heading_settle_s'] <= 200.0, (key, m['heading_settle_s'])
+        assert m['depth_settle_s'] is not None and m['depth_settle_s'] <= 200.0, (key, m['depth_settle_s'])
+        assert abs(m['heading_error_pct_end']) < 3.0, (key, m['heading_error_pct_end'])
+        assert abs(m['depth_error_pct_end']) < 3.0, (key, m['depth_error_pct_end'])
+    _, m = graph_runs['step']
+    assert m['max_rudder_deg'] < 5.0 and m['max_sternplane_deg'] < 5.0, m
+    _, m = graph_runs['step_thesis']
     assert 0.75 * 4.5 <= m['max_rudder_deg'] <= 1.25 * 4.5, m['max_rudder_deg']
     assert 0.75 * 16.2 <= m['max_sternplane_deg'] <= 1.25 * 16.2, m['max_sternplane_deg']
 
@@ -113,7 +124,7 @@ def test_bag_has_every_topic_with_its_schema(graph_runs):
     # Stamps are the lockstep times k * Ts, in SI units, frames of REP-103/REP-156.
     first, last = msgs['/sub/measurement'][0][2], msgs['/sub/measurement'][-1][2]
     assert (first.header.stamp.sec, first.header.stamp.nanosec) == (0, 0)
-    assert (last.header.stamp.sec, last.header.stamp.nanosec) == (300, 0)
+    assert (last.header.stamp.sec, last.header.stamp.nanosec) == (500, 0)      # step.yaml: 500 s
     assert first.header.frame_id == 'map_ned'
     assert first.depth == pytest.approx(100.0 * 0.3048)
     assert last.depth == pytest.approx(130.0 * 0.3048, abs=0.03 * 30 * 0.3048)
@@ -162,4 +173,6 @@ def test_two_lockstep_runs_record_identical_data_and_match_the_batch_runner(tmp_
     np.testing.assert_allclose(g.surfaces, ref.surfaces, atol=1e-9)
     # The later ramp order (published before the run, stamped 20 s) turned the boat back to port.
     i20 = int(round(20.0 / 0.1))
-    assert np.degrees(g.heading[i20]) > 5.0 and np.degrees(g.heading[-1]) < 0.0
+    h = np.degrees(g.heading)
+    assert h[i20] > 1.0 and h[-1] < h.max() - 1.0 and np.degrees(g.heading_reference[-1]) < 0.0, \
+        (h[i20], h.max(), h[-1], np.degrees(g.heading_reference[-1]))

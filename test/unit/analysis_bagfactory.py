@@ -85,7 +85,7 @@ def _defl(v):
 def write_bag(path, t, heading, depth, speed, surfaces, orders, *, commands=None,
               references=None, meta=None, topics=None, measurement_noise=None,
               chunk_size=4096, compression=CompressionType.NONE, extra_topic=False,
-              clock_start_s=0.0):
+              clock_start_s=0.0, pitch=None):
     """Write a run to ``path``.
 
     Parameters
@@ -101,6 +101,7 @@ def write_bag(path, t, heading, depth, speed, surfaces, orders, *, commands=None
     extra_topic : also write an unrelated /chatter topic (std_msgs/Header) to be ignored
     clock_start_s : messages stamped before this are logged at time 0 (a recorder on sim
         time before its first /clock message)
+    pitch : (n,) rad, optional, the VehicleState ``pitch`` (default 0)
     """
     from sub_sim.units import wrap_angle
     all_topics = {"/sub/state", "/sub/measurement", "/sub/surfaces/actual",
@@ -146,7 +147,8 @@ def write_bag(path, t, heading, depth, speed, surfaces, orders, *, commands=None
             d["header"] = h
             if "/sub/state" in topics:
                 msg = {"header": h, "u": float(speed[i]), "v": 0.0, "w": 0.0, "p": 0.0,
-                       "q": 0.0, "r": 0.0, "roll": 0.0, "pitch": 0.0,
+                       "q": 0.0, "r": 0.0, "roll": 0.0,
+                       "pitch": 0.0 if pitch is None else float(pitch[i]),
                        "heading": float(wrap_angle(heading[i])), "depth": float(depth[i]),
                        "north": 0.0, "east": 0.0, "heading_unwrapped": float(heading[i]),
                        "surfaces": d}

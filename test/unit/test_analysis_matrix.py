@@ -7,9 +7,10 @@ from sub_autopilot.sil import matrix
 
 
 def test_cell_durations_follow_the_thesis_run_lengths_and_table_3_2():
-    # 7 kt: the thesis ran 600 s (5.5.1); 15 kt: 400 s (5.5.1); 5 kt: 1.5 x 400 s -> 600 s.
-    got = {sp: matrix.cell_duration_s("step", sp, 300.0) for sp in (5, 7, 15, 20, 30)}
-    assert got == {5: 600.0, 7: 600.0, 15: 400.0, 20: 300.0, 30: 300.0}, got
+    # 7 kt: the thesis ran 600 s (5.5.1); 15 kt: 400 s (5.5.1); 5 kt: 1.5 x 400 s -> 600 s;
+    # 8 kt: 1.5 x 340 s -> 600 s (the shipped 300 s failed the 3 % heading error there).
+    got = {sp: matrix.cell_duration_s("step", sp, 300.0) for sp in (5, 7, 8, 15, 20, 30)}
+    assert got == {5: 600.0, 7: 600.0, 8: 600.0, 15: 400.0, 20: 300.0, 30: 300.0}, got
 
 
 def test_perturbed_vehicle_scales_the_20_linear_coefficients_within_20_percent():
@@ -24,8 +25,8 @@ def test_perturbed_vehicle_scales_the_20_linear_coefficients_within_20_percent()
 
 
 def test_a_cell_too_short_to_settle_fails_the_settle_criterion(tmp_path):
-    # 20 kt step for 60 s: the heading needs about 71 s to settle (thesis 4.7.4: 71 s).
-    c = matrix.run_cell("step", 20.0, backend="batch", duration_s=60.0, out_dir=tmp_path)
+    # 20 kt step for 30 s: the shaped 10 deg reference alone takes 45 s (0.02 deg/s^2).
+    c = matrix.run_cell("step", 20.0, backend="batch", duration_s=30.0, out_dir=tmp_path)
     assert c.verdict == "FAIL", (c.verdict, c.error)
     assert any(f.startswith("heading_settle=") for f in c.failures), c.failures
     assert (tmp_path / "cells" / "step_20kt.md").exists()
@@ -33,7 +34,7 @@ def test_a_cell_too_short_to_settle_fails_the_settle_criterion(tmp_path):
 
 def test_matrix_outputs_flag_the_backend(tmp_path):
     res, paths = matrix.run_matrix(speeds=[20.0], scenarios=["dive"], speed_ramp=False,
-                                   backend="batch", out_dir=tmp_path, progress=False)
+                                   backend="batch", out_dir=tmp_path, progress=False, extra_cases=())
     assert [c.verdict for c in res.cells] == ["PASS"], [(c.verdict, c.failures, c.error) for c in res.cells]
     summary = paths["summary"].read_text()
     assert "backend: **batch" in summary

@@ -26,7 +26,7 @@ def lockstep(tmp_path_factory):
     orders = [dict(t=o.t, kind=o.kind, value=o.value, ramp=o.ramp, rate=o.rate) for o in r.orders]
     meta = {"scenario": "replay_test", "speed_kt": 20,
             "parameters": {"controller": {"period_s": 0.1, "estimator_input": "actual",
-                                          "schedule_files": [str(sched_path)],
+                                          "schedule": str(sched_path), "order_mode": "shaped",
                                           "error_limit_speed_kt": 15.0}}}
     d = tmp_path_factory.mktemp("replay")
     refs = np.column_stack([r.heading_reference, r.depth_reference])
@@ -47,8 +47,29 @@ def test_replay_of_a_lockstep_bag_reproduces_the_commands(lockstep):
     assert res.t.size == 401
     assert res.max_diff_deg < 1e-9, f"largest difference {res.max_diff_deg} deg at {res.t_max_diff_s} s"
     assert res.parameters["period_s"] == 0.1 and res.parameters["estimator_input"] == "actual"
-    assert res.parameters["schedule_files"][0].endswith("default_schedule.yaml")
-    assert res.parameters["error_limits"]["high_deg_ft"] == pytest.approx((10.0, 10.0))
+    assert res.parameters["schedule"].endswith("default_schedule.yaml")
+    assert res.parameters["order_mode"] == "shaped"
+    assert "error_limits" not in res.parameters        # the thesis's clip applies in the thesis mode
+
+
+def test_replay_of_a_first_release_bag_uses_its_gains_and_the_thesis_order_mode(tmp_path):
+    # Bags of the first release recorded schedule_files ([""]: its plant designs, now
+    # config/designs/plant_noint) and flew the thesis order handling with the error limits.
+    from sub_autopilot.schedule import load_schedule
+    from sub_autopilot.sil.batch import run
+    from sub_autopilot.sil.scenarios import scenario_from_dict
+    sc = scenario_from_dict({"duration_s": 30, "speed_kt": 20, "initial": {"heading_deg": 0.0, "depth_ft": 100.0},
+                             "orders": [{"t_s": 0, "heading_deg": 10.0}, {"t_s": 0, "depth_ft": 130.0}]},
+                            name="legacy")
+    r = run(sc, schedule=load_schedule("plant-noint"), order_mode="thesis")
+    orders = [dict(t=o.t, kind=o.kind, value=o.value, ramp=o.ramp, rate=o.rate) for o in r.orders]
+    meta = {"parameters": {"controller": {"period_s": 0.1, "schedule_files": [""], "error_limit_speed_kt": 15.0}}}
+    refs = np.column_stack([r.heading_reference, r.depth_reference])
+    bag = write_bag(tmp_path / "legacy.mcap", r.t, r.heading, r.depth, r.speed, r.surfaces, orders,
+                    commands=r.commands, references=refs, meta=meta)
+    res = replay_run(read_bag(bag))
+    assert res.parameters["schedule"] == "plant-noint" and res.parameters["order_mode"] == "thesis"
+    assert res.max_diff_deg < 1e-9, res.max_diff_deg
 
 
 def test_replay_with_other_gains_shows_the_difference(lockstep):
@@ -56,7 +77,7 @@ def test_replay_with_other_gains_shows_the_difference(lockstep):
     from sub_autopilot.schedule import GainSchedule
     r, _, _, _ = lockstep
     only20 = GainSchedule([load_record(REPO / "config" / "designs" / "thesis_20kt.yaml")])
-    r.meta["parameters"] = {"schedule_files": [str(REPO / "config" / "designs" / "default_schedule.yaml")]}
+    r.meta["parameters"] = {"schedule": str(REPO / "config" / "designs" / "default_schedule.yaml")}
     res = replay_run(r, schedule=only20)
     assert res.max_diff_deg > 1.0, f"thesis 20 kt gains alone vs the default schedule: {res.max_diff_deg} deg"
 
@@ -87,4 +108,4 @@ def test_replay_cli_with_other_gains_reports_the_difference(lockstep, capsys):
     out = capsys.readouterr().out
     import json
     d = json.loads(out[out.index("{"):])
-    assert d["max_diff_deg"] > 1.0 and d["parameters"]["schedule_files"] == "given", d
+    assert d["max_diff_deg"] > 1.0 and d["parameters"]["schedule"] == "given", d

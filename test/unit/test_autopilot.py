@@ -20,7 +20,8 @@ REPO = Path(__file__).resolve().parents[2]
 
 @pytest.fixture(scope="module")
 def schedule():
-    # The thesis's three designs (config/designs/default_schedule.yaml), found from this file.
+    # The default schedule (config/designs/default_schedule.yaml: the plant designs with
+    # integral action), found from this file.
     return GainSchedule.from_records(REPO / "config" / "designs" / "default_schedule.yaml")
 
 
@@ -42,9 +43,9 @@ def make(schedule, **kw):
 class SpyMBC(DiscreteMBC):
     """The real compensator, recording what it is fed."""
 
-    def update(self, ep, ez, delta, speed):
+    def update(self, ep, ez, delta, speed, **kw):
         self.calls.append((ep, ez, tuple(np.asarray(delta, float)), speed))
-        return super().update(ep, ez, delta, speed)
+        return super().update(ep, ez, delta, speed, **kw)
 
 
 def spy(schedule):
@@ -73,9 +74,10 @@ def test_waiting_until_the_first_measurement_commands_trim(schedule):
 @pytest.mark.parametrize("speed, limits", [(20.0, (10 * DEG, 10.0)), (15.0, (10 * DEG, 10.0)),
                                            (14.9, (5 * DEG, 4.0)), (5.0, (5 * DEG, 4.0))])
 def test_thesis_error_limits_by_speed_clip_what_the_compensator_sees(schedule, speed, limits):
-    # Sections 4.7.3 and 5.5: 10 deg / 10 ft at and above 15 kt, 5 deg / 4 ft below.
+    # Sections 4.7.3 and 5.5: 10 deg / 10 ft at and above 15 kt, 5 deg / 4 ft below (the thesis
+    # order mode; steps reach the compensator whole).
     mbc = spy(schedule)
-    ap = make(schedule, mbc=mbc)
+    ap = make(schedule, mbc=mbc, order_mode="thesis")
     ap.submit(HeadingOrder(40 * DEG))
     ap.submit(DepthOrder(160.0))
     _, st = drive(ap, 2, speed=speed)[-1]
@@ -87,7 +89,7 @@ def test_thesis_error_limits_by_speed_clip_what_the_compensator_sees(schedule, s
 
 def test_heading_error_is_wrapped_350_to_10_is_plus_20(schedule):
     mbc = spy(schedule)
-    ap = make(schedule, mbc=mbc, error_limits=(math.pi, 100.0))
+    ap = make(schedule, mbc=mbc, error_limits=(math.pi, 100.0), order_mode="thesis")
     ap.submit(HeadingOrder(10 * DEG))
     _, st = drive(ap, 1, psi=350 * DEG - 2 * math.pi)[-1]
     assert st.heading_error_rad == pytest.approx(20 * DEG, abs=1e-12), st.heading_error_rad / DEG
@@ -165,7 +167,7 @@ def test_speed_outside_the_schedule_is_clamped_never_extrapolated(schedule, whic
 
 
 def test_rejected_order_is_reported_and_the_previous_one_stays(schedule):
-    ap = make(schedule)
+    ap = make(schedule, order_mode="thesis")
     ap.submit(DepthOrder(130.0))
     drive(ap, 2)
     res = ap.submit(DepthOrder(math.nan))
@@ -173,6 +175,34 @@ def test_rejected_order_is_reported_and_the_previous_one_stays(schedule):
     _, st = drive(ap, 1, t0=0.2)[-1]
     assert st.rejected_orders == 1 and "nan" in st.last_order_rejection
     assert st.depth_reference_ft == 130.0
+
+
+def test_shaped_orders_reach_the_compensator_as_small_errors(schedule):
+    # The default order mode: a 90 deg / 300 ft step becomes a rate- and acceleration-limited
+    # reference that starts at the measurement, so the first errors are tiny.
+    mbc = spy(schedule)
+    ap = make(schedule, mbc=mbc)
+    ap.submit(HeadingOrder(90 * DEG))
+    ap.submit(DepthOrder(400.0))
+    res = drive(ap, 30)
+    st = res[-1][1]
+    assert abs(st.heading_error_rad) < 0.5 * DEG and abs(st.depth_error_ft) < 1.0
+    assert not st.heading_error_limited and not st.depth_error_limited
+    assert st.heading_rate_reference_rad_s > 0.0 and st.depth_rate_reference_ft_s > 0.0
+    # Integrators rest while their own reference moves (anti-windup under shaping).
+    assert st.integrators == (0.0, 0.0)
+    # The turn feedforward turns to starboard (negative rudder lag input for a positive turn).
+    assert st.feedforward_rad[1] < 0.0
+
+
+def test_shaped_heading_error_is_wrapped_across_north(schedule):
+    # 350 -> 10 deg in the shaped mode: the reference turns +20 deg through north.
+    ap = make(schedule)
+    ap.submit(HeadingOrder(10 * DEG))
+    res = drive(ap, 600, psi=350 * DEG - 2 * math.pi)
+    refs = np.array([s.heading_reference_unwrapped_rad for _, s in res])
+    assert np.all(np.diff(refs) >= -1e-12) and refs[-1] > 0.0
+    assert abs(res[-1][1].heading_error_rad - (refs[-1] - (350 * DEG - 2 * math.pi))) < 1e-9
 
 
 def test_nonfinite_actual_deflections_use_the_actuator_model_and_are_reported(schedule):
@@ -185,7 +215,7 @@ def test_nonfinite_actual_deflections_use_the_actuator_model_and_are_reported(sc
 
 
 def test_a_surface_that_does_not_follow_its_command_is_reported_as_jammed(schedule):
-    ap = make(schedule)
+    ap = make(schedule, order_mode="thesis")
     ap.submit(DepthOrder(160.0))
     res = drive(ap, 40, delta=(10 * DEG, 0.0, 0.0))     # the sternplane never moves from 10 deg
     faults = [s.faults for _, s in res]
@@ -238,6 +268,13 @@ def test_restarted_autopilot_reinitializes_from_measurements_without_a_command_j
     assert st.heading_reference_rad == pytest.approx(11 * DEG) and st.depth_reference_ft == 101.0
     assert cmd == pytest.approx(delta, abs=1e-9), cmd / DEG
     _, st = ap.step(50.0, Measurement(50.0, 12 * DEG, 101.0, 19.5), delta)
+    # Shaped: the reference restarts at rest from the measured heading and speeds up to the ramp rate.
+    assert 11 * DEG < st.heading_reference_rad < 14 * DEG, st.heading_reference_rad / DEG
+    th = make(schedule, order_mode="thesis")
+    th.submit(order, t_now=40.0)
+    cmd, _ = th.step(40.0, Measurement(40.0, 11 * DEG, 101.0, 19.5), delta)
+    assert cmd == pytest.approx(delta, abs=1e-9), cmd / DEG
+    _, st = th.step(50.0, Measurement(50.0, 12 * DEG, 101.0, 19.5), delta)
     assert st.heading_reference_rad == pytest.approx(14 * DEG), "the ramp restarts from the measured heading"
 
 

@@ -111,19 +111,20 @@ def test_property_discrete_compensator_is_clamped_too(s):
 
 
 @settings(max_examples=150, deadline=None)
-@given(st.floats(-20.0, 20.0), st.floats(-20.0, 20.0), st.floats(0.0, 900.0), st.floats(0.0, 900.0),
+@given(st.floats(-2 * math.pi, 2 * math.pi), st.floats(-20.0, 20.0), st.floats(0.0, 900.0), st.floats(0.0, 900.0),
        st.floats(0.0, 40.0))
 def test_property_errors_fed_to_the_compensator_never_exceed_the_limits(h_ord, h_meas, z_ord, z_meas, speed):
+    # The thesis order mode: steps reach the compensator, clipped to the thesis's limits.
     calls = []
 
     class Spy(DiscreteMBC):
-        def update(self, ep, ez, d, s):
+        def update(self, ep, ez, d, s, **kw):
             calls.append((ep, ez))
-            return super().update(ep, ez, d, s)
+            return super().update(ep, ez, d, s, **kw)
 
     m = copy.deepcopy(mbc())
     m.__class__ = Spy
-    ap = Autopilot(schedule(), mbc=m)
+    ap = Autopilot(schedule(), mbc=m, order_mode="thesis")
     ap.submit(HeadingOrder(h_ord))
     ap.submit(DepthOrder(z_ord))
     cmd, st_ = ap.step(0.0, Measurement(0.0, h_meas, z_meas, speed), np.zeros(3))

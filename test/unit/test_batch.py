@@ -98,7 +98,7 @@ def test_20kt_linear_step_reproduces_section_4_7_4(thesis_schedule):
     # first second is rate-limited, so the compensator holds its command longer and the peak
     # is higher (18.2 deg; 17.5 deg with the rate limit off, when the surface reaches 16.8 deg/s).
     # Thesis designs on the thesis model.  Tolerances 15 %.
-    r = batch.run("step", plant="linear", schedule=thesis_schedule)
+    r = batch.run("step", plant="linear", schedule=thesis_schedule, order_mode="thesis")
     hs, zs = settle(r.t, deg(r), 10.0, 10.0), settle(r.t, ft(r), 130.0, 30.0)
     stern, rud = np.degrees(np.abs(r.surfaces[:, 0])), np.degrees(np.abs(r.surfaces[:, 2]))
     seen = dict(heading_settle=hs, depth_settle=zs, stern=stern.max(), t_stern=r.t[stern.argmax()],
@@ -115,23 +115,42 @@ def test_rate_limit_off_gives_the_unlimited_linear_peak(thesis_schedule):
     # Without the rate limit the peak is the thesis's 16.2 deg within 10 %, but the surface moves
     # faster than the 12-15 deg/s the thesis says were not exceeded (section 4.7.4).
     r = batch.run(dataclasses.replace(load_scenario("step"), duration_s=10.0), plant="linear",
-                  schedule=thesis_schedule, actuator_options={"rate_limit_rad_s": math.inf})
+                  schedule=thesis_schedule, actuator_options={"rate_limit_rad_s": math.inf}, order_mode="thesis")
     peak = np.degrees(np.abs(r.surfaces[:, 0])).max()
     rate = np.degrees(np.abs(np.diff(r.surfaces[:, 0])) / 0.1).max()
     assert peak == pytest.approx(16.2, rel=0.10), f"{peak:.2f} deg"
     assert rate > 15.0, f"largest sternplane rate {rate:.2f} deg/s"
 
 
-def test_20kt_nonlinear_step_meets_the_specification(schedule):
+@pytest.fixture(scope="module")
+def noint():
+    """The first release's plant designs (no integral action), flown in the thesis order mode."""
+    return GainSchedule.from_records(REPO / "config" / "designs" / "plant_noint" / "schedule.yaml")
+
+
+def test_20kt_nonlinear_step_meets_the_specification(noint):
     # Issue 4 / thesis Figure 4.13 (nonlinear, 20 kt): 71 s and 78 s to stay within 10 %;
     # Table 3.2: 200 s; both errors under 3 % at 300 s; deflections within 25 % of 4.5 / 16.2 deg.
-    r = batch.run("step", plant="nonlinear", schedule=schedule)
+    # The thesis order mode (steps, clipped errors) with gains of the thesis's kind.
+    r = batch.run("step", plant="nonlinear", schedule=noint, order_mode="thesis")
     hs, zs = settle(r.t, deg(r), 10.0, 10.0), settle(r.t, ft(r), 130.0, 30.0)
     e_h, e_z = abs(deg(r)[-1] - 10.0) / 10.0 * 100, abs(ft(r)[-1] - 130.0) / 30.0 * 100
     stern, rud = np.degrees(np.abs(r.surfaces[:, 0])).max(), np.degrees(np.abs(r.surfaces[:, 2])).max()
     seen = dict(hs=hs, zs=zs, e_h=e_h, e_z=e_z, stern=stern, rud=rud)
     assert hs < 200 and zs < 200 and e_h < 3 and e_z < 3, seen
     assert stern == pytest.approx(16.2, rel=0.25) and rud == pytest.approx(4.5, rel=0.25), seen
+
+
+def test_20kt_nonlinear_step_in_the_shaped_mode_meets_it_with_small_deflections(schedule):
+    # The default (plant gains with integral action, shaped orders): the same step settles within
+    # Table 3.2 with a few degrees of surface instead of the thesis's 16 deg sternplane kick.
+    r = batch.run("step", plant="nonlinear", schedule=schedule)
+    hs, zs = settle(r.t, deg(r), 10.0, 10.0), settle(r.t, ft(r), 130.0, 30.0)
+    e_h, e_z = abs(deg(r)[-1] - 10.0) / 10.0 * 100, abs(ft(r)[-1] - 130.0) / 30.0 * 100
+    stern, rud = np.degrees(np.abs(r.surfaces[:, 0])).max(), np.degrees(np.abs(r.surfaces[:, 2])).max()
+    seen = dict(hs=hs, zs=zs, e_h=e_h, e_z=e_z, stern=stern, rud=rud)
+    assert hs < 200 and zs < 200 and e_h < 3 and e_z < 3, seen
+    assert stern < 5.0 and rud < 5.0, seen
 
 
 def test_nonlinear_turn_and_dive_keep_the_other_axis(schedule):
@@ -153,12 +172,15 @@ def test_heading_order_across_north_turns_20_deg_to_starboard(thesis_schedule):
     assert np.all(np.diff(r.heading_reference) >= -1e-12), "reference ramps to starboard only"
 
 
-def test_large_order_no_windup_with_actual_deflections_versus_naive(schedule):
-    # Issue 6: 90 deg / 300 ft simultaneous steps with the rate and travel limits.  The
-    # estimator fed the actual deflections completes without overshoot or reversal; the naive
-    # variant (estimator lag states driven by the commands) winds up.
-    good = batch.run("large_order", plant="nonlinear", schedule=schedule, estimator_input="actual")
-    naive = batch.run("large_order", plant="nonlinear", schedule=schedule, estimator_input="commanded")
+def test_large_order_no_windup_with_actual_deflections_versus_naive(noint):
+    # Issue 6: 90 deg / 300 ft simultaneous steps with the rate and travel limits, in the thesis
+    # order mode (clipped errors drive the surfaces to their limits).  The estimator fed the
+    # actual deflections completes without overshoot or reversal; the naive variant (estimator
+    # lag states driven by the commands) winds up.
+    good = batch.run("large_order", plant="nonlinear", schedule=noint, estimator_input="actual",
+                     order_mode="thesis")
+    naive = batch.run("large_order", plant="nonlinear", schedule=noint, estimator_input="commanded",
+                      order_mode="thesis")
     figs = {}
     for name, r in (("actual", good), ("naive", naive)):
         h, z = deg(r), ft(r)
@@ -196,7 +218,7 @@ def test_neutral_safe_state_beats_hold_last_during_a_dive(schedule):
 
 
 def test_nan_orders_are_rejected_and_the_references_stay(thesis_schedule):
-    r = batch.run("nan_order", plant="linear", schedule=thesis_schedule)
+    r = batch.run("nan_order", plant="linear", schedule=thesis_schedule, order_mode="thesis")
     assert np.allclose(r.heading_reference[r.t >= 1.0], 10 * DEG) and np.allclose(r.depth_reference / FT, 130.0)
     assert len(r.orders) == 2, [o.kind for o in r.orders]
     reasons = [why for _, why in r.meta["order_rejections"]]
@@ -267,8 +289,8 @@ def test_every_shipped_scenario_runs_in_batch_or_says_why_not(schedule, thesis_s
         with pytest.raises(ScenarioError, match="ROS runner"):
             batch.run(sc, schedule=schedule)
         return
-    plant = "nonlinear" if sc.speed_profile else "linear"
-    r = batch.run(sc, plant=plant, schedule=schedule if sc.speed_profile else thesis_schedule)
+    linear = not sc.speed_profile and sc.speed_kt in (5.0, 10.0, 20.0)
+    r = batch.run(sc, plant="linear" if linear else "nonlinear", schedule=thesis_schedule if linear else schedule)
     travel = np.radians([40.0, 20.0, 40.0])
     assert np.all(np.isfinite(r.heading)) and np.all(np.isfinite(r.depth)) and np.all(np.isfinite(r.surfaces))
     assert np.all(np.abs(r.surfaces) <= travel + 1e-12), np.degrees(np.abs(r.surfaces).max(axis=0))

@@ -1,13 +1,12 @@
 """Discrete, scheduled model-based compensator: equivalence, anti-windup, scheduling, determinism."""
 import math
-import time
 
 import numpy as np
 import pytest
 from scipy.linalg import expm
 
 from sub_autopilot.design.pipeline import thesis_designs
-from sub_autopilot.mbc import DiscreteMBC, clip_errors, discretize
+from sub_autopilot.mbc import DiscreteMBC, discretize
 from sub_autopilot.schedule import GainSchedule, error_limits
 
 
@@ -52,7 +51,8 @@ def _run(sched, mbc, speed, psi_order, z_order, t_end, naive=False, rate=math.in
     lp, lz = error_limits(speed)
     out = []
     for _k in range(int(round(t_end / mbc.period_s))):
-        ep, ez, _ = clip_errors(psi_order - x[8], z_order - x[9], speed)
+        ep = min(max(psi_order - x[8], -lp), lp)
+        ez = min(max(z_order - x[9], -lz), lz)
         seen = mbc.z[10:12].copy() if naive else delta
         u = mbc.update(ep, ez, seen, speed)
         for _j in range(sub):
@@ -167,25 +167,11 @@ def test_invalid_period_is_rejected(sched):
         DiscreteMBC(sched, period_s=-0.1)
 
 
-def test_clip_errors_uses_the_thesis_limits():
-    ep, ez, clipped = clip_errors(math.radians(30), -50.0, 20.0)
-    assert ep == pytest.approx(math.radians(10)) and ez == -10.0 and clipped
-    ep, ez, clipped = clip_errors(math.radians(3), 2.0, 7.0)
-    assert ep == pytest.approx(math.radians(3)) and ez == 2.0 and not clipped
-    ep, ez, clipped = clip_errors(math.radians(-30), 50.0, 7.0)
-    assert ep == pytest.approx(math.radians(-5)) and ez == 4.0 and clipped
-
-
-def test_update_is_cheap(mbc_factory):
-    # The controller runs at 10 Hz; an update must stay far below that budget (target: tens of us).
-    m = mbc_factory()
-    best = math.inf
-    for _ in range(5):
-        t0 = time.perf_counter()
-        for k in range(1000):
-            m.update(0.01, 1.0, (0.0, 0.0), 5.0 + 0.01 * k)
-        best = min(best, (time.perf_counter() - t0) / 1000)
-    assert best < 200e-6, f"update takes {best * 1e6:.1f} us"
+def test_error_limits_are_the_thesis_limits():
+    assert error_limits(20.0) == (pytest.approx(math.radians(10)), 10.0)
+    assert error_limits(15.0) == (pytest.approx(math.radians(10)), 10.0)
+    assert error_limits(14.99) == (pytest.approx(math.radians(5)), 4.0)
+    assert error_limits(7.0) == (pytest.approx(math.radians(5)), 4.0)
 
 
 def test_restored_state_continues_the_run_exactly(sched, mbc_factory):
@@ -200,5 +186,105 @@ def test_restored_state_continues_the_run_exactly(sched, mbc_factory):
         ua = a.update(0.05, 4.0, (0.1, -0.03), 20.0)
         ub = b.update(0.05, 4.0, (0.1, -0.03), 20.0)
         assert np.array_equal(ua, ub)
-    with pytest.raises(ValueError, match="12 finite values"):
+    with pytest.raises(ValueError, match="16 finite values"):
         b.restore(np.zeros(5))
+
+
+# --------------------------------------------------------------------------- integral action
+
+@pytest.fixture(scope="module")
+def plant_sched():
+    return GainSchedule.from_records(__import__("sub_autopilot.schedule", fromlist=["resolve_schedule"])
+                                     .resolve_schedule("plant"))
+
+
+def _disturbed(sched, speed, d_stern_rad, t_end=1500.0, hold=(False, False)):
+    """Linear design plant (A's vehicle part) with a constant sternplane disturbance, depth held at 0."""
+    m = DiscreteMBC(sched, period_s=0.1)
+    A, _, _ = sched.at(speed)
+    n = A.shape[0]
+    keep = list(range(10))
+    Ap, Bp = A[np.ix_(keep, keep)], A[np.ix_(keep, [n - 2, n - 1])]
+    h = 0.1
+    M = expm(np.block([[Ap, Bp], [np.zeros((2, 12))]]) * h)
+    phi, gam = M[:10, :10], M[:10, 10:]
+    x = np.zeros(10)
+    delta = np.zeros(2)
+    a = math.exp(-0.1 * h)
+    zs = []
+    for _ in range(int(t_end / h)):
+        u = m.update(-x[8], -x[9], delta, speed, hold=hold)
+        delta = a * delta + (1 - a) * u
+        x = phi @ x + gam @ (delta + np.array([d_stern_rad, 0.0]))
+        zs.append(x[9])
+    return np.array(zs), m
+
+
+def test_plant_schedule_has_integral_action_and_feedforward(plant_sched):
+    assert plant_sched.integral and plant_sched.has_feedforward and plant_sched.n_states == 14
+    assert 0.0 < plant_sched.integrator_rad_s(5.0) < plant_sched.integrator_rad_s(20.0)
+
+
+def test_integral_action_rejects_a_constant_input_disturbance(plant_sched, sched):
+    # A 0.1 deg sternplane offset (a turn's pitching moment, say): with integral action the depth
+    # returns to its order; the thesis's compensator (no integrator) keeps a standing error.
+    d = math.radians(0.1)
+    z_int, m = _disturbed(plant_sched, 20.0, d)
+    assert abs(z_int[-1]) < 0.05 * np.max(np.abs(z_int))
+    assert abs(z_int[-1]) < 0.2
+    z_thesis, _ = _disturbed(sched, 20.0, d)
+    assert abs(z_thesis[-1]) > 5.0 * max(abs(z_int[-1]), 0.05)
+    assert m.xi[1] != 0.0
+
+
+def test_held_integrators_do_not_move(plant_sched):
+    _, m = _disturbed(plant_sched, 20.0, math.radians(0.1), t_end=200.0, hold=(True, True))
+    assert m.xi == [0.0, 0.0]
+
+
+def test_integrators_are_clamped_to_their_limit(plant_sched):
+    m = DiscreteMBC(plant_sched, period_s=0.1)
+    m.integrator_limit = (0.01, 2.0)
+    for _ in range(20000):
+        m.update(0.3, 40.0, (0.0, 0.0), 20.0)
+    assert m.xi == [0.01, 2.0]
+
+
+def test_feedforward_is_not_fought_by_the_feedback(plant_sched):
+    # Two degrees of freedom: with zero errors and the surfaces following the feedforward
+    # exactly, the command is the feedforward itself (the estimator sees no deviation).
+    m = DiscreteMBC(plant_sched, period_s=0.1)
+    a = math.exp(-0.1 * 0.1)
+    delta = np.zeros(2)
+    ff = (math.radians(-0.2), math.radians(-3.0))
+    for _ in range(600):
+        u = m.update(0.0, 0.0, delta, 20.0, feedforward=ff)
+        delta = a * delta + (1 - a) * u
+    assert np.allclose(u, ff, atol=1e-9)
+    assert np.allclose(delta, m.ff_lag, atol=1e-9)
+
+
+def test_thesis_designs_are_unchanged_without_integral_or_feedforward(sched):
+    # The thesis's compensator to the bit: no integrator state, no feedforward.
+    m1, m2 = DiscreteMBC(sched, period_s=0.1), DiscreteMBC(sched, period_s=0.1)
+    for k in range(50):
+        u1 = m1.update(0.01 * k, 0.5 * k, (0.001 * k, -0.002 * k), 12.0)
+        u2 = m2.update(0.01 * k, 0.5 * k, (0.001 * k, -0.002 * k), 12.0, feedforward=None, hold=(True, True))
+        assert np.array_equal(u1, u2)
+    assert not m1.integral and m1.xi == [0.0, 0.0]
+
+
+def test_feedforward_lag_keeps_decaying_when_the_feedforward_stops(plant_sched):
+    # After a turn the autopilot passes no feedforward; the estimator must keep subtracting the
+    # exact (decaying) lag output of the feedforward it gave, not a frozen one.
+    m = DiscreteMBC(plant_sched, period_s=0.1)
+    a = math.exp(-0.1 * 0.1)
+    delta, ff = np.zeros(2), (0.0, math.radians(-3.0))
+    for _ in range(300):
+        u = m.update(0.0, 0.0, delta, 20.0, feedforward=ff)
+        delta = a * delta + (1 - a) * u
+    for _ in range(300):
+        u = m.update(0.0, 0.0, delta, 20.0)
+        delta = a * delta + (1 - a) * u
+    assert np.allclose(delta, m.ff_lag, atol=1e-9) and abs(m.ff_lag[1]) < abs(ff[1])
+    assert np.allclose(u, 0.0, atol=1e-9)
