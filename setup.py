@@ -89,10 +89,10 @@ setup(
             # Need rclpy.
             'sub-sil=sub_autopilot.sil.cli:main',
             'sub-order=sub_autopilot.order_cli:main',
-            'plant_node=sub_sim.plant_node:main',
-            'controller_node=sub_autopilot.controller_node:main',
-            'actuator_node=sub_autopilot.actuator_node:main',
-            'recorder_node=sub_autopilot.recorder_node:main',
+            'plant_node=sub_autopilot.nodes.plant:main',
+            'controller_node=sub_autopilot.nodes.controller:main',
+            'actuator_node=sub_autopilot.nodes.actuator:main',
+            'recorder_node=sub_autopilot.nodes.recorder:main',
         ],
     },
 )

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The test command: set up (idempotent, fast when done), then run the whole test suite.
+# The test command: set up (idempotent, fast when done), lint (ruff check, settings in
+# pyproject.toml), then run the whole test suite.
 #
 #   bash scripts/run-tests.sh [pytest args...]     e.g. -k recorder, test/unit
 #
@@ -12,6 +13,9 @@ cd "$ROOT"
 bash scripts/setup.sh
 # shellcheck source=scripts/env.sh
 source scripts/env.sh
+
+# Lint first: a finding fails the run before the (long) suite starts.
+ruff check --quiet . || { echo "run-tests: ruff check found problems (fix them, or see pyproject.toml [tool.ruff])" >&2; exit 1; }
 
 mkdir -p out
 results="$ROOT/out/test-results.xml"

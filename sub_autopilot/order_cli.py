@@ -28,6 +28,8 @@ import time
 
 from sub_sim.units import ft_to_m
 
+from .graph import DEPTH_ORDER, HEADING_ORDER, MAP_FRAME
+
 __all__ = ['main', 'build_orders']
 
 
@@ -48,13 +50,13 @@ def build_orders(heading_deg=None, rate_deg_s=None, depth_ft=None, rate_ft_s=Non
     if heading_deg is not None:
         m = HeadingOrder(heading=math.radians(heading_deg), ramp=rate_deg_s is not None,
                          rate=math.radians(rate_deg_s) if rate_deg_s is not None else 0.0)
-        m.header.frame_id = 'map_ned'
-        out.append(('/sub/orders/heading', m))
+        m.header.frame_id = MAP_FRAME
+        out.append((HEADING_ORDER.name, m))
     if depth_ft is not None:
         m = DepthOrder(depth=ft_to_m(depth_ft), ramp=rate_ft_s is not None,
                        rate=ft_to_m(rate_ft_s) if rate_ft_s is not None else 0.0)
-        m.header.frame_id = 'map_ned'
-        out.append(('/sub/orders/depth', m))
+        m.header.frame_id = MAP_FRAME
+        out.append((DEPTH_ORDER.name, m))
     return out
 
 
@@ -82,7 +84,8 @@ def main(argv=None) -> int:
     from rclpy.duration import Duration
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-    from .node_common import qos_order, set_stamp
+    from .graph import ORDER_WRITER
+    from .stamps import set_stamp
 
     rclpy.init()
     node = rclpy.create_node('sub_order')
@@ -93,7 +96,7 @@ def main(argv=None) -> int:
         pubs = []
         for topic, msg in orders:
             set_stamp(msg.header.stamp, int(round(args.at_s * 1e9)))
-            pubs.append((node.create_publisher(type(msg), topic, qos_order()), msg))
+            pubs.append((node.create_publisher(type(msg), topic, ORDER_WRITER.profile()), msg))
         deadline = time.monotonic() + args.timeout_s
         while not all(p.get_subscription_count() >= args.subscribers for p, _ in pubs):
             if time.monotonic() > deadline:

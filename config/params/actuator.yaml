@@ -1,4 +1,4 @@
-# actuator_node (sub_autopilot/actuator_node.py): lag, rate and travel limits of the surfaces.
+# actuator_node (sub_autopilot/nodes/actuator.py): lag, rate and travel limits of the surfaces.
 actuator:
   ros__parameters:
     time_mode: lockstep

@@ -1,4 +1,4 @@
-# controller_node (sub_autopilot/controller_node.py): the gain-scheduled discrete MBC autopilot.
+# controller_node (sub_autopilot/nodes/controller.py): the gain-scheduled discrete MBC autopilot.
 controller:
   ros__parameters:
     time_mode: lockstep

@@ -1,4 +1,4 @@
-# plant_node (sub_sim/plant_node.py): the simulated vehicle.  SI units, unit in every name.
+# plant_node (sub_autopilot/nodes/plant.py): the simulated vehicle.  SI units, unit in every name.
 plant:
   ros__parameters:
     # lockstep: simulated time driven by the handshake chain (/clock published; use_sim_time on

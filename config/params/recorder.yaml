@@ -1,4 +1,4 @@
-# recorder_node (sub_autopilot/recorder_node.py): every topic of a run into one MCAP bag.
+# recorder_node (sub_autopilot/nodes/recorder.py): every topic of a run into one MCAP bag.
 recorder:
   ros__parameters:
     # Output: bag_path if set, else <bag_dir>/<run_name>.mcap (run_name empty: run_<UTC time>).

@@ -29,6 +29,7 @@ import numpy as np
 
 from sub_sim.units import m_to_ft, mps_to_kt
 
+from ..errors import ReplayError
 from .metrics import SURFACES
 
 __all__ = ["ReplayError", "ReplayResult", "autopilot_from_parameters", "replay_run",
@@ -36,9 +37,6 @@ __all__ = ["ReplayError", "ReplayResult", "autopilot_from_parameters", "replay_r
 
 _EPS_S = 1e-9
 
-
-class ReplayError(ValueError):
-    """The run does not carry what a replay needs (the message says what is missing)."""
 
 
 @dataclass
@@ -120,7 +118,7 @@ def _controller_params(meta):
 def autopilot_from_parameters(meta, schedule=None, overrides=None):
     """Build the :class:`~sub_autopilot.autopilot.Autopilot` a run used.
 
-    The parameters are those of the controller node (``sub_autopilot/controller_node.py``,
+    The parameters are those of the controller node (``sub_autopilot/nodes/controller.py``,
     SI as in its ``ros__parameters``), searched in a ``controller`` / ``controller_node``
     section of ``meta['parameters']`` first, then anywhere in it, then in the top level of
     ``meta`` (batch runs): ``period_s``, ``schedule_files`` (list of design record or
@@ -225,7 +223,7 @@ def _recorded_faults(meta, period_s):
 
 def _core_time(t, period_s):
     """``k * period_s`` when ``t`` is the k-th period to the nanosecond (as the controller node
-    converts its stamps, ``node_common.stamp_time_s``), else ``t``."""
+    converts its stamps, ``sub_autopilot.stamps.stamp_time_s``), else ``t``."""
     ns = int(round(t * 1e9))
     pns = int(round(period_s * 1e9))
     k, rem = divmod(ns, pns)

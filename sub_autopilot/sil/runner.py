@@ -46,7 +46,10 @@ import yaml
 
 from sub_sim.units import FT, ft_to_m, kt_to_mps
 
-from .scenarios import Scenario, ScenarioError, load_scenario
+from .. import graph
+from ..errors import RunnerError, ScenarioError
+from ..stamps import period_ns_of, set_stamp
+from .scenarios import Scenario, load_scenario
 
 __all__ = ['RunResult', 'RunnerError', 'run', 'executable', 'params_dir', 'effective_parameters', 'GRAPH_FAULTS',
            'NODES']
@@ -59,13 +62,8 @@ NODES = {'recorder': 'recorder_node', 'actuator': 'actuator_node', 'controller':
 #: Fault kinds the graph runner injects (kind, node-or-"*").
 GRAPH_FAULTS = {('kill', 'controller'), ('kill', 'actuator'), ('kill', 'recorder'), ('order', '*'),
                 ('drop', '*'), ('freeze', '*'), ('stuck', '*'), ('nan', '*'), ('bias', '*'), ('jam', '*')}
-TOPICS_RECORDED = ('/sub/measurement', '/sub/state', '/sub/odom', '/sub/orders/heading', '/sub/orders/depth',
-                   '/sub/surfaces/command', '/sub/surfaces/actual', '/sub/controller/status', '/diagnostics',
-                   '/clock')
-
-
-class RunnerError(RuntimeError):
-    """The graph could not be started or did not complete (the message names the node and its log)."""
+#: The topics the recorder must be subscribed to before the run starts (/tf is optional).
+TOPICS_RECORDED = tuple(t for t in graph.TOPICS if t != graph.TF.name)
 
 
 @dataclass
@@ -279,7 +277,6 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
         raise ScenarioError(f'{sc.source or sc.name}: speed_profile needs the nonlinear plant (plant={plant!r})')
     say = log or (lambda s: None)
     mode = 'realtime' if realtime else 'lockstep'
-    from ..node_common import period_ns_of
     period_ns = period_ns_of(period_s)
     n_steps = int(round(sc.duration_s / period_s))
     if abs(n_steps * period_s - sc.duration_s) > 1e-9:
@@ -363,12 +360,9 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
     from rclpy.context import Context
     from rclpy.duration import Duration
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
     from diagnostic_msgs.msg import DiagnosticArray
     from sub_interfaces.msg import DepthOrder as DepthOrderMsg, HeadingOrder as HeadingOrderMsg
-
-    from ..node_common import qos_order, qos_status, set_stamp
 
     ctx = Context()
     saved = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')
@@ -399,11 +393,11 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
     # /clock arrives at hundreds of Hz: it lives on a second node that no executor serves and
     # is taken directly in pump(); an executor would rebuild its wait set for every message.
     clock_node = rclpy.create_node('sil_runner_clock', context=ctx)
-    clock_sub = clock_node.create_subscription(Clock, '/clock', on_clock,
-                                               QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-    node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, qos_status())
-    pub_h = node.create_publisher(HeadingOrderMsg, '/sub/orders/heading', qos_order())
-    pub_d = node.create_publisher(DepthOrderMsg, '/sub/orders/depth', qos_order())
+    clock_sub = clock_node.create_subscription(Clock, graph.CLOCK.name, on_clock,
+                                               graph.CLOCK.reader.profile())
+    node.create_subscription(DiagnosticArray, graph.DIAGNOSTICS.name, on_diag, graph.DIAGNOSTICS.reader.profile())
+    pub_h = node.create_publisher(HeadingOrderMsg, graph.HEADING_ORDER.name, graph.HEADING_ORDER.writer.profile())
+    pub_d = node.create_publisher(DepthOrderMsg, graph.DEPTH_ORDER.name, graph.DEPTH_ORDER.writer.profile())
 
     def pump():
         """Take every /clock message directly, then serve the rest (diagnostics) for up to 20 ms."""
@@ -446,7 +440,7 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
     t_run0 = t_run1 = None
     try:
         start('recorder')
-        own = ('/clock', '/diagnostics')       # the runner subscribes to these itself
+        own = (graph.CLOCK.name, graph.DIAGNOSTICS.name)       # the runner subscribes to these itself
         spin_until(lambda: all(node.count_subscribers(t) >= (2 if t in own else 1) for t in TOPICS_RECORDED),
                    startup_timeout_s,
                    'the recorder to subscribe to every topic', watch=('recorder',))
@@ -482,7 +476,7 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
         # (The plant's diagnostics count too: a short lockstep run can be over before the
         # runner's /clock reader has matched the plant's writer.)
         spin_until(lambda: state['clock_ns'] >= 0 or state.get('plant_step', -1) >= 0
-                   or (realtime and node.count_publishers('/sub/measurement') > 0),
+                   or (realtime and node.count_publishers(graph.MEASUREMENT.name) > 0),
                    startup_timeout_s, 'the plant to start the run', watch=live)
         t_run0 = time.monotonic()
         limit = timeout_s if timeout_s is not None else 120.0 + sc.duration_s * (1.5 if realtime else 1.0)
@@ -529,8 +523,8 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
         if procs['recorder'].alive():
             want = n_steps + 1 if not realtime else 1
             try:
-                spin_until(lambda: state['rec_counts'].get('/sub/measurement', 0) >= want
-                           and state['rec_counts'].get('/sub/surfaces/actual', 0) >= want, 30.0,
+                spin_until(lambda: state['rec_counts'].get(graph.MEASUREMENT.name, 0) >= want
+                           and state['rec_counts'].get(graph.ACTUAL.name, 0) >= want, 30.0,
                            'the recorder to write the last period', watch=('recorder',))
             except RunnerError as exc:
                 events.append(f'warning: {exc}')

@@ -58,6 +58,7 @@ import yaml
 
 from sub_sim.units import wrap_angle
 
+from ..errors import ScenarioError
 from ..orders import DepthOrder, HeadingOrder
 
 __all__ = ["ScenarioError", "Scenario", "Fault", "FAULT_KINDS", "BATCH_FAULTS", "load_scenario",
@@ -84,9 +85,6 @@ MEAS_FIELDS = ("heading", "depth", "speed", "all")
 SURF_FIELDS = ("sternplane", "fairwater", "rudder", "all")
 TRAVEL_DEG = {"sternplane": 40.0, "fairwater": 20.0, "rudder": 40.0}
 
-
-class ScenarioError(ValueError):
-    """A scenario file or dict is malformed; the message names the file and the key."""
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ context shutdown.
 from __future__ import annotations
 
 import threading
-from typing import List, Optional
+from typing import List
 
 import pytest
 

@@ -21,7 +21,7 @@ from sub_interfaces.msg import (ControllerStatus, DepthOrder, HeadingOrder, Meas
                                 SurfaceDeflections, VehicleState)
 from nav_msgs.msg import Odometry  # noqa: E402
 
-from sub_autopilot import node_common as nc  # noqa: E402
+from sub_autopilot import graph  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 PARAMS = REPO / 'config' / 'params'
@@ -69,15 +69,15 @@ def test_realtime_graph_flows_and_obeys_an_order(ros_process, ros_node, wait_for
     """Plant, actuator and controller on wall timers: measurements, commands, actual deflections,
     status and odometry flow; the controller follows a transient-local order sent before it started."""
     n = ros_node
-    heading = n.publisher('/sub/orders/heading', HeadingOrder, nc.qos_order())
-    depth = n.publisher('/sub/orders/depth', DepthOrder, nc.qos_order())
+    heading = n.publisher('/sub/orders/heading', HeadingOrder, graph.ORDER_WRITER.profile())
+    depth = n.publisher('/sub/orders/depth', DepthOrder, graph.ORDER_WRITER.profile())
     heading.publish(HeadingOrder(heading=math.radians(10.0)))
     depth.publish(DepthOrder(depth=100.0 * 0.3048))
-    meas = n.collect('/sub/measurement', Measurement, nc.qos_stream())
-    odom = n.collect('/sub/odom', Odometry, nc.qos_status())
-    cmd = n.collect('/sub/surfaces/command', SurfaceDeflections, nc.qos_stream())
-    act = n.collect('/sub/surfaces/actual', SurfaceDeflections, nc.qos_stream())
-    status = n.collect('/sub/controller/status', ControllerStatus, nc.qos_status())
+    meas = n.collect('/sub/measurement', Measurement, graph.STREAM_READER.profile())
+    odom = n.collect('/sub/odom', Odometry, graph.STATUS.profile())
+    cmd = n.collect('/sub/surfaces/command', SurfaceDeflections, graph.STREAM_READER.profile())
+    act = n.collect('/sub/surfaces/actual', SurfaceDeflections, graph.STREAM_READER.profile())
+    status = n.collect('/sub/controller/status', ControllerStatus, graph.STATUS.profile())
     plant = ros_process('plant_node', params_file=PARAMS / 'plant.yaml', params=dict(REALTIME, plant='linear'))
     actuator = ros_process('actuator_node', params_file=PARAMS / 'actuator.yaml', params=REALTIME)
     ctl = ros_process('controller_node', params_file=PARAMS / 'controller.yaml', params=REALTIME)
@@ -99,10 +99,10 @@ def test_realtime_graph_flows_and_obeys_an_order(ros_process, ros_node, wait_for
 
 def test_actuator_never_passes_a_non_finite_command_and_holds_its_limits(ros_process, ros_node, wait_for):
     n = ros_node
-    state = n.publisher('/sub/state', VehicleState, nc.qos_stream())
-    cmd = n.publisher('/sub/surfaces/command', SurfaceDeflections, nc.qos_stream())
-    act = n.collect('/sub/surfaces/actual', SurfaceDeflections, nc.qos_stream())
-    diags = n.collect('/diagnostics', DiagnosticArray, nc.qos_status())
+    state = n.publisher('/sub/state', VehicleState, graph.STREAM_READER.profile())
+    cmd = n.publisher('/sub/surfaces/command', SurfaceDeflections, graph.STREAM_READER.profile())
+    act = n.collect('/sub/surfaces/actual', SurfaceDeflections, graph.STREAM_READER.profile())
+    diags = n.collect('/diagnostics', DiagnosticArray, graph.STATUS.profile())
     proc = ros_process('actuator_node', params_file=PARAMS / 'actuator.yaml', params=REALTIME)
     n.wait_for_subscribers(state, proc=proc, timeout=60)
     n.wait_for_subscribers(cmd, proc=proc, timeout=60)
@@ -138,11 +138,11 @@ def test_actuator_never_passes_a_non_finite_command_and_holds_its_limits(ros_pro
 
 def test_controller_rejects_a_bad_order_and_keeps_the_previous_one(ros_process, ros_node, wait_for):
     n = ros_node
-    heading = n.publisher('/sub/orders/heading', HeadingOrder, nc.qos_order())
+    heading = n.publisher('/sub/orders/heading', HeadingOrder, graph.ORDER_WRITER.profile())
     heading.publish(HeadingOrder(heading=math.radians(20.0)))       # before the controller exists
-    meas = n.publisher('/sub/measurement', Measurement, nc.qos_stream())
-    act = n.publisher('/sub/surfaces/actual', SurfaceDeflections, nc.qos_stream())
-    status = n.collect('/sub/controller/status', ControllerStatus, nc.qos_status())
+    meas = n.publisher('/sub/measurement', Measurement, graph.STREAM_READER.profile())
+    act = n.publisher('/sub/surfaces/actual', SurfaceDeflections, graph.STREAM_READER.profile())
+    status = n.collect('/sub/controller/status', ControllerStatus, graph.STATUS.profile())
     proc = ros_process('controller_node', params_file=PARAMS / 'controller.yaml', params=REALTIME)
     n.wait_for_subscribers(meas, proc=proc, timeout=180)
     clock = n.node.get_clock()
@@ -176,8 +176,8 @@ def test_sub_order_sends_degrees_and_feet_as_si_transient_local_orders(ros_env, 
     import subprocess
     exe_dir = REPO / 'install' / 'sub_autopilot' / 'lib' / 'sub_autopilot'
     n = ros_node
-    got_h = n.collect('/sub/orders/heading', HeadingOrder, nc.qos_order_reader())
-    got_d = n.collect('/sub/orders/depth', DepthOrder, nc.qos_order_reader())
+    got_h = n.collect('/sub/orders/heading', HeadingOrder, graph.ORDER_READER.profile())
+    got_d = n.collect('/sub/orders/depth', DepthOrder, graph.ORDER_READER.profile())
     out = subprocess.run([str(exe_dir / 'sub-order'), '--heading-deg', '30', '--rate-deg-s', '0.3',
                           '--depth-ft', '150', '--timeout-s', '60'],
                          env=dict(ros_env), capture_output=True, text=True, timeout=120)
@@ -196,9 +196,9 @@ def test_sub_order_sends_degrees_and_feet_as_si_transient_local_orders(ros_env, 
 def test_controller_takes_a_single_design_record_or_a_schedule_file(files, ros_process, ros_node, wait_for):
     """``schedule_files`` with one design record (a schedule of one design) or one schedule file."""
     n = ros_node
-    meas = n.publisher('/sub/measurement', Measurement, nc.qos_stream())
-    act = n.publisher('/sub/surfaces/actual', SurfaceDeflections, nc.qos_stream())
-    status = n.collect('/sub/controller/status', ControllerStatus, nc.qos_status())
+    meas = n.publisher('/sub/measurement', Measurement, graph.STREAM_READER.profile())
+    act = n.publisher('/sub/surfaces/actual', SurfaceDeflections, graph.STREAM_READER.profile())
+    status = n.collect('/sub/controller/status', ControllerStatus, graph.STATUS.profile())
     proc = ros_process('controller_node', params_file=PARAMS / 'controller.yaml',
                        params=dict(REALTIME, schedule_files=files))
     n.wait_for_subscribers(meas, proc=proc, timeout=180)

@@ -23,6 +23,7 @@ pytest.importorskip('sub_interfaces', reason='sub_interfaces not built: run scri
 from mcap.reader import make_reader  # noqa: E402
 from mcap_ros2.decoder import DecoderFactory  # noqa: E402
 
+from sub_autopilot import graph  # noqa: E402
 from sub_autopilot.analysis.bag import read_bag  # noqa: E402
 from sub_autopilot.analysis.metrics import run_metrics  # noqa: E402
 from sub_autopilot.sil import batch, runner  # noqa: E402
@@ -30,18 +31,7 @@ from sub_autopilot.sil.scenarios import scenario_from_dict  # noqa: E402
 
 pytestmark = [pytest.mark.sil, pytest.mark.ros]
 
-EXPECTED_TYPES = {
-    '/sub/measurement': 'sub_interfaces/msg/Measurement',
-    '/sub/state': 'sub_interfaces/msg/VehicleState',
-    '/sub/odom': 'nav_msgs/msg/Odometry',
-    '/sub/orders/heading': 'sub_interfaces/msg/HeadingOrder',
-    '/sub/orders/depth': 'sub_interfaces/msg/DepthOrder',
-    '/sub/surfaces/command': 'sub_interfaces/msg/SurfaceDeflections',
-    '/sub/surfaces/actual': 'sub_interfaces/msg/SurfaceDeflections',
-    '/sub/controller/status': 'sub_interfaces/msg/ControllerStatus',
-    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
-    '/clock': 'rosgraph_msgs/msg/Clock',
-}
+EXPECTED_TYPES = {t: name for t, name in graph.topic_types().items() if t != graph.TF.name}
 
 # A short scenario for the determinism and batch-equivalence checks: steps at t = 0 and a
 # later ramp order (published ahead of its stamp by the runner), on the linear 20 kt plant.

@@ -1,12 +1,10 @@
-"""ROS glue shared by the SIL graph's nodes (plant, controller, actuator): QoS, stamps, spin loop.
+"""The shell every node of the graph shares: the spin loop, ``main()``, diagnostics.
 
 No control or plant logic lives here: the nodes are thin adapters around the cores
-(:mod:`sub_sim.plant`, :mod:`sub_autopilot.autopilot`, :mod:`sub_autopilot.actuator`),
-and this module holds what the three adapters have in common.
+(:mod:`sub_sim.plant`, :mod:`sub_autopilot.autopilot`, :mod:`sub_autopilot.actuator`).
+The topics and QoS are in :mod:`sub_autopilot.graph`, the stamps in
+:mod:`sub_autopilot.stamps`, the lockstep hand-shake in :mod:`sub_autopilot.nodes.lockstep`.
 
-* QoS profiles of docs/ARCHITECTURE.md (one place, so every endpoint matches).
-* Stamps as integer nanoseconds: lockstep times are ``k * period_ns`` exactly, and
-  :func:`stamp_time_s` turns a stamp back into the ``k * Ts`` float the batch runner uses.
 * :func:`spin_node`: the process's main loop.  In ``realtime`` mode a plain
   :class:`~rclpy.executors.SingleThreadedExecutor`.  In ``lockstep`` mode the
   subscriptions on the handshake chain are waited on and taken directly with an rcl wait set
@@ -15,7 +13,9 @@ and this module holds what the three adapters have in common.
   services, timers, the ``/clock`` time source, diagnostics) is serviced by the executor
   every ``service_period_s`` of wall time.  Both paths call the same callbacks, so a
   message is handled once whichever path takes it.
-* :class:`Diagnostics`: a ``/diagnostics`` publisher with one status per node.
+* :func:`run_main`: ``main()`` of a node executable.
+* :class:`Diagnostics`: a ``/diagnostics`` publisher with one status per node;
+  :class:`RateMeter`: wall-clock message rates for it.
 """
 from __future__ import annotations
 
@@ -29,96 +29,10 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ['TIME_MODES', 'WRITER_DEPTH', 'qos_stream', 'qos_stream_writer', 'qos_order', 'qos_order_reader', 'qos_status', 'qos_clock',
-           'stamp_ns', 'set_stamp', 'stamp_time_s', 'period_ns_of', 'spin_node', 'Diagnostics',
-           'RateMeter', 'Redelivery', 'check_time_mode']
+from .. import graph
 
-#: Time modes of the graph (parameter ``time_mode`` of every node).
-TIME_MODES = ('lockstep', 'realtime')
-
-
-def check_time_mode(value: str) -> str:
-    """The validated ``time_mode`` parameter (ValueError naming the allowed values)."""
-    if value not in TIME_MODES:
-        raise ValueError(f'time_mode must be one of {TIME_MODES}, got {value!r}')
-    return value
-
-
-# --------------------------------------------------------------------------- QoS
-def qos_stream(depth: int = 100) -> QoSProfile:
-    """Measurement, state, commands, actual deflections: reliable, volatile, keep_last 100."""
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-
-
-#: History of the graph's publishers of per-period topics.  The recorder may fall behind the
-#: lockstep chain (it writes every message of every topic): with the contract's keep_last 100 on
-#: the writer, a recorder 100 periods (0.2 s at 50x real time) behind lost samples (measured: 49
-#: measurements of a 300 s run on the loaded 2-core machine).  Readers keep depth 100.
-WRITER_DEPTH = 10000
-
-
-def qos_stream_writer() -> QoSProfile:
-    """Publishers of measurement, state, commands, actual deflections, status, odometry:
-    reliable, volatile, keep_last :data:`WRITER_DEPTH` (lossless recording, see above)."""
-    return qos_stream(WRITER_DEPTH)
-
-
-def qos_order() -> QoSProfile:
-    """Order publishers: reliable, transient_local, depth 1 (a late subscriber gets the current order)."""
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-def qos_order_reader() -> QoSProfile:
-    """Order subscriptions: reliable, transient_local, depth 10 (orders sent in quick succession are
-    all kept until taken; compatible with the depth-1 publishers)."""
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-def qos_status() -> QoSProfile:
-    """Controller status, odometry, diagnostics: reliable, volatile, keep_last 10."""
-    return qos_stream(10)
-
-
-def qos_clock() -> QoSProfile:
-    """/clock publisher: reliable, keep_last :data:`WRITER_DEPTH` (matches rclpy's best-effort
-    time source too).  A shallow writer history loses /clock samples in the bag whenever the
-    recorder falls behind the lockstep chain (measured with depth 1: 65 of 601 lost under load)."""
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=WRITER_DEPTH,
-                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-
-
-# --------------------------------------------------------------------------- stamps
-def stamp_ns(stamp) -> int:
-    """A ``builtin_interfaces/Time`` as integer nanoseconds."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def set_stamp(stamp, ns: int) -> None:
-    """Write integer nanoseconds ``ns`` (>= 0) into a ``builtin_interfaces/Time``."""
-    stamp.sec, stamp.nanosec = divmod(int(ns), 1_000_000_000)
-
-
-def period_ns_of(period_s: float) -> int:
-    """The period in integer nanoseconds (ValueError unless finite, > 0 and a whole number of ns)."""
-    p = float(period_s)
-    if not (math.isfinite(p) and 0.0 < p <= 10.0):
-        raise ValueError(f'period_s must be in (0, 10] s, got {period_s!r}')
-    ns = int(round(p * 1e9))
-    if abs(ns * 1e-9 - p) > 1e-12:
-        raise ValueError(f'period_s must be a whole number of nanoseconds, got {period_s!r}')
-    return ns
-
-
-def stamp_time_s(ns: int, period_ns: int, period_s: float) -> float:
-    """Seconds of a stamp: ``k * period_s`` when the stamp is the k-th period exactly (as the
-    batch runner computes ``t_k``), else ``ns * 1e-9``."""
-    k, rem = divmod(int(ns), int(period_ns))
-    return k * period_s if rem == 0 else ns * 1e-9
+__all__ = ['spin_node', 'run_main', 'Diagnostics', 'RateMeter']
 
 
 # --------------------------------------------------------------------------- spinning
@@ -225,64 +139,6 @@ def run_main(make_node: Callable[[], object], args=None) -> int:
 
 
 # --------------------------------------------------------------------------- diagnostics
-class Redelivery:
-    """When a stalled lockstep node sends its last message again.
-
-    The handshake topics are reliable, so live peers lose nothing; a message needs sending
-    again only when a subscriber appeared that cannot have received it: a restarted node,
-    seen as a subscription endpoint GID that was not there before.  A peer that is merely
-    slow (a loaded machine) therefore never causes a duplicate in the bag, which keeps
-    lockstep bags identical run to run.
-
-    Parameters
-    ----------
-    node : rclpy.node.Node
-    topics : sequence of str
-        Topics whose subscribers the last message went to.
-    stall_s : float
-        Wall seconds without a send before new subscribers are looked for.
-    check_every_s : float
-        Smallest wall interval between two graph queries.
-    """
-
-    def __init__(self, node, topics: Sequence[str], stall_s: float, check_every_s: float = 0.2):
-        self.node = node
-        self.topics = tuple(topics)
-        self.stall_s = float(stall_s)
-        self.check_every_s = float(check_every_s)
-        self.count = 0
-        self._known = None
-        self._t_send = time.monotonic()
-        self._t_known = -math.inf
-        self._t_check = -math.inf
-
-    def _gids(self) -> set:
-        return {(topic, bytes(info.endpoint_gid)) for topic in self.topics
-                for info in self.node.get_subscriptions_info_by_topic(topic)}
-
-    def sent(self) -> None:
-        """Call after every publish of the message that may need sending again."""
-        now = time.monotonic()
-        self._t_send = now
-        if now - self._t_known > 0.5:       # refresh the receivers at most twice a second
-            self._known = self._gids()
-            self._t_known = now
-
-    def due(self) -> bool:
-        """True when the node is stalled and a subscriber joined after the last send."""
-        now = time.monotonic()
-        if now - self._t_send <= self.stall_s or now - self._t_check < self.check_every_s:
-            return False
-        self._t_check = now
-        gids = self._gids()
-        fresh = self._known is not None and bool(gids - self._known)
-        self._known, self._t_known = gids, now
-        if fresh:
-            self.count += 1
-            self._t_send = now
-        return fresh
-
-
 class RateMeter:
     """Messages per second of wall time over the last window (for diagnostics)."""
 
@@ -327,7 +183,7 @@ class Diagnostics:
         self._node = node
         self._name = name
         self._fill = fill
-        self._pub = node.create_publisher(DiagnosticArray, '/diagnostics', qos_status())
+        self._pub = node.create_publisher(DiagnosticArray, graph.DIAGNOSTICS.name, graph.DIAGNOSTICS.writer.profile())
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.timer = node.create_timer(period_s, self.publish, clock=self._wall)
 

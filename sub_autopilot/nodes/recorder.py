@@ -54,29 +54,18 @@ import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile
 from rclpy.event_handler import SubscriptionEventCallbacks
 
-from sub_autopilot import bagio
+from .. import bagio, graph
+from ..graph import import_type
 
 __all__ = ['RecorderNode', 'DEFAULT_TOPICS', 'TOPIC_TYPES', 'main']
 
-#: Topic -> type of every topic in docs/ARCHITECTURE.md.
-TOPIC_TYPES: Dict[str, str] = {
-    '/sub/measurement': 'sub_interfaces/msg/Measurement',
-    '/sub/state': 'sub_interfaces/msg/VehicleState',
-    '/sub/odom': 'nav_msgs/msg/Odometry',
-    '/tf': 'tf2_msgs/msg/TFMessage',
-    '/sub/orders/heading': 'sub_interfaces/msg/HeadingOrder',
-    '/sub/orders/depth': 'sub_interfaces/msg/DepthOrder',
-    '/sub/surfaces/command': 'sub_interfaces/msg/SurfaceDeflections',
-    '/sub/surfaces/actual': 'sub_interfaces/msg/SurfaceDeflections',
-    '/sub/controller/status': 'sub_interfaces/msg/ControllerStatus',
-    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
-    '/clock': 'rosgraph_msgs/msg/Clock',
-}
+#: Topic -> type of every topic of the graph (sub_autopilot.graph).
+TOPIC_TYPES: Dict[str, str] = graph.topic_types()
 DRAIN_BATCH = 500  # messages taken per callback, at most
-LATCHED_TOPICS = frozenset(('/sub/orders/heading', '/sub/orders/depth'))
+LATCHED_TOPICS = frozenset(graph.ORDER_TOPICS)
 BEST_EFFORT_TOPICS: frozenset = frozenset()  # requested best effort from the start
 
 
@@ -89,20 +78,11 @@ def _tf_available() -> bool:
 
 
 def default_topics() -> List[str]:
-    """Every topic of ARCHITECTURE.md; ``/tf`` only where tf2_msgs is importable."""
+    """Every topic of the graph; ``/tf`` only where tf2_msgs is importable."""
     return [t for t in TOPIC_TYPES if t != '/tf' or _tf_available()]
 
 
 DEFAULT_TOPICS = default_topics()
-
-
-def import_type(type_name: str):
-    """``'pkg/msg/Type'`` -> the generated Python class."""
-    parts = type_name.split('/')
-    if len(parts) != 3:
-        raise ValueError(f"type {type_name!r} is not 'pkg/msg/Type'")
-    module = importlib.import_module(f'{parts[0]}.{parts[1]}')
-    return getattr(module, parts[2])
 
 
 def _offered_profiles(node: Node, topic: str) -> List[dict]:
@@ -178,7 +158,7 @@ class RecorderNode(Node):
         self._diag_timer = None
         try:
             from diagnostic_msgs.msg import DiagnosticArray  # noqa: F401
-            self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+            self._diag_pub = self.create_publisher(DiagnosticArray, graph.DIAGNOSTICS.name, graph.DIAGNOSTICS.writer.profile())
             self._diag_timer = self.create_timer(1.0, self._publish_diagnostics, clock=steady)
         except ImportError:
             self._diag_pub = None
@@ -188,14 +168,10 @@ class RecorderNode(Node):
     # ---------------------------------------------------------------- subscriptions
     def _qos(self, topic: str, fallback: bool) -> QoSProfile:
         if fallback or topic in BEST_EFFORT_TOPICS:
-            return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.depth,
-                              reliability=ReliabilityPolicy.BEST_EFFORT,
-                              durability=DurabilityPolicy.VOLATILE)
-        durability = (DurabilityPolicy.TRANSIENT_LOCAL if topic in LATCHED_TOPICS
-                      else DurabilityPolicy.VOLATILE)
-        return QoSProfile(history=HistoryPolicy.KEEP_LAST,
-                          depth=10 if topic in LATCHED_TOPICS else self.depth,
-                          reliability=ReliabilityPolicy.RELIABLE, durability=durability)
+            return graph.Qos('best_effort', 'volatile', self.depth).profile()
+        if topic in LATCHED_TOPICS:            # the controller's own reader QoS (graph contract)
+            return graph.TOPICS[topic].reader.profile()
+        return graph.Qos('reliable', 'volatile', self.depth).profile()
 
     def _subscribe(self, topic: str, type_name: str, fallback: bool = False) -> None:
         try:

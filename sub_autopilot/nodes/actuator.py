@@ -1,0 +1,213 @@
+"""Actuator node: the surfaces' lag, rate and travel limits (and optional servo) as a ROS 2 node.
+
+A thin adapter around :class:`sub_autopilot.actuator.ActuatorModel`.
+
+Topics
+    sub  ``/sub/surfaces/command``  SurfaceDeflections (the controller's lag input, rad)
+    sub  ``/sub/state``             VehicleState (only until initialized: the surfaces start where
+                                    the plant's are, i.e. at its trim)
+    pub  ``/sub/surfaces/actual``   SurfaceDeflections (the physical deflections, rad)
+    pub  ``/diagnostics``
+
+Non-finite command components never reach the surfaces: the model holds that surface and
+counts the rejection (reported in the diagnostics and logged); the travel and rate limits
+hold whatever arrives.
+
+Time modes (parameter ``time_mode``)
+    ``lockstep``: on the first ``/sub/state`` (stamp ``t_k``) the model starts at the plant's
+    deflection and ``delta_k`` is published; then each command stamped ``t_k`` advances the model
+    one period, ``delta_{k+1} = step(u_k, Ts)``, published stamped ``t_{k+1}``.  While no command
+    arrives for ``lockstep_resend_s`` wall seconds and a subscriber joined since the last send
+    (a restarted controller needs ``delta_k``), it is sent again
+    (:class:`~sub_autopilot.nodes.lockstep.Redelivery`); with ``lockstep_command_timeout_s`` > 0 the actuator advances with the
+    last command held after that much wall time without one (a dead controller: simulated time
+    goes on, slowly).  ``realtime``: a wall timer of ``period_s`` advances the model with the
+    latest command held, stamped with the ROS clock.
+"""
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+from rclpy.node import Node
+from sub_interfaces.msg import SurfaceDeflections, VehicleState
+
+from .. import graph
+from ..actuator import DEFAULT_LAG_RAD_S, DEFAULT_RATE_LIMIT_RAD_S, DEFAULT_TRAVEL_RAD, SURFACES, ActuatorModel
+from ..stamps import period_ns_of, set_stamp, stamp_ns
+from .lockstep import HandshakePublisher
+from .shell import Diagnostics, RateMeter, run_main, spin_node
+
+__all__ = ['ActuatorNode', 'main']
+
+
+
+class ActuatorNode(Node):
+    """See the module docstring."""
+
+    def __init__(self, **kwargs):
+        super().__init__('actuator', **kwargs)
+        p = self.declare_parameter
+        self.time_mode = graph.check_time_mode(p('time_mode', 'lockstep').value)
+        self.period_s = float(p('period_s', 0.1).value)
+        self.period_ns = period_ns_of(self.period_s)
+        lag = float(p('lag_rad_s', DEFAULT_LAG_RAD_S).value)
+        rate = float(p('rate_limit_rad_s', DEFAULT_RATE_LIMIT_RAD_S).value)
+        travel = [float(v) for v in p('travel_rad', list(DEFAULT_TRAVEL_RAD)).value]
+        servo = bool(p('servo', False).value)
+        self.frame_id = p('frame_id', 'base_link_fsd').value
+        self.wait_subs = int(p('lockstep_wait_subscribers', 2).value)
+        self.resend_s = float(p('lockstep_resend_s', 1.0).value)
+        self.command_timeout_s = float(p('lockstep_command_timeout_s', 0.0).value)
+        self.duration_s = float(p('duration_s', 0.0).value)
+        # Injected jams (SIL): YAML list of sub_autopilot.sil.faults (core units).
+        from sub_autopilot.sil.faults import FaultInjector, faults_from_yaml
+        self.injector = FaultInjector(faults_from_yaml(p('faults', '').value), self.period_s)
+        if len(travel) != 3:
+            raise ValueError(f'travel_rad must have 3 values {SURFACES}, got {travel!r}')
+        # Validate now (ValueError names the value): the real model is built at initialization.
+        ActuatorModel(lag_rad_s=lag, rate_limit_rad_s=rate, travel_rad=travel, servo=servo)
+        self._model_args = dict(lag_rad_s=lag, rate_limit_rad_s=rate, travel_rad=travel, servo=servo)
+        self.model = None
+        self.k = None                     # step index of the last published deflection (lockstep)
+        self.command = None               # last command received (3,)
+        self.rejected_logged = 0
+        self.rate_in = RateMeter()
+        self.unexpected = 0
+        self.timeouts = 0
+        # The actual deflection is on the hand-shake chain (to the plant and the controller).
+        self.hs_act = HandshakePublisher(self, graph.ACTUAL, self.resend_s,
+                                         wait_subscribers=self.wait_subs if self.time_mode == 'lockstep' else 0)
+        self._msg = SurfaceDeflections()
+        self.sub_cmd = self.create_subscription(SurfaceDeflections, graph.COMMAND.name, self._on_command,
+                                                graph.COMMAND.reader.profile())
+        self.sub_state = self.create_subscription(VehicleState, graph.STATE.name, self._on_state,
+                                                  graph.STATE.reader.profile())
+        self.diagnostics = Diagnostics(self, 'actuator', self._diag)
+        if self.time_mode == 'realtime':
+            self.timer = self.create_timer(self.period_s, self._on_timer)
+        self.get_logger().info(
+            f'actuator: lag {lag:g} rad/s, rate limit {math.degrees(rate):.3g} deg/s, travel +-'
+            f'{", ".join(f"{math.degrees(v):.3g}" for v in travel)} deg, servo {servo}, {self.time_mode} mode')
+
+    def _on_state(self, msg):
+        if self.model is not None:
+            return
+        s = msg.surfaces
+        self.model = ActuatorModel(initial_rad=(s.sternplane, s.fairwater, s.rudder), **self._model_args)
+        self.command = self.model.actual
+        ns = stamp_ns(msg.header.stamp)
+        self.get_logger().info(f'initialized at the plant deflections {np.degrees(self.model.actual).round(4).tolist()} '
+                               f'deg (t = {ns * 1e-9:g} s)')
+        if self.time_mode == 'lockstep':
+            k, rem = divmod(ns, self.period_ns)
+            if rem:
+                self.get_logger().error(f'/sub/state stamp {ns} ns is not a multiple of the period')
+                return
+            self.k = k
+            self._publish(self.model.actual, ns)
+        # Only needed once: stop receiving the full state.
+        self.destroy_subscription(self.sub_state)
+        self.sub_state = None
+
+    def _on_command(self, msg):
+        self.rate_in.tick()
+        u = np.array((msg.sternplane, msg.fairwater, msg.rudder), dtype=float)
+        if self.model is None:
+            return
+        if self.time_mode == 'realtime':
+            self.command = u
+            return
+        ns = stamp_ns(msg.header.stamp)
+        k, rem = divmod(ns, self.period_ns)
+        if rem or k != self.k or self.hs_act.pending is not None:
+            if k != self.k - 1:            # k-1: a duplicate of the command already used
+                self.unexpected += 1
+            return
+        self.command = u
+        self._advance(u)
+
+    def _advance(self, u):
+        if self.injector.jams:
+            t = (self.k * self.period_s if self.time_mode == 'lockstep'
+                 else self.get_clock().now().nanoseconds * 1e-9)
+            for e in self.injector.apply_jams(t, self.model):
+                self.get_logger().warning(f'fault injected: {e}')
+        before = self.model.status.rejected_count
+        d = self.model.step(u, self.period_s)
+        if self.model.status.rejected_count != before:
+            self.rejected_logged += 1
+            self.get_logger().warning(
+                f'non-finite command {u.tolist()} rad rejected (surface held); '
+                f'{self.model.status.rejected_count} rejections so far',
+                throttle_duration_sec=1.0)
+        if self.time_mode == 'lockstep':
+            self.k += 1
+            self._publish(d, self.k * self.period_ns)
+        else:
+            self._publish(d, None)
+
+    def _publish(self, d, ns):
+        m = self._msg                        # reused: publish() serializes at once
+        if ns is None:
+            m.header.stamp = self.get_clock().now().to_msg()
+        else:
+            set_stamp(m.header.stamp, ns)
+        m.header.frame_id = self.frame_id
+        m.sternplane, m.fairwater, m.rudder = (float(v) for v in d)
+        self.hs_act.publish(m)                # the first one waits for the plant and controller
+
+    def on_idle(self):
+        if self.hs_act.pending is not None:
+            self.hs_act.flush()
+            return
+        if self.model is None or self.k is None:
+            return
+        if self.duration_s > 0 and self.k * self.period_s > self.duration_s + 1e-9:
+            return                           # the run is over: nothing more will come
+        idle = self.hs_act.rate.age_s()
+        if self.command_timeout_s > 0 and idle > self.command_timeout_s:
+            self.timeouts += 1
+            self._advance(self.command)      # dead controller: the last command stays in force
+        else:
+            self.hs_act.resend_if_due()
+
+    def _on_timer(self):
+        if self.model is not None:
+            self._advance(self.command)
+
+    def _diag(self):
+        self.rate_in.roll()
+        self.hs_act.rate.roll()
+        if self.model is None:
+            return Diagnostics.WARN, 'waiting for the plant state (initial deflections)', {}
+        st = self.model.status
+        level, msg = Diagnostics.OK, 'ok'
+        if st.faults:
+            level, msg = Diagnostics.WARN, '; '.join(st.faults)
+        if self.rate_in.age_s() > 2.0:
+            level, msg = Diagnostics.WARN, f'no command for {self.rate_in.age_s():.1f} s'
+        a = self.model.actual
+        vals = {'time_mode': self.time_mode, 'command_rate_hz': self.rate_in.rate_hz,
+                'actual_rate_hz': self.hs_act.rate.rate_hz,
+                'sternplane_deg': math.degrees(a[0]), 'fairwater_deg': math.degrees(a[1]),
+                'rudder_deg': math.degrees(a[2]), 'rejected_commands': st.rejected_count,
+                'rate_limited': list(st.rate_limited), 'travel_limited': list(st.travel_limited),
+                'jammed': list(st.jammed), 'unexpected_command_stamps': self.unexpected,
+                'command_timeouts': self.timeouts}
+        return level, msg, vals
+
+    def spin(self):
+        spin_node(self, lambda: (self.sub_cmd, self.sub_state), lockstep=self.time_mode == 'lockstep',
+                     on_idle=self.on_idle)
+
+
+
+
+def main(args=None):
+    sys.exit(run_main(ActuatorNode, args))
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,137 @@
+"""The lockstep hand-shake on the publishing side: one helper for the plant, controller and actuator.
+
+In lockstep mode each node of the chain publishes one message per period and then waits
+for the next node's.  :class:`HandshakePublisher` is that publisher: it publishes, counts,
+remembers the last message and, while the chain is stalled, sends it again to a subscriber
+that joined after it was sent (:class:`Redelivery`).  Receivers drop copies by stamp
+(:class:`sub_autopilot.stamps.StampJoin`, or a ``k`` check), so a copy never changes the run.
+"""
+from __future__ import annotations
+
+import math
+import time
+from typing import Optional, Sequence
+
+from .. import graph
+from .shell import RateMeter
+
+__all__ = ['Redelivery', 'HandshakePublisher']
+
+
+class Redelivery:
+    """When a stalled lockstep node sends its last message again.
+
+    The handshake topics are reliable, so live peers lose nothing; a message needs sending
+    again only when a subscriber appeared that cannot have received it: a restarted node,
+    seen as a subscription endpoint GID that was not there before.  A peer that is merely
+    slow (a loaded machine) therefore never causes a duplicate in the bag, which keeps
+    lockstep bags identical run to run.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+    topics : sequence of str
+        Topics whose subscribers the last message went to.
+    stall_s : float
+        Wall seconds without a send before new subscribers are looked for.
+    check_every_s : float
+        Smallest wall interval between two graph queries.
+    """
+
+    def __init__(self, node, topics: Sequence[str], stall_s: float, check_every_s: float = 0.2):
+        self.node = node
+        self.topics = tuple(topics)
+        self.stall_s = float(stall_s)
+        self.check_every_s = float(check_every_s)
+        self.count = 0
+        self._known = None
+        self._t_send = time.monotonic()
+        self._t_known = -math.inf
+        self._t_check = -math.inf
+
+    def _gids(self) -> set:
+        return {(topic, bytes(info.endpoint_gid)) for topic in self.topics
+                for info in self.node.get_subscriptions_info_by_topic(topic)}
+
+    def sent(self) -> None:
+        """Call after every publish of the message that may need sending again."""
+        now = time.monotonic()
+        self._t_send = now
+        if now - self._t_known > 0.5:       # refresh the receivers at most twice a second
+            self._known = self._gids()
+            self._t_known = now
+
+    def due(self) -> bool:
+        """True when the node is stalled and a subscriber joined after the last send."""
+        now = time.monotonic()
+        if now - self._t_send <= self.stall_s or now - self._t_check < self.check_every_s:
+            return False
+        self._t_check = now
+        gids = self._gids()
+        fresh = self._known is not None and bool(gids - self._known)
+        self._known, self._t_known = gids, now
+        if fresh:
+            self.count += 1
+            self._t_send = now
+        return fresh
+
+
+class HandshakePublisher:
+    """The publisher of one hand-shake topic of the lockstep chain.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+    topic : sub_autopilot.graph.Topic
+        The topic (its name, type and writer QoS come from the graph's contract).
+    resend_s : float
+        Wall seconds of stall before a late subscriber gets the last message again.
+    watch : sequence of str
+        Further topics whose new subscribers also call for a re-send (the plant re-sends
+        its state with its measurement).
+    wait_subscribers : int
+        Hold the first message until this many subscribers are matched (0: never hold).
+    """
+
+    def __init__(self, node, topic: graph.Topic, resend_s: float, watch: Sequence[str] = (),
+                 wait_subscribers: int = 0):
+        self.pub = node.create_publisher(topic.msg_type(), topic.name, topic.writer.profile())
+        self.redelivery = Redelivery(node, (topic.name,) + tuple(watch), resend_s)
+        self.rate = RateMeter()
+        self.wait_subscribers = int(wait_subscribers)
+        self.last = None
+        self.pending: Optional[tuple] = None
+        self.resends = 0
+
+    def publish(self, msg, *companions) -> bool:
+        """Publish ``msg`` (then each ``(publisher, message)`` of ``companions``), or hold them
+        all while fewer than ``wait_subscribers`` are matched; True if sent."""
+        if self.pending is None and self.pub.get_subscription_count() >= self.wait_subscribers:
+            self._send(msg, companions)
+            return True
+        self.pending = (msg, companions)
+        return False
+
+    def _send(self, msg, companions) -> None:
+        self.pub.publish(msg)                # first: it is on the hand-shake chain
+        self.rate.tick()
+        for pub, m in companions:
+            pub.publish(m)
+        self.last = msg
+        self.redelivery.sent()
+
+    def flush(self) -> bool:
+        """Send a held message once enough subscribers are matched; True if one was sent."""
+        if self.pending is None or self.pub.get_subscription_count() < self.wait_subscribers:
+            return False
+        (msg, companions), self.pending = self.pending, None
+        self._send(msg, companions)
+        return True
+
+    def resend_if_due(self) -> bool:
+        """Send the last message again if the chain is stalled and a subscriber joined since; True if sent."""
+        if self.last is None or self.pending is not None or not self.redelivery.due():
+            return False
+        self.pub.publish(self.last)
+        self.resends += 1
+        return True

@@ -1,0 +1,349 @@
+"""Plant node: the simulated vehicle (nonlinear or linear) as a ROS 2 node.
+
+A thin adapter around :mod:`sub_sim.plant` and the step semantics of
+:mod:`sub_autopilot.sil.lockstep` (``sense`` and ``integrate_period``): no dynamics here.
+
+Topics (SI units, REP-103 / draft REP-156 frames ``map_ned`` and ``base_link_fsd``)
+    sub  ``/sub/surfaces/actual``  SurfaceDeflections  (reliable, keep_last 100)
+    pub  ``/sub/measurement``      Measurement (heading rad, depth m, speed m/s)
+    pub  ``/sub/state``            VehicleState (full state; ``surfaces`` = deflection at the stamp)
+    pub  ``/sub/odom``             nav_msgs/Odometry (pose in map_ned, twist in base_link_fsd)
+    pub  ``/tf``                   map_ned -> base_link_fsd (only where tf2_msgs is installed)
+    pub  ``/clock``                simulated time (lockstep mode only)
+    pub  ``/diagnostics``
+
+Time modes (parameter ``time_mode``)
+    ``lockstep``: the plant owns simulated time.  It publishes ``y_0`` (and ``/sub/state``,
+    whose deflection the actuator starts from) once the graph is matched, then integrates
+    ``[t_k, t_{k+1}]`` each time the actual deflection stamped ``t_{k+1}`` arrives and publishes
+    ``y_{k+1}`` and ``/clock``; ``t_k = k * period_s`` exactly.  It stops after ``duration_s``
+    (0: runs until stopped).  While the chain is stalled for ``lockstep_resend_s`` of wall time
+    and a subscriber has joined since the last send (a restarted controller or actuator), it
+    sends its last measurement and state again (same stamp; live nodes ignore the copy); a
+    merely slow peer never causes a copy (:class:`~sub_autopilot.nodes.lockstep.Redelivery`).
+    ``realtime``: a wall timer of ``period_s`` integrates one period with the latest actual
+    deflection held and publishes, stamped with the ROS clock.
+
+Parameters: see ``config/params/plant.yaml`` (SI, unit in every name; speed in knots, the
+schedule's variable).
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import numpy as np
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sub_interfaces.msg import Measurement, SurfaceDeflections, VehicleState
+
+from sub_sim.environment import Environment
+from sub_sim.units import deg, ft_to_m, kt_to_mps, m_to_ft, mps_to_kt, wrap_angle
+
+from .. import graph
+from ..sil.batch import make_plant
+from ..sil.lockstep import integrate_period, sense
+from ..stamps import period_ns_of, set_stamp, stamp_ns
+from .lockstep import HandshakePublisher
+from .shell import Diagnostics, RateMeter, run_main, spin_node
+
+__all__ = ['PlantNode', 'main']
+
+
+def _quaternion_zyx(roll, pitch, yaw):
+    """(x, y, z, w) of the ZYX Euler angles (the body-to-NED rotation of REP-103)."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+            cr * cp * cy + sr * sp * sy)
+
+
+try:
+    from geometry_msgs.msg import TransformStamped
+    from tf2_msgs.msg import TFMessage
+except ImportError:        # no tf2_msgs wheel: /tf is not published (docs/sil.md)
+    TFMessage = TransformStamped = None
+
+
+class PlantNode(Node):
+    """See the module docstring."""
+
+    def __init__(self, **kwargs):
+        super().__init__('plant', **kwargs)
+        p = self.declare_parameter
+        self.time_mode = graph.check_time_mode(p('time_mode', 'lockstep').value)
+        kind = p('plant', 'nonlinear').value
+        vortex = bool(p('vortex', False).value)
+        self.speed_kt = float(p('speed_kt', 20.0).value)
+        heading0 = float(p('initial_heading_rad', 0.0).value)
+        depth0_m = float(p('initial_depth_m', ft_to_m(100.0)).value)
+        self.period_s = float(p('period_s', 0.1).value)
+        self.period_ns = period_ns_of(self.period_s)
+        self.substeps = int(p('substeps', 1).value)
+        self.duration_s = float(p('duration_s', 0.0).value)
+        cur_n = float(p('current_north_mps', 0.0).value)
+        cur_e = float(p('current_east_mps', 0.0).value)
+        drift = float(p('current_drift_period_s', 0.0).value)
+        noise_psi = float(p('noise_heading_rad', 0.0).value)
+        noise_z = float(p('noise_depth_m', 0.0).value)
+        seed = int(p('seed', 0).value)
+        self.frame_id = p('frame_id', 'map_ned').value
+        self.child_frame_id = p('child_frame_id', 'base_link_fsd').value
+        self.odom_decimation = int(p('odom_decimation', 1).value)
+        self.wait_meas_subs = int(p('lockstep_wait_measurement_subscribers', 1).value)
+        self.wait_state_subs = int(p('lockstep_wait_state_subscribers', 1).value)
+        self.wait_clock_subs = int(p('lockstep_wait_clock_subscribers', 0).value)
+        self.resend_s = float(p('lockstep_resend_s', 1.0).value)
+        # Shaft-speed command profile (scenario speed_profile): YAML [[t_s, speed_kt], ...], "" none.
+        self.speed_profile = self._parse_profile(p('speed_profile', '').value)
+        for name, v, lo, hi in (('substeps', self.substeps, 1, 1000),
+                                ('odom_decimation', self.odom_decimation, 1, 100000)):
+            if not lo <= v <= hi:
+                raise ValueError(f'{name} must be in [{lo}, {hi}], got {v!r}')
+        if not (math.isfinite(self.duration_s) and self.duration_s >= 0.0):
+            raise ValueError(f'duration_s must be finite and >= 0 s (0: no end), got {self.duration_s!r}')
+        for name, v in (('initial_heading_rad', heading0), ('initial_depth_m', depth0_m)):
+            if not math.isfinite(v):
+                raise ValueError(f'{name} must be finite, got {v!r}')
+        self.n_steps = (int(round(self.duration_s / self.period_s)) if self.duration_s > 0 else None)
+
+        env = Environment(current_north_fps=m_to_ft(cur_n), current_east_fps=m_to_ft(cur_e),
+                          current_drift_period_s=drift if drift > 0 else None,
+                          noise_psi_rad=noise_psi, noise_z_ft=m_to_ft(noise_z), seed=seed)
+        if kind == 'nonlinear':
+            from sub_sim.plant import NonlinearPlant
+            self.plant = NonlinearPlant(environment=env, vortex=vortex)
+        elif kind == 'linear':
+            self.plant = make_plant('linear', self.speed_kt, env)
+        else:
+            raise ValueError(f"plant must be 'nonlinear' or 'linear', got {kind!r}")
+        self.plant_kind = kind
+        if self.speed_profile is not None and not hasattr(self.plant, 'set_speed_command'):
+            raise ValueError(f'speed_profile needs the nonlinear plant, got plant={kind!r}')
+        tr = self.plant.trim(self.speed_kt)       # ValueError outside 5..30 kt
+        self.x = np.array(tr.x, dtype=float)
+        self.x[8] = heading0
+        self.x[9] = m_to_ft(depth0_m)
+        self.delta = np.array(tr.delta, dtype=float)   # deflection at t_k (trim at k = 0)
+        self.k = 0
+        self.started = False
+        self.finished = False
+        self.last_error = ''
+
+        # The measurement is on the hand-shake chain; the state goes with it (a restarted
+        # actuator starts from its deflection).
+        self.hs_meas = HandshakePublisher(self, graph.MEASUREMENT, self.resend_s, watch=(graph.STATE.name,))
+        self.pub_state = self.create_publisher(VehicleState, graph.STATE.name, graph.STATE.writer.profile())
+        self.pub_odom = self.create_publisher(Odometry, graph.ODOM.name, graph.ODOM.writer.profile())
+        self.pub_tf = (self.create_publisher(TFMessage, graph.TF.name, graph.TF.writer.profile())
+                       if TFMessage is not None else None)
+        self.pub_clock = (self.create_publisher(Clock, graph.CLOCK.name, graph.CLOCK.writer.profile())
+                          if self.time_mode == 'lockstep' else None)
+        self.sub_actual = self.create_subscription(SurfaceDeflections, graph.ACTUAL.name,
+                                                   self._on_actual, graph.ACTUAL.reader.profile())
+        self._latest_actual = None           # realtime: (3,) latest actual deflection
+        self.rate_in = RateMeter()
+        self.stale_actual = 0                # messages with an unexpected stamp (lockstep)
+        self._last_wait_log = time.monotonic()
+        self.diagnostics = Diagnostics(self, 'plant', self._diag)
+        self._mm, self._clk, self._st, self._od = Measurement(), Clock(), VehicleState(), Odometry()
+        if self.time_mode == 'realtime':
+            self._t0_ns = None
+            self.timer = self.create_timer(self.period_s, self._on_timer)
+        self.get_logger().info(
+            f'{kind} plant at {self.speed_kt:g} kt, heading {deg(heading0):.2f} deg, depth '
+            f'{depth0_m:.3f} m, {self.time_mode} mode, period {self.period_s:g} s x {self.substeps} '
+            f'RK4 substeps, duration {self.duration_s:g} s')
+
+    def _parse_profile(self, text):
+        """The speed profile as a Scenario (its piecewise-linear ``speed_command_kt``), or None."""
+        import yaml
+        from sub_autopilot.sil.scenarios import Scenario
+        if not text or not str(text).strip():
+            return None
+        pts = yaml.safe_load(text)
+        if not pts:
+            return None
+        try:
+            prof = tuple((float(t), float(v)) for t, v in pts)
+        except (TypeError, ValueError):
+            raise ValueError(f'speed_profile must be a YAML list of [t_s, speed_kt] pairs, got {text!r}') from None
+        for (t0, _), (t1, _) in zip(prof[:-1], prof[1:]):
+            if not t1 > t0:
+                raise ValueError(f'speed_profile times must increase, got {prof!r}')
+        for _, v in prof:
+            if not 5.0 <= v <= 30.0:
+                raise ValueError(f'speed_profile speeds must be in [5, 30] kt, got {prof!r}')
+        self.get_logger().info(f'shaft-speed command profile {prof} (t_s, kt)')
+        return Scenario(name='speed_profile', duration_s=max(self.duration_s, prof[-1][0], 1.0),
+                        speed_kt=self.speed_kt, speed_profile=prof)
+
+    # ------------------------------------------------------------- lockstep
+    def _try_start(self):
+        if self.started or self.time_mode != 'lockstep':
+            return
+        nm, ns_ = self.hs_meas.pub.get_subscription_count(), self.pub_state.get_subscription_count()
+        na = self.count_publishers(graph.ACTUAL.name)
+        nc_ = self.pub_clock.get_subscription_count()
+        if not (nm >= self.wait_meas_subs and ns_ >= self.wait_state_subs and na >= 1
+                and nc_ >= self.wait_clock_subs):
+            now = time.monotonic()
+            if now - self._last_wait_log > 10.0:
+                self._last_wait_log = now
+                self.get_logger().info(
+                    f'waiting for the graph: /sub/measurement subscribers {nm}/{self.wait_meas_subs}, '
+                    f'/sub/state subscribers {ns_}/{self.wait_state_subs}, /clock subscribers '
+                    f'{nc_}/{self.wait_clock_subs}, /sub/surfaces/actual publishers {na}/1')
+            return
+        self.started = True
+        self.get_logger().info('graph matched: lockstep run starts at t = 0')
+        self._publish_all(0)
+
+    def _on_actual(self, msg):
+        self.rate_in.tick()
+        d = np.array((msg.sternplane, msg.fairwater, msg.rudder), dtype=float)
+        if self.time_mode == 'realtime':
+            if np.all(np.isfinite(d)):
+                self._latest_actual = d
+            return
+        if not self.started or self.finished:
+            return
+        ns = stamp_ns(msg.header.stamp)
+        k_msg, rem = divmod(ns, self.period_ns)
+        if rem or k_msg != self.k + 1:
+            if k_msg != self.k:          # k: the actuator's initial deflection, expected
+                self.stale_actual += 1
+            return
+        if not np.all(np.isfinite(d)):
+            # The actuator never passes a non-finite deflection; refuse to integrate one.
+            self.last_error = f'non-finite actual deflection at step {k_msg}: {d.tolist()} rad'
+            self.get_logger().error(self.last_error)
+            return
+        t = self.k * self.period_s
+        self.x = integrate_period(self.plant, t, self.x, self.delta, d, self.period_s, self.substeps)
+        self.delta = d
+        self.k += 1
+        self._publish_all(self.k)
+
+    def _publish_all(self, k):
+        ns = k * self.period_ns
+        t = k * self.period_s
+        if self.speed_profile is not None:
+            # The shaft-speed command at t_k, before sensing (as the batch runner).
+            self.x = self.plant.set_speed_command(self.x, self.speed_profile.speed_command_kt(t))
+        m = sense(self.plant, self.x, t)
+        mm = self._mm                       # messages are reused: publish() serializes at once
+        if self.time_mode == 'lockstep':
+            set_stamp(mm.header.stamp, ns)
+        else:
+            mm.header.stamp = self.get_clock().now().to_msg()
+        stamp = mm.header.stamp
+        mm.header.frame_id = self.frame_id
+        mm.heading = float(wrap_angle(m.heading_rad))
+        mm.depth = ft_to_m(float(m.depth_ft))
+        mm.speed = kt_to_mps(float(m.speed_kt))
+        companions = []
+        if self.pub_clock is not None:
+            c = self._clk
+            c.clock = stamp
+            companions.append((self.pub_clock, c))
+        x = self.x
+        s = self._st
+        s.header.stamp = stamp
+        s.header.frame_id = self.frame_id
+        s.u, s.v, s.w = ft_to_m(float(x[0])), ft_to_m(float(x[1])), ft_to_m(float(x[2]))
+        s.p, s.q, s.r = float(x[3]), float(x[4]), float(x[5])
+        s.roll, s.pitch = float(x[6]), float(x[7])
+        s.heading = float(wrap_angle(float(x[8])))
+        s.heading_unwrapped = float(x[8])
+        s.depth = ft_to_m(float(x[9]))
+        s.north, s.east = ft_to_m(float(x[10])), ft_to_m(float(x[11]))
+        s.surfaces.header.stamp = stamp
+        s.surfaces.header.frame_id = self.child_frame_id
+        s.surfaces.sternplane, s.surfaces.fairwater, s.surfaces.rudder = (float(v) for v in self.delta)
+        self.hs_meas.publish(mm, *companions, (self.pub_state, s))
+        if k % self.odom_decimation == 0:
+            o = self._od
+            o.header.stamp = stamp
+            o.header.frame_id = self.frame_id
+            o.child_frame_id = self.child_frame_id
+            o.pose.pose.position.x, o.pose.pose.position.y, o.pose.pose.position.z = s.north, s.east, s.depth
+            qx, qy, qz, qw = _quaternion_zyx(s.roll, s.pitch, float(x[8]))
+            ori = o.pose.pose.orientation
+            ori.x, ori.y, ori.z, ori.w = qx, qy, qz, qw
+            o.twist.twist.linear.x, o.twist.twist.linear.y, o.twist.twist.linear.z = s.u, s.v, s.w
+            o.twist.twist.angular.x, o.twist.twist.angular.y, o.twist.twist.angular.z = s.p, s.q, s.r
+            self.pub_odom.publish(o)
+            if self.pub_tf is not None:
+                tfs = TransformStamped()
+                tfs.header = o.header
+                tfs.child_frame_id = self.child_frame_id
+                tfs.transform.translation.x = s.north
+                tfs.transform.translation.y = s.east
+                tfs.transform.translation.z = s.depth
+                tfs.transform.rotation = o.pose.pose.orientation
+                self.pub_tf.publish(TFMessage(transforms=[tfs]))
+        if self.n_steps is not None and k >= self.n_steps:
+            self.finished = True
+            self.get_logger().info(f'run complete at t = {t:g} s ({k} periods)')
+
+    def on_idle(self):
+        """Fast-loop hook: start when matched; re-send the last measurement while stalled."""
+        if not self.started:
+            self._try_start()
+            return
+        if not self.finished and self.hs_meas.resend_if_due():
+            self.pub_state.publish(self._st)   # a restarted actuator starts from it
+
+    # ------------------------------------------------------------- realtime
+    def _on_timer(self):
+        if self.finished:
+            return
+        if self.k == 0 and not self.started:
+            self.started = True
+            self._publish_all(0)
+            return
+        d = self.delta if self._latest_actual is None else self._latest_actual
+        t = self.k * self.period_s
+        self.x = integrate_period(self.plant, t, self.x, self.delta, d, self.period_s, self.substeps)
+        self.delta = np.array(d, dtype=float)
+        self.k += 1
+        self._publish_all(self.k)
+
+    # ------------------------------------------------------------- diagnostics
+    def _diag(self):
+        self.rate_in.roll()
+        self.hs_meas.rate.roll()
+        t = self.k * self.period_s
+        level = Diagnostics.OK
+        msg = 'running' if self.started and not self.finished else ('complete' if self.finished else 'waiting for graph')
+        if self.last_error:
+            level, msg = Diagnostics.ERROR, self.last_error
+        elif self.started and not self.finished and self.rate_in.age_s() > 2.0:
+            level, msg = Diagnostics.WARN, f'no actual deflection for {self.rate_in.age_s():.1f} s (chain stalled)'
+        vals = {
+            'time_mode': self.time_mode, 'plant': self.plant_kind, 'sim_time_s': t, 'step': self.k,
+            'measurement_rate_hz': self.hs_meas.rate.rate_hz, 'actual_rate_hz': self.rate_in.rate_hz,
+            'unexpected_actual_stamps': self.stale_actual, 'stalled_resends': self.hs_meas.resends,
+            'speed_kt': mps_to_kt(ft_to_m(float(self.x[0]))), 'depth_m': ft_to_m(float(self.x[9])),
+            'heading_deg': float(deg(wrap_angle(float(self.x[8])))),
+        }
+        return level, msg, vals
+
+    def spin(self):
+        spin_node(self, [self.sub_actual], lockstep=self.time_mode == 'lockstep', on_idle=self.on_idle)
+
+
+
+
+def main(args=None):
+    sys.exit(run_main(PlantNode, args))
+
+
+if __name__ == '__main__':
+    main()
