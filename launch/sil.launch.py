@@ -1,25 +1,38 @@
-"""Launch the SIL graph: plant, controller, actuator and (optionally) the MCAP recorder.
+"""Launch the SIL graph: plant, controller, actuator and (optionally) the MCAP recorder, as managed nodes.
 
 For users with a full ROS 2 install (Jazzy or Kilted)::
 
-    ros2 launch sub_autopilot sil.launch.py                      # lockstep, nonlinear plant, 20 kt
-    ros2 launch sub_autopilot sil.launch.py time_mode:=realtime plant:=linear speed_kt:=10.0
-    sub-order --heading-deg 10 --depth-ft 130                    # then give the orders
+    ros2 launch sub_autopilot sil.launch.py                         # real time, nonlinear plant, 20 kt
+    ros2 launch sub_autopilot sil.launch.py time_mode:=lockstep duration_s:=300.0
+    ros2 launch sub_autopilot sil.launch.py plant:=linear speed_kt:=10.0 record:=false
+    sub-order --heading-deg 10 --depth-ft 130                       # then give the orders
 
 Each node reads ``config/params/<node>.yaml`` from the package share directory; the
-arguments below override a few parameters.  In lockstep mode the plant starts simulated
-time once the controller, the actuator (and the recorder, with ``record:=true``) are
-matched, and runs as fast as the graph allows; give the orders first (they are
-transient-local) or set ``duration_s`` to stop.  ``sub-sil run`` does all of this (and the
-analysis) without ``ros2 launch``.
+arguments below override a few parameters.  The nodes are ``launch_ros`` LifecycleNodes
+brought up one after the other by event handlers, each configured once the previous one is
+active and activated once configured: recorder, actuator, controller, plant.  The plant
+comes last: activating it starts simulated time (lockstep) or its wall timer (realtime).
+A node whose ``configure`` fails (a bad parameter, an unwritable bag) stays unconfigured and
+says why in its log; the chain stops there.  The default is real time, the interactive use;
+``time_mode:=lockstep`` runs as fast as the graph allows, so give the orders first (they are
+transient-local) and set ``duration_s``.  ``sub-sil run`` does all of this (and the analysis)
+without ``ros2 launch``.
 """
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
+from launch.events import matches_action
 from launch.substitutions import LaunchConfiguration
-from launch_ros.actions import Node
+from launch_ros.actions import LifecycleNode
+from launch_ros.event_handlers import OnStateTransition
+from launch_ros.events.lifecycle import ChangeState
+from lifecycle_msgs.msg import Transition
+
+
+def _change(node, transition_id):
+    return EmitEvent(event=ChangeState(lifecycle_node_matcher=matches_action(node), transition_id=transition_id))
 
 
 def _nodes(context):
@@ -32,37 +45,49 @@ def _nodes(context):
     mode = arg('time_mode')
     record = arg('record').lower() in ('1', 'true', 'yes')
     sim = mode == 'lockstep'
-    extra = 1 if record else 0
     duration = float(arg('duration_s'))
     common = {'time_mode': mode, 'use_sim_time': sim}
-    nodes = [
-        Node(package='sub_autopilot', executable='actuator_node', name='actuator', output='screen',
-             parameters=[os.path.join(params, 'actuator.yaml'),
-                         dict(common, lockstep_wait_subscribers=2 + extra, duration_s=duration)]),
-        Node(package='sub_autopilot', executable='controller_node', name='controller', output='screen',
-             parameters=[os.path.join(params, 'controller.yaml'),
-                         dict(common, lockstep_wait_subscribers=1 + extra, duration_s=duration)]),
-        Node(package='sub_autopilot', executable='plant_node', name='plant', output='screen',
-             parameters=[os.path.join(params, 'plant.yaml'),
-                         dict(common, plant=arg('plant'), speed_kt=float(arg('speed_kt')), duration_s=duration,
-                              lockstep_wait_measurement_subscribers=1 + extra,
-                              lockstep_wait_state_subscribers=1 + extra)]),
-    ]
+
+    def node(name, extra):
+        return LifecycleNode(package='sub_autopilot', executable=f'{name}_node', name=name, namespace='',
+                             output='screen', parameters=[os.path.join(params, f'{name}.yaml'), extra])
+
+    chain = []
     if record:
-        nodes.insert(0, Node(package='sub_autopilot', executable='recorder_node', name='recorder', output='screen',
-                             parameters=[os.path.join(params, 'recorder.yaml'),
-                                         {'use_sim_time': sim, 'bag_dir': arg('bag_dir')}]))
-    return nodes
+        chain.append(node('recorder', {'use_sim_time': sim, 'bag_dir': arg('bag_dir'),
+                                       'max_bag_size_mb': float(arg('max_bag_size_mb'))}))
+    chain += [
+        node('actuator', dict(common, duration_s=duration)),
+        node('controller', dict(common, duration_s=duration)),
+        node('plant', dict(common, plant=arg('plant'), speed_kt=float(arg('speed_kt')), duration_s=duration)),
+    ]
+    actions = list(chain)
+    for i, n in enumerate(chain):
+        # configured -> activate it
+        actions.append(RegisterEventHandler(OnStateTransition(
+            target_lifecycle_node=n, start_state='configuring', goal_state='inactive',
+            entities=[_change(n, Transition.TRANSITION_ACTIVATE)])))
+        if i + 1 < len(chain):
+            # active -> configure the next one
+            actions.append(RegisterEventHandler(OnStateTransition(
+                target_lifecycle_node=n, start_state='activating', goal_state='active',
+                entities=[_change(chain[i + 1], Transition.TRANSITION_CONFIGURE)])))
+    actions.append(_change(chain[0], Transition.TRANSITION_CONFIGURE))
+    return actions
 
 
 def generate_launch_description():
     return LaunchDescription([
-        DeclareLaunchArgument('time_mode', default_value='lockstep', description='lockstep or realtime'),
+        DeclareLaunchArgument('time_mode', default_value='realtime',
+                              description='realtime (wall clock, the default) or lockstep (simulated time, '
+                                          'as fast as the graph allows)'),
         DeclareLaunchArgument('plant', default_value='nonlinear', description='nonlinear or linear'),
         DeclareLaunchArgument('speed_kt', default_value='20.0', description='initial speed, kt (5..30)'),
         DeclareLaunchArgument('duration_s', default_value='0.0',
-                              description='lockstep: stop after this simulated time, s (0: never)'),
+                              description='lockstep: stop stepping after this simulated time, s (0: never)'),
         DeclareLaunchArgument('record', default_value='true', description='start the MCAP recorder'),
         DeclareLaunchArgument('bag_dir', default_value='bags', description='directory of the bag'),
+        DeclareLaunchArgument('max_bag_size_mb', default_value='100.0',
+                              description='the recorder stops writing (and says so) at this bag size, MB'),
         OpaqueFunction(function=_nodes),
     ])

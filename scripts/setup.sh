@@ -254,6 +254,12 @@ def _hook():
     env = _os.environ
     if env.get('SUB_AUTOPILOT_NO_WORKSPACE_HOOK') or env.get('_ROS_WHEELS_BOOTSTRAP_COMPLETE'):
         return
+    # colcon's setup scripts run this Python to compute what they prepend, skipping entries
+    # already present: seeing install/ here, they would drop it from the shell's
+    # AMENT_PREFIX_PATH (source install/setup.bash left only the venv).
+    import sys as _sys
+    if _sys.argv and _sys.argv[0].endswith(('_local_setup_util_sh.py', '_local_setup_util_ps1.py')):
+        return
     install = '$ROOT/install'
     if not _os.path.isfile(install + '/setup.bash'):
         return
@@ -270,6 +276,14 @@ HOOK
 echo "import _sub_autopilot_workspace" | write_if_changed "$site/_sub_autopilot_workspace.pth"
 
 # ---------------------------------------------------------------- 7. smoke check
+# The sourced environment is the whole workspace, as `source install/setup.bash` gives on a
+# real install: both packages on AMENT_PREFIX_PATH, in front of the venv.
+env -u AMENT_PREFIX_PATH -u CMAKE_PREFIX_PATH -u COLCON_PREFIX_PATH -u PYTHONPATH \
+  bash -c '. "$1/scripts/env.sh" && for d in "$1/install/sub_autopilot" "$1/install/sub_interfaces" "$1/.venv"; do
+             case ":$AMENT_PREFIX_PATH:" in *":$d:"*) ;; *) echo "AMENT_PREFIX_PATH=$AMENT_PREFIX_PATH" >&2; exit 1 ;; esac
+           done' _ "$ROOT" \
+  || die "source scripts/env.sh does not put install/sub_autopilot, install/sub_interfaces and .venv on AMENT_PREFIX_PATH"
+
 # The installed interfaces import through the chained environment.
 env -u AMENT_PREFIX_PATH -u CMAKE_PREFIX_PATH -u COLCON_PREFIX_PATH -u PYTHONPATH \
   bash -c '. "$1/scripts/env.sh" && python -c "import sub_interfaces.msg, rclpy; from ament_index_python.packages import get_package_share_directory as g; g(\"sub_interfaces\"); g(\"sub_autopilot\"); g(\"std_msgs\")"' _ "$ROOT" \

@@ -11,9 +11,6 @@ actuator:
     travel_rad: [0.6981317007977318, 0.3490658503988659, 0.6981317007977318]
     servo: false
     frame_id: base_link_fsd
-    # Lockstep start: wait for this many /sub/surfaces/actual subscribers (plant and controller
-    # [+ recorder]) before publishing the initial deflection.
-    lockstep_wait_subscribers: 2
     # Stalled this long (wall s) without a command: send the last deflection again to subscribers
     # that joined since it was sent (a restarted controller); slow peers never get copies.
     lockstep_resend_s: 1.0

@@ -25,8 +25,6 @@ controller:
     min_depth_m: 0.0
     max_depth_m: 304.8
     frame_id: base_link_fsd
-    # Lockstep start: wait for this many /sub/surfaces/command subscribers (actuator [+ recorder]).
-    lockstep_wait_subscribers: 1
     # Stalled this long (wall s) without a new step: send the last command again to subscribers
     # that joined since it was sent (a restarted actuator); slow peers never get copies.
     lockstep_resend_s: 1.0

@@ -31,12 +31,6 @@ plant:
     child_frame_id: base_link_fsd
     # Publish /sub/odom (and /tf) every N periods.
     odom_decimation: 1
-    # Lockstep start: wait for this many subscribers of /sub/measurement (controller [+ recorder])
-    # and of /sub/state (actuator [+ recorder]) before publishing t = 0.
-    lockstep_wait_measurement_subscribers: 1
-    lockstep_wait_state_subscribers: 1
-    # ... and of /clock (lockstep; 0: do not wait), so that the recorded /clock starts at t = 0.
-    lockstep_wait_clock_subscribers: 0
     # Stalled this long (wall s) without an actual deflection: send the last measurement and state
     # again to subscribers that joined since they were sent (a restarted node).
     lockstep_resend_s: 1.0

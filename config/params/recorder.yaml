@@ -24,3 +24,6 @@ recorder:
     flush_interval_s: 0.5
     # Refuse to start with less free space on the bag's file system, MB.
     min_free_mb: 64.0
+    # Stop writing (WARN on /diagnostics; the bag is still closed properly) once the bag holds
+    # this many MB; 0: no cap.  The launch file passes 100 (a bounded default for interactive use).
+    max_bag_size_mb: 0.0

@@ -30,40 +30,52 @@ import math
 import sys
 
 import numpy as np
-from rclpy.node import Node
 from sub_interfaces.msg import SurfaceDeflections, VehicleState
 
 from .. import graph
-from ..actuator import DEFAULT_LAG_RAD_S, DEFAULT_RATE_LIMIT_RAD_S, DEFAULT_TRAVEL_RAD, SURFACES, ActuatorModel
+from ..actuator import SURFACES, ActuatorModel
 from ..stamps import period_ns_of, set_stamp, stamp_ns
 from .lockstep import HandshakePublisher
-from .shell import Diagnostics, RateMeter, run_main, spin_node
+from .config import ActuatorConfig
+from .shell import Diagnostics, ManagedNode, RateMeter, run_main, spin_node
 
 __all__ = ['ActuatorNode', 'main']
 
 
 
-class ActuatorNode(Node):
+class ActuatorNode(ManagedNode):
     """See the module docstring."""
+
+    CONFIG = ActuatorConfig
 
     def __init__(self, **kwargs):
         super().__init__('actuator', **kwargs)
-        p = self.declare_parameter
-        self.time_mode = graph.check_time_mode(p('time_mode', 'lockstep').value)
-        self.period_s = float(p('period_s', 0.1).value)
+        # Structural: the spin loop is chosen from it before configure.
+        self.time_mode = graph.check_time_mode(self.get_parameter('time_mode').value)
+        self.sub_cmd = self.sub_state = None
+        self.model = None
+        self.timer = None
+        self.diagnostics = Diagnostics(self, 'actuator', self._diag)
+
+    # ------------------------------------------------------------- lifecycle
+    def configure(self):
+        """Read and check the parameters, create the endpoints (the model starts at the
+        plant's deflections, from its first state after activation)."""
+
+        c = self.cfg
+        self.period_s = float(c.period_s)
         self.period_ns = period_ns_of(self.period_s)
-        lag = float(p('lag_rad_s', DEFAULT_LAG_RAD_S).value)
-        rate = float(p('rate_limit_rad_s', DEFAULT_RATE_LIMIT_RAD_S).value)
-        travel = [float(v) for v in p('travel_rad', list(DEFAULT_TRAVEL_RAD)).value]
-        servo = bool(p('servo', False).value)
-        self.frame_id = p('frame_id', 'base_link_fsd').value
-        self.wait_subs = int(p('lockstep_wait_subscribers', 2).value)
-        self.resend_s = float(p('lockstep_resend_s', 1.0).value)
-        self.command_timeout_s = float(p('lockstep_command_timeout_s', 0.0).value)
-        self.duration_s = float(p('duration_s', 0.0).value)
+        lag = float(c.lag_rad_s)
+        rate = float(c.rate_limit_rad_s)
+        travel = [float(v) for v in c.travel_rad]
+        servo = bool(c.servo)
+        self.frame_id = c.frame_id
+        self.resend_s = float(c.lockstep_resend_s)
+        self.command_timeout_s = float(c.lockstep_command_timeout_s)
+        self.duration_s = float(c.duration_s)
         # Injected jams (SIL): YAML list of sub_autopilot.sil.faults (core units).
         from sub_autopilot.sil.faults import FaultInjector, faults_from_yaml
-        self.injector = FaultInjector(faults_from_yaml(p('faults', '').value), self.period_s)
+        self.injector = FaultInjector(faults_from_yaml(c.faults), self.period_s)
         if len(travel) != 3:
             raise ValueError(f'travel_rad must have 3 values {SURFACES}, got {travel!r}')
         # Validate now (ValueError names the value): the real model is built at initialization.
@@ -77,22 +89,50 @@ class ActuatorNode(Node):
         self.unexpected = 0
         self.timeouts = 0
         # The actual deflection is on the hand-shake chain (to the plant and the controller).
-        self.hs_act = HandshakePublisher(self, graph.ACTUAL, self.resend_s,
-                                         wait_subscribers=self.wait_subs if self.time_mode == 'lockstep' else 0)
+        self.hs_act = HandshakePublisher(self, graph.ACTUAL, self.resend_s)
+        self.own(self.hs_act.pub)
         self._msg = SurfaceDeflections()
-        self.sub_cmd = self.create_subscription(SurfaceDeflections, graph.COMMAND.name, self._on_command,
-                                                graph.COMMAND.reader.profile())
-        self.sub_state = self.create_subscription(VehicleState, graph.STATE.name, self._on_state,
-                                                  graph.STATE.reader.profile())
-        self.diagnostics = Diagnostics(self, 'actuator', self._diag)
-        if self.time_mode == 'realtime':
-            self.timer = self.create_timer(self.period_s, self._on_timer)
+        self._state_waiting = None         # a state received while inactive
+        self.sub_cmd = self.own(self.create_subscription(SurfaceDeflections, graph.COMMAND.name, self._on_command,
+                                                         graph.COMMAND.reader.profile()))
+        self.sub_state = self.own(self.create_subscription(VehicleState, graph.STATE.name, self._on_state,
+                                                           graph.STATE.reader.profile()))
         self.get_logger().info(
             f'actuator: lag {lag:g} rad/s, rate limit {math.degrees(rate):.3g} deg/s, travel +-'
             f'{", ".join(f"{math.degrees(v):.3g}" for v in travel)} deg, servo {servo}, {self.time_mode} mode')
 
+    def activate(self):
+        """Start: realtime starts the wall timer; a state that came while inactive starts the model."""
+        if self.time_mode == 'realtime':
+            self.timer = self.create_timer(self.period_s, self._on_timer)
+        if self._state_waiting is not None:
+            msg, self._state_waiting = self._state_waiting, None
+            self._on_state(msg)
+
+    def deactivate(self):
+        if self.timer is not None:
+            self.destroy_timer(self.timer)
+            self.timer = None
+
+    def cleanup(self):
+        self.deactivate()
+        self.sub_cmd = self.sub_state = None
+        self.model = None
+
+    def apply_runtime(self, name, value):
+        """Effective at once: the re-send stall and the dead-controller command timeout."""
+        if name == 'lockstep_resend_s':
+            self.hs_act.redelivery.stall_s = float(value)
+        elif name == 'lockstep_command_timeout_s':
+            self.command_timeout_s = float(value)
+        self.get_logger().info(f'parameter {name} = {value!r}: in effect')
+
+    # ------------------------------------------------------------- inputs
     def _on_state(self, msg):
         if self.model is not None:
+            return
+        if not self.active:
+            self._state_waiting = msg
             return
         s = msg.surfaces
         self.model = ActuatorModel(initial_rad=(s.sternplane, s.fairwater, s.rudder), **self._model_args)
@@ -114,14 +154,14 @@ class ActuatorNode(Node):
     def _on_command(self, msg):
         self.rate_in.tick()
         u = np.array((msg.sternplane, msg.fairwater, msg.rudder), dtype=float)
-        if self.model is None:
+        if self.model is None or not self.active:
             return
         if self.time_mode == 'realtime':
             self.command = u
             return
         ns = stamp_ns(msg.header.stamp)
         k, rem = divmod(ns, self.period_ns)
-        if rem or k != self.k or self.hs_act.pending is not None:
+        if rem or k != self.k:
             if k != self.k - 1:            # k-1: a duplicate of the command already used
                 self.unexpected += 1
             return
@@ -159,10 +199,7 @@ class ActuatorNode(Node):
         self.hs_act.publish(m)                # the first one waits for the plant and controller
 
     def on_idle(self):
-        if self.hs_act.pending is not None:
-            self.hs_act.flush()
-            return
-        if self.model is None or self.k is None:
+        if self.model is None or self.k is None or not self.active:
             return
         if self.duration_s > 0 and self.k * self.period_s > self.duration_s + 1e-9:
             return                           # the run is over: nothing more will come
@@ -174,14 +211,16 @@ class ActuatorNode(Node):
             self.hs_act.resend_if_due()
 
     def _on_timer(self):
-        if self.model is not None:
+        if self.model is not None and self.active:
             self._advance(self.command)
 
     def _diag(self):
         self.rate_in.roll()
         self.hs_act.rate.roll()
         if self.model is None:
-            return Diagnostics.WARN, 'waiting for the plant state (initial deflections)', {}
+            return (Diagnostics.OK if not self.active else Diagnostics.WARN,
+                    'waiting for the plant state (initial deflections)',
+                    {'actual_subscribers': self.hs_act.pub.get_subscription_count()})
         st = self.model.status
         level, msg = Diagnostics.OK, 'ok'
         if st.faults:
@@ -195,7 +234,8 @@ class ActuatorNode(Node):
                 'rudder_deg': math.degrees(a[2]), 'rejected_commands': st.rejected_count,
                 'rate_limited': list(st.rate_limited), 'travel_limited': list(st.travel_limited),
                 'jammed': list(st.jammed), 'unexpected_command_stamps': self.unexpected,
-                'command_timeouts': self.timeouts}
+                'command_timeouts': self.timeouts,
+                'actual_subscribers': self.hs_act.pub.get_subscription_count()}
         return level, msg, vals
 
     def spin(self):

@@ -30,11 +30,11 @@ Time modes (parameter ``time_mode``)
 from __future__ import annotations
 
 import math
+import re
 import sys
 import time
 
 import numpy as np
-from rclpy.node import Node
 from sub_interfaces.msg import ControllerStatus, DepthOrder, HeadingOrder, Measurement, SurfaceDeflections
 
 from sub_sim.units import ft_to_m, kt_to_mps, m_to_ft, mps_to_kt
@@ -46,64 +46,99 @@ from ..autopilot import Measurement as CoreMeasurement
 from ..schedule import GainSchedule
 from ..stamps import StampJoin, period_ns_of, set_stamp, stamp_ns, stamp_time_s
 from .lockstep import HandshakePublisher
-from .shell import Diagnostics, RateMeter, run_main, spin_node
+from .config import ControllerConfig
+from .shell import Diagnostics, ManagedNode, RateMeter, run_main, spin_node
 
-__all__ = ['ControllerNode', 'main']
+__all__ = ['ControllerNode', 'build_autopilot', 'main']
 
 
 
-class ControllerNode(Node):
+#: Wall seconds /diagnostics stays WARN after a rejected order.
+REJECTION_WARN_S = 10.0
+
+_FT_RANGE = re.compile(r'\[\s*([-+0-9.eE]+)\s*,\s*([-+0-9.eE]+)\s*\]\s*ft\b')
+_FT = re.compile(r'([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*ft(/s)?\b')
+
+
+def si_text(text: str) -> str:
+    """A core message with its feet turned into metres (the cores keep the thesis's ft inside;
+    the graph speaks SI): ``'196.85 ft'`` -> ``'60.000 m'``, ``'[0.0, 164.04] ft'`` -> ``'[0, 50] m'``."""
+    text = _FT_RANGE.sub(lambda m: f'[{ft_to_m(float(m.group(1))):.4g}, {ft_to_m(float(m.group(2))):.4g}] m', text)
+    return _FT.sub(lambda m: f'{ft_to_m(float(m.group(1))):.3f} m' + ('/s' if m.group(2) else ''), text)
+
+
+def design_path(f: str) -> str:
+    """A design or schedule file: as given, else relative to config/designs (ValueError if neither)."""
+    import os
+    if os.path.exists(f):
+        return f
+    from sub_autopilot.design.records import config_dir
+    alt = os.path.join(config_dir(), f)
+    if os.path.exists(alt):
+        return alt
+    raise ValueError(f'schedule_files: {f!r} not found (nor in {config_dir()})')
+
+
+def build_autopilot(cfg: ControllerConfig):
+    """The controller's core from its configuration: ``(GainSchedule, Autopilot)``.
+
+    The one place the node turns its SI parameters into the core's arguments (ft inside);
+    ValueError (the node's ``configure`` fails with it) for a missing file or a bad value.
+    """
+    lim_hi = (float(cfg.error_limit_heading_high_rad), m_to_ft(float(cfg.error_limit_depth_high_m)))
+    lim_lo = (float(cfg.error_limit_heading_low_rad), m_to_ft(float(cfg.error_limit_depth_low_m)))
+    lim_speed = float(cfg.error_limit_speed_kt)
+
+    def limits(speed_kt, _s=lim_speed, _hi=lim_hi, _lo=lim_lo):
+        return _hi if speed_kt >= _s else _lo
+
+    files = [design_path(f) for f in cfg.schedule_files if f]
+    # one schedule file (records: [...]), one record, or records; none: the default schedule
+    schedule = GainSchedule.from_records(files) if files else GainSchedule.default()
+    envelope = core_orders.Envelope(min_depth_ft=m_to_ft(cfg.min_depth_m), max_depth_ft=m_to_ft(cfg.max_depth_m))
+    autopilot = Autopilot(schedule, period_s=float(cfg.period_s), error_limits=limits,
+                          measurement_timeout_s=float(cfg.measurement_timeout_s), envelope=envelope,
+                          safe_state=cfg.safe_state, estimator_input=cfg.estimator_input)
+    return schedule, autopilot
+
+
+class ControllerNode(ManagedNode):
     """See the module docstring."""
+
+    CONFIG = ControllerConfig
 
     def __init__(self, **kwargs):
         super().__init__('controller', **kwargs)
-        p = self.declare_parameter
-        self.time_mode = graph.check_time_mode(p('time_mode', 'lockstep').value)
-        self.period_s = float(p('period_s', 0.1).value)
+        # Structural: the spin loop is chosen from it before configure.
+        self.time_mode = graph.check_time_mode(self.get_parameter('time_mode').value)
+        self.sub_heading = self.sub_depth = self.sub_act = self.sub_meas = None
+        self.timer = None
+        self.diagnostics = Diagnostics(self, 'controller', self._diag)
+
+    # ------------------------------------------------------------- lifecycle
+    def configure(self):
+        """Load the schedule, build the compensator (:func:`build_autopilot`), create the endpoints."""
+        c = self.cfg
+        self.period_s = float(c.period_s)
         self.period_ns = period_ns_of(self.period_s)
-        files = list(p('schedule_files', ['']).value)
-        lim_speed = float(p('error_limit_speed_kt', 15.0).value)
-        lim_hi = (float(p('error_limit_heading_high_rad', math.radians(10.0)).value),
-                  m_to_ft(float(p('error_limit_depth_high_m', ft_to_m(10.0)).value)))
-        lim_lo = (float(p('error_limit_heading_low_rad', math.radians(5.0)).value),
-                  m_to_ft(float(p('error_limit_depth_low_m', ft_to_m(4.0)).value)))
-        timeout = float(p('measurement_timeout_s', 2.0).value)
-        safe_state = p('safe_state', 'neutral').value
-        estimator_input = p('estimator_input', 'actual').value
-        min_depth = m_to_ft(float(p('min_depth_m', 0.0).value))
-        max_depth = m_to_ft(float(p('max_depth_m', ft_to_m(1000.0)).value))
-        self.wait_subs = int(p('lockstep_wait_subscribers', 1).value)
-        self.resend_s = float(p('lockstep_resend_s', 1.0).value)
-        self.duration_s = float(p('duration_s', 0.0).value)
-        self.frame_id = p('frame_id', 'base_link_fsd').value
+        self.resend_s = float(c.lockstep_resend_s)
+        self.duration_s = float(c.duration_s)
+        self.frame_id = c.frame_id
         # Injected topic faults (SIL): YAML list of sub_autopilot.sil.faults (core units).
         from sub_autopilot.sil.faults import FaultInjector, faults_from_yaml
-        self.injector = FaultInjector(faults_from_yaml(p('faults', '').value), self.period_s)
-        for v in lim_hi + lim_lo:
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f'error limits must be finite and > 0, got {lim_hi + lim_lo!r}')
-
-        def limits(speed_kt, _s=lim_speed, _hi=lim_hi, _lo=lim_lo):
-            return _hi if speed_kt >= _s else _lo
-
-        files = [self._design_path(f) for f in files if f]
+        self.injector = FaultInjector(faults_from_yaml(c.faults), self.period_s)
         t0 = time.monotonic()
-        if not files:
-            self.schedule = GainSchedule.default()
-        else:                               # one schedule file (records: [...]), one record, or records
-            self.schedule = GainSchedule.from_records(files)
-        envelope = core_orders.Envelope(min_depth_ft=min_depth, max_depth_ft=max_depth)
-        self.autopilot = Autopilot(self.schedule, period_s=self.period_s, error_limits=limits,
-                                   measurement_timeout_s=timeout, envelope=envelope,
-                                   safe_state=safe_state, estimator_input=estimator_input)
+        self.schedule, self.autopilot = build_autopilot(c)
         self.get_logger().info(
-            f'schedule {files or "default"} over {self.schedule.speed_range_kt} kt, period '
-            f'{self.period_s:g} s, {self.time_mode} mode (compensator built in {time.monotonic() - t0:.1f} s)')
+            f'schedule {[f for f in c.schedule_files if f] or "default"} over {self.schedule.speed_range_kt} kt, '
+            f'period {self.period_s:g} s, {self.time_mode} mode (compensator built in {time.monotonic() - t0:.1f} s)')
+        self._last_depth_ft = None   # the last measured depth the core stepped with
         self._join = StampJoin()  # lockstep: measurement (a) and actual deflection (b) by stamp
         self._t_last = None      # time of the last step, s
         self._latest_meas = None  # realtime
         self._latest_act = None
-        self._order_faults = []
+        self._last_rejection = ''   # SI text of the last rejected order, until the next accepted one
+        self._t_rejection = -math.inf  # wall time of it (diagnostics WARN for REJECTION_WARN_S)
         self.orders_accepted = 0
         self.orders_rejected = 0
         self.steps = 0
@@ -112,53 +147,110 @@ class ControllerNode(Node):
         self.rate_meas = RateMeter()
         self.rate_act = RateMeter()
         # The command is on the hand-shake chain; the status goes with it.
-        self.hs_cmd = HandshakePublisher(self, graph.COMMAND, self.resend_s,
-                                         wait_subscribers=self.wait_subs if self.time_mode == 'lockstep' else 0)
+        self.hs_cmd = HandshakePublisher(self, graph.COMMAND, self.resend_s)
+        self.own(self.hs_cmd.pub)
         st = graph.CONTROLLER_STATUS
-        self.pub_status = self.create_publisher(ControllerStatus, st.name, st.writer.profile())
-        sub = self.create_subscription
+        self.pub_status = self.own(self.create_publisher(ControllerStatus, st.name, st.writer.profile()))
+        self._cmd_msg, self._status = SurfaceDeflections(), ControllerStatus()
+        # Subscriptions last, once the core exists: a message that arrives from now on is
+        # kept (inactive: orders are submitted, inputs wait in the join until activation).
+        sub = lambda *a: self.own(self.create_subscription(*a))  # noqa: E731
         self.sub_heading = sub(HeadingOrder, graph.HEADING_ORDER.name, self._on_heading,
                                graph.HEADING_ORDER.reader.profile())
         self.sub_depth = sub(DepthOrder, graph.DEPTH_ORDER.name, self._on_depth, graph.DEPTH_ORDER.reader.profile())
         self.sub_act = sub(SurfaceDeflections, graph.ACTUAL.name, self._on_actual, graph.ACTUAL.reader.profile())
         self.sub_meas = sub(Measurement, graph.MEASUREMENT.name, self._on_measurement,
                             graph.MEASUREMENT.reader.profile())
-        self.diagnostics = Diagnostics(self, 'controller', self._diag)
-        self._cmd_msg, self._status = SurfaceDeflections(), ControllerStatus()
+
+    def activate(self):
+        """Start stepping: realtime starts the wall timer; lockstep steps on what is waiting."""
         if self.time_mode == 'realtime':
             self.timer = self.create_timer(self.period_s, self._on_timer)
+        else:
+            self._try_step()
 
-    @staticmethod
-    def _design_path(f):
-        """A design or schedule file: as given, else relative to config/designs."""
-        import os
-        if os.path.exists(f):
-            return f
-        from sub_autopilot.design.records import config_dir
-        alt = os.path.join(config_dir(), f)
-        if os.path.exists(alt):
-            return alt
-        raise ValueError(f'schedule_files: {f!r} not found (nor in {config_dir()})')
+    def deactivate(self):
+        if self.timer is not None:
+            self.destroy_timer(self.timer)
+            self.timer = None
+
+    def cleanup(self):
+        self.deactivate()
+        self.sub_heading = self.sub_depth = self.sub_act = self.sub_meas = None
+
+    # ------------------------------------------------------------- run-time parameters
+    def check_runtime(self, name, value):
+        """The depth envelope must stay min < max."""
+        if name in ('min_depth_m', 'max_depth_m'):
+            lo = float(value) if name == 'min_depth_m' else self.cfg.min_depth_m
+            hi = float(value) if name == 'max_depth_m' else self.cfg.max_depth_m
+            if not lo < hi:
+                return f'the depth envelope needs min_depth_m < max_depth_m, got [{lo:g}, {hi:g}] m'
+        return None
+
+    def apply_runtime(self, name, value):
+        """Effective at once: the envelope (re-validating the depth order in force), the safe
+        state, the measurement timeout, the re-send stall."""
+        ap = self.autopilot
+        if name in ('min_depth_m', 'max_depth_m'):
+            self._set_envelope(self.cfg.min_depth_m, self.cfg.max_depth_m)
+        elif name == 'safe_state':
+            ap.safe_state = value
+        elif name == 'measurement_timeout_s':
+            ap.measurement_timeout_s = float(value)
+        elif name == 'lockstep_resend_s':
+            self.hs_cmd.redelivery.stall_s = float(value)
+        self.get_logger().info(f'parameter {name} = {value!r}: in effect')
+
+    def _set_envelope(self, lo_m, hi_m):
+        """A new depth envelope for orders; a depth order in force outside it is rejected and
+        the present depth (inside the envelope) is held, reported like a rejected order."""
+        env = core_orders.Envelope(min_depth_ft=m_to_ft(lo_m), max_depth_ft=m_to_ft(hi_m))
+        ap = self.autopilot
+        ap.envelope = env
+        ref = ap.reference
+        if ref is None:
+            # Before the first measurement: orders still waiting are checked when they start.
+            ap._pending_orders = [o for o in ap._pending_orders if core_orders.validate_order(o, env) is None]
+            return
+        ref.envelope = env
+        order = ref.active.get('depth')
+        if order is None or core_orders.validate_order(order, env) is None:
+            return
+        present_ft = self._last_depth_ft if self._last_depth_ft is not None else float(order.depth_ft)
+        hold_ft = min(max(present_ft, env.min_depth_ft), env.max_depth_ft)
+        reason = (f'depth order in force {ft_to_m(order.depth_ft):.3f} m outside the new envelope '
+                  f'[{lo_m:g}, {hi_m:g}] m: rejected, holding the present depth {ft_to_m(hold_ft):.3f} m')
+        hold = core_orders.DepthOrder(depth_ft=hold_ft, ramp=False, rate_ft_s=0.0, t=0.0, frame_id='')
+        res = ap.submit(hold, self._t_last)
+        self._reject(f'order rejected: {reason}')
+        self.get_logger().warning(reason if res.accepted else f'{reason}; the hold order failed: {res.reason}')
 
     # ------------------------------------------------------------- orders
     def _submit(self, order, what):
         res = self.autopilot.submit(order, self._t_last)
         if res.accepted:
             self.orders_accepted += 1
+            self._last_rejection = ''
             self.get_logger().info(f'order accepted: {what}')
         else:
-            self.orders_rejected += 1
-            self._order_faults.append(f'order rejected ({what}): {res.reason}')
-            self.get_logger().warning(f'order rejected ({what}): {res.reason}; previous order stays in force')
+            self._reject(f'order rejected ({what}): {si_text(res.reason)}')
+
+    def _reject(self, text):
+        """Report a rejected order: log, status (until the next accepted order), diagnostics WARN."""
+        self.orders_rejected += 1
+        self._last_rejection = text
+        self._t_rejection = time.monotonic()
+        self.get_logger().warning(f'{text}; previous order stays in force')
 
     def _order_time(self, stamp):
         return stamp_time_s(stamp_ns(stamp), self.period_ns, self.period_s)
 
     def _on_heading(self, msg):
         o = core_orders.HeadingOrder(heading_rad=float(msg.heading), ramp=bool(msg.ramp), rate_rad_s=float(msg.rate),
-                               t=self._order_time(msg.header.stamp), frame_id=msg.header.frame_id)
-        self._submit(o, f'heading {math.degrees(o.heading_rad):.3f} deg'
-                     + (f' at {math.degrees(o.rate_rad_s):.4g} deg/s' if o.ramp else ' (step)')
+                                     t=self._order_time(msg.header.stamp), frame_id=msg.header.frame_id)
+        self._submit(o, f'heading {o.heading_rad:.4f} rad'
+                     + (f' at {o.rate_rad_s:.4g} rad/s' if o.ramp else ' (step)')
                      + f' from t = {o.t:g} s')
 
     def _on_depth(self, msg):
@@ -193,7 +285,7 @@ class ControllerNode(Node):
             self._try_step()
 
     def _try_step(self):
-        while self.hs_cmd.pending is None:
+        while self.active:
             pair = self._join.pop()
             if pair is None:
                 return
@@ -207,6 +299,8 @@ class ControllerNode(Node):
             # Injected faults (SIL): the controller's view of its inputs, the actuator's of the command.
             m, delta = inj.controller_view(t, m, np.asarray(delta, dtype=float))
         cmd, st = self.autopilot.step(t, m, delta)
+        if m is not None and math.isfinite(getattr(m, 'depth_ft', math.nan)):
+            self._last_depth_ft = float(m.depth_ft)
         if inj:
             cmd = inj.command_view(t, cmd)
         self._t_last = t
@@ -238,17 +332,16 @@ class ControllerNode(Node):
         s.sternplane_saturated = bool(st.sternplane_saturated)
         s.rudder_saturated = bool(st.rudder_saturated)
         s.speed_clamped = bool(st.speed_clamped)
-        s.faults = list(st.faults) + self._order_faults
-        self._order_faults = []
+        s.faults = [si_text(f) for f in st.faults]
+        if self._last_rejection:
+            s.faults.append(self._last_rejection)
         self._window[0] += 1
         self._window[1] += int(st.sternplane_saturated)
         self._window[2] += int(st.rudder_saturated)
         return s
 
     def on_idle(self):
-        if self.hs_cmd.pending is not None:
-            if self.hs_cmd.flush():
-                self._try_step()
+        if not self.active:
             return
         # Chain stalled (e.g. a restarted actuator missed our command): send it again.
         ended = self.duration_s > 0 and self._t_last is not None and self._t_last >= self.duration_s - 1e-9
@@ -268,9 +361,11 @@ class ControllerNode(Node):
         st = self.autopilot.status
         level, msg = Diagnostics.OK, st.mode
         if st.mode == 'safe_hold':
-            level, msg = Diagnostics.ERROR, 'safe hold: ' + '; '.join(st.faults)
+            level, msg = Diagnostics.ERROR, 'safe hold: ' + '; '.join(si_text(f) for f in st.faults)
+        elif self._last_rejection and time.monotonic() - self._t_rejection < REJECTION_WARN_S:
+            level, msg = Diagnostics.WARN, self._last_rejection
         elif st.faults:
-            level, msg = Diagnostics.WARN, '; '.join(st.faults)
+            level, msg = Diagnostics.WARN, '; '.join(si_text(f) for f in st.faults)
         elif self.steps == 0:
             level, msg = Diagnostics.WARN, 'waiting for measurement and actual deflections'
         vals = {
@@ -283,13 +378,14 @@ class ControllerNode(Node):
             'rudder_saturation_duty': rs / n if n else 0.0,
             'scheduled_speed_kt': st.scheduled_speed_kt, 'speed_clamped': st.speed_clamped,
             'orders_accepted': self.orders_accepted, 'orders_rejected': self.orders_rejected,
-            'last_order_rejection': st.last_order_rejection, 'estimator_resets': st.estimator_resets,
+            'last_order_rejection': self._last_rejection, 'estimator_resets': st.estimator_resets,
             'stalled_resends': self.hs_cmd.resends,
+            'command_subscribers': self.hs_cmd.pub.get_subscription_count(),
         }
         return level, msg, vals
 
     def spin(self):
-        spin_node(self, (self.sub_heading, self.sub_depth, self.sub_act, self.sub_meas),
+        spin_node(self, lambda: (self.sub_heading, self.sub_depth, self.sub_act, self.sub_meas),
                      lockstep=self.time_mode == 'lockstep', on_idle=self.on_idle)
 
 

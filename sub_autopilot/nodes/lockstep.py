@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Optional, Sequence
+from typing import Sequence
 
 from .. import graph
 from .shell import RateMeter
@@ -38,8 +38,11 @@ class Redelivery:
         Smallest wall interval between two graph queries.
     """
 
-    def __init__(self, node, topics: Sequence[str], stall_s: float, check_every_s: float = 0.2):
+    def __init__(self, node, topics: Sequence[str], stall_s: float, check_every_s: float = 0.2,
+                 publisher=None):
         self.node = node
+        self.publisher = publisher
+        self._matched_at_send = 0
         self.topics = tuple(topics)
         self.stall_s = float(stall_s)
         self.check_every_s = float(check_every_s)
@@ -57,6 +60,8 @@ class Redelivery:
         """Call after every publish of the message that may need sending again."""
         now = time.monotonic()
         self._t_send = now
+        if self.publisher is not None:
+            self._matched_at_send = self.publisher.get_subscription_count()
         if now - self._t_known > 0.5:       # refresh the receivers at most twice a second
             self._known = self._gids()
             self._t_known = now
@@ -69,6 +74,11 @@ class Redelivery:
         self._t_check = now
         gids = self._gids()
         fresh = self._known is not None and bool(gids - self._known)
+        # A reader matched at the DDS level after the send (discovery can report an endpoint
+        # before it is matched): it may have missed the message too.
+        if self.publisher is not None and self.publisher.get_subscription_count() > self._matched_at_send:
+            fresh = True
+            self._matched_at_send = self.publisher.get_subscription_count()
         self._known, self._t_known = gids, now
         if fresh:
             self.count += 1
@@ -89,30 +99,22 @@ class HandshakePublisher:
     watch : sequence of str
         Further topics whose new subscribers also call for a re-send (the plant re-sends
         its state with its measurement).
-    wait_subscribers : int
-        Hold the first message until this many subscribers are matched (0: never hold).
+
+    Nothing waits for subscribers here: who starts when is the orchestrator's business (the
+    runner activates the plant once every reader is matched; launch activates the nodes in
+    order).  A reader that matched after a send still gets the message again once the chain
+    stalls (:class:`Redelivery`).
     """
 
-    def __init__(self, node, topic: graph.Topic, resend_s: float, watch: Sequence[str] = (),
-                 wait_subscribers: int = 0):
+    def __init__(self, node, topic: graph.Topic, resend_s: float, watch: Sequence[str] = ()):
         self.pub = node.create_publisher(topic.msg_type(), topic.name, topic.writer.profile())
-        self.redelivery = Redelivery(node, (topic.name,) + tuple(watch), resend_s)
+        self.redelivery = Redelivery(node, (topic.name,) + tuple(watch), resend_s, publisher=self.pub)
         self.rate = RateMeter()
-        self.wait_subscribers = int(wait_subscribers)
         self.last = None
-        self.pending: Optional[tuple] = None
         self.resends = 0
 
-    def publish(self, msg, *companions) -> bool:
-        """Publish ``msg`` (then each ``(publisher, message)`` of ``companions``), or hold them
-        all while fewer than ``wait_subscribers`` are matched; True if sent."""
-        if self.pending is None and self.pub.get_subscription_count() >= self.wait_subscribers:
-            self._send(msg, companions)
-            return True
-        self.pending = (msg, companions)
-        return False
-
-    def _send(self, msg, companions) -> None:
+    def publish(self, msg, *companions) -> None:
+        """Publish ``msg``, then each ``(publisher, message)`` of ``companions``."""
         self.pub.publish(msg)                # first: it is on the hand-shake chain
         self.rate.tick()
         for pub, m in companions:
@@ -120,17 +122,9 @@ class HandshakePublisher:
         self.last = msg
         self.redelivery.sent()
 
-    def flush(self) -> bool:
-        """Send a held message once enough subscribers are matched; True if one was sent."""
-        if self.pending is None or self.pub.get_subscription_count() < self.wait_subscribers:
-            return False
-        (msg, companions), self.pending = self.pending, None
-        self._send(msg, companions)
-        return True
-
     def resend_if_due(self) -> bool:
         """Send the last message again if the chain is stalled and a subscriber joined since; True if sent."""
-        if self.last is None or self.pending is not None or not self.redelivery.due():
+        if self.last is None or not self.redelivery.due():
             return False
         self.pub.publish(self.last)
         self.resends += 1

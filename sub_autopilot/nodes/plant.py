@@ -31,11 +31,9 @@ from __future__ import annotations
 
 import math
 import sys
-import time
 
 import numpy as np
 from nav_msgs.msg import Odometry
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sub_interfaces.msg import Measurement, SurfaceDeflections, VehicleState
 
@@ -47,7 +45,8 @@ from ..sil.batch import make_plant
 from ..sil.lockstep import integrate_period, sense
 from ..stamps import period_ns_of, set_stamp, stamp_ns
 from .lockstep import HandshakePublisher
-from .shell import Diagnostics, RateMeter, run_main, spin_node
+from .config import PlantConfig
+from .shell import Diagnostics, ManagedNode, RateMeter, run_main, spin_node
 
 __all__ = ['PlantNode', 'main']
 
@@ -70,37 +69,48 @@ except ImportError:        # no tf2_msgs wheel: /tf is not published (docs/sil.m
     TFMessage = TransformStamped = None
 
 
-class PlantNode(Node):
+class PlantNode(ManagedNode):
     """See the module docstring."""
+
+    CONFIG = PlantConfig
 
     def __init__(self, **kwargs):
         super().__init__('plant', **kwargs)
-        p = self.declare_parameter
-        self.time_mode = graph.check_time_mode(p('time_mode', 'lockstep').value)
-        kind = p('plant', 'nonlinear').value
-        vortex = bool(p('vortex', False).value)
-        self.speed_kt = float(p('speed_kt', 20.0).value)
-        heading0 = float(p('initial_heading_rad', 0.0).value)
-        depth0_m = float(p('initial_depth_m', ft_to_m(100.0)).value)
-        self.period_s = float(p('period_s', 0.1).value)
+        # Structural: the spin loop is chosen from it before configure.
+        self.time_mode = graph.check_time_mode(self.get_parameter('time_mode').value)
+        self.sub_actual = None
+        self.timer = None
+        self.diagnostics = Diagnostics(self, 'plant', self._diag)
+        self.started = False
+        self.finished = False
+
+    # ------------------------------------------------------------- lifecycle
+    def configure(self):
+        """Read the parameters, build the vehicle at its trim, create the endpoints."""
+
+        c = self.cfg
+        self.time_mode = graph.check_time_mode(c.time_mode)
+        kind = c.plant
+        vortex = bool(c.vortex)
+        self.speed_kt = float(c.speed_kt)
+        heading0 = float(c.initial_heading_rad)
+        depth0_m = float(c.initial_depth_m)
+        self.period_s = float(c.period_s)
         self.period_ns = period_ns_of(self.period_s)
-        self.substeps = int(p('substeps', 1).value)
-        self.duration_s = float(p('duration_s', 0.0).value)
-        cur_n = float(p('current_north_mps', 0.0).value)
-        cur_e = float(p('current_east_mps', 0.0).value)
-        drift = float(p('current_drift_period_s', 0.0).value)
-        noise_psi = float(p('noise_heading_rad', 0.0).value)
-        noise_z = float(p('noise_depth_m', 0.0).value)
-        seed = int(p('seed', 0).value)
-        self.frame_id = p('frame_id', 'map_ned').value
-        self.child_frame_id = p('child_frame_id', 'base_link_fsd').value
-        self.odom_decimation = int(p('odom_decimation', 1).value)
-        self.wait_meas_subs = int(p('lockstep_wait_measurement_subscribers', 1).value)
-        self.wait_state_subs = int(p('lockstep_wait_state_subscribers', 1).value)
-        self.wait_clock_subs = int(p('lockstep_wait_clock_subscribers', 0).value)
-        self.resend_s = float(p('lockstep_resend_s', 1.0).value)
+        self.substeps = int(c.substeps)
+        self.duration_s = float(c.duration_s)
+        cur_n = float(c.current_north_mps)
+        cur_e = float(c.current_east_mps)
+        drift = float(c.current_drift_period_s)
+        noise_psi = float(c.noise_heading_rad)
+        noise_z = float(c.noise_depth_m)
+        seed = int(c.seed)
+        self.frame_id = c.frame_id
+        self.child_frame_id = c.child_frame_id
+        self.odom_decimation = int(c.odom_decimation)
+        self.resend_s = float(c.lockstep_resend_s)
         # Shaft-speed command profile (scenario speed_profile): YAML [[t_s, speed_kt], ...], "" none.
-        self.speed_profile = self._parse_profile(p('speed_profile', '').value)
+        self.speed_profile = self._parse_profile(c.speed_profile)
         for name, v, lo, hi in (('substeps', self.substeps, 1, 1000),
                                 ('odom_decimation', self.odom_decimation, 1, 100000)):
             if not lo <= v <= hi:
@@ -133,28 +143,25 @@ class PlantNode(Node):
         self.k = 0
         self.started = False
         self.finished = False
-        self.last_error = ''
+        self.fault = ''
 
         # The measurement is on the hand-shake chain; the state goes with it (a restarted
         # actuator starts from its deflection).
         self.hs_meas = HandshakePublisher(self, graph.MEASUREMENT, self.resend_s, watch=(graph.STATE.name,))
-        self.pub_state = self.create_publisher(VehicleState, graph.STATE.name, graph.STATE.writer.profile())
-        self.pub_odom = self.create_publisher(Odometry, graph.ODOM.name, graph.ODOM.writer.profile())
-        self.pub_tf = (self.create_publisher(TFMessage, graph.TF.name, graph.TF.writer.profile())
+        self.own(self.hs_meas.pub)
+        self.pub_state = self.own(self.create_publisher(VehicleState, graph.STATE.name, graph.STATE.writer.profile()))
+        self.pub_odom = self.own(self.create_publisher(Odometry, graph.ODOM.name, graph.ODOM.writer.profile()))
+        self.pub_tf = (self.own(self.create_publisher(TFMessage, graph.TF.name, graph.TF.writer.profile()))
                        if TFMessage is not None else None)
-        self.pub_clock = (self.create_publisher(Clock, graph.CLOCK.name, graph.CLOCK.writer.profile())
+        self.pub_clock = (self.own(self.create_publisher(Clock, graph.CLOCK.name, graph.CLOCK.writer.profile()))
                           if self.time_mode == 'lockstep' else None)
-        self.sub_actual = self.create_subscription(SurfaceDeflections, graph.ACTUAL.name,
-                                                   self._on_actual, graph.ACTUAL.reader.profile())
+        self.sub_actual = self.own(self.create_subscription(SurfaceDeflections, graph.ACTUAL.name,
+                                                            self._on_actual, graph.ACTUAL.reader.profile()))
         self._latest_actual = None           # realtime: (3,) latest actual deflection
         self.rate_in = RateMeter()
         self.stale_actual = 0                # messages with an unexpected stamp (lockstep)
-        self._last_wait_log = time.monotonic()
-        self.diagnostics = Diagnostics(self, 'plant', self._diag)
         self._mm, self._clk, self._st, self._od = Measurement(), Clock(), VehicleState(), Odometry()
-        if self.time_mode == 'realtime':
-            self._t0_ns = None
-            self.timer = self.create_timer(self.period_s, self._on_timer)
+        self.timer = None
         self.get_logger().info(
             f'{kind} plant at {self.speed_kt:g} kt, heading {deg(heading0):.2f} deg, depth '
             f'{depth0_m:.3f} m, {self.time_mode} mode, period {self.period_s:g} s x {self.substeps} '
@@ -183,27 +190,37 @@ class PlantNode(Node):
         return Scenario(name='speed_profile', duration_s=max(self.duration_s, prof[-1][0], 1.0),
                         speed_kt=self.speed_kt, speed_profile=prof)
 
-    # ------------------------------------------------------------- lockstep
-    def _try_start(self):
-        if self.started or self.time_mode != 'lockstep':
-            return
-        nm, ns_ = self.hs_meas.pub.get_subscription_count(), self.pub_state.get_subscription_count()
-        na = self.count_publishers(graph.ACTUAL.name)
-        nc_ = self.pub_clock.get_subscription_count()
-        if not (nm >= self.wait_meas_subs and ns_ >= self.wait_state_subs and na >= 1
-                and nc_ >= self.wait_clock_subs):
-            now = time.monotonic()
-            if now - self._last_wait_log > 10.0:
-                self._last_wait_log = now
-                self.get_logger().info(
-                    f'waiting for the graph: /sub/measurement subscribers {nm}/{self.wait_meas_subs}, '
-                    f'/sub/state subscribers {ns_}/{self.wait_state_subs}, /clock subscribers '
-                    f'{nc_}/{self.wait_clock_subs}, /sub/surfaces/actual publishers {na}/1')
-            return
-        self.started = True
-        self.get_logger().info('graph matched: lockstep run starts at t = 0')
-        self._publish_all(0)
+    def activate(self):
+        """Start simulated time: lockstep publishes ``y_0`` at once (or, resumed, the last
+        measurement again); realtime starts the wall timer."""
+        if self.time_mode == 'realtime':
+            self.timer = self.create_timer(self.period_s, self._on_timer)
+        elif not self.started:
+            self.started = True
+            self.get_logger().info('activated: lockstep run starts at t = 0')
+            self._publish_all(0)
+        elif self.hs_meas.last is not None and not self.finished:
+            self.hs_meas.pub.publish(self.hs_meas.last)     # copies are dropped by stamp
+            self.pub_state.publish(self._st)
 
+    def deactivate(self):
+        """Stop stepping (lockstep: actual deflections are ignored until activated again)."""
+        if self.timer is not None:
+            self.destroy_timer(self.timer)
+            self.timer = None
+
+    def cleanup(self):
+        self.deactivate()
+        self.sub_actual = None
+        self.started = self.finished = False
+
+    def apply_runtime(self, name, value):
+        """Effective at once: the re-send stall."""
+        if name == 'lockstep_resend_s':
+            self.hs_meas.redelivery.stall_s = float(value)
+        self.get_logger().info(f'parameter {name} = {value!r}: in effect')
+
+    # ------------------------------------------------------------- lockstep
     def _on_actual(self, msg):
         self.rate_in.tick()
         d = np.array((msg.sternplane, msg.fairwater, msg.rudder), dtype=float)
@@ -211,7 +228,7 @@ class PlantNode(Node):
             if np.all(np.isfinite(d)):
                 self._latest_actual = d
             return
-        if not self.started or self.finished:
+        if not (self.active and self.started) or self.finished:
             return
         ns = stamp_ns(msg.header.stamp)
         k_msg, rem = divmod(ns, self.period_ns)
@@ -221,8 +238,8 @@ class PlantNode(Node):
             return
         if not np.all(np.isfinite(d)):
             # The actuator never passes a non-finite deflection; refuse to integrate one.
-            self.last_error = f'non-finite actual deflection at step {k_msg}: {d.tolist()} rad'
-            self.get_logger().error(self.last_error)
+            self.fault = f'non-finite actual deflection at step {k_msg}: {d.tolist()} rad'
+            self.get_logger().error(self.fault)
             return
         t = self.k * self.period_s
         self.x = integrate_period(self.plant, t, self.x, self.delta, d, self.period_s, self.substeps)
@@ -293,16 +310,15 @@ class PlantNode(Node):
             self.get_logger().info(f'run complete at t = {t:g} s ({k} periods)')
 
     def on_idle(self):
-        """Fast-loop hook: start when matched; re-send the last measurement while stalled."""
-        if not self.started:
-            self._try_start()
+        """Fast-loop hook: re-send the last measurement while stalled."""
+        if not (self.active and self.started):
             return
         if not self.finished and self.hs_meas.resend_if_due():
             self.pub_state.publish(self._st)   # a restarted actuator starts from it
 
     # ------------------------------------------------------------- realtime
     def _on_timer(self):
-        if self.finished:
+        if self.finished or not self.active:
             return
         if self.k == 0 and not self.started:
             self.started = True
@@ -321,22 +337,28 @@ class PlantNode(Node):
         self.hs_meas.rate.roll()
         t = self.k * self.period_s
         level = Diagnostics.OK
-        msg = 'running' if self.started and not self.finished else ('complete' if self.finished else 'waiting for graph')
-        if self.last_error:
-            level, msg = Diagnostics.ERROR, self.last_error
+        msg = ('complete' if self.finished else 'running' if self.active and self.started
+               else 'active' if self.active else 'inactive')
+        if self.fault:
+            level, msg = Diagnostics.ERROR, self.fault
         elif self.started and not self.finished and self.rate_in.age_s() > 2.0:
             level, msg = Diagnostics.WARN, f'no actual deflection for {self.rate_in.age_s():.1f} s (chain stalled)'
         vals = {
             'time_mode': self.time_mode, 'plant': self.plant_kind, 'sim_time_s': t, 'step': self.k,
             'measurement_rate_hz': self.hs_meas.rate.rate_hz, 'actual_rate_hz': self.rate_in.rate_hz,
             'unexpected_actual_stamps': self.stale_actual, 'stalled_resends': self.hs_meas.resends,
+            # Matched readers of the hand-shake writers (the runner activates the plant
+            # once every reader of the graph is matched).
+            'measurement_subscribers': self.hs_meas.pub.get_subscription_count(),
+            'state_subscribers': self.pub_state.get_subscription_count(),
+            'clock_subscribers': self.pub_clock.get_subscription_count() if self.pub_clock else 0,
             'speed_kt': mps_to_kt(ft_to_m(float(self.x[0]))), 'depth_m': ft_to_m(float(self.x[9])),
             'heading_deg': float(deg(wrap_angle(float(self.x[8])))),
         }
         return level, msg, vals
 
     def spin(self):
-        spin_node(self, [self.sub_actual], lockstep=self.time_mode == 'lockstep', on_idle=self.on_idle)
+        spin_node(self, lambda: (self.sub_actual,), lockstep=self.time_mode == 'lockstep', on_idle=self.on_idle)
 
 
 

@@ -35,9 +35,11 @@ warning logged.  Nothing is lost as long as each publisher's own history (keep_l
 is deeper than the recorder's lag behind it: a reliable writer overwrites its oldest
 unacknowledged samples when its history is full.
 
-Exit: SIGINT or SIGTERM closes the bag cleanly (summary and footer) and exits 0.  A bag
-that cannot be created (directory missing or unwritable, disk full, file exists) is a
-fatal error at start: message on stderr, exit code 2, before any subscription.  A write
+Managed node: ``configure`` creates the bag and subscribes, ``activate`` starts writing,
+``deactivate`` pauses, ``cleanup`` (and ``shutdown``) close the bag.  A bag that cannot be
+created (directory missing or unwritable, disk full, file exists) fails ``configure`` with
+the reason, before any subscription (with ``autostart``: message on stderr, exit code 2).
+Exit: SIGINT or SIGTERM closes the bag cleanly (summary and footer) and exits 0.  A write
 error during the run (disk full) is logged and exits with code 3 after closing what can
 be closed.  Diagnostics on ``/diagnostics`` every second: bag path, messages per topic.
 """
@@ -45,20 +47,22 @@ from __future__ import annotations
 
 import datetime as _dt
 import importlib
+import math
 import os
 import sys
 from pathlib import Path
 from typing import Dict, List, Optional
 
-import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
-from rclpy.event_handler import SubscriptionEventCallbacks
 
 from .. import bagio, graph
 from ..graph import import_type
+from .config import RecorderConfig
+from .shell import ManagedNode, run_main, spin_node
 
 __all__ = ['RecorderNode', 'DEFAULT_TOPICS', 'TOPIC_TYPES', 'main']
 
@@ -105,45 +109,58 @@ def _publisher_type_hash(node: Node, topic: str) -> Optional[str]:
     return None
 
 
-class RecorderNode(Node):
-    """Subscribe raw to the configured topics and write them to one MCAP bag."""
+class RecorderNode(ManagedNode):
+    """Subscribe raw to the configured topics and write them to one MCAP bag.
+
+    configure: create the bag (a bag that cannot be created fails the transition with the
+    reason) and subscribe; activate: write what arrives; deactivate: stop writing (the bag
+    stays open); cleanup and shutdown: close the bag (summary and footer).
+    """
+
+    CONFIG = RecorderConfig
 
     def __init__(self, **kwargs):
         super().__init__('recorder', **kwargs)
-        self.declare_parameter('bag_path', '')
-        self.declare_parameter('bag_dir', 'bags')
-        self.declare_parameter('run_name', '')
-        self.declare_parameter('topics', list(DEFAULT_TOPICS))
-        self.declare_parameter('depth', 10000)
-        self.declare_parameter('flush_interval_s', 0.5)
-        self.declare_parameter('min_free_mb', 64.0)
-        self.declare_parameter('scenario', '')
-        self.declare_parameter('speed_kt', 0.0)
-        self.declare_parameter('run_parameters', '')
-        self.declare_parameter('git_revision', '')
-
-        gp = self.get_parameter
-        path = gp('bag_path').value
-        if not path:
-            run = gp('run_name').value or _dt.datetime.now(_dt.timezone.utc).strftime('run_%Y%m%d_%H%M%S')
-            path = os.path.join(gp('bag_dir').value, run + '.mcap')
-        self.bag_path = Path(path)
-        self.depth = int(gp('depth').value)
-        # Raises bagio.BagWriteError before anything is subscribed (see main()).
-        self.writer = bagio.BagWriter(
-            self.bag_path, flush_interval_s=float(gp('flush_interval_s').value),
-            min_free_bytes=int(float(gp('min_free_mb').value) * 1e6))
-        self.writer.add_run_metadata(
-            scenario=gp('scenario').value, speed_kt=float(gp('speed_kt').value),
-            parameters=gp('run_parameters').value,
-            git_revision=gp('git_revision').value or None)
+        self.writer = None
+        self.bag_path = None
         self.write_error: Optional[BaseException] = None
-
         self._subs: Dict[str, object] = {}
         self._types: Dict[str, str] = {}
         self._fallback: set = set()
         self._pending: List[str] = []
-        for topic in gp('topics').value:
+        self._diag_pub = self.create_publisher(DiagnosticArray, graph.DIAGNOSTICS.name,
+                                               graph.DIAGNOSTICS.writer.profile())
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._diag_timer = self.create_timer(1.0, self._publish_diagnostics, clock=steady)
+
+    def configure(self):
+        c = self.cfg
+        path = c.bag_path
+        if not path:
+            run = c.run_name or _dt.datetime.now(_dt.timezone.utc).strftime('run_%Y%m%d_%H%M%S')
+            path = os.path.join(c.bag_dir, run + '.mcap')
+        self.depth = int(c.depth)
+        max_mb = float(c.max_bag_size_mb)
+        if not (math.isfinite(max_mb) and max_mb >= 0.0):
+            raise ValueError(f'max_bag_size_mb must be finite and >= 0 (0: no cap), got {max_mb!r}')
+        self.max_bytes = int(max_mb * 1e6)
+        self.capped = False
+        topics = list(c.topics)
+        # Raises bagio.BagWriteError (an OSError: the transition fails with the reason)
+        # before anything is subscribed.
+        self.bag_path = Path(path)
+        try:
+            self.writer = bagio.BagWriter(
+                self.bag_path, flush_interval_s=float(c.flush_interval_s),
+                min_free_bytes=int(float(c.min_free_mb) * 1e6))
+        except bagio.BagWriteError as exc:
+            raise OSError(f'cannot record: {exc}') from None
+        self.writer.add_run_metadata(
+            scenario=c.scenario, speed_kt=float(c.speed_kt),
+            parameters=c.run_parameters, git_revision=c.git_revision or None)
+        self.write_error = None
+        self._subs, self._types, self._fallback, self._pending = {}, {}, set(), []
+        for topic in topics:
             if topic == '/tf' and not _tf_available():
                 self.get_logger().info('not recording /tf: tf2_msgs is not installed here')
                 continue
@@ -151,19 +168,34 @@ class RecorderNode(Node):
                 self._subscribe(topic, TOPIC_TYPES[topic])
             else:
                 self._pending.append(topic)
-
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._flush_timer = self.create_timer(0.25, self._on_flush_timer, clock=steady)
-        self._discovery_timer = self.create_timer(0.5, self._discover, clock=steady)
-        self._diag_timer = None
-        try:
-            from diagnostic_msgs.msg import DiagnosticArray  # noqa: F401
-            self._diag_pub = self.create_publisher(DiagnosticArray, graph.DIAGNOSTICS.name, graph.DIAGNOSTICS.writer.profile())
-            self._diag_timer = self.create_timer(1.0, self._publish_diagnostics, clock=steady)
-        except ImportError:
-            self._diag_pub = None
+        self.own(self.create_timer(0.25, self._on_flush_timer, clock=steady))
+        self.own(self.create_timer(0.5, self._discover, clock=steady))
         self.get_logger().info(
             f'recording {len(self._subs)} topics (+{len(self._pending)} on discovery) to {self.bag_path}')
+
+    def cleanup(self):
+        for sub in self._subs.values():
+            self.destroy_subscription(sub)
+        self._subs = {}
+        if self.writer is not None:
+            try:
+                self.close()
+                print(f'[recorder] closed {self.bag_path}: {self.writer.message_count} messages',
+                      file=sys.stderr, flush=True)
+            finally:
+                self.writer = None
+
+    def apply_runtime(self, name, value):
+        """Effective at once: the bag-size cap (raising it above the present size resumes writing)."""
+        if name == 'max_bag_size_mb':
+            self.max_bytes = int(float(value) * 1e6)
+            if self.capped and (not self.max_bytes or self.writer._offset < self.max_bytes):
+                self.capped = False
+        self.get_logger().info(f'parameter {name} = {value!r}: in effect')
+
+    def spin(self):
+        spin_node(self)
 
     # ---------------------------------------------------------------- subscriptions
     def _qos(self, topic: str, fallback: bool) -> QoSProfile:
@@ -210,7 +242,7 @@ class RecorderNode(Node):
 
     # ---------------------------------------------------------------- writing
     def _on_message(self, topic: str, data: bytes, info) -> None:
-        if self.write_error is not None:
+        if self.write_error is not None or not self.active or self.writer is None or self.capped:
             return
         clock = self.get_clock()
         writer = self.writer
@@ -237,12 +269,19 @@ class RecorderNode(Node):
             self._fail(exc)
 
     def _on_flush_timer(self) -> None:
-        if self.write_error is not None:
+        if self.write_error is not None or self.writer is None:
             return
         try:
             self.writer.flush_if_due()
         except bagio.BagWriteError as exc:
             self._fail(exc)
+            return
+        # The size cap (max_bag_size_mb): bytes in the file so far, the open chunk aside.
+        if self.max_bytes and not self.capped and self.writer._offset >= self.max_bytes:
+            self.capped = True
+            self.get_logger().warning(
+                f'{self.bag_path} reached max_bag_size_mb = {self.max_bytes / 1e6:g} MB: recording stopped '
+                '(the bag is closed properly at the end)')
 
     def _fail(self, exc: BaseException) -> None:
         self.write_error = exc
@@ -250,16 +289,22 @@ class RecorderNode(Node):
         raise SystemExit(3)
 
     def _publish_diagnostics(self) -> None:
-        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
-        st = DiagnosticStatus(name='recorder', hardware_id=str(self.bag_path))
-        st.level = DiagnosticStatus.ERROR if self.write_error else DiagnosticStatus.OK
-        st.message = f'recording error: {self.write_error}' if self.write_error else 'recording'
-        counts = {t.name: t.count for t in self.writer._topics.values()}
-        st.values = [KeyValue(key='bag', value=str(self.bag_path)),
-                     KeyValue(key='messages', value=str(self.writer.message_count))]
-        st.values += [KeyValue(key=f'count {t}', value=str(counts.get(t, 0))) for t in sorted(self._types)]
+        st = DiagnosticStatus(name='recorder', hardware_id=str(self.bag_path or ''))
+        if self.write_error or (self.last_error and self.writer is None):
+            st.level, st.message = DiagnosticStatus.ERROR, f'recording error: {self.write_error or self.last_error}'
+        elif getattr(self, 'capped', False):
+            st.level, st.message = DiagnosticStatus.WARN, 'max_bag_size_mb reached: not recording'
+        else:
+            st.level = DiagnosticStatus.OK
+            st.message = 'recording' if self.active else self.lifecycle_state
+        st.values = [KeyValue(key='lifecycle_state', value=self.lifecycle_state)]
+        if self.writer is not None:
+            counts = {t.name: t.count for t in self.writer._topics.values()}
+            st.values += [KeyValue(key='bag', value=str(self.bag_path)),
+                          KeyValue(key='messages', value=str(self.writer.message_count))]
+            st.values += [KeyValue(key=f'count {t}', value=str(counts.get(t, 0))) for t in sorted(self._types)]
         arr.status = [st]
         self._diag_pub.publish(arr)
 
@@ -273,33 +318,7 @@ class RecorderNode(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        try:
-            node = RecorderNode()
-        except bagio.BagWriteError as exc:
-            print(f'recorder_node: cannot record: {exc}', file=sys.stderr, flush=True)
-            return 2
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    finally:
-        if node is not None:
-            try:
-                node.close()
-                # The context is shut down by now: log to stderr, not through rosout.
-                print(f'[recorder] closed {node.bag_path}: {node.writer.message_count} messages',
-                      file=sys.stderr, flush=True)
-            except bagio.BagWriteError:
-                code = code or 3
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return code
+    return run_main(RecorderNode, args)
 
 
 if __name__ == '__main__':

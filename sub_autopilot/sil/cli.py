@@ -15,8 +15,10 @@ it (:mod:`sub_autopilot.analysis`) and prints the report (``--json``: the metric
 max_rudder_deg, max_sternplane_deg, max_depth_excursion_ft, max_heading_deviation_deg``
 plus ``bag``, ``verdict``, ``wall_s``, ``x_real_time`` and the run's settings).
 
-Exit codes: 0 run done and every criterion passed; 1 a criterion failed; 2 usage or
-scenario error; 3 the graph failed (a node died, a wait timed out); 4 the bag is unusable.
+Exit codes: 0 run done and every criterion passed; 1 a criterion failed; 2 usage, scenario
+or parameter error (a node refused to configure: its reason, one line); 3 the graph failed
+(a node died, a wait timed out); 4 the bag is unusable; 130 / 143 stopped by SIGINT /
+SIGTERM (the whole graph is shut down first).
 """
 from __future__ import annotations
 
@@ -34,8 +36,8 @@ def _run(args) -> int:
     from ..analysis.cli import analyze
     from ..analysis.metrics import RUN_METRIC_KEYS
     from ..analysis.report import markdown_report, to_jsonable, verdict
+    from ..errors import GraphStopped, ScenarioError
     from . import runner
-    from .scenarios import ScenarioError
 
     log = None if (args.quiet or args.json) else (lambda s: print(f'[sub-sil] {s}', file=sys.stderr, flush=True))
     try:
@@ -45,6 +47,9 @@ def _run(args) -> int:
     except (ScenarioError, ValueError, FileNotFoundError) as exc:
         print(f'sub-sil: {exc}', file=sys.stderr)
         return EXIT_USAGE
+    except GraphStopped as exc:
+        print(f'sub-sil: {exc}', file=sys.stderr)
+        return 128 + exc.signum
     except runner.RunnerError as exc:
         print(f'sub-sil: the graph failed: {exc}', file=sys.stderr)
         return EXIT_GRAPH

@@ -1,28 +1,40 @@
 """Scenario runner through the ROS 2 node graph: separate processes, one bag per run.
 
-:func:`run` starts the installed executables (``<prefix>/lib/sub_autopilot/<exe>``, what
-``ros2 run sub_autopilot <exe>`` runs), each with ``--ros-args --params-file
-config/params/<node>.yaml`` and a second, generated parameter file with the run's
-overrides, in a ROS domain of its own (``ROS_DOMAIN_ID`` taken with the same lock files as
-the test harness).  Discovery: ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (no discovery traffic leaves the
-machine; ``SUB_SIL_DISCOVERY_RANGE`` overrides it), and the domain id keeps runs apart:
+Two parts:
 
-1. the recorder, confirmed subscribed to every topic before anything else starts;
-2. the actuator and the controller; once the controller's order subscriptions are matched,
-   the orders due at t = 0 are published (reliable, transient_local) and acknowledged;
-3. the plant, which starts the lockstep chain when the graph is matched.
+* :func:`node_overrides` (pure): the parameters a run sets on top of the shipped
+  ``config/params/<node>.yaml`` files, from the scenario and the run's settings.
+* :class:`GraphSession`: the processes of the installed executables
+  (``<prefix>/lib/sub_autopilot/<exe>``, what ``ros2 run sub_autopilot <exe>`` runs), each with
+  ``--ros-args --params-file config/params/<node>.yaml`` and a generated second parameter
+  file, in a ROS domain of its own (``ROS_DOMAIN_ID`` taken with the same lock files as the
+  test harness; discovery ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, ``SUB_SIL_DISCOVERY_RANGE``
+  overrides it), driven through their lifecycle services.
+
+:func:`run` starts the four processes and brings the managed nodes up in this order:
+
+1. the recorder: configure (the bag is created; a bad parameter or an unwritable bag fails
+   here with the node's reason, raised as ConfigError) and activate;
+2. the actuator, the controller (building its compensator) and the plant: configure;
+   once the controller's and the recorder's order subscriptions are matched, the orders are
+   published (reliable, transient_local) and acknowledged;
+3. the actuator and the controller: activate; then, once the nodes' diagnostics show every
+   reader of the hand-shake writers matched (:data:`MATCHED_READERS`), the plant: activate,
+   which starts the lockstep chain at t = 0.  No node waits for subscribers itself.
 
 In lockstep mode every valid order of the scenario is published before the run starts,
 stamped with the time it takes effect (the controller schedules it; nothing depends on
 delivery times); a restarted controller therefore receives the last order of each kind.
 Faults of the scenario that the graph can inject are applied at their simulated time
-(read from ``/clock``): ``kill`` of a node (SIGKILL; ``restart_after_s`` starts it again)
-and ``order`` (a raw, possibly invalid, order).  Topic faults go to the controller and jams to
-the actuator as their ``faults`` parameter, a speed profile to the plant as ``speed_profile``;
-the nodes apply them with the batch runner's core (:mod:`sub_autopilot.sil.faults`).  The bag's
-run metadata records the full effective parameters of every node (shipped file + overrides).  The run ends when the plant has published
-its last period and the recorder has counted it; the nodes get SIGINT (then SIGTERM,
-then SIGKILL of their process group), the recorder last.
+(read from ``/clock``): ``kill`` of a node (SIGKILL; ``restart_after_s`` starts it again and
+brings it up through configure and activate) and ``order`` (a raw, possibly invalid,
+order).  Topic faults go to the controller and jams to the actuator as their ``faults``
+parameter, a speed profile to the plant as ``speed_profile``; the nodes apply them with the
+batch runner's core (:mod:`sub_autopilot.sil.faults`).  The bag's run metadata records the
+full effective parameters of every node (shipped file + overrides).  The run ends when the
+plant has published its last period and the recorder has counted it; the nodes get SIGINT
+(then SIGTERM, then SIGKILL of their process group), the recorder last.  SIGINT or SIGTERM of
+the runner's own process stops the whole graph the same way (:class:`GraphStopped`).
 
 Realtime mode (``realtime=True``) runs the same graph on wall-clock timers for the
 scenario's duration; orders are sent at their wall time after start.
@@ -47,11 +59,11 @@ import yaml
 from sub_sim.units import FT, ft_to_m, kt_to_mps
 
 from .. import graph
-from ..errors import RunnerError, ScenarioError
+from ..errors import ConfigError, GraphStopped, RunnerError, ScenarioError
 from ..stamps import period_ns_of, set_stamp
 from .scenarios import Scenario, load_scenario
 
-__all__ = ['RunResult', 'RunnerError', 'run', 'executable', 'params_dir', 'effective_parameters', 'GRAPH_FAULTS',
+__all__ = ['RunResult', 'RunnerError', 'GraphSession', 'node_overrides', 'MATCHED_READERS', 'run', 'executable', 'params_dir', 'effective_parameters', 'GRAPH_FAULTS',
            'NODES']
 
 PACKAGE = 'sub_autopilot'
@@ -199,7 +211,7 @@ def _clean_shm():
         subprocess.run([exe, 'shm', 'clean'], capture_output=True, timeout=60)
 
 
-# --------------------------------------------------------------------------- the run
+# --------------------------------------------------------------------------- parameter files
 def effective_parameters(node: str, overrides: dict, pdir=None) -> dict:
     """``config/params/<node>.yaml``'s ``ros__parameters`` with ``overrides`` on top (what the node runs with)."""
     path = Path(pdir if pdir is not None else params_dir()) / f'{node}.yaml'
@@ -220,6 +232,317 @@ def _git_revision() -> str:
         return ''
 
 
+# --------------------------------------------------------------------------- parameters (pure)
+def node_overrides(sc: Scenario, speed_kt: float, plant: str, realtime: bool, period_s: float, substeps: int,
+                   bag: Path, git_revision: str = '') -> Dict[str, dict]:
+    """``{node: {parameter: value}}``: what a run of ``sc`` sets on top of the shipped parameter files.
+
+    Pure (no process, no ROS): the values follow from the scenario and the run's settings, and
+    are checked against each node's config dataclass (:mod:`sub_autopilot.nodes.config`; a bad
+    name or value is a ConfigError before any process starts).
+    """
+    from ..nodes.config import CONFIGS
+    mode = 'realtime' if realtime else 'lockstep'
+    kills_controller = any(f.kind == 'kill' and f.node == 'controller' for f in sc.faults)
+    from .faults import faults_to_yaml, jam_faults, topic_faults
+    # Topic faults act in the controller's view (measurement, actual feedback) and on the command it
+    # publishes; jams in the actuator: the same core as the batch runner (sub_autopilot.sil.faults).
+    faults_controller = faults_to_yaml(topic_faults(sc.faults)) if topic_faults(sc.faults) else ''
+    faults_actuator = faults_to_yaml(jam_faults(sc.faults)) if jam_faults(sc.faults) else ''
+    profile = yaml.safe_dump([[float(t), float(v)] for t, v in sc.speed_profile]) if sc.speed_profile else ''
+    common = {'time_mode': mode, 'use_sim_time': not realtime}
+    over = {
+        'recorder': {'bag_path': str(bag), 'scenario': sc.name, 'speed_kt': float(speed_kt),
+                     'use_sim_time': not realtime, 'git_revision': git_revision},
+        'actuator': dict(common, period_s=period_s, duration_s=sc.duration_s,
+                         lockstep_command_timeout_s=0.05 if kills_controller else 0.0, faults=faults_actuator),
+        # The batch runner's default schedules: the thesis's own designs for its linear models.
+        'controller': dict(common, period_s=period_s, duration_s=sc.duration_s,
+                           schedule_files=['thesis_schedule.yaml' if plant == 'linear' else ''],
+                           min_depth_m=ft_to_m(sc.min_depth_ft), max_depth_m=ft_to_m(sc.max_depth_ft),
+                           faults=faults_controller),
+        'plant': dict(common, plant=plant, speed_kt=float(speed_kt), initial_heading_rad=sc.initial_heading_rad,
+                      initial_depth_m=ft_to_m(sc.initial_depth_ft), period_s=period_s, substeps=int(substeps),
+                      duration_s=sc.duration_s,
+                      current_north_mps=kt_to_mps(sc.current_north_kt),
+                      current_east_mps=kt_to_mps(sc.current_east_kt),
+                      noise_heading_rad=sc.noise_heading_rad, noise_depth_m=ft_to_m(sc.noise_depth_ft),
+                      seed=int(sc.seed), odom_decimation=10, speed_profile=profile),
+    }
+    return {node: CONFIGS[node].overrides(**values) for node, values in over.items()}
+
+
+#: Readers of each hand-shake writer in a full graph: (node, diagnostics key) -> count.  The
+#: session activates the plant (which starts the lockstep chain) only once every one is matched,
+#: so that no first message is lost and no copy is ever sent (identical bags run to run).
+MATCHED_READERS = {
+    ('plant', 'measurement_subscribers'): 2,     # controller, recorder
+    ('plant', 'state_subscribers'): 2,           # actuator, recorder
+    ('plant', 'clock_subscribers'): 2,           # the runner, the recorder (lockstep only)
+    ('actuator', 'actual_subscribers'): 3,       # plant, controller, recorder
+    ('controller', 'command_subscribers'): 2,    # actuator, recorder
+}
+
+
+# --------------------------------------------------------------------------- the graph session
+class GraphSession:
+    """The SIL graph as processes in one ROS domain, driven through the lifecycle services.
+
+    Start the node processes (:meth:`start`), move them through their transitions
+    (:meth:`transition`: ``configure``, ``activate``, ... over ``/<node>/change_state``),
+    bring a restarted node back without blocking (:meth:`bring_up`, advanced by
+    :meth:`pump`), watch ``/clock`` and ``/diagnostics``, and stop everything
+    (:meth:`close`: SIGINT, then SIGTERM, then SIGKILL of each process group, the recorder
+    last).  A context manager; also closed by SIGINT and SIGTERM of the runner's process
+    (see :func:`run`).
+
+    Parameters
+    ----------
+    overrides : dict
+        ``{node: {parameter: value}}`` written as a second parameter file per node.
+    log_dir : Path
+        Node logs and the generated parameter files.
+    domain_id : int or None
+        Force a ROS domain id (default: a free one, locked for the session).
+    say : callable or None
+        ``say(str)`` for progress lines.
+    """
+
+    def __init__(self, overrides: Dict[str, dict], log_dir: Path, domain_id: Optional[int] = None, say=None):
+        self.over = overrides
+        self.log_dir = Path(log_dir)
+        self.pdir = params_dir()
+        self.say = say or (lambda s: None)
+        self.procs: Dict[str, _Proc] = {}
+        self.restarts: Dict[str, int] = {}
+        self.events: List[str] = []
+        self.state = {'clock_ns': -1, 'rec_counts': {}, 'diag': {}}
+        self._bringing_up: Dict[str, list] = {}
+        self.domain = _Domain(domain_id)
+        env = dict(os.environ)
+        env['ROS_DOMAIN_ID'] = str(self.domain.id)
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = os.environ.get('SUB_SIL_DISCOVERY_RANGE', 'LOCALHOST')
+        env.pop('ROS_LOCALHOST_ONLY', None)
+        env.setdefault('HOME', tempfile.gettempdir())
+        env['ROS_LOG_DIR'] = str(self.log_dir / 'ros_log')
+        env.setdefault('RCUTILS_LOGGING_BUFFERED_STREAM', '0')
+        self.env = env
+        self._open_ros()
+
+    # ---- ROS side of the runner
+    def _open_ros(self):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rosgraph_msgs.msg import Clock
+        from diagnostic_msgs.msg import DiagnosticArray
+        from lifecycle_msgs.srv import ChangeState
+        from sub_interfaces.msg import DepthOrder as DepthOrderMsg, HeadingOrder as HeadingOrderMsg
+
+        self._ChangeState = ChangeState
+        self._Clock = Clock
+        self.ctx = Context()
+        saved = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')
+        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = self.env['ROS_AUTOMATIC_DISCOVERY_RANGE']
+        try:
+            rclpy.init(context=self.ctx, domain_id=self.domain.id)
+        finally:
+            if saved is None:
+                os.environ.pop('ROS_AUTOMATIC_DISCOVERY_RANGE', None)
+            else:
+                os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = saved
+        self.node = rclpy.create_node('sil_runner', context=self.ctx)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        # /clock arrives at hundreds of Hz: it lives on a second node that no executor serves and
+        # is taken directly in pump(); an executor would rebuild its wait set for every message.
+        self.clock_node = rclpy.create_node('sil_runner_clock', context=self.ctx)
+        self.clock_sub = self.clock_node.create_subscription(Clock, graph.CLOCK.name, self._on_clock,
+                                                             graph.CLOCK.reader.profile())
+        self.node.create_subscription(DiagnosticArray, graph.DIAGNOSTICS.name, self._on_diag,
+                                      graph.DIAGNOSTICS.reader.profile())
+        self.pub_h = self.node.create_publisher(HeadingOrderMsg, graph.HEADING_ORDER.name,
+                                                graph.HEADING_ORDER.writer.profile())
+        self.pub_d = self.node.create_publisher(DepthOrderMsg, graph.DEPTH_ORDER.name,
+                                                graph.DEPTH_ORDER.writer.profile())
+        self._clients = {name: self.node.create_client(ChangeState, f'/{name}/change_state') for name in NODES}
+
+    def _on_clock(self, m):
+        self.state['clock_ns'] = max(self.state['clock_ns'], m.clock.sec * 1_000_000_000 + m.clock.nanosec)
+
+    def _on_diag(self, m):
+        for st in m.status:
+            name = st.name.split(':', 1)[0]
+            values = {kv.key: kv.value for kv in st.values}
+            self.state['diag'][name] = values
+            if name == 'recorder':
+                self.state['rec_counts'] = {k[6:]: int(v) for k, v in values.items() if k.startswith('count ')}
+            elif name == 'plant' and 'step' in values:
+                self.state['plant_step'] = max(self.state.get('plant_step', -1), int(values['step']))
+
+    def pump(self):
+        """Take every /clock message directly, serve the rest for up to 20 ms, advance bring-ups."""
+        while True:
+            r = self.clock_sub.handle.take_message(self._Clock, False)
+            if r is None:
+                break
+            self._on_clock(r[0])
+        self.ex.spin_once(timeout_sec=0.02)
+        for name in list(self._bringing_up):
+            self._advance_bring_up(name)
+
+    def spin_until(self, pred, timeout, what, watch=()):
+        """Pump until ``pred()``; RunnerError (with the node logs) on a timeout or if a watched node died."""
+        deadline = time.monotonic() + timeout
+        while not pred():
+            for name in watch:
+                pr = self.procs.get(name)
+                if pr is not None and not pr.alive():
+                    raise RunnerError(f'{name} exited with {pr.p.returncode} while waiting for {what}; '
+                                      f'log {pr.log_path}:\n{pr.tail()}')
+            if time.monotonic() > deadline:
+                tails = ''.join(f'\n--- {n} ({p.log_path}):\n{p.tail(1200)}' for n, p in self.procs.items())
+                raise RunnerError(f'timed out after {timeout:g} s waiting for {what}{tails}')
+            self.pump()
+
+    # ---- processes
+    def argv(self, node):
+        f = self.log_dir / f'{node}_overrides.yaml'
+        f.write_text(yaml.safe_dump({node: {'ros__parameters': self.over[node]}}, sort_keys=True))
+        return [str(executable(NODES[node])), '--ros-args', '--params-file', str(self.pdir / f'{node}.yaml'),
+                '--params-file', str(f)]
+
+    def start(self, node):
+        """Start the process of ``node`` (unconfigured until :meth:`transition`)."""
+        n = self.restarts.get(node, 0)
+        self.restarts[node] = n + 1
+        lp = self.log_dir / (f'{node}.log' if n == 0 else f'{node}.{n}.log')
+        self.procs[node] = _Proc(node, self.argv(node), self.env, lp)
+        self.say(f'started {node} (pid {self.procs[node].p.pid}), log {lp}')
+
+    def alive(self, node) -> bool:
+        pr = self.procs.get(node)
+        return pr is not None and pr.alive()
+
+    def kill(self, node):
+        pr = self.procs[node]
+        pr.signal(signal.SIGKILL)
+        pr.wait(5.0)
+
+    # ---- lifecycle
+    def _request(self, node, label):
+        req = self._ChangeState.Request()
+        req.transition.label = label
+        return self._clients[node].call_async(req)
+
+    def _reason(self, node, label) -> str:
+        """The node's own one-line reason for a failed transition (from its log)."""
+        pr = self.procs.get(node)
+        text = pr.tail(20000) if pr is not None else ''
+        marker = f'{label} failed: '
+        lines = [ln for ln in text.splitlines() if marker in ln]
+        return lines[-1].split(marker, 1)[1].strip() if lines else f'{label} failed (log {pr.log_path if pr else "?"})'
+
+    def transition(self, nodes, label, timeout):
+        """Move every node of ``nodes`` through ``label`` (requests sent together, then awaited).
+
+        Raises ConfigError with the node's reason when ``configure`` fails, RunnerError for
+        any other failure or a timeout.
+        """
+        nodes = list(nodes)
+        self.spin_until(lambda: all(self._clients[n].service_is_ready() for n in nodes), timeout,
+                        f'the lifecycle services of {nodes}', watch=nodes)
+        futures = {n: self._request(n, label) for n in nodes}
+        self.spin_until(lambda: all(f.done() for f in futures.values()), timeout,
+                        f'{label} of {nodes}', watch=nodes)
+        for n, f in futures.items():
+            if not f.result().success:
+                reason = self._reason(n, label)
+                if label == 'configure':
+                    raise ConfigError(f'{n}: {reason}')
+                raise RunnerError(f'{n}: {reason}')
+        self.say(f'{label}: {", ".join(nodes)}')
+
+    def bring_up(self, node):
+        """Start ``node`` again and configure and activate it, advanced by :meth:`pump`."""
+        # The killed process's service endpoints stay matched until their lease ends, so the
+        # client's service_is_ready() says nothing about the new process: wait for the new
+        # process's own diagnostics ('unconfigured'; its services exist by then) instead.
+        self.state['diag'].pop(node, None)
+        self.start(node)
+        self._bringing_up[node] = ['services', None]
+
+    def _advance_bring_up(self, node):
+        stage, fut = self._bringing_up[node]
+        if stage == 'services':
+            if self.state['diag'].get(node, {}).get('lifecycle_state') == 'unconfigured':
+                self._bringing_up[node] = ['configure', self._request(node, 'configure')]
+        elif fut.done():
+            if not fut.result().success:
+                del self._bringing_up[node]
+                raise RunnerError(f'restarted {node}: {self._reason(node, stage)}')
+            if stage == 'configure':
+                self._bringing_up[node] = ['activate', self._request(node, 'activate')]
+            else:
+                del self._bringing_up[node]
+                self.events.append(f'{node} active again')
+                self.say(self.events[-1])
+
+    def matched(self, expected) -> bool:
+        """True when every ``(node, key): count`` of ``expected`` is reached in the nodes' diagnostics."""
+        diag = self.state['diag']
+        return all(int(diag.get(n, {}).get(k, -1)) >= c for (n, k), c in expected.items())
+
+    # ---- orders
+    def send_order(self, o, stamp_s):
+        from rclpy.duration import Duration
+        from sub_interfaces.msg import DepthOrder as DepthOrderMsg, HeadingOrder as HeadingOrderMsg
+        if o.kind == 'heading':
+            m = HeadingOrderMsg(heading=float(o.heading_rad), ramp=bool(o.ramp), rate=float(o.rate_rad_s))
+            pub = self.pub_h
+        else:
+            m = DepthOrderMsg(depth=float(o.depth_ft) * FT, ramp=bool(o.ramp), rate=float(o.rate_ft_s) * FT)
+            pub = self.pub_d
+        set_stamp(m.header.stamp, max(0, int(round(stamp_s * 1e9))))
+        m.header.frame_id = o.frame_id
+        pub.publish(m)
+        if not pub.wait_for_all_acked(Duration(seconds=30)):
+            raise RunnerError(f'{o.kind} order not acknowledged by every subscriber within 30 s')
+        self.events.append(f'order {o.kind} t={o.t:g}s sent')
+
+    # ---- the end
+    def close(self) -> Dict[str, Optional[int]]:
+        """Stop every process (the recorder last), end the ROS context, release the domain; exit codes."""
+        codes = {}
+        for name in ('plant', 'controller', 'actuator', 'recorder'):
+            if name in self.procs:
+                codes[name] = self.procs[name].stop()
+        try:
+            self.ex.shutdown(timeout_sec=2.0)
+            self.clock_node.destroy_node()
+            self.node.destroy_node()
+        finally:
+            if self.ctx.ok():
+                import rclpy
+                rclpy.shutdown(context=self.ctx)
+            self.domain.release()
+            _clean_shm()
+        return codes
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        if not hasattr(self, '_codes'):
+            self._codes = self.close()
+        return False
+
+
+def _raise_stop(signum, frame):
+    raise GraphStopped(signum)
+
+
+# --------------------------------------------------------------------------- the run
 def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None, run_name=None,
         period_s=0.1, substeps=1, domain_id=None, timeout_s=None, startup_timeout_s=180.0,
         overrides=None, log=None) -> RunResult:
@@ -258,8 +581,11 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
     ------
     ScenarioError
         The scenario asks for a fault the graph cannot inject (use the batch runner).
+    ConfigError
+        A node refused its parameters (its ``configure`` failed; the message is its reason).
     RunnerError
-        A node died or a wait timed out (the message carries the node's log tail).
+        A node died, a wait timed out, or the run was stopped by SIGINT/SIGTERM (the message
+        carries the node's log tail).
     """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     spd = float(sc.speed_kt if speed_kt is None else speed_kt)
@@ -289,39 +615,13 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
     bag = bag_dir / f'{run_name}.mcap'
     log_dir = bag_dir / f'{run_name}.logs'
     log_dir.mkdir(parents=True, exist_ok=True)
-    kills_controller = any(f.kind == 'kill' and f.node == 'controller' for f in sc.faults)
-    from .faults import faults_to_yaml, jam_faults, topic_faults
-    # Topic faults act in the controller's view (measurement, actual feedback) and on the command it
-    # publishes; jams in the actuator: the same core as the batch runner (sub_autopilot.sil.faults).
-    faults_controller = faults_to_yaml(topic_faults(sc.faults)) if topic_faults(sc.faults) else ''
-    faults_actuator = faults_to_yaml(jam_faults(sc.faults)) if jam_faults(sc.faults) else ''
-    profile = yaml.safe_dump([[float(t), float(v)] for t, v in sc.speed_profile]) if sc.speed_profile else ''
 
-    # ---- parameters: the shipped files, plus one generated override file per node
-    common = {'time_mode': mode, 'use_sim_time': not realtime}
-    over = {
-        'recorder': {'bag_path': str(bag), 'scenario': sc.name, 'speed_kt': spd, 'use_sim_time': not realtime,
-                     'git_revision': _git_revision()},
-        'actuator': dict(common, period_s=period_s, lockstep_wait_subscribers=3, duration_s=sc.duration_s,
-                         lockstep_command_timeout_s=0.05 if kills_controller else 0.0, faults=faults_actuator),
-        # The batch runner's default schedules: the thesis's own designs for its linear models.
-        'controller': dict(common, period_s=period_s, lockstep_wait_subscribers=2, duration_s=sc.duration_s,
-                           schedule_files=['thesis_schedule.yaml' if plant == 'linear' else ''],
-                           min_depth_m=ft_to_m(sc.min_depth_ft), max_depth_m=ft_to_m(sc.max_depth_ft),
-                           faults=faults_controller),
-        'plant': dict(common, plant=plant, speed_kt=spd, initial_heading_rad=sc.initial_heading_rad,
-                      initial_depth_m=ft_to_m(sc.initial_depth_ft), period_s=period_s, substeps=int(substeps),
-                      duration_s=sc.duration_s,
-                      current_north_mps=kt_to_mps(sc.current_north_kt),
-                      current_east_mps=kt_to_mps(sc.current_east_kt),
-                      noise_heading_rad=sc.noise_heading_rad, noise_depth_m=ft_to_m(sc.noise_depth_ft),
-                      seed=int(sc.seed), odom_decimation=10, speed_profile=profile, lockstep_wait_measurement_subscribers=2,
-                      lockstep_wait_state_subscribers=2,
-                      # the runner and the recorder: /clock is recorded from t = 0 too
-                      lockstep_wait_clock_subscribers=0 if realtime else 2),
-    }
+    over = node_overrides(sc, spd, plant, realtime, period_s, substeps, bag, _git_revision())
+    from ..nodes.config import CONFIGS
     for node, extra in (overrides or {}).items():
-        over.setdefault(node, {}).update(extra)
+        if node not in CONFIGS:
+            raise ConfigError(f'overrides: unknown node {node!r} (known: {", ".join(CONFIGS)})')
+        over.setdefault(node, {}).update(CONFIGS[node].overrides(**extra))
     pdir = params_dir()
     # The full effective parameters of each node (shipped file merged with the overrides), so
     # that a bag alone rebuilds the run (sub-analyze replay).
@@ -330,125 +630,35 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
                             'period_s': period_s, 'substeps': int(substeps)}
     over['recorder']['run_parameters'] = yaml.safe_dump(run_params, sort_keys=True)
 
-    def argv(node):
-        f = log_dir / f'{node}_overrides.yaml'
-        f.write_text(yaml.safe_dump({node: {'ros__parameters': over[node]}}, sort_keys=True))
-        return [str(executable(NODES[node])), '--ros-args', '--params-file', str(pdir / f'{node}.yaml'),
-                '--params-file', str(f)]
-
-    domain = _Domain(domain_id)
-    env = dict(os.environ)
-    env['ROS_DOMAIN_ID'] = str(domain.id)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = os.environ.get('SUB_SIL_DISCOVERY_RANGE', 'LOCALHOST')
-    env.pop('ROS_LOCALHOST_ONLY', None)
-    env.setdefault('HOME', tempfile.gettempdir())
-    env['ROS_LOG_DIR'] = str(log_dir / 'ros_log')
-    env.setdefault('RCUTILS_LOGGING_BUFFERED_STREAM', '0')
-    procs: Dict[str, _Proc] = {}
-    restarts = {}
-    events: List[str] = []
     t_start = time.monotonic()
-
-    def start(node):
-        n = restarts.get(node, 0)
-        restarts[node] = n + 1
-        lp = log_dir / (f'{node}.log' if n == 0 else f'{node}.{n}.log')
-        procs[node] = _Proc(node, argv(node), env, lp)
-        say(f'started {node} (pid {procs[node].p.pid}), log {lp}')
-
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.duration import Duration
-    from rclpy.executors import SingleThreadedExecutor
-    from rosgraph_msgs.msg import Clock
-    from diagnostic_msgs.msg import DiagnosticArray
-    from sub_interfaces.msg import DepthOrder as DepthOrderMsg, HeadingOrder as HeadingOrderMsg
-
-    ctx = Context()
-    saved = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = env['ROS_AUTOMATIC_DISCOVERY_RANGE']
-    try:
-        rclpy.init(context=ctx, domain_id=domain.id)
-    finally:
-        if saved is None:
-            os.environ.pop('ROS_AUTOMATIC_DISCOVERY_RANGE', None)
-        else:
-            os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = saved
-    node = rclpy.create_node('sil_runner', context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
-    state = {'clock_ns': -1, 'rec_counts': {}}
-
-    def on_clock(m):
-        state['clock_ns'] = max(state['clock_ns'], m.clock.sec * 1_000_000_000 + m.clock.nanosec)
-
-    def on_diag(m):
-        for st in m.status:
-            if st.name == 'recorder':
-                state['rec_counts'] = {kv.key[6:]: int(kv.value) for kv in st.values if kv.key.startswith('count ')}
-            elif st.name.startswith('plant:'):
-                for kv in st.values:
-                    if kv.key == 'step':
-                        state['plant_step'] = max(state.get('plant_step', -1), int(kv.value))
-    # /clock arrives at hundreds of Hz: it lives on a second node that no executor serves and
-    # is taken directly in pump(); an executor would rebuild its wait set for every message.
-    clock_node = rclpy.create_node('sil_runner_clock', context=ctx)
-    clock_sub = clock_node.create_subscription(Clock, graph.CLOCK.name, on_clock,
-                                               graph.CLOCK.reader.profile())
-    node.create_subscription(DiagnosticArray, graph.DIAGNOSTICS.name, on_diag, graph.DIAGNOSTICS.reader.profile())
-    pub_h = node.create_publisher(HeadingOrderMsg, graph.HEADING_ORDER.name, graph.HEADING_ORDER.writer.profile())
-    pub_d = node.create_publisher(DepthOrderMsg, graph.DEPTH_ORDER.name, graph.DEPTH_ORDER.writer.profile())
-
-    def pump():
-        """Take every /clock message directly, then serve the rest (diagnostics) for up to 20 ms."""
-        while True:
-            r = clock_sub.handle.take_message(Clock, False)
-            if r is None:
-                break
-            on_clock(r[0])
-        ex.spin_once(timeout_sec=0.02)
-
-    def spin_until(pred, timeout, what, watch=()):
-        deadline = time.monotonic() + timeout
-        while not pred():
-            for name in watch:
-                pr = procs.get(name)
-                if pr is not None and not pr.alive():
-                    raise RunnerError(f'{name} exited with {pr.p.returncode} while waiting for {what}; '
-                                      f'log {pr.log_path}:\n{pr.tail()}')
-            if time.monotonic() > deadline:
-                tails = ''.join(f'\n--- {n} ({p.log_path}):\n{p.tail(1200)}' for n, p in procs.items())
-                raise RunnerError(f'timed out after {timeout:g} s waiting for {what}{tails}')
-            pump()
-
-    def send_order(o, stamp_s):
-        if o.kind == 'heading':
-            m = HeadingOrderMsg(heading=float(o.heading_rad), ramp=bool(o.ramp), rate=float(o.rate_rad_s))
-            pub = pub_h
-        else:
-            m = DepthOrderMsg(depth=float(o.depth_ft) * FT, ramp=bool(o.ramp), rate=float(o.rate_ft_s) * FT)
-            pub = pub_d
-        set_stamp(m.header.stamp, max(0, int(round(stamp_s * 1e9))))
-        m.header.frame_id = o.frame_id
-        pub.publish(m)
-        if not pub.wait_for_all_acked(Duration(seconds=30)):
-            raise RunnerError(f'{o.kind} order not acknowledged by every subscriber within 30 s')
-        events.append(f'order {o.kind} t={o.t:g}s sent')
-
+    # SIGINT / SIGTERM of this process stop the whole graph (close() in the finally below).
+    old_handlers = {}
+    import threading
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            old_handlers[sig] = signal.signal(sig, _raise_stop)
+    session = GraphSession(over, log_dir, domain_id, say)
+    events = session.events
+    state = session.state
     live = ('recorder', 'actuator', 'controller', 'plant')
     ended_ok = False
     t_run0 = t_run1 = None
+    codes: Dict[str, Optional[int]] = {}
     try:
-        start('recorder')
+        for name in live:
+            session.start(name)
+        # The recorder first, so that it records the graph from its first message.
+        session.transition(['recorder'], 'configure', startup_timeout_s)
+        session.transition(['recorder'], 'activate', startup_timeout_s)
+        session.transition(['actuator', 'controller', 'plant'], 'configure', startup_timeout_s)
         own = (graph.CLOCK.name, graph.DIAGNOSTICS.name)       # the runner subscribes to these itself
-        spin_until(lambda: all(node.count_subscribers(t) >= (2 if t in own else 1) for t in TOPICS_RECORDED),
-                   startup_timeout_s,
-                   'the recorder to subscribe to every topic', watch=('recorder',))
-        start('actuator')
-        start('controller')
-        spin_until(lambda: pub_h.get_subscription_count() >= 2 and pub_d.get_subscription_count() >= 2,
-                   startup_timeout_s, 'the controller (building its compensator) to subscribe to the orders',
-                   watch=('recorder', 'actuator', 'controller'))
+        node = session.node
+        topics_recorded = [t for t in TOPICS_RECORDED if t != graph.CLOCK.name or not realtime]
+        session.spin_until(lambda: all(node.count_subscribers(t) >= (2 if t in own else 1) for t in topics_recorded),
+                           startup_timeout_s, 'the recorder to subscribe to every topic', watch=live)
+        session.spin_until(lambda: session.pub_h.get_subscription_count() >= 2
+                           and session.pub_d.get_subscription_count() >= 2,
+                           startup_timeout_s, 'the controller and the recorder to subscribe to the orders', watch=live)
         # Lockstep: every valid order of the scenario is sent now, stamped with the time it takes
         # effect, one after the other, each acknowledged by every reader (the controller's keeps
         # 10 per topic), so that the run does not depend on delivery times.  Injected raw orders
@@ -460,9 +670,13 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
             pending = sorted(valid + raw, key=lambda e: (e[0], e[1]))
         else:
             for t_o, _, o in valid:
-                send_order(o, t_o)
+                session.send_order(o, t_o)
             pending = raw
-        start('plant')
+        session.transition(['actuator', 'controller'], 'activate', startup_timeout_s)
+        expected = {k: v for k, v in MATCHED_READERS.items() if not (realtime and k[1] == 'clock_subscribers')}
+        session.spin_until(lambda: session.matched(expected), startup_timeout_s,
+                           'every reader of the hand-shake topics to be matched', watch=live)
+        session.transition(['plant'], 'activate', startup_timeout_s)
         kills = sorted((f for f in sc.faults if f.kind == 'kill'), key=lambda f: f.t)
         restart_at = []
         end_ns = n_steps * period_ns
@@ -475,9 +689,9 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
 
         # (The plant's diagnostics count too: a short lockstep run can be over before the
         # runner's /clock reader has matched the plant's writer.)
-        spin_until(lambda: state['clock_ns'] >= 0 or state.get('plant_step', -1) >= 0
-                   or (realtime and node.count_publishers(graph.MEASUREMENT.name) > 0),
-                   startup_timeout_s, 'the plant to start the run', watch=live)
+        session.spin_until(lambda: state['clock_ns'] >= 0 or state.get('plant_step', -1) >= 0
+                           or (realtime and node.count_publishers(graph.MEASUREMENT.name) > 0),
+                           startup_timeout_s, 'the plant to start the run', watch=live)
         t_run0 = time.monotonic()
         limit = timeout_s if timeout_s is not None else 120.0 + sc.duration_s * (1.5 if realtime else 1.0)
         deadline = t_run0 + limit
@@ -490,12 +704,10 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
                 break
             while pending and now_sim >= pending[0][0] - 1e-9:
                 t_o, _, o = pending.pop(0)
-                send_order(o, 0.0 if realtime else t_o)
+                session.send_order(o, 0.0 if realtime else t_o)
             while kills and now_sim >= kills[0].t - 1e-9:
                 f = kills.pop(0)
-                pr = procs[f.node]
-                pr.signal(signal.SIGKILL)
-                pr.wait(5.0)
+                session.kill(f.node)
                 events.append(f'kill {f.node} at t={now_sim:.2f}s')
                 say(events[-1])
                 if f.restart_after_s is not None:
@@ -503,49 +715,43 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
             for item in list(restart_at):
                 if now_sim >= item[0] - 1e-9:
                     restart_at.remove(item)
-                    start(item[1])
+                    session.bring_up(item[1])
                     events.append(f'restart {item[1]} at t={now_sim:.2f}s')
                     say(events[-1])
             for name in live:
-                pr = procs[name]
                 killed = any(e.startswith(f'kill {name}') for e in events)
-                if not pr.alive() and not killed:
+                if not session.alive(name) and not killed:
+                    pr = session.procs[name]
                     raise RunnerError(f'{name} exited with {pr.p.returncode} during the run; log {pr.log_path}:\n'
                                       f'{pr.tail()}')
             if time.monotonic() > deadline:
                 raise RunnerError(f'run not complete after {limit:g} s of wall time (simulated time '
                                   f'{now_sim:.2f} of {sc.duration_s:g} s)' +
-                                  ''.join(f'\n--- {n}:\n{p.tail(800)}' for n, p in procs.items()))
-            pump()
+                                  ''.join(f'\n--- {n}:\n{p.tail(800)}' for n, p in session.procs.items()))
+            session.pump()
         t_run1 = time.monotonic()
         say(f'run complete: {sc.duration_s:g} s simulated in {t_run1 - t_run0:.2f} s of wall time')
         # Let the recorder take what is still queued: wait until it has counted the last period.
-        if procs['recorder'].alive():
+        if session.alive('recorder'):
             want = n_steps + 1 if not realtime else 1
             try:
-                spin_until(lambda: state['rec_counts'].get(graph.MEASUREMENT.name, 0) >= want
-                           and state['rec_counts'].get(graph.ACTUAL.name, 0) >= want, 30.0,
-                           'the recorder to write the last period', watch=('recorder',))
+                session.spin_until(lambda: state['rec_counts'].get(graph.MEASUREMENT.name, 0) >= want
+                                   and state['rec_counts'].get(graph.ACTUAL.name, 0) >= want, 30.0,
+                                   'the recorder to write the last period', watch=('recorder',))
             except RunnerError as exc:
                 events.append(f'warning: {exc}')
         ended_ok = True
     finally:
-        codes = {}
-        for name in ('plant', 'controller', 'actuator', 'recorder'):
-            if name in procs:
-                codes[name] = procs[name].stop()
-        ex.shutdown(timeout_sec=2.0)
-        clock_node.destroy_node()
-        node.destroy_node()
-        if ctx.ok():
-            rclpy.shutdown(context=ctx)
-        domain.release()
-        _clean_shm()
+        try:
+            codes = session.close()
+        finally:
+            for sig, h in old_handlers.items():
+                signal.signal(sig, h)
     if ended_ok and not bag.is_file():
-        raise RunnerError(f'the recorder left no bag at {bag}; log {procs["recorder"].log_path}:\n'
-                          f'{procs["recorder"].tail()}')
+        rec = session.procs['recorder']
+        raise RunnerError(f'the recorder left no bag at {bag}; log {rec.log_path}:\n{rec.tail()}')
     wall = (t_run1 - t_run0) if (t_run0 is not None and t_run1 is not None) else math.nan
     return RunResult(bag=bag, scenario=sc.name, speed_kt=spd, plant=plant, time_mode=mode, sim_s=sc.duration_s,
                      wall_s=wall, total_wall_s=time.monotonic() - t_start,
                      x_real_time=sc.duration_s / wall if wall and wall > 0 else math.nan,
-                     domain_id=domain.id, log_dir=log_dir, returncodes=codes, events=events)
+                     domain_id=session.domain.id, log_dir=log_dir, returncodes=codes, events=events)

@@ -87,12 +87,36 @@ class TestNode:
         self._wait_for(lambda: self.node.count_publishers(topic) >= count, timeout=timeout,
                  what=f'{count} publisher(s) on {topic}', proc=proc)
 
+    def controller_inputs(self, depth_m: float = 30.48, speed_mps: float = 20 * 1852 / 3600) -> 'ControllerInputs':
+        """A :class:`ControllerInputs` on this node."""
+        return ControllerInputs(self, depth_m, speed_mps)
+
     def close(self) -> None:
         self.executor.shutdown(timeout_sec=5.0)
         self._thread.join(timeout=10.0)
         self.node.destroy_node()
         if self.context.ok():
             rclpy.shutdown(context=self.context)
+
+
+class ControllerInputs:
+    """Stands in for the plant and the actuator in front of a realtime controller: each call
+    publishes one measurement (``depth_m``, ``speed_mps``, stamped now) and one actual deflection (0)."""
+
+    def __init__(self, test_node: TestNode, depth_m: float, speed_mps: float):
+        from sub_autopilot import graph
+        from sub_interfaces.msg import Measurement, SurfaceDeflections
+        self._Measurement, self._SurfaceDeflections = Measurement, SurfaceDeflections
+        self.meas = test_node.publisher(graph.MEASUREMENT.name, Measurement, graph.STREAM_WRITER.profile())
+        self.act = test_node.publisher(graph.ACTUAL.name, SurfaceDeflections, graph.STREAM_WRITER.profile())
+        self.depth_m, self.speed_mps = depth_m, speed_mps
+        self._clock = test_node.node.get_clock()
+
+    def __call__(self) -> None:
+        m = self._Measurement(depth=self.depth_m, speed=self.speed_mps)
+        m.header.stamp = self._clock.now().to_msg()
+        self.meas.publish(m)
+        self.act.publish(self._SurfaceDeflections())
 
 
 @pytest.fixture

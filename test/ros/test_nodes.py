@@ -26,7 +26,7 @@ from sub_autopilot import graph  # noqa: E402
 REPO = Path(__file__).resolve().parents[2]
 PARAMS = REPO / 'config' / 'params'
 EXE = {'plant': 'plant_node', 'controller': 'controller_node', 'actuator': 'actuator_node'}
-REALTIME = {'time_mode': 'realtime', 'use_sim_time': False}
+REALTIME = {'time_mode': 'realtime', 'use_sim_time': False, 'autostart': True}  # no lifecycle manager here
 
 
 def _file_params(node):
@@ -140,18 +140,13 @@ def test_controller_rejects_a_bad_order_and_keeps_the_previous_one(ros_process, 
     n = ros_node
     heading = n.publisher('/sub/orders/heading', HeadingOrder, graph.ORDER_WRITER.profile())
     heading.publish(HeadingOrder(heading=math.radians(20.0)))       # before the controller exists
-    meas = n.publisher('/sub/measurement', Measurement, graph.STREAM_READER.profile())
-    act = n.publisher('/sub/surfaces/actual', SurfaceDeflections, graph.STREAM_READER.profile())
+    inputs = n.controller_inputs()
     status = n.collect('/sub/controller/status', ControllerStatus, graph.STATUS.profile())
     proc = ros_process('controller_node', params_file=PARAMS / 'controller.yaml', params=REALTIME)
-    n.wait_for_subscribers(meas, proc=proc, timeout=180)
-    clock = n.node.get_clock()
+    n.wait_for_subscribers(inputs.meas, proc=proc, timeout=180)
 
     def feed():
-        m = Measurement(depth=30.48, speed=20 * 1852 / 3600)
-        m.header.stamp = clock.now().to_msg()
-        meas.publish(m)
-        act.publish(SurfaceDeflections())
+        inputs()
         return any(s.mode == 'tracking' for s in status)
     wait_for(feed, timeout=60, what='tracking', proc=proc)
     assert [s for s in status if s.mode == 'tracking'][-1].heading_reference == pytest.approx(math.radians(20.0))
@@ -196,20 +191,14 @@ def test_sub_order_sends_degrees_and_feet_as_si_transient_local_orders(ros_env, 
 def test_controller_takes_a_single_design_record_or_a_schedule_file(files, ros_process, ros_node, wait_for):
     """``schedule_files`` with one design record (a schedule of one design) or one schedule file."""
     n = ros_node
-    meas = n.publisher('/sub/measurement', Measurement, graph.STREAM_READER.profile())
-    act = n.publisher('/sub/surfaces/actual', SurfaceDeflections, graph.STREAM_READER.profile())
+    inputs = n.controller_inputs(speed_mps=12 * 1852 / 3600)
     status = n.collect('/sub/controller/status', ControllerStatus, graph.STATUS.profile())
     proc = ros_process('controller_node', params_file=PARAMS / 'controller.yaml',
                        params=dict(REALTIME, schedule_files=files))
-    n.wait_for_subscribers(meas, proc=proc, timeout=180)
-    clock = n.node.get_clock()
-    speed_mps = 12 * 1852 / 3600
+    n.wait_for_subscribers(inputs.meas, proc=proc, timeout=180)
 
     def feed():
-        m = Measurement(depth=30.48, speed=speed_mps)
-        m.header.stamp = clock.now().to_msg()
-        meas.publish(m)
-        act.publish(SurfaceDeflections())
+        inputs()
         return any(s.mode == 'tracking' for s in status)
     wait_for(feed, timeout=60, what='tracking', proc=proc)
     assert proc.poll() is None

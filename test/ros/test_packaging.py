@@ -108,3 +108,16 @@ def test_ros_free_cli_runs_where_rclpy_cannot_be_imported(script, tmp_path):
                          timeout=120, cwd=tmp_path, env=env)
     assert out.returncode == 0, out.stderr[-3000:]
     assert 'usage' in out.stdout.lower(), out.stdout[:500]
+
+
+@pytest.mark.parametrize('script', ['scripts/env.sh', 'install/setup.bash'])
+def test_sourcing_gives_the_whole_workspace_on_ament_prefix_path(install_dir, script):
+    root = install_dir.parent
+    env = {'HOME': os.environ.get('HOME', '/tmp'), 'PATH': '/usr/bin:/bin'}
+    out = subprocess.run(['bash', '-c', f'source "{root / script}" >/dev/null && echo "$AMENT_PREFIX_PATH"'],
+                         env=env, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    entries = out.stdout.strip().split(':')
+    want = [str(install_dir / 'sub_autopilot'), str(install_dir / 'sub_interfaces'), str(root / '.venv')]
+    assert all(w in entries for w in want), entries
+    assert entries.index(want[0]) < entries.index(want[2]) and entries.index(want[1]) < entries.index(want[2])

@@ -44,7 +44,8 @@ def _diag_count(diags, topic=None):
 
 def _start_recorder(ros_process, bag: Path, **params):
     p = {'bag_path': str(bag), 'topics': RECORDED, 'scenario': 'unit', 'speed_kt': 20.0,
-         'run_parameters': 'controller: {period_s: 0.1}\n', 'git_revision': 'test-rev'}
+         'run_parameters': 'controller: {period_s: 0.1}\n', 'git_revision': 'test-rev',
+         'autostart': True}  # no lifecycle manager in these tests
     p.update(params)
     return ros_process('recorder_node', params=p)
 
@@ -136,7 +137,7 @@ def test_recorder_starts_from_its_parameter_file_and_closes_on_sigterm(
     pub = ros_node.publisher('/sub/measurement', Measurement, ros_node.qos(depth=100))
     bag = tmp_path / 'term.mcap'
     rec = ros_process('recorder_node', params_file=REPO / 'config' / 'params' / 'recorder.yaml',
-                      params={'bag_path': str(bag)})
+                      params={'bag_path': str(bag), 'autostart': True})
     ros_node.wait_for_subscribers(pub, proc=rec)
     for i in range(20):
         pub.publish(Measurement(heading=float(i)))

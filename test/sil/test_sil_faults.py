@@ -82,8 +82,11 @@ def test_controller_killed_and_restarted_mid_turn_picks_up_the_order(tmp_path):
 def test_invalid_orders_are_rejected_and_the_previous_ones_stay(tmp_path):
     r = runner.run('nan_order', plant='linear', bag_dir=tmp_path, run_name='nan_order')
     status = _decoded(r.bag, '/sub/controller/status')
-    rejected = [f for s in status for f in s.faults if 'rejected' in f]
+    # Each rejection stays in the status until the next accepted order: count the changes.
+    texts = [next((f for f in s.faults if 'rejected' in f), '') for s in status]
+    rejected = [b for a, b in zip([''] + texts, texts) if b and b != a]
     assert len(rejected) == 5, rejected
+    assert not any(' ft' in f or ' deg' in f for f in rejected), rejected     # SI on an SI interface
     assert all(s.mode == 'tracking' for s in status[1:])
     last = status[-1]
     assert last.heading_reference == pytest.approx(math.radians(10.0))

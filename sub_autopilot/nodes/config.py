@@ -1,0 +1,251 @@
+"""One configuration dataclass per node: the single definition of its parameters (SI units).
+
+Each field of :class:`PlantConfig`, :class:`ControllerConfig`, :class:`ActuatorConfig` and
+:class:`RecorderConfig` is one ROS parameter: its name, default, type (from the default),
+description, range or allowed values, and whether it may change at run time.  The node
+declares its parameters from it (``ParameterDescriptor`` with the description, a
+``FloatingPointRange`` / ``IntegerRange`` and ``read_only``), validates a run-time change
+with :meth:`NodeConfig.check`, and the runner builds (and checks) its overrides with
+:meth:`NodeConfig.overrides`.  ``docs/ros.md`` lists them (:func:`markdown_table`).
+
+Structural parameters (everything that shapes the core or the graph) are read-only: set
+them in a parameter file or on the command line, then ``configure``.  Run-time parameters
+(``runtime=True``: the depth envelope, the safe state, timeouts, the bag-size cap) are
+validated when set and take effect at once.
+
+No ROS import: the runner and the docs use these classes without rclpy.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any, Dict, Optional, Tuple
+
+from ..actuator import DEFAULT_LAG_RAD_S, DEFAULT_RATE_LIMIT_RAD_S, DEFAULT_TRAVEL_RAD
+from ..graph import BODY_FRAME, MAP_FRAME, TIME_MODES, TOPICS
+
+__all__ = ['Spec', 'NodeConfig', 'PlantConfig', 'ControllerConfig', 'ActuatorConfig', 'RecorderConfig',
+           'CONFIGS', 'ROS_OWN_PARAMETERS', 'markdown_table']
+
+#: Parameters every rclpy node declares itself (never in a config dataclass).
+ROS_OWN_PARAMETERS = frozenset({'use_sim_time', 'start_type_description_service'})
+
+
+@dataclass(frozen=True)
+class Spec:
+    """What a parameter is: ``description``; ``lo``/``hi`` (inclusive range of a number, or of
+    each element of a number list); ``choices`` (allowed strings); ``runtime`` (may be set
+    while the node runs; else read-only)."""
+
+    description: str
+    lo: Optional[float] = None
+    hi: Optional[float] = None
+    choices: Tuple[str, ...] = ()
+    runtime: bool = False
+
+
+def par(default, description, lo=None, hi=None, choices=(), runtime=False):
+    """A config field with its :class:`Spec` (lists get a copy of ``default`` per instance)."""
+    meta = {'spec': Spec(description, lo, hi, tuple(choices), runtime)}
+    if isinstance(default, list):
+        return field(default_factory=lambda d=tuple(default): list(d), metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+def _type_name(v) -> str:
+    if isinstance(v, bool):
+        return 'bool'
+    if isinstance(v, int):
+        return 'integer'
+    if isinstance(v, float):
+        return 'double'
+    if isinstance(v, str):
+        return 'string'
+    if isinstance(v, (list, tuple)):
+        return 'string array' if v and isinstance(v[0], str) else 'double array'
+    return type(v).__name__
+
+
+class NodeConfig:
+    """Behaviour shared by the config dataclasses (see the module docstring)."""
+
+    #: The node's name (its section in config/params/<node>.yaml).
+    NODE = ''
+
+    @classmethod
+    def specs(cls) -> Dict[str, Tuple[Any, Spec]]:
+        """``{name: (default, Spec)}`` of every parameter, in declaration order."""
+        out = {}
+        for f in dataclasses.fields(cls):
+            default = f.default_factory() if f.default is dataclasses.MISSING else f.default
+            out[f.name] = (default, f.metadata['spec'])
+        return out
+
+    @classmethod
+    def check(cls, name: str, value) -> Optional[str]:
+        """None if ``value`` is valid for parameter ``name``, else the reason (one line)."""
+        specs = cls.specs()
+        if name not in specs:
+            return f'unknown parameter {name!r} of {cls.NODE} (known: {", ".join(specs)})'
+        default, spec = specs[name]
+        want, got = _type_name(default), _type_name(value)
+        if want == 'double' and got == 'integer':
+            value, got = float(value), 'double'
+        if want == 'double array' and isinstance(value, (list, tuple)) and not value:
+            got = want
+        if want != got:
+            return f'{name} must be a {want}, got {value!r} ({got})'
+        numbers = value if want == 'double array' else [value] if want in ('double', 'integer') else []
+        for v in numbers:
+            if not math.isfinite(float(v)):
+                return f'{name} must be finite, got {value!r}'
+            if (spec.lo is not None and v < spec.lo) or (spec.hi is not None and v > spec.hi):
+                return f'{name} must be in [{spec.lo:g}, {spec.hi:g}], got {value!r}'
+        if spec.choices and value not in spec.choices:
+            return f'{name} must be one of {list(spec.choices)}, got {value!r}'
+        return None
+
+    @classmethod
+    def overrides(cls, **values) -> Dict[str, Any]:
+        """``values`` checked against this config (ConfigError naming the first bad one), as a
+        ``ros__parameters`` dict (doubles as floats)."""
+        out = {}
+        for name, value in values.items():
+            if name in ROS_OWN_PARAMETERS:
+                out[name] = value
+                continue
+            reason = cls.check(name, value)
+            if reason:
+                from ..errors import ConfigError
+                raise ConfigError(f'{cls.NODE}: {reason}')
+            default = cls.specs()[name][0]
+            out[name] = float(value) if isinstance(default, float) else value
+        return out
+
+
+_TIME_MODE = ('structural: lockstep (simulated time driven by the hand-shake chain; /clock) '
+              'or realtime (wall-clock timers)')
+_RESEND = ('lockstep: wall seconds of stall before the last message is sent again to a reader '
+           'that matched after it was sent (a restarted node)')
+
+
+@dataclass
+class PlantConfig(NodeConfig):
+    """The simulated vehicle (``plant_node``)."""
+
+    NODE = 'plant'
+    time_mode: str = par('lockstep', _TIME_MODE, choices=TIME_MODES)
+    plant: str = par('nonlinear', 'nonlinear (Appendix A vehicle) or linear (the thesis model at speed_kt: '
+                     '5, 10 or 20 kt)', choices=('nonlinear', 'linear'))
+    vortex: bool = par(False, 'fairwater vortex memory states in the nonlinear vehicle')
+    speed_kt: float = par(20.0, 'initial speed: straight, level trim at this speed, kt (the schedule variable)',
+                          5.0, 30.0)
+    initial_heading_rad: float = par(0.0, 'initial heading, rad (NED, clockwise from north)',
+                                     -2 * math.pi, 2 * math.pi)
+    initial_depth_m: float = par(30.48, 'initial depth, m (positive down; 30.48 m = 100 ft)', 0.0, 3000.0)
+    period_s: float = par(0.1, 'control period Ts: one lockstep step, s', 1e-3, 10.0)
+    substeps: int = par(1, 'RK4 substeps per period', 1, 1000)
+    duration_s: float = par(0.0, 'stop stepping after this simulated time, s (0: run until stopped)', 0.0, 1e7)
+    current_north_mps: float = par(0.0, 'water current, north component, m/s', -10.0, 10.0)
+    current_east_mps: float = par(0.0, 'water current, east component, m/s', -10.0, 10.0)
+    current_drift_period_s: float = par(0.0, 'period of the current reversal, s (0: steady)', 0.0, 1e7)
+    noise_heading_rad: float = par(0.0, 'heading measurement noise, standard deviation, rad', 0.0, 1.0)
+    noise_depth_m: float = par(0.0, 'depth measurement noise, standard deviation, m', 0.0, 100.0)
+    seed: int = par(0, 'seed of the measurement noise', 0, 2 ** 31 - 1)
+    frame_id: str = par(MAP_FRAME, 'world frame of the state, odometry and /tf (REP-103 NED)')
+    child_frame_id: str = par(BODY_FRAME, 'body frame (forward-starboard-down)')
+    odom_decimation: int = par(1, 'publish /sub/odom and /tf every N periods', 1, 100000)
+    lockstep_resend_s: float = par(1.0, _RESEND, 0.01, 3600.0, runtime=True)
+    speed_profile: str = par('', 'shaft-speed command profile, YAML [[t_s, speed_kt], ...] (nonlinear plant; '
+                             '"": constant speed)')
+
+
+@dataclass
+class ControllerConfig(NodeConfig):
+    """The gain-scheduled discrete MBC autopilot (``controller_node``)."""
+
+    NODE = 'controller'
+    time_mode: str = par('lockstep', _TIME_MODE, choices=TIME_MODES)
+    period_s: float = par(0.1, 'controller period Ts, s', 1e-3, 1.0)
+    schedule_files: list = par([''], 'gain schedule: one schedule file or design records, paths or names in '
+                               'config/designs ([""]: default_schedule.yaml)')
+    error_limit_speed_kt: float = par(15.0, 'speed from which the high error limits apply, kt', 0.0, 40.0)
+    error_limit_heading_high_rad: float = par(math.radians(10.0), 'heading error limit at and above '
+                                              'error_limit_speed_kt, rad (thesis: 10 deg)', 1e-6, math.pi)
+    error_limit_depth_high_m: float = par(3.048, 'depth error limit at and above error_limit_speed_kt, m '
+                                          '(thesis: 10 ft)', 1e-6, 1000.0)
+    error_limit_heading_low_rad: float = par(math.radians(5.0), 'heading error limit below '
+                                             'error_limit_speed_kt, rad (thesis: 5 deg)', 1e-6, math.pi)
+    error_limit_depth_low_m: float = par(1.2192, 'depth error limit below error_limit_speed_kt, m '
+                                         '(thesis: 4 ft)', 1e-6, 1000.0)
+    measurement_timeout_s: float = par(2.0, 'a measurement older than this puts the controller in safe hold, s',
+                                       1e-3, 60.0, runtime=True)
+    safe_state: str = par('neutral', 'surfaces in safe hold: neutral (trim) or hold (the last tracking command)',
+                          choices=('neutral', 'hold'), runtime=True)
+    estimator_input: str = par('actual', "the estimator's lag input: actual (measured deflections, anti-windup) "
+                               'or commanded (the naive variant, comparison only)', choices=('actual', 'commanded'))
+    min_depth_m: float = par(0.0, 'shallowest depth that may be ordered, m', 0.0, 3000.0, runtime=True)
+    max_depth_m: float = par(304.8, 'deepest depth that may be ordered, m (lowering it below the order in '
+                             'force rejects that order and holds the present depth)', 0.0, 3000.0, runtime=True)
+    frame_id: str = par(BODY_FRAME, 'frame of the surface commands')
+    lockstep_resend_s: float = par(1.0, _RESEND, 0.01, 3600.0, runtime=True)
+    duration_s: float = par(0.0, 'lockstep end of the run, simulated s (0: none); no re-sends after it', 0.0, 1e7)
+    faults: str = par('', 'injected topic faults (SIL scenarios; the runner sets them): YAML list in core units')
+
+
+@dataclass
+class ActuatorConfig(NodeConfig):
+    """Lag, rate and travel limits of the surfaces (``actuator_node``)."""
+
+    NODE = 'actuator'
+    time_mode: str = par('lockstep', _TIME_MODE, choices=TIME_MODES)
+    period_s: float = par(0.1, 'actuator step, s (the controller period)', 1e-3, 10.0)
+    lag_rad_s: float = par(DEFAULT_LAG_RAD_S, 'first-order lag of the surfaces, rad/s (the design lag)',
+                           1e-6, 1000.0)
+    rate_limit_rad_s: float = par(DEFAULT_RATE_LIMIT_RAD_S, 'surface rate limit, rad/s (12 deg/s)', 1e-6, 100.0)
+    travel_rad: list = par([float(v) for v in DEFAULT_TRAVEL_RAD],
+                           'travel limits (sternplane, fairwater, rudder), rad (40, 20, 40 deg)', 1e-6, math.pi)
+    servo: bool = par(False, 'add the Table 4.1 second-order servos in series')
+    frame_id: str = par(BODY_FRAME, 'frame of the actual deflections')
+    lockstep_resend_s: float = par(1.0, _RESEND, 0.01, 3600.0, runtime=True)
+    lockstep_command_timeout_s: float = par(0.0, 'lockstep: advance with the last command held after this many '
+                                            'wall seconds without one (a dead controller); 0: wait', 0.0, 3600.0,
+                                            runtime=True)
+    duration_s: float = par(0.0, 'lockstep end of the run, simulated s (0: none); no re-sends after it', 0.0, 1e7)
+    faults: str = par('', 'injected surface jams (SIL scenarios; the runner sets them): YAML list in core units')
+
+
+@dataclass
+class RecorderConfig(NodeConfig):
+    """Every topic of a run into one MCAP bag (``recorder_node``)."""
+
+    NODE = 'recorder'
+    bag_path: str = par('', 'output file; "": <bag_dir>/<run_name>.mcap')
+    bag_dir: str = par('bags', 'directory of the bag when bag_path is ""')
+    run_name: str = par('', 'bag file stem; "": run_<UTC date-time>')
+    topics: list = par(list(TOPICS), 'topics to record (default: every topic of the graph)')
+    depth: int = par(10000, 'history of each subscription (reliable keep_last)', 1, 1000000)
+    flush_interval_s: float = par(0.5, 'at most this much wall time of data is unwritten (what a SIGKILL '
+                                  'loses), s', 0.01, 60.0)
+    min_free_mb: float = par(64.0, 'refuse to configure with less free space on the bag file system, MB',
+                             0.0, 1e12)
+    max_bag_size_mb: float = par(0.0, 'stop writing (WARN on /diagnostics) once the bag holds this many MB; '
+                                 '0: no cap', 0.0, 1e7, runtime=True)
+    scenario: str = par('', 'run metadata: scenario name')
+    speed_kt: float = par(0.0, 'run metadata: speed, kt (0: not given)', 0.0, 40.0)
+    run_parameters: str = par('', 'run metadata: the effective parameters of every node (YAML)')
+    git_revision: str = par('', 'run metadata: source revision ("": taken from the source tree)')
+
+
+#: Node name -> its config dataclass.
+CONFIGS = {c.NODE: c for c in (PlantConfig, ControllerConfig, ActuatorConfig, RecorderConfig)}
+
+
+def markdown_table(cls) -> str:
+    """The parameters of ``cls`` as a Markdown table (name, default, range or values, run time, description)."""
+    rows = ['| parameter | default | range / values | set at run time | description |', '|---|---|---|---|---|']
+    for name, (default, spec) in cls.specs().items():
+        rng = ('' if spec.lo is None else f'[{spec.lo:g}, {spec.hi:g}]') or ', '.join(spec.choices)
+        rows.append(f'| `{name}` | `{default!r}` | {rng} | {"yes" if spec.runtime else "no"} | {spec.description} |')
+    return '\n'.join(rows)

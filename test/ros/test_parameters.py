@@ -1,0 +1,183 @@
+"""Parameters declared once (sub_autopilot/nodes/config.py), over DDS: ``ros2 param set`` works or is
+refused with a reason, run-time changes take effect at once, an unknown parameter is an error.
+"""
+from __future__ import annotations
+
+import math
+import subprocess
+from pathlib import Path
+
+import pytest
+import yaml
+
+pytest.importorskip('sub_interfaces.msg', reason='sub_interfaces not built: run scripts/setup.sh')
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
+from sub_interfaces.msg import ControllerStatus, DepthOrder, SurfaceDeflections, VehicleState  # noqa: E402
+
+from sub_autopilot import graph  # noqa: E402
+from sub_autopilot.nodes.config import ControllerConfig  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[2]
+PARAMS = REPO / 'config' / 'params'
+EXE_DIR = REPO / 'install' / 'sub_autopilot' / 'lib' / 'sub_autopilot'
+REALTIME = {'time_mode': 'realtime', 'use_sim_time': False, 'autostart': True}
+
+
+def _set(ros_node, wait_for, client, name, value, proc):
+    fut = client.set_parameters([Parameter(name, value=value)])
+    wait_for(fut.done, timeout=30, what=f'set {name}', proc=proc)
+    r = fut.result().results[0]
+    return r.successful, r.reason
+
+
+@pytest.fixture
+def controller(ros_process, ros_node, wait_for):
+    n = ros_node
+    feed = n.controller_inputs()
+    status = n.collect(graph.CONTROLLER_STATUS.name, ControllerStatus, graph.STATUS.profile())
+    proc = ros_process('controller_node', params_file=PARAMS / 'controller.yaml', params=REALTIME)
+    n.wait_for_subscribers(feed.meas, proc=proc, timeout=180)
+    client = AsyncParameterClient(n.node, 'controller')
+    wait_for(client.services_are_ready, timeout=60, what='parameter services', proc=proc)
+    return proc, client, status, feed
+
+
+def _wait_status(wait_for, status, feed, pred, what, proc, start=0):
+    def ok():
+        feed()
+        return any(pred(s) for s in status[start:])
+    wait_for(ok, timeout=60, what=what, proc=proc)
+
+
+def test_read_only_and_bad_values_are_refused_with_a_reason(controller, ros_node, wait_for):
+    proc, client, status, feed = controller
+    for name, value, word in (('time_mode', 'bogus', 'read-only'), ('period_s', -1.0, 'read-only'),
+                              ('safe_state', 'banana', 'neutral'), ('max_depth_m', -5.0, 'out of range'),
+                              ('measurement_timeout_s', 'soon', 'must be a double')):
+        ok, reason = _set(ros_node, wait_for, client, name, value, proc)
+        assert not ok and word in reason, (name, value, reason)
+    ok, reason = _set(ros_node, wait_for, client, 'min_depth_m', 400.0, proc)      # above max_depth_m
+    assert not ok and 'min_depth_m < max_depth_m' in reason, reason
+    # descriptors say what the code knows (what `ros2 param describe` shows)
+    fut = client.describe_parameters(['max_depth_m', 'time_mode'])
+    wait_for(fut.done, timeout=30, what='describe', proc=proc)
+    d_max, d_mode = fut.result().descriptors
+    assert not d_max.read_only and d_max.floating_point_range[0].to_value == pytest.approx(3000.0)
+    assert d_mode.read_only and 'lockstep' in d_mode.description
+
+
+def test_lowering_max_depth_takes_effect_at_once_and_rejects_the_order_in_force(controller, ros_node, wait_for):
+    proc, client, status, feed = controller
+    n = ros_node
+    depth = n.publisher(graph.DEPTH_ORDER.name, DepthOrder, graph.DEPTH_ORDER.writer.profile())
+    _wait_status(wait_for, status, feed, lambda s: s.mode == 'tracking', 'tracking', proc)
+    depth.publish(DepthOrder(depth=80.0))
+    _wait_status(wait_for, status, feed, lambda s: s.depth_reference > 31.0, 'the 80 m order in force', proc)
+    ok, reason = _set(n, wait_for, client, 'max_depth_m', 50.0, proc)
+    assert ok, reason
+    k = len(status)
+    _wait_status(wait_for, status, feed, lambda s: any('outside the new envelope' in f for f in s.faults),
+                 'the order in force reported as rejected', proc, start=k)
+    rejected = [s for s in status[k:] if any('outside the new envelope' in f for f in s.faults)][0]
+    assert any('80.000 m' in f and '[0, 50] m' in f for f in rejected.faults), rejected.faults
+    # the present depth (30.48 m, measured) is held: the reference comes back and stays
+    _wait_status(wait_for, status, feed, lambda s: abs(s.depth_reference - 30.48) < 1e-6, 'the present depth held',
+                 proc, start=k)
+    # and the new limit is in effect for the next order: 60 m is refused, in metres
+    k = len(status)
+    depth.publish(DepthOrder(depth=60.0))
+    _wait_status(wait_for, status, feed, lambda s: any('rejected' in f for f in s.faults), 'the 60 m order refused',
+                 proc, start=k)
+    faults = [f for s in status[k:] for f in s.faults if 'rejected' in f]
+    assert any(' m' in f for f in faults) and not any(' ft' in f for f in faults), faults
+    # the status keeps the last rejection until the next accepted order ...
+    _wait_status(wait_for, status, feed, lambda s: False if len(status) < k + 20 else True, '20 more status', proc)
+    assert all(any('60.000 m' in f for f in s.faults) for s in status[-5:]), status[-1].faults
+    # ... and /diagnostics says WARN with it (for 10 s)
+    diags = ros_node.collect(graph.DIAGNOSTICS.name, DiagnosticArray, graph.STATUS.profile())
+    wait_for(lambda: any(st.level == DiagnosticStatus.WARN and '60.000 m' in st.message
+                         for d in diags for st in d.status if st.name.startswith('controller:')),
+             timeout=15, what='WARN on /diagnostics after the rejection', proc=proc)
+    depth.publish(DepthOrder(depth=40.0))                              # accepted: the rejection is cleared
+    k = len(status)
+    _wait_status(wait_for, status, feed, lambda s: abs(s.depth_reference - 40.0) < 1e-6, 'the 40 m order',
+                 proc, start=k)
+    _wait_status(wait_for, status, feed, lambda s: not any('rejected' in f for f in s.faults),
+                 'the rejection cleared by the accepted order', proc, start=k)
+
+
+def test_measurement_timeout_and_safe_state_take_effect_at_once(controller, ros_node, wait_for):
+    proc, client, status, feed = controller
+    _wait_status(wait_for, status, feed, lambda s: s.mode == 'tracking', 'tracking', proc)
+    assert _set(ros_node, wait_for, client, 'measurement_timeout_s', 0.5, proc)[0]
+    assert _set(ros_node, wait_for, client, 'safe_state', 'hold', proc)[0]
+    k = len(status)
+    # no more measurements: stale after 0.5 s (the core's own message names the new timeout)
+    wait_for(lambda: any(s.mode == 'safe_hold' for s in status[k:]), timeout=30, what='safe hold', proc=proc)
+    held = [s for s in status[k:] if s.mode == 'safe_hold'][0]
+    assert any('timeout 0.5 s' in f for f in held.faults), held.faults
+    fut = client.get_parameters(['safe_state', 'measurement_timeout_s'])
+    wait_for(fut.done, timeout=30, what='get', proc=proc)
+    assert [v.string_value for v in fut.result().values][:1] == ['hold']
+
+
+def test_actuator_command_timeout_set_at_run_time_advances_a_stalled_lockstep_chain(ros_process, ros_node, wait_for):
+    n = ros_node
+    state = n.publisher(graph.STATE.name, VehicleState, graph.STREAM_WRITER.profile())
+    act = n.collect(graph.ACTUAL.name, SurfaceDeflections, graph.STREAM_READER.profile())
+    proc = ros_process('actuator_node', params_file=PARAMS / 'actuator.yaml', params={'autostart': True})
+    n.wait_for_subscribers(state, proc=proc, timeout=60)
+    client = AsyncParameterClient(n.node, 'actuator')
+    wait_for(client.services_are_ready, timeout=60, what='parameter services', proc=proc)
+    state.publish(VehicleState())
+    wait_for(lambda: act, timeout=30, what='delta_0', proc=proc)
+    # no controller: with the shipped timeout 0 the chain waits (delta_0 only) ...
+    assert len(act) == 1
+    ok, reason = _set(n, wait_for, client, 'lockstep_command_timeout_s', -1.0, proc)
+    assert not ok and 'out of range' in reason, reason
+    assert _set(n, wait_for, client, 'lockstep_command_timeout_s', 0.05, proc)[0]
+    # ... with 0.05 s it advances with the last command held, period after period
+    wait_for(lambda: len(act) >= 5, timeout=30, what='the chain advancing without commands', proc=proc)
+    from sub_autopilot.stamps import stamp_ns
+    assert [stamp_ns(m.header.stamp) for m in act[:5]] == [k * 100_000_000 for k in range(5)]
+
+
+def test_an_unknown_parameter_in_a_params_file_fails_configure_with_one_line(ros_env, tmp_path):
+    bad = tmp_path / 'typo.yaml'
+    bad.write_text(yaml.safe_dump({'controller': {'ros__parameters': {'max_dept_m': 100.0}}}))
+    out = subprocess.run([str(EXE_DIR / 'controller_node'), '--ros-args', '--params-file', str(PARAMS / 'controller.yaml'),
+                          '--params-file', str(bad), '-p', 'autostart:=true'],
+                         env=dict(ros_env), capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2, out.stdout + out.stderr
+    err = [ln for ln in out.stderr.splitlines() if ln.startswith('error:')]
+    assert len(err) == 1 and 'max_dept_m' in err[0] and 'unknown parameter' in err[0], out.stderr
+    assert 'Traceback' not in out.stderr
+
+
+def test_a_value_that_does_not_fit_in_a_params_file_fails_configure_with_its_reason(ros_env, tmp_path):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text(yaml.safe_dump({'controller': {'ros__parameters': {'safe_state': 'banana', 'period_s': 5}}}))
+    out = subprocess.run([str(EXE_DIR / 'controller_node'), '--ros-args', '--params-file', str(bad),
+                          '-p', 'autostart:=true'], env=dict(ros_env), capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2, out.stdout + out.stderr
+    assert 'safe_state' in out.stderr and 'banana' in out.stderr and 'Traceback' not in out.stderr, out.stderr
+
+
+def test_the_runner_checks_its_overrides_against_the_same_dataclasses():
+    from sub_autopilot.errors import ConfigError
+    assert ControllerConfig.overrides(max_depth_m=100) == {'max_depth_m': 100.0}
+    with pytest.raises(ConfigError, match='max_dept_m'):
+        ControllerConfig.overrides(max_dept_m=100.0)
+    with pytest.raises(ConfigError, match='safe_state'):
+        ControllerConfig.overrides(safe_state='banana')
+    assert math.isclose(ControllerConfig().max_depth_m, 304.8)
+
+
+def test_core_messages_reach_the_graph_in_metres():
+    from sub_autopilot.nodes.controller import si_text
+    assert si_text('depth order 196.85039370078738 ft is outside the operating envelope '
+                   '[0.0, 164.04199475065616] ft') == 'depth order 60.000 m is outside the operating envelope [0, 50] m'
+    assert si_text('rate 3.2808398950131235 ft/s') == 'rate 1.000 m/s'
+    assert si_text('heading 0.5 rad') == 'heading 0.5 rad'

@@ -1,0 +1,57 @@
+"""``sub-sil run`` stops its whole graph on SIGINT and SIGTERM (no orphaned node processes)."""
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip('rclpy', reason='rclpy not installed: run scripts/setup.sh')
+pytest.importorskip('sub_interfaces', reason='sub_interfaces not built: run scripts/setup.sh')
+
+pytestmark = [pytest.mark.sil, pytest.mark.ros]
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:                                     # a zombie is gone for our purpose
+        with open(f'/proc/{pid}/stat') as f:
+            return f.read().split()[2] != 'Z'
+    except OSError:
+        return False
+
+
+@pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGINT])
+def test_sub_sil_run_stops_every_node_on_a_signal(sig, tmp_path, ros_env):
+    exe = REPO / '.venv' / 'bin' / 'sub-sil'
+    if not exe.is_file():
+        pytest.skip(f'{exe} missing: run scripts/setup.sh')
+    err = tmp_path / 'stderr.log'
+    with open(err, 'wb') as f:
+        p = subprocess.Popen([str(exe), 'run', '--scenario', 'step', '--plant', 'linear', '--realtime',
+                              '--bag-dir', str(tmp_path)], env=dict(ros_env), stdout=subprocess.DEVNULL,
+                             stderr=f, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 180
+        while 'activate: plant' not in err.read_text(errors='replace'):
+            assert p.poll() is None, err.read_text(errors='replace')
+            assert time.monotonic() < deadline, 'the run did not start:\n' + err.read_text(errors='replace')
+            time.sleep(0.1)
+        pids = [int(x) for x in re.findall(r'started \w+ \(pid (\d+)\)', err.read_text())]
+        assert len(pids) == 4 and all(_alive(x) for x in pids)
+        p.send_signal(sig)                   # to sub-sil only, not its process group
+        code = p.wait(timeout=60)
+        assert code == 128 + sig, err.read_text(errors='replace')
+        assert f'stopped by {signal.Signals(sig).name}' in err.read_text()
+        assert not [x for x in pids if _alive(x)], 'node processes left running'
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
