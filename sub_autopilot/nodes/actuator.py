@@ -54,7 +54,6 @@ class ActuatorNode(ManagedNode):
         self.time_mode = graph.check_time_mode(self.get_parameter('time_mode').value)
         self.sub_cmd = self.sub_state = None
         self.model = None
-        self.timer = None
         self.diagnostics = Diagnostics(self, 'actuator', self._diag)
 
     # ------------------------------------------------------------- lifecycle
@@ -104,18 +103,13 @@ class ActuatorNode(ManagedNode):
     def activate(self):
         """Start: realtime starts the wall timer; a state that came while inactive starts the model."""
         if self.time_mode == 'realtime':
-            self.timer = self.create_timer(self.period_s, self._on_timer)
+            self.start_timer(self.period_s, self._on_timer)
         if self._state_waiting is not None:
             msg, self._state_waiting = self._state_waiting, None
             self._on_state(msg)
 
-    def deactivate(self):
-        if self.timer is not None:
-            self.destroy_timer(self.timer)
-            self.timer = None
 
     def cleanup(self):
-        self.deactivate()
         self.sub_cmd = self.sub_state = None
         self.model = None
 

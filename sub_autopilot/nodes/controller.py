@@ -42,6 +42,7 @@ from sub_sim.units import ft_to_m, kt_to_mps, m_to_ft, mps_to_kt
 from .. import graph
 from .. import orders as core_orders
 from ..autopilot import Autopilot
+from ..design.records import resolve_design_path
 from ..autopilot import Measurement as CoreMeasurement
 from ..schedule import GainSchedule
 from ..stamps import StampJoin, period_ns_of, set_stamp, stamp_ns, stamp_time_s
@@ -67,18 +68,6 @@ def si_text(text: str) -> str:
     return _FT.sub(lambda m: f'{ft_to_m(float(m.group(1))):.3f} m' + ('/s' if m.group(2) else ''), text)
 
 
-def design_path(f: str) -> str:
-    """A design or schedule file: as given, else relative to config/designs (ValueError if neither)."""
-    import os
-    if os.path.exists(f):
-        return f
-    from sub_autopilot.design.records import config_dir
-    alt = os.path.join(config_dir(), f)
-    if os.path.exists(alt):
-        return alt
-    raise ValueError(f'schedule_files: {f!r} not found (nor in {config_dir()})')
-
-
 def build_autopilot(cfg: ControllerConfig):
     """The controller's core from its configuration: ``(GainSchedule, Autopilot)``.
 
@@ -92,7 +81,7 @@ def build_autopilot(cfg: ControllerConfig):
     def limits(speed_kt, _s=lim_speed, _hi=lim_hi, _lo=lim_lo):
         return _hi if speed_kt >= _s else _lo
 
-    files = [design_path(f) for f in cfg.schedule_files if f]
+    files = [resolve_design_path(f) for f in cfg.schedule_files if f]   # FileNotFoundError names it
     # one schedule file (records: [...]), one record, or records; none: the default schedule
     schedule = GainSchedule.from_records(files) if files else GainSchedule.default()
     envelope = core_orders.Envelope(min_depth_ft=m_to_ft(cfg.min_depth_m), max_depth_ft=m_to_ft(cfg.max_depth_m))
@@ -112,7 +101,6 @@ class ControllerNode(ManagedNode):
         # Structural: the spin loop is chosen from it before configure.
         self.time_mode = graph.check_time_mode(self.get_parameter('time_mode').value)
         self.sub_heading = self.sub_depth = self.sub_act = self.sub_meas = None
-        self.timer = None
         self.diagnostics = Diagnostics(self, 'controller', self._diag)
 
     # ------------------------------------------------------------- lifecycle
@@ -165,17 +153,12 @@ class ControllerNode(ManagedNode):
     def activate(self):
         """Start stepping: realtime starts the wall timer; lockstep steps on what is waiting."""
         if self.time_mode == 'realtime':
-            self.timer = self.create_timer(self.period_s, self._on_timer)
+            self.start_timer(self.period_s, self._on_timer)
         else:
             self._try_step()
 
-    def deactivate(self):
-        if self.timer is not None:
-            self.destroy_timer(self.timer)
-            self.timer = None
 
     def cleanup(self):
-        self.deactivate()
         self.sub_heading = self.sub_depth = self.sub_act = self.sub_meas = None
 
     # ------------------------------------------------------------- run-time parameters

@@ -79,7 +79,6 @@ class PlantNode(ManagedNode):
         # Structural: the spin loop is chosen from it before configure.
         self.time_mode = graph.check_time_mode(self.get_parameter('time_mode').value)
         self.sub_actual = None
-        self.timer = None
         self.diagnostics = Diagnostics(self, 'plant', self._diag)
         self.started = False
         self.finished = False
@@ -161,7 +160,6 @@ class PlantNode(ManagedNode):
         self.rate_in = RateMeter()
         self.stale_actual = 0                # messages with an unexpected stamp (lockstep)
         self._mm, self._clk, self._st, self._od = Measurement(), Clock(), VehicleState(), Odometry()
-        self.timer = None
         self.get_logger().info(
             f'{kind} plant at {self.speed_kt:g} kt, heading {deg(heading0):.2f} deg, depth '
             f'{depth0_m:.3f} m, {self.time_mode} mode, period {self.period_s:g} s x {self.substeps} '
@@ -194,7 +192,7 @@ class PlantNode(ManagedNode):
         """Start simulated time: lockstep publishes ``y_0`` at once (or, resumed, the last
         measurement again); realtime starts the wall timer."""
         if self.time_mode == 'realtime':
-            self.timer = self.create_timer(self.period_s, self._on_timer)
+            self.start_timer(self.period_s, self._on_timer)
         elif not self.started:
             self.started = True
             self.get_logger().info('activated: lockstep run starts at t = 0')
@@ -203,14 +201,8 @@ class PlantNode(ManagedNode):
             self.hs_meas.pub.publish(self.hs_meas.last)     # copies are dropped by stamp
             self.pub_state.publish(self._st)
 
-    def deactivate(self):
-        """Stop stepping (lockstep: actual deflections are ignored until activated again)."""
-        if self.timer is not None:
-            self.destroy_timer(self.timer)
-            self.timer = None
 
     def cleanup(self):
-        self.deactivate()
         self.sub_actual = None
         self.started = self.finished = False
 

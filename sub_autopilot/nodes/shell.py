@@ -208,6 +208,8 @@ class ManagedNode(LifecycleNode):
         self.finalized = False
         #: The reason of the last failed transition ('' if none).
         self.last_error = ''
+        #: The wall timer of realtime stepping (started by activate(), stopped by deactivate).
+        self.timer = None
         self._owned: list = []
         self.autostart = bool(self.declare_parameter(
             'autostart', False, ParameterDescriptor(
@@ -252,6 +254,7 @@ class ManagedNode(LifecycleNode):
 
     def on_deactivate(self, state) -> TransitionCallbackReturn:
         self.active = False
+        self.stop_timer()
         self.deactivate()
         return super().on_deactivate(state)
 
@@ -262,6 +265,7 @@ class ManagedNode(LifecycleNode):
     def on_shutdown(self, state) -> TransitionCallbackReturn:
         if self.active:
             self.active = False
+            self.stop_timer()
             self.deactivate()
         self._safe_cleanup()
         self.finalized = True
@@ -275,6 +279,7 @@ class ManagedNode(LifecycleNode):
 
     def _safe_cleanup(self) -> None:
         try:
+            self.stop_timer()
             self.cleanup()
         except Exception as exc:  # noqa: BLE001  (release what can be released, say what failed)
             self.get_logger().error(f'cleanup: {type(exc).__name__}: {exc}')
@@ -304,10 +309,21 @@ class ManagedNode(LifecycleNode):
         try:
             if self.active:
                 self.active = False
+                self.stop_timer()
                 self.deactivate()
         finally:
             self._safe_cleanup()
             self.finalized = True
+
+    def start_timer(self, period_s: float, callback) -> None:
+        """Start the stepping timer (ROS clock: simulated time under use_sim_time)."""
+        self.stop_timer()
+        self.timer = self.create_timer(period_s, callback)
+
+    def stop_timer(self) -> None:
+        if self.timer is not None:
+            self.destroy_timer(self.timer)
+            self.timer = None
 
     # -- entities built by configure() and released by cleanup
     def own(self, entity):

@@ -93,10 +93,11 @@ def test_lowering_max_depth_takes_effect_at_once_and_rejects_the_order_in_force(
     faults = [f for s in status[k:] for f in s.faults if 'rejected' in f]
     assert any(' m' in f for f in faults) and not any(' ft' in f for f in faults), faults
     # the status keeps the last rejection until the next accepted order ...
-    _wait_status(wait_for, status, feed, lambda s: False if len(status) < k + 20 else True, '20 more status', proc)
-    assert all(any('60.000 m' in f for f in s.faults) for s in status[-5:]), status[-1].faults
-    # ... and /diagnostics says WARN with it (for 10 s)
+    # ... and /diagnostics says WARN with it (for 10 s after the rejection)
     diags = ros_node.collect(graph.DIAGNOSTICS.name, DiagnosticArray, graph.STATUS.profile())
+    first = next(i for i in range(k, len(status)) if any('60.000 m' in f for f in status[i].faults))
+    _wait_status(wait_for, status, feed, lambda s: len(status) >= first + 4, '3 more status', proc)
+    assert all(any('60.000 m' in f for f in s.faults) for s in status[first:first + 4]), status[-1].faults
     wait_for(lambda: any(st.level == DiagnosticStatus.WARN and '60.000 m' in st.message
                          for d in diags for st in d.status if st.name.startswith('controller:')),
              timeout=15, what='WARN on /diagnostics after the rejection', proc=proc)

@@ -65,24 +65,22 @@ def _end(proc, sig, log):
     return code, out
 
 
-@pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
-@pytest.mark.parametrize('node', NODES)
-def test_sigterm_ends_the_node_with_exit_0(node, mode, ros_env, ros_node, wait_for, tmp_path):
-    proc, log = _start(node, mode, tmp_path, ros_env)
+def _check_clean_end(node, mode, sig, ros_env, ros_node, wait_for, tmp_path, ignore_sigint=False):
+    proc, log = _start(node, mode, tmp_path, ros_env, ignore_sigint=ignore_sigint)
     _wait_active(ros_node, wait_for, node, proc, log)
-    code, out = _end(proc, signal.SIGTERM, log)
+    code, out = _end(proc, sig, log)
     assert code == 0, out[-3000:]
     assert 'Traceback' not in out and 'RCLError' not in out, out[-3000:]
     if node == 'recorder':
         assert bagio.is_complete(tmp_path / 'sig.mcap')
+
+
+@pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
+@pytest.mark.parametrize('node', NODES)
+def test_sigterm_ends_the_node_with_exit_0(node, mode, ros_env, ros_node, wait_for, tmp_path):
+    _check_clean_end(node, mode, signal.SIGTERM, ros_env, ros_node, wait_for, tmp_path)
 
 
 @pytest.mark.parametrize('node', NODES)
 def test_sigint_ends_the_node_also_when_sigint_was_ignored_at_start(node, ros_env, ros_node, wait_for, tmp_path):
-    proc, log = _start(node, 'lockstep', tmp_path, ros_env, ignore_sigint=True)
-    _wait_active(ros_node, wait_for, node, proc, log)
-    code, out = _end(proc, signal.SIGINT, log)
-    assert code == 0, out[-3000:]
-    assert 'Traceback' not in out and 'RCLError' not in out, out[-3000:]
-    if node == 'recorder':
-        assert bagio.is_complete(tmp_path / 'sig.mcap')
+    _check_clean_end(node, 'lockstep', signal.SIGINT, ros_env, ros_node, wait_for, tmp_path, ignore_sigint=True)

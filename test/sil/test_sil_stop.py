@@ -55,3 +55,18 @@ def test_sub_sil_run_stops_every_node_on_a_signal(sig, tmp_path, ros_env):
     finally:
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
+
+
+def test_a_node_that_refuses_its_parameters_fails_the_run_with_its_reason_in_one_line(tmp_path):
+    from sub_autopilot.errors import ConfigError
+    from sub_autopilot.sil import runner
+    with pytest.raises(ConfigError) as exc:
+        runner.run('step', plant='linear', bag_dir=tmp_path, run_name='bad_schedule',
+                   overrides={'controller': {'schedule_files': ['no_such_design.yaml']}})
+    msg = str(exc.value)
+    assert msg.startswith('controller: ') and 'no_such_design.yaml' in msg and '\n' not in msg, msg
+    # a misspelt override never starts a process
+    with pytest.raises(ConfigError, match='max_dept_m'):
+        runner.run('step', plant='linear', bag_dir=tmp_path, run_name='typo',
+                   overrides={'controller': {'max_dept_m': 100.0}})
+    assert not (tmp_path / 'typo.logs' / 'controller.log').exists()
