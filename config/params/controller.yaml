@@ -1,4 +1,4 @@
-# controller_node (sub_autopilot/controller_node.py): the gain-scheduled discrete MBC autopilot.
+# controller_node (sub_autopilot/nodes/controller.py): the gain-scheduled discrete MBC autopilot.
 controller:
   ros__parameters:
     time_mode: lockstep
@@ -30,8 +30,6 @@ controller:
     min_depth_m: 0.0
     max_depth_m: 304.8
     frame_id: base_link_fsd
-    # Lockstep start: wait for this many /sub/surfaces/command subscribers (actuator [+ recorder]).
-    lockstep_wait_subscribers: 1
     # Stalled this long (wall s) without a new step: send the last command again to subscribers
     # that joined since it was sent (a restarted actuator); slow peers never get copies.
     lockstep_resend_s: 1.0

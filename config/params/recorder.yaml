@@ -1,4 +1,4 @@
-# recorder_node (sub_autopilot/recorder_node.py): every topic of a run into one MCAP bag.
+# recorder_node (sub_autopilot/nodes/recorder.py): every topic of a run into one MCAP bag.
 recorder:
   ros__parameters:
     # Output: bag_path if set, else <bag_dir>/<run_name>.mcap (run_name empty: run_<UTC time>).
@@ -24,3 +24,6 @@ recorder:
     flush_interval_s: 0.5
     # Refuse to start with less free space on the bag's file system, MB.
     min_free_mb: 64.0
+    # Stop writing (WARN on /diagnostics; the bag is still closed properly) once the bag holds
+    # this many MB; 0: no cap.  The launch file passes 100 (a bounded default for interactive use).
+    max_bag_size_mb: 0.0

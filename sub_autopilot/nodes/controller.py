@@ -1,0 +1,381 @@
+"""Controller node: the gain-scheduled discrete MBC autopilot as a ROS 2 node.
+
+A thin adapter around :class:`sub_autopilot.autopilot.Autopilot` (reference generator,
+error limits, :class:`~sub_autopilot.mbc.DiscreteMBC`, safe state): message conversion
+(SI on the topics, the cores' ft/kt inside, via :mod:`sub_sim.units`) and timing only.
+
+Topics
+    sub  ``/sub/measurement``       Measurement (heading rad, depth m, speed m/s)
+    sub  ``/sub/surfaces/actual``   SurfaceDeflections (the estimator's lag input: anti-windup)
+    sub  ``/sub/orders/heading``    HeadingOrder  (reliable, transient_local: a late or restarted
+    sub  ``/sub/orders/depth``      DepthOrder     controller gets the current order)
+    pub  ``/sub/surfaces/command``  SurfaceDeflections (lag input, rad; stamp = t_k, held to t_{k+1})
+    pub  ``/sub/controller/status`` ControllerStatus
+    pub  ``/diagnostics``           rates, stale inputs, saturation duty, schedule point
+
+An order's stamp is the time it takes effect (0 or past: at once).  Invalid orders (NaN,
+infinite, outside the depth envelope, rate <= 0, unknown frame) are rejected by the core
+with a logged reason, listed in the status ``faults`` and the diagnostics; the previous
+order stays in force.
+
+Time modes (parameter ``time_mode``)
+    ``lockstep``: the controller steps when it holds BOTH the measurement and the actual
+    deflection stamped with the same ``t_k`` (matched by stamp, oldest first), so its
+    output depends on the data only, never on arrival order.  ``realtime``: a wall timer of
+    ``period_s`` steps with the latest measurement and deflection (staleness checked by the
+    core against the measurement's stamp).  While the lockstep chain is stalled for
+    ``lockstep_resend_s`` wall seconds and a subscriber joined since the last send (a restarted
+    actuator), the last command is sent again (:class:`~sub_autopilot.nodes.lockstep.Redelivery`).
+"""
+from __future__ import annotations
+
+import math
+import re
+import sys
+import time
+
+import numpy as np
+from sub_interfaces.msg import ControllerStatus, DepthOrder, HeadingOrder, Measurement, SurfaceDeflections
+
+from sub_sim.units import ft_to_m, kt_to_mps, m_to_ft, mps_to_kt
+
+from .. import graph
+from .. import orders as core_orders
+from ..autopilot import Autopilot
+from ..autopilot import Measurement as CoreMeasurement
+from ..schedule import load_schedule
+from ..stamps import StampJoin, period_ns_of, set_stamp, stamp_ns, stamp_time_s
+from .lockstep import HandshakePublisher
+from .config import ControllerConfig
+from .shell import Diagnostics, ManagedNode, RateMeter, run_main, spin_node
+
+__all__ = ['ControllerNode', 'build_autopilot', 'main']
+
+
+
+#: Wall seconds /diagnostics stays WARN after a rejected order.
+REJECTION_WARN_S = 10.0
+
+_FT_RANGE = re.compile(r'\[\s*([-+0-9.eE]+)\s*,\s*([-+0-9.eE]+)\s*\]\s*ft\b')
+_FT = re.compile(r'([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*ft(/s)?\b')
+
+
+def si_text(text: str) -> str:
+    """A core message with its feet turned into metres (the cores keep the thesis's ft inside;
+    the graph speaks SI): ``'196.85 ft'`` -> ``'60.000 m'``, ``'[0.0, 164.04] ft'`` -> ``'[0, 50] m'``."""
+    text = _FT_RANGE.sub(lambda m: f'[{ft_to_m(float(m.group(1))):.4g}, {ft_to_m(float(m.group(2))):.4g}] m', text)
+    return _FT.sub(lambda m: f'{ft_to_m(float(m.group(1))):.3f} m' + ('/s' if m.group(2) else ''), text)
+
+
+def build_autopilot(cfg: ControllerConfig):
+    """The controller's core from its configuration: ``(GainSchedule, Autopilot)``.
+
+    The one place the node turns its SI parameters into the core's arguments (ft inside);
+    ValueError (the node's ``configure`` fails with it) for a missing file or a bad value.
+    """
+    lim_hi = (float(cfg.error_limit_heading_high_rad), m_to_ft(float(cfg.error_limit_depth_high_m)))
+    lim_lo = (float(cfg.error_limit_heading_low_rad), m_to_ft(float(cfg.error_limit_depth_low_m)))
+    lim_speed = float(cfg.error_limit_speed_kt)
+
+    def limits(speed_kt, _s=lim_speed, _hi=lim_hi, _lo=lim_lo):
+        return _hi if speed_kt >= _s else _lo
+
+    schedule = load_schedule(cfg.schedule)          # ValueError naming the schedule
+    envelope = core_orders.Envelope(min_depth_ft=m_to_ft(cfg.min_depth_m), max_depth_ft=m_to_ft(cfg.max_depth_m))
+    # The error_limit_* parameters are the thesis's clip: they apply in the thesis order mode.
+    autopilot = Autopilot(schedule, period_s=float(cfg.period_s), order_mode=cfg.order_mode,
+                          error_limits=limits if cfg.order_mode == 'thesis' else None,
+                          measurement_timeout_s=float(cfg.measurement_timeout_s), envelope=envelope,
+                          safe_state=cfg.safe_state, estimator_input=cfg.estimator_input)
+    return schedule, autopilot
+
+
+class ControllerNode(ManagedNode):
+    """See the module docstring."""
+
+    CONFIG = ControllerConfig
+
+    def __init__(self, **kwargs):
+        super().__init__('controller', **kwargs)
+        # Structural: the spin loop is chosen from it before configure.
+        self.time_mode = graph.check_time_mode(self.get_parameter('time_mode').value)
+        self.sub_heading = self.sub_depth = self.sub_act = self.sub_meas = None
+        self.diagnostics = Diagnostics(self, 'controller', self._diag)
+
+    # ------------------------------------------------------------- lifecycle
+    def configure(self):
+        """Load the schedule, build the compensator (:func:`build_autopilot`), create the endpoints."""
+        c = self.cfg
+        self.period_s = float(c.period_s)
+        self.period_ns = period_ns_of(self.period_s)
+        self.resend_s = float(c.lockstep_resend_s)
+        self.duration_s = float(c.duration_s)
+        self.frame_id = c.frame_id
+        # Injected topic faults (SIL): YAML list of sub_autopilot.sil.faults (core units).
+        from sub_autopilot.sil.faults import FaultInjector, faults_from_yaml
+        self.injector = FaultInjector(faults_from_yaml(c.faults), self.period_s)
+        t0 = time.monotonic()
+        self.schedule, self.autopilot = build_autopilot(c)
+        self.get_logger().info(
+            f'schedule {c.schedule} over {self.schedule.speed_range_kt} kt, {c.order_mode} orders, '
+            f'period {self.period_s:g} s, {self.time_mode} mode (compensator built in {time.monotonic() - t0:.1f} s)')
+        self._last_depth_ft = None   # the last measured depth the core stepped with
+        self._join = StampJoin()  # lockstep: measurement (a) and actual deflection (b) by stamp
+        self._t_last = None      # time of the last step, s
+        self._latest_meas = None  # realtime
+        self._latest_act = None
+        self._last_rejection = ''   # SI text of the last rejected order, until the next accepted one
+        self._t_rejection = -math.inf  # wall time of it (diagnostics WARN for REJECTION_WARN_S)
+        self.orders_accepted = 0
+        self.orders_rejected = 0
+        self.steps = 0
+        self.sat_steps = [0, 0]
+        self._window = [0, 0, 0]  # steps, sternplane saturated, rudder saturated (diagnostic window)
+        self.rate_meas = RateMeter()
+        self.rate_act = RateMeter()
+        # The command is on the hand-shake chain; the status goes with it.
+        self.hs_cmd = HandshakePublisher(self, graph.COMMAND, self.resend_s)
+        self.own(self.hs_cmd.pub)
+        st = graph.CONTROLLER_STATUS
+        self.pub_status = self.own(self.create_publisher(ControllerStatus, st.name, st.writer.profile()))
+        self._cmd_msg, self._status = SurfaceDeflections(), ControllerStatus()
+        # Subscriptions last, once the core exists: a message that arrives from now on is
+        # kept (inactive: orders are submitted, inputs wait in the join until activation).
+        sub = lambda *a: self.own(self.create_subscription(*a))  # noqa: E731
+        self.sub_heading = sub(HeadingOrder, graph.HEADING_ORDER.name, self._on_heading,
+                               graph.HEADING_ORDER.reader.profile())
+        self.sub_depth = sub(DepthOrder, graph.DEPTH_ORDER.name, self._on_depth, graph.DEPTH_ORDER.reader.profile())
+        self.sub_act = sub(SurfaceDeflections, graph.ACTUAL.name, self._on_actual, graph.ACTUAL.reader.profile())
+        self.sub_meas = sub(Measurement, graph.MEASUREMENT.name, self._on_measurement,
+                            graph.MEASUREMENT.reader.profile())
+
+    def activate(self):
+        """Start stepping: realtime starts the wall timer; lockstep steps on what is waiting."""
+        if self.time_mode == 'realtime':
+            self.start_timer(self.period_s, self._on_timer)
+        else:
+            self._try_step()
+
+
+    def cleanup(self):
+        self.sub_heading = self.sub_depth = self.sub_act = self.sub_meas = None
+
+    # ------------------------------------------------------------- run-time parameters
+    def check_runtime(self, name, value):
+        """The depth envelope must stay min < max."""
+        if name in ('min_depth_m', 'max_depth_m'):
+            lo = float(value) if name == 'min_depth_m' else self.cfg.min_depth_m
+            hi = float(value) if name == 'max_depth_m' else self.cfg.max_depth_m
+            if not lo < hi:
+                return f'the depth envelope needs min_depth_m < max_depth_m, got [{lo:g}, {hi:g}] m'
+        return None
+
+    def apply_runtime(self, name, value):
+        """Effective at once: the envelope (re-validating the depth order in force), the safe
+        state, the measurement timeout, the re-send stall."""
+        ap = self.autopilot
+        if name in ('min_depth_m', 'max_depth_m'):
+            self._set_envelope(self.cfg.min_depth_m, self.cfg.max_depth_m)
+        elif name == 'safe_state':
+            ap.safe_state = value
+        elif name == 'measurement_timeout_s':
+            ap.measurement_timeout_s = float(value)
+        elif name == 'lockstep_resend_s':
+            self.hs_cmd.redelivery.stall_s = float(value)
+        self.get_logger().info(f'parameter {name} = {value!r}: in effect')
+
+    def _set_envelope(self, lo_m, hi_m):
+        """A new depth envelope for orders; a depth order in force outside it is rejected and
+        the present depth (inside the envelope) is held, reported like a rejected order."""
+        env = core_orders.Envelope(min_depth_ft=m_to_ft(lo_m), max_depth_ft=m_to_ft(hi_m))
+        ap = self.autopilot
+        ap.envelope = env
+        ref = ap.reference
+        if ref is None:
+            # Before the first measurement: orders still waiting are checked when they start.
+            ap._pending_orders = [o for o in ap._pending_orders if core_orders.validate_order(o, env) is None]
+            return
+        ref.envelope = env
+        order = ref.active.get('depth')
+        if order is None or core_orders.validate_order(order, env) is None:
+            return
+        present_ft = self._last_depth_ft if self._last_depth_ft is not None else float(order.depth_ft)
+        hold_ft = min(max(present_ft, env.min_depth_ft), env.max_depth_ft)
+        reason = (f'depth order in force {ft_to_m(order.depth_ft):.3f} m outside the new envelope '
+                  f'[{lo_m:g}, {hi_m:g}] m: rejected, holding the present depth {ft_to_m(hold_ft):.3f} m')
+        hold = core_orders.DepthOrder(depth_ft=hold_ft, ramp=False, rate_ft_s=0.0, t=0.0, frame_id='')
+        res = ap.submit(hold, self._t_last)
+        self._reject(f'order rejected: {reason}')
+        self.get_logger().warning(reason if res.accepted else f'{reason}; the hold order failed: {res.reason}')
+
+    # ------------------------------------------------------------- orders
+    def _submit(self, order, what):
+        res = self.autopilot.submit(order, self._t_last)
+        if res.accepted:
+            self.orders_accepted += 1
+            self._last_rejection = ''
+            self.get_logger().info(f'order accepted: {what}')
+        else:
+            self._reject(f'order rejected ({what}): {si_text(res.reason)}')
+
+    def _reject(self, text):
+        """Report a rejected order: log, status (until the next accepted order), diagnostics WARN."""
+        self.orders_rejected += 1
+        self._last_rejection = text
+        self._t_rejection = time.monotonic()
+        self.get_logger().warning(f'{text}; previous order stays in force')
+
+    def _order_time(self, stamp):
+        return stamp_time_s(stamp_ns(stamp), self.period_ns, self.period_s)
+
+    def _on_heading(self, msg):
+        o = core_orders.HeadingOrder(heading_rad=float(msg.heading), ramp=bool(msg.ramp), rate_rad_s=float(msg.rate),
+                                     t=self._order_time(msg.header.stamp), frame_id=msg.header.frame_id)
+        self._submit(o, f'heading {o.heading_rad:.4f} rad'
+                     + (f' at {o.rate_rad_s:.4g} rad/s' if o.ramp else ' (step)')
+                     + f' from t = {o.t:g} s')
+
+    def _on_depth(self, msg):
+        o = core_orders.DepthOrder(depth_ft=m_to_ft(float(msg.depth)), ramp=bool(msg.ramp),
+                             rate_ft_s=m_to_ft(float(msg.rate)), t=self._order_time(msg.header.stamp),
+                             frame_id=msg.header.frame_id)
+        self._submit(o, f'depth {float(msg.depth):.3f} m'
+                     + (f' at {float(msg.rate):.4g} m/s' if o.ramp else ' (step)') + f' from t = {o.t:g} s')
+
+    # ------------------------------------------------------------- inputs
+    def _to_core(self, msg, t):
+        return CoreMeasurement(t=t, heading_rad=float(msg.heading), depth_ft=m_to_ft(float(msg.depth)),
+                                     speed_kt=mps_to_kt(float(msg.speed)))
+
+    def _on_measurement(self, msg):
+        self.rate_meas.tick()
+        ns = stamp_ns(msg.header.stamp)
+        if self.time_mode == 'realtime':
+            self._latest_meas = self._to_core(msg, ns * 1e-9)
+            return
+        # A copy re-sent while the chain was stalled is ignored by the join.
+        if self._join.put_a(ns, self._to_core(msg, stamp_time_s(ns, self.period_ns, self.period_s))):
+            self._try_step()
+
+    def _on_actual(self, msg):
+        self.rate_act.tick()
+        d = (float(msg.sternplane), float(msg.fairwater), float(msg.rudder))
+        if self.time_mode == 'realtime':
+            self._latest_act = d
+            return
+        if self._join.put_b(stamp_ns(msg.header.stamp), d):
+            self._try_step()
+
+    def _try_step(self):
+        while self.active:
+            pair = self._join.pop()
+            if pair is None:
+                return
+            ns, m, delta = pair
+            self._step(ns, m.t, m, delta)
+
+    # ------------------------------------------------------------- step
+    def _step(self, ns, t, m, delta):
+        inj = self.injector
+        if inj and delta is not None:
+            # Injected faults (SIL): the controller's view of its inputs, the actuator's of the command.
+            m, delta = inj.controller_view(t, m, np.asarray(delta, dtype=float))
+        cmd, st = self.autopilot.step(t, m, delta)
+        if m is not None and math.isfinite(getattr(m, 'depth_ft', math.nan)):
+            self._last_depth_ft = float(m.depth_ft)
+        if inj:
+            cmd = inj.command_view(t, cmd)
+        self._t_last = t
+        self.steps += 1
+        c = self._cmd_msg                    # reused: publish() serializes at once
+        if self.time_mode == 'lockstep':
+            set_stamp(c.header.stamp, ns)
+        else:
+            c.header.stamp = self.get_clock().now().to_msg()
+        c.header.frame_id = self.frame_id
+        c.sternplane, c.fairwater, c.rudder = float(cmd[0]), float(cmd[1]), float(cmd[2])
+        s = self._status_msg(st, c.header.stamp)
+        self.hs_cmd.publish(c, (self.pub_status, s))
+
+    def _status_msg(self, st, stamp):
+        s = self._status
+        s.header.stamp = stamp
+        s.header.frame_id = 'map_ned'
+        s.mode = st.mode
+        s.scheduled_speed = kt_to_mps(st.scheduled_speed_kt)
+        s.heading_reference = float(st.heading_reference_rad)
+        s.depth_reference = ft_to_m(st.depth_reference_ft)
+        s.heading_error = float(st.heading_error_rad)
+        s.depth_error = ft_to_m(st.depth_error_ft)
+        s.heading_innovation = float(st.heading_innovation_rad)
+        s.depth_innovation = ft_to_m(st.depth_innovation_ft)
+        s.heading_error_limited = bool(st.heading_error_limited)
+        s.depth_error_limited = bool(st.depth_error_limited)
+        s.sternplane_saturated = bool(st.sternplane_saturated)
+        s.rudder_saturated = bool(st.rudder_saturated)
+        s.speed_clamped = bool(st.speed_clamped)
+        s.faults = [si_text(f) for f in st.faults]
+        if self._last_rejection:
+            s.faults.append(self._last_rejection)
+        self._window[0] += 1
+        self._window[1] += int(st.sternplane_saturated)
+        self._window[2] += int(st.rudder_saturated)
+        return s
+
+    def on_idle(self):
+        if not self.active:
+            return
+        # Chain stalled (e.g. a restarted actuator missed our command): send it again.
+        ended = self.duration_s > 0 and self._t_last is not None and self._t_last >= self.duration_s - 1e-9
+        if not ended:
+            self.hs_cmd.resend_if_due()
+
+    def _on_timer(self):
+        t = self.get_clock().now().nanoseconds * 1e-9
+        self._step(None, t, self._latest_meas, self._latest_act)
+
+    # ------------------------------------------------------------- diagnostics
+    def _diag(self):
+        for r in (self.rate_meas, self.rate_act, self.hs_cmd.rate):
+            r.roll()
+        n, ss, rs = self._window
+        self._window = [0, 0, 0]
+        st = self.autopilot.status
+        level, msg = Diagnostics.OK, st.mode
+        if st.mode == 'safe_hold':
+            level, msg = Diagnostics.ERROR, 'safe hold: ' + '; '.join(si_text(f) for f in st.faults)
+        elif self._last_rejection and time.monotonic() - self._t_rejection < REJECTION_WARN_S:
+            level, msg = Diagnostics.WARN, self._last_rejection
+        elif st.faults:
+            level, msg = Diagnostics.WARN, '; '.join(si_text(f) for f in st.faults)
+        elif self.steps == 0:
+            level, msg = Diagnostics.WARN, 'waiting for measurement and actual deflections'
+        vals = {
+            'time_mode': self.time_mode, 'mode': st.mode, 'steps': self.steps,
+            'measurement_rate_hz': self.rate_meas.rate_hz, 'actual_rate_hz': self.rate_act.rate_hz,
+            'command_rate_hz': self.hs_cmd.rate.rate_hz,
+            'measurement_wall_age_s': self.rate_meas.age_s(), 'actual_wall_age_s': self.rate_act.age_s(),
+            'measurement_age_s': st.measurement_age_s,
+            'sternplane_saturation_duty': ss / n if n else 0.0,
+            'rudder_saturation_duty': rs / n if n else 0.0,
+            'scheduled_speed_kt': st.scheduled_speed_kt, 'speed_clamped': st.speed_clamped,
+            'orders_accepted': self.orders_accepted, 'orders_rejected': self.orders_rejected,
+            'last_order_rejection': self._last_rejection, 'estimator_resets': st.estimator_resets,
+            'stalled_resends': self.hs_cmd.resends,
+            'command_subscribers': self.hs_cmd.pub.get_subscription_count(),
+        }
+        return level, msg, vals
+
+    def spin(self):
+        spin_node(self, lambda: (self.sub_heading, self.sub_depth, self.sub_act, self.sub_meas),
+                     lockstep=self.time_mode == 'lockstep', on_idle=self.on_idle)
+
+
+
+
+def main(args=None):
+    sys.exit(run_main(ControllerNode, args))
+
+
+if __name__ == '__main__':
+    main()
