@@ -28,8 +28,8 @@ def test_a_single_latched_order_reaches_the_controller_and_the_recorder(ros_proc
     bag = tmp_path / 'order.mcap'
     rec = ros_process('recorder_node', params_file=PARAMS / 'recorder.yaml',
                       params=dict(AUTO, bag_path=str(bag), use_sim_time=False))
-    ctl = ros_process('controller_node', params_file=PARAMS / 'controller.yaml',
-                      params=dict(AUTO, time_mode='realtime', use_sim_time=False))
+    ctl = ros_process('controller_node', params_file=PARAMS / 'controller.yaml',      # the reference is the order
+                      params=dict(AUTO, time_mode='realtime', use_sim_time=False, order_mode='thesis'))
     # The command's QoS: --qos-reliability reliable --qos-durability transient_local --qos-depth 1.
     qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)

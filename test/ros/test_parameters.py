@@ -37,7 +37,10 @@ def controller(ros_process, ros_node, wait_for):
     n = ros_node
     feed = n.controller_inputs()
     status = n.collect(graph.CONTROLLER_STATUS.name, ControllerStatus, graph.STATUS.profile())
-    proc = ros_process('controller_node', params_file=PARAMS / 'controller.yaml', params=REALTIME)
+    # The thesis order mode: an accepted order is the reference at once (shaped references
+    # take tens of seconds of wall time to get there in real time).
+    proc = ros_process('controller_node', params_file=PARAMS / 'controller.yaml',
+                       params=dict(REALTIME, order_mode='thesis'))
     n.wait_for_subscribers(feed.meas, proc=proc, timeout=180)
     client = AsyncParameterClient(n.node, 'controller')
     wait_for(client.services_are_ready, timeout=60, what='parameter services', proc=proc)
