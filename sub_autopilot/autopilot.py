@@ -455,7 +455,7 @@ class Autopilot:
                     cmd = self._last_track_cmd
                 else:
                     cmd = trim
-                h, d = self._advance_reference(t, sched_speed)
+                h, d, _, _ = self._advance_reference(t, sched_speed)
                 self._fill_reference(st, h, d)
             return self._finish(st, cmd, actual, faults)
 
@@ -470,7 +470,7 @@ class Autopilot:
             actual = trim
         dev = (actual[0] - trim[0], actual[1] - trim[1], actual[2] - trim[2])
         self._reinit_speed = sched_speed
-        h_ref, z_ref = self._advance_reference(t, sched_speed)
+        h_ref, z_ref, r_ref, zdot_ref = self._advance_reference(t, sched_speed)
         self._fill_reference(st, h_ref, z_ref)
         e_psi = wrap_angle(h_ref - psi_m)
         e_z = z_ref - z_m
@@ -483,7 +483,6 @@ class Autopilot:
         ff = None
         hold_h = hold_z = False
         if self.shaping is not None:
-            r_ref, zdot_ref = self.reference.rates(t)
             st.heading_rate_reference_rad_s, st.depth_rate_reference_ft_s = r_ref, zdot_ref
             # Anti-windup under shaping: an integrator rests while its own reference moves or
             # while its error is outside the integration band (conditional integration).
@@ -530,17 +529,21 @@ class Autopilot:
         return self.shaping.at(round(sched_speed * 2.0) / 2.0)
 
     def _advance_reference(self, t, sched_speed):
-        """Advance the references to ``t``; in the shaped mode re-limit them when the speed moved.
+        """Advance the references to ``t``: ``(heading, depth, heading rate, depth rate)``; in the
+        shaped mode re-limit them when the speed moved.
 
         The limits follow the scheduled speed on a 0.5 kt grid, so that the small speed changes
-        of a manoeuvre do not replan the references every period.
+        of a manoeuvre do not replan the references every period.  The rates are 0 in the thesis
+        mode (not used there).
         """
-        if self.shaping is not None:
-            key = round(sched_speed * 2.0) / 2.0
-            if key != self._shaping_key:
-                self._shaping_key = key
-                self.reference.set_shaping(t, self.shaping.at(key))
-        return self.reference.advance(t)
+        if self.shaping is None:
+            h, z = self.reference.advance(t)
+            return h, z, 0.0, 0.0
+        key = round(sched_speed * 2.0) / 2.0
+        if key != self._shaping_key:
+            self._shaping_key = key
+            self.reference.set_shaping(t, self.shaping.at(key))
+        return self.reference.advance_shaped(t)
 
     def _reinitialize(self, lag_dev, ff=None):
         """Re-initialize the estimate from the actual deflections (deviations from trim, rad).

@@ -750,6 +750,14 @@ class ReferenceGenerator:
         t = self._to(t)
         return self._heading.value(t), self._depth.value(t)
 
+    def advance_shaped(self, t):
+        """Shaped mode: :meth:`advance` and :meth:`rates` in one call (the autopilot's period):
+        ``(heading_rad unwrapped, depth_ft, heading rad/s, depth ft/s)`` at ``t``."""
+        t = self._to(t)
+        h, hr, _ = self._heading.state(t)
+        z, zr, _ = self._depth.state(t)
+        return h, z, hr, zr
+
     def set_shaping(self, t, shaping):
         """Use the limits ``shaping`` from ``t`` on (shaped mode only; e.g. at a new speed).
 
