@@ -41,11 +41,12 @@ from . import thesis_tables as T
 from .linearize import transmission_zeros
 from .thesis_models import THESIS_U0_FPS, thesis_model
 from .units import fps_to_kt
+from .vehicle import DEFAULT_VEHICLE_PATH
 
 __all__ = ["identify", "main", "CONFIG_DIR", "FITTED_LINEAR", "ANCHORS", "THESIS_POLES", "THESIS_ZEROS",
            "match_errors", "sv_db", "SV_FREQS"]
 
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "config" / "vehicle"
+CONFIG_DIR = DEFAULT_VEHICLE_PATH.parent   # config/vehicle (source tree or installed share/)
 SUBOFF = CONFIG_DIR / "suboff_roddy_1990.yaml"
 NPS = CONFIG_DIR / "npsauv_healey_lienard_1993.yaml"
 

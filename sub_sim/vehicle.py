@@ -14,9 +14,12 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from .config_data import config_file
+
 __all__ = ["DEFAULT_VEHICLE_PATH", "Vehicle", "load_vehicle", "COEFFICIENT_SECTIONS"]
 
-DEFAULT_VEHICLE_PATH = Path(__file__).resolve().parent.parent / "config" / "vehicle" / "thesis_vehicle.yaml"
+#: The thesis vehicle, from the shipped config/ (source tree or installed share/; see config_data).
+DEFAULT_VEHICLE_PATH = config_file("vehicle", "thesis_vehicle.yaml", must_exist=False)
 
 #: YAML sections whose entries are scalar coefficients (flattened into ``Vehicle.c``).
 COEFFICIENT_SECTIONS = ("constants", "mass", "added_mass", "linear", "propulsion", "nonlinear",

@@ -44,12 +44,10 @@ class CriteriaError(ValueError):
 
 
 def _config_candidates(rel):
-    here = Path(__file__).resolve()
-    yield here.parents[2] / "config" / rel                       # source tree / develop install
-    yield Path(sys.prefix) / "share" / "sub_autopilot" / "config" / rel   # pip / colcon data_files
-    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
-        if prefix:
-            yield Path(prefix) / "share" / "sub_autopilot" / "config" / rel
+    """``<root>/<rel>`` for each root of the project's one data lookup (sub_sim.config_data)."""
+    from sub_sim.config_data import config_candidates   # noqa: PLC0415
+    for root in config_candidates():
+        yield root / rel
 
 
 def default_criteria_path():

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 
 import numpy as np
 import yaml
@@ -105,27 +104,19 @@ def load_record(path) -> Design:
 def config_dir() -> str:
     """Directory of the shipped design records.
 
-    ``$SUB_DESIGNS_DIR`` if set, else the first that exists of: the source tree's
-    ``config/designs``, ``<sys.prefix>/share/sub_autopilot/config/designs`` (``pip install .``),
-    the ament share directory of ``sub_autopilot`` (colcon / ROS install).
+    ``$SUB_DESIGNS_DIR`` if set, else ``config/designs`` as the project's one data lookup
+    finds it (:func:`sub_sim.config_data.config_dir`: source tree, installed share/, ament
+    prefixes).
     """
     env = os.environ.get("SUB_DESIGNS_DIR")
     if env:
         return env
-    # realpath: under a colcon --symlink-install the module is imported through build/ and
-    # install/ symlinks, whose config/ copies are stale; the source tree is the truth.
-    here = os.path.dirname(os.path.realpath(__file__))
-    candidates = [os.path.join(here, "..", "..", "config", "designs"),                 # source tree
-                  os.path.join(sys.prefix, "share", "sub_autopilot", "config", "designs")]  # pip install .
-    try:   # installed with ament/colcon: share/sub_autopilot/config/designs
-        from ament_index_python.packages import get_package_share_directory   # noqa: PLC0415
-        candidates.append(os.path.join(get_package_share_directory("sub_autopilot"), "config", "designs"))
-    except Exception:   # no ROS, or package not in the ament index
-        pass
-    for c in candidates:
-        if os.path.isdir(c):
-            return os.path.normpath(c)
-    return os.path.normpath(candidates[0])
+    from sub_sim.config_data import ConfigNotFound, config_candidates   # noqa: PLC0415
+    from sub_sim.config_data import config_dir as shipped   # noqa: PLC0415
+    try:
+        return str(shipped("designs"))
+    except ConfigNotFound:
+        return str(config_candidates()[0] / "designs")
 
 
 def default_schedule_path() -> str:

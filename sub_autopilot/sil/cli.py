@@ -93,7 +93,8 @@ def main(argv=None) -> int:
     r = sub.add_parser('run', help='run a scenario through the node graph and print the report')
     r.add_argument('--scenario', required=True, help='scenario name (config/scenarios/NAME.yaml) or path')
     r.add_argument('--speed-kt', type=float, default=None, help="initial speed, kt (default: the scenario's)")
-    r.add_argument('--plant', choices=('nonlinear', 'linear'), default='nonlinear')
+    r.add_argument('--plant', choices=('nonlinear', 'linear'), default='nonlinear',
+                   help="plant model: the nonlinear 6-DOF one (default) or the thesis's linear models")
     r.add_argument('--realtime', action='store_true', help='wall-clock timers instead of lockstep simulated time')
     r.add_argument('--json', action='store_true', help='print the metrics as JSON')
     r.add_argument('--period-s', type=float, default=0.1, help='controller period, s (default 0.1)')
@@ -107,6 +108,14 @@ def main(argv=None) -> int:
     sub.add_parser('list', help='list the scenarios')
     sub.add_parser('matrix', help="the thesis's test cases over 5-30 kt (sub-sil matrix --help)", add_help=False)
     args = ap.parse_args(argv)
+    if args.cmd == 'run':
+        from ..ros_entry import ros_missing
+        reason = ros_missing()
+        if reason is not None:
+            print(f'sub-sil run needs ROS 2: rclpy cannot be imported here ({reason}); install the '
+                  "ROS 2 pip wheels (pip install 'sub_autopilot[ros]') or source a ROS 2 workspace. "
+                  'Without ROS: sub-sil matrix --backend batch.', file=sys.stderr)
+            return EXIT_USAGE
     try:
         return _run(args) if args.cmd == 'run' else _list(args)
     except KeyboardInterrupt:

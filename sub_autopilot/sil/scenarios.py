@@ -385,21 +385,17 @@ def scenario_from_dict(data, origin="<dict>", name=None) -> Scenario:
 
 
 def scenario_dir() -> str:
-    """``config/scenarios`` of the repository (or the installed share directory, or ``$SUB_SCENARIOS_DIR``)."""
+    """``$SUB_SCENARIOS_DIR`` if set, else ``config/scenarios`` as the project's one data
+    lookup finds it (:func:`sub_sim.config_data.config_dir`: source tree, installed share/,
+    ament prefixes)."""
     env = os.environ.get("SUB_SCENARIOS_DIR")
     if env:
         return env
-    here = os.path.dirname(os.path.realpath(__file__))   # realpath: colcon symlink installs
-    candidates = [os.path.normpath(os.path.join(here, "..", "..", "config", "scenarios"))]
+    from sub_sim.config_data import ConfigNotFound, config_candidates, config_dir   # noqa: PLC0415
     try:
-        from ament_index_python.packages import get_package_share_directory   # noqa: PLC0415
-        candidates.append(os.path.join(get_package_share_directory("sub_autopilot"), "config", "scenarios"))
-    except Exception:   # no ROS or not installed
-        pass
-    for c in candidates:
-        if os.path.isdir(c):
-            return c
-    return candidates[0]
+        return str(config_dir("scenarios"))
+    except ConfigNotFound:
+        return str(config_candidates()[0] / "scenarios")
 
 
 def list_scenarios() -> list:

@@ -1,11 +1,9 @@
-"""The colcon install is what ``ros2 run`` / ``ros2 launch`` on a real ROS 2 resolve, and a
-plain wheel of the root package installs the ROS-free CLIs without ROS dependencies."""
+"""The colcon install is what ``ros2 run`` / ``ros2 launch`` on a real ROS 2 resolve."""
 from __future__ import annotations
 
 import os
 import subprocess
 import sys
-import zipfile
 from pathlib import Path
 
 import pytest
@@ -67,30 +65,8 @@ def test_interface_types_import_and_carry_their_definitions(install_dir):
         assert (share / 'msg' / f'{name}.msg').is_file()
 
 
-def test_wheel_has_the_cli_entry_points_and_no_ros_requirement(tmp_path):
-    """`pip install .` (a wheel build) works without ROS: ROS is only an extra."""
-    out = subprocess.run([sys.executable, '-m', 'pip', 'wheel', '--no-deps', '--no-build-isolation',
-                          '-q', '-w', str(tmp_path), str(REPO)],
-                         capture_output=True, text=True, timeout=300)
-    assert out.returncode == 0, out.stderr[-3000:]
-    wheel = next(tmp_path.glob('sub_autopilot-*.whl'))
-    with zipfile.ZipFile(wheel) as z:
-        names = z.namelist()
-        dist = next(n.split('/')[0] for n in names if n.endswith('.dist-info/METADATA'))
-        entry_points = z.read(f'{dist}/entry_points.txt').decode()
-        metadata = z.read(f'{dist}/METADATA').decode()
-    for script, target in ROS_FREE_CLIS.items():
-        assert f'{script} = {target}' in entry_points
-    requires = [l for l in metadata.splitlines() if l.startswith('Requires-Dist:')]
-    hard = [r for r in requires if 'extra ==' not in r]
-    assert any('numpy' in r for r in hard) and any('control' in r for r in hard)
-    assert not [r for r in hard if 'ros-' in r or 'rclpy' in r], hard
-    assert any('ros-rclpy' in r and "extra == 'ros'" in r.replace('"', "'") for r in requires)
-    # The cores and their data are in the wheel; tests and scripts are not.
-    assert any(n.startswith('sub_sim/') for n in names)
-    assert any(n.startswith('sub_autopilot/') for n in names)
-    assert not any(n.startswith(('test/', 'scripts/')) for n in names)
-    assert any('/share/sub_autopilot/package.xml' in n for n in names)
+# The wheel itself (metadata, a bare-venv install, every non-ROS command) is tested in
+# test/unit/test_pip_install.py.
 
 
 @pytest.mark.parametrize('script', sorted(ROS_FREE_CLIS))
