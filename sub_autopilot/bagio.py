@@ -1,121 +1,121 @@
-"""Write rosbag2-compatible MCAP files without ROS, safely against crashes.
+"""rosbag2 bags without ROS: write MCAP (crash-safe), read MCAP and sqlite3, one error family.
 
-:class:`BagWriter` writes the layout that rosbag2's MCAP storage plugin writes (and so
-``ros2 bag info`` / ``ros2 bag play`` and Foxglove read): compare with the real files in
-``shared/rosbag2-samples/``.
+What is rosbag2-specific lives here; MCAP itself is the ``mcap`` package's
+(:class:`mcap.writer.Writer` writes chunks, indexes, statistics, summary and CRCs;
+:class:`mcap.stream_reader.StreamReader` reads records), sqlite3 storage is rosbags'
+(:class:`rosbags.rosbag2.Reader`), ``.msg`` parsing is rosbags'
+(:func:`rosbags.typesys.get_types_from_msg`) and CDR decoding is mcap-ros2-support's.
 
-* Header profile ``ros2``.
-* One Schema per message type: name ``pkg/msg/Type``, encoding ``ros2msg``, data = the
-  type's ``.msg`` text followed, depth first and once each, by every nested non-primitive
-  type as ``"\\n" + "=" * 80 + "\\nMSG: pkg/Type\\n" + text`` (the ``.msg`` files are read
-  from ``share/<pkg>/msg/`` of the installed packages, see :class:`MessageDefinitions`).
-* One Channel per topic: message encoding ``cdr``, metadata ``offered_qos_profiles``
-  (YAML list of QoS maps, rosbag2 metadata version 9 spelling) and ``topic_type_hash``
-  (``RIHS01_...``, from the installed ``share/<pkg>/msg/<Type>.json``).
-* Messages: the CDR bytes exactly as received (an rclpy subscription with ``raw=True``),
-  ``log_time`` = receive time, ``publish_time`` = send time, ``sequence`` = per-channel
-  count from 1.
-* A Metadata record ``rosbag2`` / ``serialized_metadata`` (BagMetadata YAML, version 9),
-  written once at the start (empty, as rosbag2 does) and again at :meth:`BagWriter.close`;
-  readers take the last one.
-* A Metadata record ``sub_autopilot_run`` {scenario, speed_kt, parameters (YAML),
-  git_revision}, written as soon as it is known (:meth:`BagWriter.add_run_metadata`).
-* Summary section with Schemas, Channels, Statistics, Chunk and Metadata indexes and
-  Summary Offsets, then the Footer.
+Writing (:class:`BagWriter`), as rosbag2's MCAP storage plugin writes (compare with
+``test/data/rosbag2/``):
 
-Crash safety
-------------
-Messages go into chunks (zstd) of at most ``chunk_size`` bytes, and a chunk is closed,
-written and handed to the operating system (``flush``) at the latest ``flush_interval_s``
-(default 0.5 s, wall clock) after its first message: by the next :meth:`BagWriter.write`
-or by :meth:`BagWriter.flush_if_due`, which the recorder calls from a 0.25 s wall-clock
-timer.  A process killed with SIGKILL therefore loses at most the chunk being filled,
-i.e. less than one second of data.  (The data is in the kernel's page cache, which a
-SIGKILL does not lose; ``fsync=True`` also survives a power cut, at a cost per chunk.)
-Schemas, channels and metadata are written outside chunks, immediately.
+* ``path`` ending in ``.mcap``: that one file.  Any other ``path``: a **bag directory** as
+  ``ros2 bag record`` writes it, ``<path>/<name>_0.mcap`` plus ``<path>/metadata.yaml``
+  (written at :meth:`BagWriter.close`).
+* Header profile ``ros2``; one Schema per type, name ``pkg/msg/Type``, encoding
+  ``ros2msg``, data = the type's ``.msg`` text then, depth first and once each, every
+  nested type as ``"\\n" + "=" * 80 + "\\nMSG: pkg/Type\\n" + text``
+  (:class:`MessageDefinitions`, from the installed ``share/<pkg>/msg/``).
+* One Channel per topic, encoding ``cdr``, metadata ``offered_qos_profiles`` (YAML list
+  of :func:`qos_profile` maps, metadata version 9 spelling) and ``topic_type_hash``.
+* Messages: the CDR bytes as received, ``log_time`` = receive time, ``publish_time`` =
+  send time, ``sequence`` = per-topic count from 1.
+* Metadata record ``rosbag2``/``serialized_metadata`` (BagMetadata YAML, version 9)
+  written empty at open and complete at close, as rosbag2 does (readers take the last);
+  record ``sub_autopilot_run`` {scenario, speed_kt, parameters (YAML), git_revision}
+  (:meth:`BagWriter.add_run_metadata`).
 
-A killed recorder leaves a file without summary and footer.  What a reader must do:
-read it *linearly* (the MCAP "non-seeking" way) and stop at the first incomplete record.
-``mcap.reader.make_reader`` on such a file raises (it seeks to the missing footer), so
-use :func:`iter_messages` here; or ``mcap.reader.NonSeekingReader(f, decoder_factories=
-[mcap_ros2.decoder.DecoderFactory()]).iter_decoded_messages(log_time_order=False)`` and
-catch ``mcap.exceptions.McapError`` at the end (with the default ``log_time_order=True``
-it sorts everything first and so raises before yielding anything); or :func:`recover`
-to rewrite the readable part into a complete file (``ros2 bag reindex`` is the rosbag2
-equivalent).  :func:`is_complete` tells the two
-cases apart.
+Crash safety: messages are collected into a chunk of at most ``chunk_size`` bytes,
+which :meth:`mcap.writer.Writer.flush` closes, writes with its message indexes and hands
+to the operating system at the latest ``flush_interval_s`` (wall clock, default 0.5 s)
+after its first message: by the next :meth:`BagWriter.write`, or by
+:meth:`BagWriter.flush_if_due`, which the recorder calls from a 0.25 s timer.  A SIGKILL
+therefore loses at most the chunk being filled (measured in ``test/unit/test_bagio.py``
+by killing a writing process).  ``fsync=True`` also survives a power cut.
 
-Errors: an output directory that does not exist, is not writable or has less than
-``min_free_bytes`` free, or an existing output file, raise :class:`BagWriteError` in
-the constructor, before anything runs.
+Reading (:func:`scan`, used by :func:`sub_autopilot.analysis.bag.read_bag`): a ``.mcap``
+file, a ``.db3`` file, or a bag directory (``metadata.yaml`` names the storage and the
+files; without it, the ``.mcap`` or ``.db3`` files in it).  MCAP is read linearly, so a
+file that a killed writer left without summary and footer is read up to its last
+complete record (``truncated``); :func:`recover` rewrites such a file complete
+(``ros2 bag reindex`` is the rosbag2 equivalent).
+
+Errors: every failure is a :class:`BagError` (``exit_code`` is what the CLIs exit with):
+:class:`BagWriteError` (also an ``OSError``: directory missing, unwritable, disk full,
+bag exists; raised by the constructor before anything runs), :class:`BagCorrupt`,
+:class:`BagTruncated`, :class:`BagMissingTopics`, :class:`DefinitionNotFound`.
 """
 from __future__ import annotations
 
-import io
 import json
 import os
 import shutil
-import struct
 import subprocess
 import sys
 import time
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Dict, Iterable, Iterator, List, Mapping, Optional, Sequence, Tuple, Union
 
 import yaml
-from mcap.data_stream import RecordBuilder
-from mcap.exceptions import McapError
-from mcap.opcode import Opcode
-from mcap.records import (
-    Channel,
-    Chunk,
-    ChunkIndex,
-    DataEnd,
-    Footer,
-    Header,
-    Message,
-    MessageIndex,
-    Metadata,
-    MetadataIndex,
-    Schema,
-    Statistics,
-    SummaryOffset,
-)
 
 __all__ = [
-    'BagWriteError', 'DefinitionNotFound', 'MessageDefinitions', 'BagWriter', 'qos_profile',
-    'RUN_METADATA_NAME', 'ROSBAG2_METADATA_NAME', 'MAGIC', 'is_complete', 'iter_records',
-    'iter_messages', 'read_metadata', 'recover', 'git_revision', 'RawMessage',
+    'BagError', 'BagWriteError', 'BagCorrupt', 'BagTruncated', 'BagMissingTopics',
+    'DefinitionNotFound', 'MessageDefinitions', 'BagWriter', 'qos_profile', 'RUN_METADATA_NAME',
+    'ROSBAG2_METADATA_NAME', 'MAGIC', 'is_complete', 'iter_records', 'iter_messages',
+    'read_metadata', 'recover', 'git_revision', 'RawMessage', 'BagContents', 'scan',
+    'bag_files', 'rosbag2_metadata',
 ]
 
+PathLike = Union[str, os.PathLike]
 MAGIC = b'\x89MCAP0\r\n'
 RUN_METADATA_NAME = 'sub_autopilot_run'
 ROSBAG2_METADATA_NAME = 'rosbag2'
 ROSBAG2_METADATA_VERSION = 9
 LIBRARY = 'sub_autopilot.bagio'
 SEPARATOR = '\n' + '=' * 80 + '\n'
-
-# rmw's "infinite" duration as rosbag2 writes it.
-_INFINITE = {'sec': 9223372036, 'nsec': 854775807}
-_NO_TIME = 9223372036854775807  # rosbag2's starting_time of an empty bag
-
-_PRIMITIVES = frozenset((
-    'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
-    'int32', 'uint32', 'int64', 'uint64', 'string', 'wstring',
-))
+_INFINITE = {'sec': 9223372036, 'nsec': 854775807}   # rmw's infinite duration, as rosbag2 writes it
+_NO_TIME = 9223372036854775807                         # rosbag2's starting_time of an empty bag
+_MESSAGE_OVERHEAD = 31   # bytes of an MCAP Message record besides its data (opcode, length, fields)
 
 
-class BagWriteError(OSError):
-    """The bag cannot be written (directory missing or unwritable, disk full, file exists)."""
+# --------------------------------------------------------------------------- errors
+class BagError(Exception):
+    """A bag that cannot be written or analysed.  ``exit_code``: what the CLIs exit with."""
+
+    exit_code = 3
 
 
-class DefinitionNotFound(LookupError):
+class BagWriteError(BagError, OSError):
+    """The bag cannot be written (directory missing or unwritable, disk full, bag exists)."""
+
+
+class BagCorrupt(BagError):
+    """Not a bag, or damaged records inside a file whose end is intact."""
+
+
+class BagTruncated(BagError):
+    """Truncated file with no usable data before the cut."""
+
+
+class BagMissingTopics(BagError):
+    """Expected topics are absent or have no messages; ``missing`` lists them."""
+
+    exit_code = 4
+
+    def __init__(self, path, missing, present):
+        self.missing = list(missing)
+        self.present = list(present)
+        super().__init__(
+            f"{path}: missing topics: {', '.join(self.missing)} "
+            f"(topics with messages in the bag: {', '.join(self.present) or 'none'})")
+
+
+class DefinitionNotFound(BagError, LookupError):
     """No ``.msg`` file for a message type in any of the searched prefixes."""
 
 
-# --------------------------------------------------------------------------- schemas
+# --------------------------------------------------------------------------- definitions
 def _split_type(type_name: str) -> Tuple[str, str]:
     """``'pkg/msg/Type'`` or ``'pkg/Type'`` -> ``('pkg', 'Type')``."""
     parts = type_name.strip().split('/')
@@ -123,61 +123,49 @@ def _split_type(type_name: str) -> Tuple[str, str]:
         return parts[0], parts[2]
     if len(parts) == 2:
         return parts[0], parts[1]
-    raise ValueError(
-        f"message type {type_name!r} is not of the form 'pkg/msg/Type' or 'pkg/Type'")
+    raise ValueError(f"message type {type_name!r} is not of the form 'pkg/msg/Type' or 'pkg/Type'")
 
 
-def _nested_types(text: str, package: str) -> List[str]:
-    """Non-primitive field types of a ``.msg`` text, in order, as ``pkg/Type``."""
+def _nested_types(text: str, type_name: str) -> List[str]:
+    """Non-primitive field types of a ``.msg`` text, in field order, as ``pkg/Type``
+    (parsed by rosbags, which resolves ``Header`` and same-package names)."""
+    from rosbags.typesys import get_types_from_msg
+    from rosbags.interfaces import Nodetype
+    pkg, name = _split_type(type_name)
+    full = f'{pkg}/msg/{name}'
+    try:
+        _, fields = get_types_from_msg(text, full)[full]
+    except Exception as exc:  # noqa: BLE001  (rosbags' parser errors)
+        raise ValueError(f'{full}: cannot parse its .msg text: {exc}') from exc
     out = []
-    for raw in text.splitlines():
-        line = raw.split('#', 1)[0].strip()
-        if not line:
-            continue
-        parts = line.split()
-        if len(parts) < 2:
-            continue
-        ftype, rest = parts[0], ' '.join(parts[1:])
-        if '=' in rest.split()[0] or (len(parts) > 2 and parts[2].startswith('=')):
-            continue  # constant: always of a primitive type
-        base = ftype.split('[', 1)[0]
-        base = base.split('<=', 1)[0]
-        if base in _PRIMITIVES:
-            continue
-        if '/' in base:
-            pkg, name = _split_type(base)
-        else:
-            pkg, name = package, base
-        out.append(f'{pkg}/{name}')
+    for _, (kind, detail) in fields:
+        if kind in (Nodetype.ARRAY, Nodetype.SEQUENCE):
+            kind, detail = detail[0]
+        if kind == Nodetype.NAME:
+            dpkg, dname = _split_type(detail)
+            out.append(f'{dpkg}/{dname}')
     return out
 
 
 class MessageDefinitions:
-    """Find ``.msg`` texts and type hashes of message types in installed packages.
+    """``.msg`` texts, ``ros2msg`` schemas and type hashes of installed message types.
 
-    Parameters
-    ----------
-    prefixes : sequence of path, optional
-        Install prefixes holding ``share/<pkg>/msg/<Type>.msg`` (and ``<Type>.json``,
-        written by rosidl, with the type hash).  Default: the entries of
-        ``AMENT_PREFIX_PATH``, then ``sys.prefix`` (where the ROS 2 pip wheels put
-        ``share/``).
-    extra : mapping, optional
-        ``{'pkg/msg/Type': msg_text}`` used before the prefixes (for tests or types
-        that are not installed).
+    ``prefixes``: install prefixes holding ``share/<pkg>/msg/<Type>.msg`` (and rosidl's
+    ``<Type>.json`` with the type hash); default the ``AMENT_PREFIX_PATH`` entries, then
+    ``sys.prefix`` (where the ROS 2 pip wheels put ``share/``).  ``extra``:
+    ``{'pkg/msg/Type': msg_text}`` used first (tests, types that are not installed).
     """
 
-    def __init__(self, prefixes: Optional[Sequence[Union[str, os.PathLike]]] = None,
+    def __init__(self, prefixes: Optional[Sequence[PathLike]] = None,
                  extra: Optional[Mapping[str, str]] = None):
         if prefixes is None:
             prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
             prefixes.append(sys.prefix)
         self.prefixes = [Path(p) for p in prefixes]
-        self._extra = {}
+        self._texts: Dict[str, str] = {}
         for k, v in (extra or {}).items():
             pkg, name = _split_type(k)
-            self._extra[f'{pkg}/{name}'] = v
-        self._text_cache: Dict[str, str] = {}
+            self._texts[f'{pkg}/{name}'] = v
 
     def _find(self, pkg: str, name: str, suffix: str) -> Optional[Path]:
         for prefix in self.prefixes:
@@ -190,36 +178,28 @@ class MessageDefinitions:
         """The ``.msg`` text of one type (no nested definitions)."""
         pkg, name = _split_type(type_name)
         key = f'{pkg}/{name}'
-        if key in self._text_cache:
-            return self._text_cache[key]
-        if key in self._extra:
-            text = self._extra[key]
-        else:
+        if key not in self._texts:
             path = self._find(pkg, name, '.msg')
             if path is None:
                 searched = ', '.join(str(p) for p in self.prefixes) or '(none)'
                 raise DefinitionNotFound(
                     f'no definition of {pkg}/msg/{name}: share/{pkg}/msg/{name}.msg is in '
                     f'none of the prefixes {searched} (source the workspace: scripts/env.sh)')
-            text = path.read_text(encoding='utf-8')
-        self._text_cache[key] = text
-        return text
+            self._texts[key] = path.read_text(encoding='utf-8')
+        return self._texts[key]
 
     def schema_text(self, type_name: str) -> str:
         """The ``ros2msg`` schema of ``type_name``: its text and every nested type's."""
         pkg, name = _split_type(type_name)
         root = f'{pkg}/{name}'
-        parts = [self.msg_text(root)]
-        seen = {root}
+        parts, seen = [self.msg_text(root)], {root}
 
         def visit(key: str) -> None:
-            kpkg = key.split('/', 1)[0]
-            for dep in _nested_types(self.msg_text(key), kpkg):
-                if dep in seen:
-                    continue
-                seen.add(dep)
-                parts.append(f'{SEPARATOR}MSG: {dep}\n{self.msg_text(dep)}')
-                visit(dep)
+            for dep in _nested_types(self.msg_text(key), key):
+                if dep not in seen:
+                    seen.add(dep)
+                    parts.append(f'{SEPARATOR}MSG: {dep}\n{self.msg_text(dep)}')
+                    visit(dep)
 
         visit(root)
         return ''.join(parts)
@@ -228,10 +208,8 @@ class MessageDefinitions:
         """``RIHS01_...`` hash of the type from its installed ``.json``, or '' if unknown."""
         pkg, name = _split_type(type_name)
         path = self._find(pkg, name, '.json')
-        if path is None:
-            return ''
         try:
-            data = json.loads(path.read_text(encoding='utf-8'))
+            data = json.loads(path.read_text(encoding='utf-8')) if path else {}
         except (OSError, ValueError):
             return ''
         for entry in data.get('type_hashes', []):
@@ -240,22 +218,33 @@ class MessageDefinitions:
         return ''
 
 
+class _SchemaTexts(MessageDefinitions):
+    """Definitions taken verbatim from existing schemas (full text incl. nested types)."""
+
+    def __init__(self, texts: Mapping[str, str]):
+        super().__init__(prefixes=[])
+        self._full = dict(texts)
+
+    def schema_text(self, type_name: str) -> str:
+        pkg, name = _split_type(type_name)
+        return self._full[f'{pkg}/msg/{name}']
+
+    def type_hash(self, type_name: str) -> str:
+        return ''
+
+
 # --------------------------------------------------------------------------- QoS
 _HISTORY = {0: 'system_default', 1: 'keep_last', 2: 'keep_all', 3: 'unknown'}
-_RELIABILITY = {0: 'system_default', 1: 'reliable', 2: 'best_effort', 3: 'unknown',
-                4: 'best_available'}
-_DURABILITY = {0: 'system_default', 1: 'transient_local', 2: 'volatile', 3: 'unknown',
-               4: 'best_available'}
-_LIVELINESS = {0: 'system_default', 1: 'automatic', 3: 'manual_by_topic', 4: 'unknown',
-               5: 'best_available'}
+_RELIABILITY = {0: 'system_default', 1: 'reliable', 2: 'best_effort', 3: 'unknown', 4: 'best_available'}
+_DURABILITY = {0: 'system_default', 1: 'transient_local', 2: 'volatile', 3: 'unknown', 4: 'best_available'}
+_LIVELINESS = {0: 'system_default', 1: 'automatic', 3: 'manual_by_topic', 4: 'unknown', 5: 'best_available'}
 
 
 def _policy(value, table: Mapping[int, str], what: str) -> str:
     """A QoS policy as rosbag2 (metadata v9) spells it, from a name, an int or an enum."""
     if isinstance(value, str):
-        v = value.lower()
-        if v in table.values():
-            return v
+        if value.lower() in table.values():
+            return value.lower()
         raise ValueError(f'unknown {what} policy {value!r} (one of {sorted(table.values())})')
     ivalue = int(getattr(value, 'value', value))
     if ivalue not in table:
@@ -268,12 +257,8 @@ def _duration(value) -> Dict[str, int]:
         return dict(_INFINITE)
     if isinstance(value, Mapping):
         return {'sec': int(value['sec']), 'nsec': int(value['nsec'])}
-    if hasattr(value, 'nanoseconds'):  # rclpy.duration.Duration
-        ns = int(value.nanoseconds)
-    else:
-        ns = int(round(float(value) * 1e9))
-    if ns <= 0:
-        # rclpy reports "unspecified" as 0; rosbag2 records the infinite duration.
+    ns = int(value.nanoseconds) if hasattr(value, 'nanoseconds') else int(round(float(value) * 1e9))
+    if ns <= 0:   # rclpy reports "unspecified" as 0; rosbag2 records the infinite duration
         return dict(_INFINITE)
     return {'sec': ns // 1_000_000_000, 'nsec': ns % 1_000_000_000}
 
@@ -304,6 +289,38 @@ def _yaml(data) -> str:
     return yaml.safe_dump(data, default_flow_style=False, sort_keys=False).rstrip('\n')
 
 
+def rosbag2_metadata(topics: Iterable[Tuple[str, str, list, str, int]], start_ns: int,
+                     end_ns: int, count: int, files: Sequence[str], custom_data: Mapping[str, str],
+                     ros_distro: str, storage: str = 'mcap') -> Dict[str, object]:
+    """rosbag2's BagMetadata (version 9) as a plain dict.
+
+    ``topics``: ``(name, type, offered_qos_profiles, type_description_hash, message_count)``.
+    ``metadata.yaml`` holds it under ``rosbag2_bagfile_information:``; the MCAP ``rosbag2``
+    record holds it without that key.
+    """
+    start = start_ns if count else _NO_TIME
+    duration = (end_ns - start_ns) if count else 0
+    return {
+        'version': ROSBAG2_METADATA_VERSION,
+        'storage_identifier': storage,
+        'duration': {'nanoseconds': duration},
+        'starting_time': {'nanoseconds_since_epoch': start},
+        'message_count': count,
+        'topics_with_message_count': [
+            {'topic_metadata': {'name': name, 'type': type_name, 'serialization_format': 'cdr',
+                                'offered_qos_profiles': list(qos), 'type_description_hash': thash},
+             'message_count': n}
+            for name, type_name, qos, thash, n in sorted(topics)],
+        'compression_format': '',
+        'compression_mode': '',
+        'relative_file_paths': list(files),
+        'files': [{'path': f, 'starting_time': {'nanoseconds_since_epoch': start},
+                   'duration': {'nanoseconds': duration}, 'message_count': count} for f in files],
+        'custom_data': dict(custom_data) or None,
+        'ros_distro': ros_distro,
+    }
+
+
 # --------------------------------------------------------------------------- writer
 @dataclass
 class _Topic:
@@ -315,23 +332,15 @@ class _Topic:
     count: int = 0
 
 
-@dataclass
-class _OpenChunk:
-    buf: RecordBuilder = field(default_factory=RecordBuilder)
-    indexes: Dict[int, List[Tuple[int, int]]] = field(default_factory=dict)
-    start: int = 0
-    end: int = 0
-    n: int = 0
-    opened_at: float = 0.0
-
-
 class BagWriter:
-    """Write one rosbag2-compatible MCAP file (see the module docstring).
+    """Write one rosbag2 bag: a ``.mcap`` file, or a bag directory (see the module docstring).
 
     Parameters
     ----------
     path : path
-        Output ``.mcap`` file; must not exist.  Its directory must exist and be writable.
+        ``.../name.mcap``: that file.  Otherwise a bag directory ``path`` holding
+        ``<name>_0.mcap`` and ``metadata.yaml``.  Must not exist; its parent directory must
+        exist and be writable.
     definitions : MessageDefinitions, optional
         Where the schemas come from (default: the installed packages).
     chunk_size : int
@@ -340,105 +349,90 @@ class BagWriter:
         Close and write a chunk at the latest this long (wall clock) after its first
         message.  Bounds what a SIGKILL loses.
     compression : {'zstd', 'lz4', ''}
-        Chunk compression (rosbag2 and Foxglove read all three).
+        Chunk compression.
     min_free_bytes : int
         Refuse to start when the file system has less free space than this.
     fsync : bool
         ``os.fsync`` after each chunk (survives a power cut, not only a killed process).
     ros_distro : str
-        Written into the rosbag2 metadata.
+        Written into the rosbag2 metadata (default ``$ROS_DISTRO`` or ``kilted``).
     """
 
-    def __init__(self, path: Union[str, os.PathLike], definitions: Optional[MessageDefinitions] = None,
-                 *, chunk_size: int = 512 * 1024, flush_interval_s: float = 0.5,
+    def __init__(self, path: PathLike, definitions: Optional[MessageDefinitions] = None, *,
+                 chunk_size: int = 512 * 1024, flush_interval_s: float = 0.5,
                  compression: str = 'zstd', min_free_bytes: int = 64 * 1024 * 1024,
                  fsync: bool = False, ros_distro: Optional[str] = None):
-        self.path = Path(path)
-        if compression not in ('zstd', 'lz4', ''):
+        from mcap.writer import CompressionType, Writer
+        kinds = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4, '': CompressionType.NONE}
+        if compression not in kinds:
             raise ValueError(f"compression {compression!r} is not one of 'zstd', 'lz4', ''")
         if not flush_interval_s > 0:
             raise ValueError(f'flush_interval_s must be > 0, got {flush_interval_s!r}')
-        self._compress = _compressor(compression)
-        self.compression = compression
+        target = Path(path)
+        self.directory: Optional[Path] = None if target.suffix == '.mcap' else target
+        self.path = target if self.directory is None else target / f'{target.name}_0.mcap'
+        self.bag = target
         self.chunk_size = int(chunk_size)
         self.flush_interval_s = float(flush_interval_s)
         self.fsync = bool(fsync)
         self.ros_distro = ros_distro or os.environ.get('ROS_DISTRO', '') or 'kilted'
         self.definitions = definitions if definitions is not None else MessageDefinitions()
+        self.custom_data: Dict[str, str] = {}
         self._check_destination(min_free_bytes)
         try:
+            if self.directory is not None:
+                self.directory.mkdir()
             self._file = open(self.path, 'xb')
         except FileExistsError:
-            raise BagWriteError(f'bag file {self.path} already exists; not overwriting it') from None
+            raise BagWriteError(f'bag {target} already exists; not overwriting it') from None
         except OSError as exc:
-            raise BagWriteError(f'cannot create bag file {self.path}: {exc.strerror or exc}') from exc
+            raise BagWriteError(f'cannot create bag {target}: {exc.strerror or exc}') from exc
         self._closed = False
-        self._offset = 0
-        self._schemas: Dict[str, Schema] = {}
+        self._schemas: Dict[str, int] = {}
         self._topics: Dict[str, _Topic] = {}
-        self._channels: Dict[int, Channel] = {}
-        self._chunk = _OpenChunk()
-        self._chunk_indexes: List[ChunkIndex] = []
-        self._metadata_indexes: List[MetadataIndex] = []
-        self._metadata_count = 0
-        self._stats = Statistics(attachment_count=0, channel_count=0, channel_message_counts={},
-                                 chunk_count=0, message_count=0, message_end_time=0,
-                                 message_start_time=0, metadata_count=0, schema_count=0)
-        self.custom_data: Dict[str, str] = {}
+        self._count, self._start, self._end = 0, 0, 0
+        self._pending_bytes, self._opened_at = 0, 0.0   # the chunk being filled
+        self._writer = Writer(self._file, chunk_size=1 << 62, compression=kinds[compression])
         try:
-            self._raw_write(MAGIC)
-            b = RecordBuilder()
-            Header(profile='ros2', library=LIBRARY).write(b)
-            self._raw_write(b.end())
-            # rosbag2 writes an (empty) metadata record on open and the full one on close.
-            self._write_metadata(ROSBAG2_METADATA_NAME,
-                                 {'serialized_metadata': self._serialized_metadata()})
+            with self._io():
+                self._writer.start(profile='ros2', library=LIBRARY)
+                # rosbag2 writes an (empty) metadata record on open and the full one on close.
+                self._writer.add_metadata(ROSBAG2_METADATA_NAME,
+                                          {'serialized_metadata': _yaml(self._metadata())})
             self._sync()
         except BaseException:
             self._file.close()
             raise
 
-    # ---------------------------------------------------------------- checks
+    # ---------------------------------------------------------------- checks and I/O
     def _check_destination(self, min_free_bytes: int) -> None:
-        directory = self.path.parent if str(self.path.parent) else Path('.')
+        directory = self.bag.parent if str(self.bag.parent) else Path('.')
         if not directory.is_dir():
             raise BagWriteError(f'bag directory {directory} does not exist')
         if not os.access(directory, os.W_OK | os.X_OK):
             raise BagWriteError(f'bag directory {directory} is not writable')
-        if self.path.exists():
-            raise BagWriteError(f'bag file {self.path} already exists; not overwriting it')
+        if self.bag.exists():
+            raise BagWriteError(f'bag {self.bag} already exists; not overwriting it')
         try:
             free = shutil.disk_usage(directory).free
         except OSError as exc:
             raise BagWriteError(f'cannot query free space of {directory}: {exc}') from exc
         if free < min_free_bytes:
-            raise BagWriteError(
-                f'bag directory {directory} has {free / 1e6:.1f} MB free, '
-                f'less than the {min_free_bytes / 1e6:.1f} MB required to record')
+            raise BagWriteError(f'bag directory {directory} has {free / 1e6:.1f} MB free, less '
+                                f'than the {min_free_bytes / 1e6:.1f} MB required to record')
 
-    # ---------------------------------------------------------------- low level
-    def _raw_write(self, data: bytes) -> None:
-        try:
-            self._file.write(data)
-        except OSError as exc:
-            raise BagWriteError(f'writing {self.path} failed: {exc.strerror or exc}') from exc
-        self._offset += len(data)
+    def _io(self):
+        return _WrapOSError(self.path)
 
     def _sync(self) -> None:
-        try:
+        with self._io():
             self._file.flush()
             if self.fsync:
                 os.fsync(self._file.fileno())
-        except OSError as exc:
-            raise BagWriteError(f'writing {self.path} failed: {exc.strerror or exc}') from exc
 
-    def _write_metadata(self, name: str, data: Dict[str, str]) -> None:
-        b = RecordBuilder()
-        Metadata(name=name, metadata=dict(data)).write(b)
-        rec = b.end()
-        self._metadata_indexes.append(MetadataIndex(offset=self._offset, length=len(rec), name=name))
-        self._raw_write(rec)
-        self._metadata_count += 1
+    def _check_open(self) -> None:
+        if self._closed:
+            raise ValueError(f'bag {self.bag} is closed')
 
     # ---------------------------------------------------------------- public API
     @property
@@ -448,15 +442,14 @@ class BagWriter:
 
     @property
     def message_count(self) -> int:
-        return self._stats.message_count
+        return self._count
 
     def has_topic(self, topic: str) -> bool:
         return topic in self._topics
 
-    def add_topic(self, topic: str, type_name: str,
-                  qos_profiles: Sequence[Mapping[str, object]] = (),
+    def add_topic(self, topic: str, type_name: str, qos_profiles: Sequence[Mapping[str, object]] = (),
                   type_hash: Optional[str] = None) -> int:
-        """Register a topic (Schema + Channel records, written at once); returns its channel id.
+        """Register a topic (its Schema and Channel); returns its channel id.
 
         ``qos_profiles`` are the publishers' offered profiles (:func:`qos_profile` maps).
         ``type_hash`` defaults to the installed type's hash.
@@ -464,105 +457,79 @@ class BagWriter:
         self._check_open()
         if topic in self._topics:
             t = self._topics[topic]
-            if t.type_name != type_name:
+            if t.type_name != '%s/msg/%s' % _split_type(type_name):
                 raise ValueError(f'topic {topic} already registered with type {t.type_name}, not {type_name}')
             return t.channel_id
-        pkg, name = _split_type(type_name)
-        full_type = f'{pkg}/msg/{name}'
-        b = RecordBuilder()
+        full_type = '%s/msg/%s' % _split_type(type_name)
         if full_type not in self._schemas:
-            schema = Schema(id=len(self._schemas) + 1, name=full_type, encoding='ros2msg',
-                            data=self.definitions.schema_text(full_type).encode('utf-8'))
-            self._schemas[full_type] = schema
-            schema.write(b)
+            text = self.definitions.schema_text(full_type)
+            self._schemas[full_type] = self._writer.register_schema(full_type, 'ros2msg', text.encode())
         if type_hash is None:
             type_hash = self.definitions.type_hash(full_type)
         profiles = [dict(p) for p in qos_profiles]
-        channel = Channel(
-            id=len(self._channels) + 1, topic=topic, message_encoding='cdr',
-            schema_id=self._schemas[full_type].id,
-            metadata={'offered_qos_profiles': _yaml(profiles) if profiles else '',
-                      'topic_type_hash': type_hash or ''})
-        channel.write(b)
-        self._channels[channel.id] = channel
-        self._topics[topic] = _Topic(channel.id, topic, full_type, profiles, type_hash or '')
-        self._stats.channel_message_counts[channel.id] = 0
-        self._raw_write(b.end())
-        self._sync()
-        return channel.id
+        channel_id = self._writer.register_channel(
+            topic, 'cdr', self._schemas[full_type],
+            {'offered_qos_profiles': _yaml(profiles) if profiles else '',
+             'topic_type_hash': type_hash or ''})
+        self._topics[topic] = _Topic(channel_id, topic, full_type, profiles, type_hash or '')
+        return channel_id
 
-    def add_run_metadata(self, scenario: str, speed_kt: float,
-                         parameters: Union[str, Mapping, None] = None,
+    def add_run_metadata(self, scenario: str, speed_kt: float, parameters: Union[str, Mapping, None] = None,
                          git_revision: Optional[str] = None, **extra: str) -> None:
         """Write the ``sub_autopilot_run`` Metadata record (all values are strings).
 
-        ``parameters``: the run's parameters as a YAML string or a mapping (dumped to YAML).
+        ``parameters``: the run's parameters as YAML text or a mapping (dumped to YAML).
         ``git_revision``: default :func:`git_revision` of the source tree.
         """
-        self._check_open()
         if parameters is None:
             params = ''
         elif isinstance(parameters, str):
             params = parameters
         else:
             params = yaml.safe_dump(_plain(parameters), sort_keys=True)
-        record = {
-            'scenario': str(scenario),
-            'speed_kt': repr(float(speed_kt)),
-            'parameters': params,
-            'git_revision': git_revision if git_revision is not None else git_revision_of_source(),
-        }
+        record = {'scenario': str(scenario), 'speed_kt': repr(float(speed_kt)), 'parameters': params,
+                  'git_revision': git_revision if git_revision is not None else git_revision_of_source()}
         record.update({str(k): str(v) for k, v in extra.items()})
-        self._write_metadata(RUN_METADATA_NAME, record)
+        self.add_metadata(RUN_METADATA_NAME, record)
         self.custom_data.update({k: v for k, v in record.items() if k != 'parameters'})
-        self._sync()
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
-        """Write any other Metadata record (string keys and values)."""
+        """Write a Metadata record (string keys and values), at once."""
         self._check_open()
         if name == ROSBAG2_METADATA_NAME:
             raise ValueError("the 'rosbag2' metadata record is written by the writer itself")
-        self._write_metadata(name, {str(k): str(v) for k, v in data.items()})
+        with self._io():
+            self._writer.add_metadata(name, {str(k): str(v) for k, v in data.items()})
         self._sync()
 
-    def write(self, topic: str, data: bytes, log_time_ns: int,
-              publish_time_ns: Optional[int] = None) -> None:
+    def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: Optional[int] = None) -> None:
         """Append one CDR message of a registered topic."""
         self._check_open()
         t = self._topics.get(topic)
         if t is None:
             raise KeyError(f'topic {topic} is not registered (call add_topic first)')
         log_time_ns = int(log_time_ns)
-        publish_time_ns = log_time_ns if publish_time_ns is None else int(publish_time_ns)
         t.count += 1
-        ch = self._chunk
-        if ch.n == 0:
-            ch.opened_at = time.monotonic()
-            ch.start = ch.end = log_time_ns
-        else:
-            if log_time_ns < ch.start:
-                ch.start = log_time_ns
-            if log_time_ns > ch.end:
-                ch.end = log_time_ns
-        ch.indexes.setdefault(t.channel_id, []).append((log_time_ns, ch.buf.count))
-        Message(channel_id=t.channel_id, log_time=log_time_ns, data=bytes(data),
-                publish_time=publish_time_ns, sequence=t.count).write(ch.buf)
-        ch.n += 1
-        st = self._stats
-        if st.message_count == 0 or log_time_ns < st.message_start_time:
-            st.message_start_time = log_time_ns
-        if log_time_ns > st.message_end_time:
-            st.message_end_time = log_time_ns
-        st.message_count += 1
-        st.channel_message_counts[t.channel_id] += 1
-        if ch.buf.count >= self.chunk_size or time.monotonic() - ch.opened_at >= self.flush_interval_s:
+        with self._io():
+            self._writer.add_message(t.channel_id, log_time_ns, bytes(data),
+                                     log_time_ns if publish_time_ns is None else int(publish_time_ns),
+                                     t.count)
+        if self._count == 0 or log_time_ns < self._start:
+            self._start = log_time_ns
+        self._end = max(self._end, log_time_ns) if self._count else log_time_ns
+        self._count += 1
+        if self._pending_bytes == 0:
+            self._opened_at = time.monotonic()
+        self._pending_bytes += len(data) + _MESSAGE_OVERHEAD
+        if (self._pending_bytes >= self.chunk_size
+                or time.monotonic() - self._opened_at >= self.flush_interval_s):
             self.flush()
 
     def flush_if_due(self) -> bool:
         """Write the open chunk if it is older than ``flush_interval_s``; True if written."""
-        if self._closed or self._chunk.n == 0:
+        if self._closed or self._pending_bytes == 0:
             return False
-        if time.monotonic() - self._chunk.opened_at >= self.flush_interval_s:
+        if time.monotonic() - self._opened_at >= self.flush_interval_s:
             self.flush()
             return True
         return False
@@ -570,51 +537,29 @@ class BagWriter:
     def flush(self) -> None:
         """Close the open chunk (if any), write it with its message indexes, flush to the OS."""
         self._check_open()
-        ch = self._chunk
-        if ch.n == 0:
-            return
-        raw = ch.buf.end()
-        chunk = Chunk(compression=self.compression, data=self._compress(raw),
-                      message_start_time=ch.start, message_end_time=ch.end,
-                      uncompressed_crc=zlib.crc32(raw), uncompressed_size=len(raw))
-        b = RecordBuilder()
-        chunk.write(b)
-        chunk_rec = b.end()
-        chunk_start = self._offset
-        index_offsets = {}
-        pos = chunk_start + len(chunk_rec)
-        for channel_id in sorted(ch.indexes):
-            index_offsets[channel_id] = pos
-            MessageIndex(channel_id=channel_id, records=ch.indexes[channel_id]).write(b)
-            pos = chunk_start + len(chunk_rec) + b.count
-        index_rec = b.end()
-        self._raw_write(chunk_rec + index_rec)
-        self._chunk_indexes.append(ChunkIndex(
-            chunk_length=len(chunk_rec), chunk_start_offset=chunk_start,
-            compression=self.compression, compressed_size=len(chunk.data),
-            message_end_time=ch.end, message_index_length=len(index_rec),
-            message_index_offsets=index_offsets, message_start_time=ch.start,
-            uncompressed_size=len(raw)))
-        self._stats.chunk_count += 1
-        self._chunk = _OpenChunk()
+        with self._io():
+            self._writer.flush()
+        self._pending_bytes = 0
         self._sync()
 
     def close(self) -> None:
-        """Write the last chunk, the final rosbag2 metadata, the summary and the footer."""
+        """Write the last chunk, the final rosbag2 metadata, the summary and the footer
+        (and ``metadata.yaml`` of a bag directory).  Idempotent."""
         if self._closed:
             return
         try:
-            self.flush()
-            self._write_metadata(ROSBAG2_METADATA_NAME,
-                                 {'serialized_metadata': self._serialized_metadata()})
-            b = RecordBuilder()
-            DataEnd(data_section_crc=0).write(b)
-            self._raw_write(b.end())
-            self._write_summary()
+            with self._io():
+                self._writer.flush()
+                self._writer.add_metadata(ROSBAG2_METADATA_NAME,
+                                          {'serialized_metadata': _yaml(self._metadata())})
+                self._writer.finish()
             self._sync()
         finally:
             self._closed = True
             self._file.close()
+        if self.directory is not None:
+            with self._io():
+                (self.directory / 'metadata.yaml').write_text(self.metadata_yaml(), encoding='utf-8')
 
     def __enter__(self) -> 'BagWriter':
         return self
@@ -622,96 +567,29 @@ class BagWriter:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def _check_open(self) -> None:
-        if self._closed:
-            raise ValueError(f'bag {self.path} is closed')
-
-    # ---------------------------------------------------------------- summary
-    def _write_summary(self) -> None:
-        summary_start = self._offset
-        b = RecordBuilder()
-        offsets: List[SummaryOffset] = []
-
-        def group(opcode: int, records: Iterable) -> None:
-            start = b.count
-            n = 0
-            for rec in records:
-                rec.write(b)
-                n += 1
-            if n:
-                offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + start,
-                                             group_length=b.count - start))
-
-        group(Opcode.SCHEMA, self._schemas.values())
-        group(Opcode.CHANNEL, self._channels.values())
-        self._stats.schema_count = len(self._schemas)
-        self._stats.channel_count = len(self._channels)
-        self._stats.metadata_count = self._metadata_count
-        group(Opcode.STATISTICS, [self._stats])
-        group(Opcode.CHUNK_INDEX, self._chunk_indexes)
-        group(Opcode.METADATA_INDEX, self._metadata_indexes)
-        summary_offset_start = summary_start + b.count
-        for off in offsets:
-            off.write(b)
-        summary = b.end()
-        crc = zlib.crc32(summary)
-        crc = zlib.crc32(struct.pack('<BQQQ', Opcode.FOOTER, 20, summary_start,
-                                     summary_offset_start), crc)
-        Footer(summary_start=summary_start, summary_offset_start=summary_offset_start,
-               summary_crc=crc).write(b)
-        self._raw_write(summary + b.end() + MAGIC)
-
-    def _serialized_metadata(self) -> str:
-        st = self._stats
-        count = st.message_count
-        start = st.message_start_time if count else _NO_TIME
-        duration = (st.message_end_time - st.message_start_time) if count else 0
-        topics = []
-        for t in sorted(self._topics.values(), key=lambda t: t.name):
-            topics.append({
-                'topic_metadata': {
-                    'name': t.name,
-                    'type': t.type_name,
-                    'serialization_format': 'cdr',
-                    'offered_qos_profiles': t.qos_profiles,
-                    'type_description_hash': t.type_hash,
-                },
-                'message_count': st.channel_message_counts.get(t.channel_id, 0),
-            })
-        meta = {
-            'version': ROSBAG2_METADATA_VERSION,
-            'storage_identifier': 'mcap',
-            'duration': {'nanoseconds': duration},
-            'starting_time': {'nanoseconds_since_epoch': start},
-            'message_count': count,
-            'topics_with_message_count': topics,
-            'compression_format': '',
-            'compression_mode': '',
-            'relative_file_paths': [self.path.name],
-            'files': [{
-                'path': self.path.name,
-                'starting_time': {'nanoseconds_since_epoch': start},
-                'duration': {'nanoseconds': duration},
-                'message_count': count,
-            }],
-            'custom_data': dict(self.custom_data) or None,
-            'ros_distro': self.ros_distro,
-        }
-        return _yaml(meta)
+    def _metadata(self) -> Dict[str, object]:
+        topics = [(t.name, t.type_name, t.qos_profiles, t.type_hash, t.count) for t in self._topics.values()]
+        return rosbag2_metadata(topics, self._start, self._end, self._count, [self.path.name],
+                                self.custom_data, self.ros_distro)
 
     def metadata_yaml(self) -> str:
-        """``metadata.yaml`` text for a rosbag2 bag directory holding this file."""
-        return _yaml({'rosbag2_bagfile_information': yaml.safe_load(self._serialized_metadata())}) + '\n'
+        """``metadata.yaml`` text of a rosbag2 bag directory holding this file."""
+        return _yaml({'rosbag2_bagfile_information': self._metadata()}) + '\n'
 
 
-def _compressor(name: str):
-    if name == 'zstd':
-        import zstandard
-        return zstandard.ZstdCompressor(level=3).compress
-    if name == 'lz4':
-        import lz4.frame
-        return lz4.frame.compress
-    return bytes
+class _WrapOSError:
+    """Context manager: an OSError while writing ``path`` becomes a BagWriteError."""
+
+    def __init__(self, path):
+        self.path = path
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, typ, exc, tb):
+        if exc is not None and isinstance(exc, OSError) and not isinstance(exc, BagWriteError):
+            raise BagWriteError(f'writing {self.path} failed: {exc.strerror or exc}') from exc
+        return False
 
 
 def _plain(obj):
@@ -728,110 +606,329 @@ def _plain(obj):
 
 
 # --------------------------------------------------------------------------- reading
-def is_complete(path: Union[str, os.PathLike]) -> bool:
-    """True if the file ends with a Footer and the closing magic (it was closed cleanly)."""
-    with open(path, 'rb') as f:
-        f.seek(0, io.SEEK_END)
-        size = f.tell()
+def is_complete(path: PathLike) -> bool:
+    """True if an MCAP file ends with a Footer and the closing magic (it was closed cleanly)."""
+    try:
+        size = os.path.getsize(path)
         if size < 2 * len(MAGIC) + 29:
             return False
-        f.seek(size - len(MAGIC) - 29)
-        tail = f.read()
+        with open(path, 'rb') as f:
+            f.seek(size - len(MAGIC) - 29)
+            tail = f.read()
+    except OSError:
+        return False
+    from mcap.opcode import Opcode
     return tail[-len(MAGIC):] == MAGIC and tail[0] == Opcode.FOOTER
 
 
-def iter_records(path: Union[str, os.PathLike]) -> Iterator[object]:
-    """Every complete record of an MCAP file, in file order (chunks expanded).
+@dataclass
+class _Cut:
+    """Why linear reading of a file stopped early (None: it read to the footer)."""
 
-    Works on a file that a killed writer left without summary or footer: iteration
-    stops quietly at the first incomplete or damaged record.
+    records: int
+    error: Optional[BaseException] = None
+
+
+def _records(path: PathLike, cut: _Cut) -> Iterator[object]:
+    """Every complete record of an MCAP file in file order (chunks expanded, CRCs checked).
+
+    The one tolerant MCAP reader: it stops at the first incomplete record; if the file's
+    end is intact (a damaged file rather than a cut one) that is a :class:`BagCorrupt`, and
+    so is a file that does not start with the MCAP magic.
+    ``cut.records`` counts the records read, ``cut.error`` keeps what stopped the reading.
     """
     from mcap.stream_reader import StreamReader
-    with open(path, 'rb') as f:
-        reader = StreamReader(f, skip_magic=False, emit_chunks=False)
+    path = os.fspath(path)
+    try:
+        f = open(path, 'rb')
+    except OSError as exc:
+        raise BagCorrupt(f'{path}: cannot open: {exc.strerror or exc}') from exc
+    with f:
+        head = f.read(len(MAGIC))
+        if len(head) < len(MAGIC) and MAGIC.startswith(head):
+            cut.error = EOFError(f'{len(head)} bytes, too short to be an MCAP file')
+            return
+        if head != MAGIC:
+            raise BagCorrupt(f'{path}: not an MCAP file (bad magic {head!r})')
+        f.seek(0)
         try:
-            for record in reader.records:
-                yield record
-        except (McapError, EOFError, struct.error, ValueError, KeyError) as exc:
-            _log_truncation(path, exc)
-        except Exception as exc:  # zstd/lz4 errors on a half-written chunk
-            if type(exc).__module__.split('.')[0] in ('zstandard', 'lz4', '_lz4', 'mcap'):
-                _log_truncation(path, exc)
-            else:
-                raise
+            for rec in StreamReader(f, validate_crcs=True).records:
+                cut.records += 1
+                yield rec
+        except Exception as exc:  # noqa: BLE001  McapError, struct/EOF, zstd/lz4's own types
+            if is_complete(path):
+                raise BagCorrupt(f'{path}: damaged record after {cut.records} complete records '
+                                 f'({type(exc).__name__}: {exc})') from exc
+            cut.error = exc
 
 
-def _log_truncation(path, exc) -> None:
-    # Kept as a function so that a caller can monkeypatch it to collect warnings.
-    return None
+def iter_records(path: PathLike) -> Iterator[object]:
+    """Every complete record of an MCAP file, in file order; a file that a killed writer
+    left without summary or footer is read up to its last complete record."""
+    yield from _records(path, _Cut(0))
 
 
 @dataclass
 class RawMessage:
     topic: str
     type_name: str
-    schema: Schema
-    channel: Channel
-    message: Message
+    schema: object
+    channel: object
+    message: object
 
 
-def iter_messages(path: Union[str, os.PathLike]) -> Iterator[RawMessage]:
-    """Messages of a complete or truncated bag, in file order, with their schema/channel."""
-    schemas: Dict[int, Schema] = {}
-    channels: Dict[int, Channel] = {}
+def iter_messages(path: PathLike) -> Iterator[RawMessage]:
+    """Messages of a complete or truncated MCAP file, in file order, with schema/channel."""
+    from mcap.records import Channel, Message, Schema
+    schemas: Dict[int, object] = {}
+    channels: Dict[int, object] = {}
     for rec in iter_records(path):
         if isinstance(rec, Schema):
             schemas[rec.id] = rec
         elif isinstance(rec, Channel):
             channels[rec.id] = rec
-        elif isinstance(rec, Message):
-            ch = channels.get(rec.channel_id)
-            if ch is None:
-                continue
+        elif isinstance(rec, Message) and rec.channel_id in channels:
+            ch = channels[rec.channel_id]
             sc = schemas.get(ch.schema_id)
             yield RawMessage(ch.topic, sc.name if sc else '', sc, ch, rec)
 
 
-def read_metadata(path: Union[str, os.PathLike]) -> Dict[str, Dict[str, str]]:
-    """``{name: metadata}`` of the Metadata records (the last one of each name wins)."""
-    out: Dict[str, Dict[str, str]] = {}
-    for rec in iter_records(path):
-        if isinstance(rec, Metadata):
-            out[rec.name] = dict(rec.metadata)
+def read_metadata(path: PathLike) -> Dict[str, Dict[str, str]]:
+    """``{name: metadata}`` of a bag's Metadata records (the last one of each name wins)."""
+    return dict(scan(path, topics=()).metadata)
+
+
+@dataclass
+class BagContents:
+    """What a scan of a bag found (raw, before conversion to a Run)."""
+
+    path: str
+    messages: dict = field(default_factory=dict)   # topic -> list of (log_time_ns, decoded)
+    types: dict = field(default_factory=dict)      # topic -> type name (every topic)
+    counts: dict = field(default_factory=dict)     # topic -> messages seen (every topic)
+    metadata: dict = field(default_factory=dict)   # name -> dict (last record of each name)
+    profile: str = ''
+    library: str = ''
+    storage: str = 'mcap'
+    truncated: bool = False
+    warnings: list = field(default_factory=list)
+
+    def merge(self, other: 'BagContents') -> None:
+        for topic, items in other.messages.items():
+            self.messages.setdefault(topic, []).extend(items)
+        for topic, n in other.counts.items():
+            self.counts[topic] = self.counts.get(topic, 0) + n
+        self.types.update({k: v for k, v in other.types.items() if k not in self.types})
+        self.metadata.update(other.metadata)
+        self.truncated |= other.truncated
+        self.warnings.extend(other.warnings)
+
+
+class _Decoders:
+    """mcap-ros2-support decoders, one per (type, schema text)."""
+
+    def __init__(self, path):
+        from mcap_ros2.decoder import DecoderFactory
+        self.path, self.factory, self.cache = path, DecoderFactory(), {}
+
+    def get(self, key, topic, encoding, schema):
+        if key not in self.cache:
+            try:
+                dec = self.factory.decoder_for(encoding, schema)
+            except Exception as e:  # noqa: BLE001  schema text that mcap-ros2 cannot parse
+                raise BagCorrupt(f'{self.path}: topic {topic}: cannot parse schema '
+                                 f'{schema.name if schema else "?"}: {e}') from e
+            if dec is None:
+                raise BagCorrupt(f'{self.path}: topic {topic}: no ROS 2 decoder for encoding '
+                                 f'{encoding!r} / schema {schema.encoding if schema else None!r}')
+            self.cache[key] = dec
+        return self.cache[key]
+
+
+def _decode(dec, path, topic, data, log_time):
+    try:
+        return dec(data)
+    except Exception as e:  # noqa: BLE001
+        raise BagCorrupt(f'{path}: topic {topic}: message at log time {log_time} ns does not '
+                         f'decode: {e}') from e
+
+
+def _scan_mcap(path: str, wanted) -> BagContents:
+    from mcap.records import Channel, Footer, Header, Message, Metadata, Schema
+    out = BagContents(path=path)
+    schemas, channels = {}, {}
+    decoders = _Decoders(path)
+    footer = False
+    cut = _Cut(0)
+    for rec in _records(path, cut):
+        if isinstance(rec, Header):
+            out.profile, out.library = rec.profile, rec.library
+        elif isinstance(rec, Schema):
+            schemas[rec.id] = rec
+        elif isinstance(rec, Channel):
+            channels[rec.id] = rec
+            sc = schemas.get(rec.schema_id)
+            out.types[rec.topic] = sc.name if sc else ''
+            out.counts.setdefault(rec.topic, 0)
+        elif isinstance(rec, Message):
+            ch = channels.get(rec.channel_id)
+            if ch is None:
+                raise BagCorrupt(f'{path}: message on unknown channel {rec.channel_id}')
+            out.counts[ch.topic] = out.counts.get(ch.topic, 0) + 1
+            if ch.topic in wanted:
+                dec = decoders.get(ch.id, ch.topic, ch.message_encoding, schemas.get(ch.schema_id))
+                out.messages.setdefault(ch.topic, []).append(
+                    (rec.log_time, _decode(dec, path, ch.topic, rec.data, rec.log_time)))
+        elif isinstance(rec, Metadata):
+            out.metadata[rec.name] = dict(rec.metadata)
+        elif isinstance(rec, Footer):
+            footer = True
+    if cut.error is not None and cut.records == 0:
+        raise BagTruncated(f'{path}: truncated before the first complete record '
+                           f'({type(cut.error).__name__}: {cut.error})')
+    if cut.error is not None:
+        out.truncated = True
+        e = cut.error
+        out.warnings.append(
+            f'{path} is truncated (no footer: the recorder did not close it, e.g. it was '
+            f'killed); read up to the last complete record ({cut.records} records, '
+            f'{sum(len(v) for v in out.messages.values())} messages decoded; stopped at '
+            f'{type(e).__name__}: {e})')
+    elif not footer:
+        out.truncated = True
+        out.warnings.append(f'{path} has no footer (truncated); all complete records read')
     return out
 
 
-def recover(src: Union[str, os.PathLike], dst: Union[str, os.PathLike],
-            definitions: Optional[MessageDefinitions] = None) -> int:
-    """Rewrite the readable part of ``src`` (e.g. left by a killed recorder) as a complete
-    bag ``dst`` with summary and fresh rosbag2 metadata; returns the message count.
+def _standard_definition(type_name: str) -> str:
+    """``ros2msg`` text of a type from the installed packages, else rosbags' built-in store."""
+    try:
+        return MessageDefinitions().schema_text(type_name)
+    except (DefinitionNotFound, ValueError):
+        from rosbags.typesys import Stores, get_typestore
+        try:
+            return get_typestore(Stores.LATEST).generate_msgdef(type_name, ros_version=2)[0]
+        except Exception as exc:  # noqa: BLE001
+            raise DefinitionNotFound(f'no definition of {type_name}: the bag does not store it and '
+                                     'it is neither installed nor a standard type') from exc
 
-    Schemas are copied from ``src``, so no installed definitions are needed.
+
+def _scan_rosbags(path: str, wanted) -> BagContents:
+    """One sqlite3 (``.db3``) file, through rosbags; definitions stored in the file, else the
+    installed ones, else rosbags' built-in standard types."""
+    from mcap.records import Schema
+    from rosbags.rosbag2 import Reader
+    from rosbags.rosbag2.errors import ReaderError
+    out = BagContents(path=path, storage='sqlite3')
+    decoders = _Decoders(path)
+    try:
+        reader = Reader(Path(path))
+        reader.open()
+    except (ReaderError, OSError, KeyError, ValueError) as exc:
+        raise BagCorrupt(f'{path}: not a readable rosbag2 bag ({type(exc).__name__}: {exc})') from exc
+    try:
+        schemas = {}
+        for c in reader.connections:
+            out.types.setdefault(c.topic, c.msgtype)
+            out.counts.setdefault(c.topic, 0)
+            if c.topic in wanted and c.id not in schemas:
+                text = c.msgdef.data if c.msgdef and c.msgdef.data else None
+                if text is None or getattr(c.msgdef.format, 'name', 'MSG') != 'MSG':
+                    text = _standard_definition(c.msgtype)
+                schemas[c.id] = Schema(id=c.id, name=c.msgtype, encoding='ros2msg', data=text.encode())
+        try:
+            for c, log_time, data in reader.messages():
+                out.counts[c.topic] = out.counts.get(c.topic, 0) + 1
+                if c.topic in wanted:
+                    dec = decoders.get(c.id, c.topic, 'cdr', schemas[c.id])
+                    out.messages.setdefault(c.topic, []).append(
+                        (log_time, _decode(dec, path, c.topic, data, log_time)))
+        except ReaderError as exc:
+            raise BagCorrupt(f'{path}: {exc}') from exc
+    finally:
+        reader.close()
+    return out
+
+
+def bag_files(path: PathLike) -> Tuple[str, List[str]]:
+    """``(storage, files)`` of a bag: a ``.mcap`` or ``.db3`` file, or a bag directory
+    (``metadata.yaml``'s storage and files; without it, the ``.mcap``/``.db3`` files)."""
+    p = Path(path)
+    if not p.exists():
+        raise BagCorrupt(f'{p}: no such bag (file or directory)')
+    if p.is_file():
+        return ('sqlite3' if p.suffix == '.db3' else 'mcap'), [str(p)]
+    meta = p / 'metadata.yaml'
+    if meta.is_file():
+        try:
+            info = yaml.safe_load(meta.read_text(encoding='utf-8'))['rosbag2_bagfile_information']
+            storage = str(info['storage_identifier'])
+            files = [str(p / Path(f).name) for f in info['relative_file_paths']]
+        except (yaml.YAMLError, KeyError, TypeError) as exc:
+            raise BagCorrupt(f'{meta}: not rosbag2 metadata ({type(exc).__name__}: {exc})') from exc
+        if storage not in ('mcap', 'sqlite3'):
+            raise BagCorrupt(f'{p}: storage {storage!r} is not supported (mcap, sqlite3)')
+        missing = [f for f in files if not os.path.isfile(f)]
+        if missing:
+            raise BagCorrupt(f'{p}: metadata.yaml lists files that are missing: {", ".join(missing)}')
+        return storage, files
+    for storage, suffix in (('mcap', '.mcap'), ('sqlite3', '.db3')):
+        files = sorted(str(f) for f in p.iterdir() if f.suffix == suffix)
+        if files:
+            return storage, files
+    raise BagCorrupt(f'{p}: a directory without metadata.yaml, .mcap or .db3 files (not a bag)')
+
+
+def scan(path: PathLike, topics: Optional[Iterable[str]] = None) -> BagContents:
+    """Read a bag (see :func:`bag_files`), decoding the messages of ``topics`` (default all).
+
+    The files of a directory are read in turn (a split bag, or a killed recorder's
+    directory without ``metadata.yaml``) and merged; ``.db3`` files through rosbags (each
+    file on its own: rosbags' directory reader drops messages whose file's QoS records
+    differ from ``metadata.yaml``'s, as in rosbag2's own test bags).
     """
-    schemas: Dict[int, Schema] = {}
-    channels: Dict[int, Channel] = {}
-    extra_meta: List[Metadata] = []
-    texts: Dict[str, str] = {}
+    p = os.fspath(path)
+    storage, files = bag_files(p)
+    wanted = _All() if topics is None else set(topics)
+    merged = None
+    for f in files:
+        bc = _scan_mcap(f, wanted) if storage == 'mcap' else _scan_rosbags(f, wanted)
+        if merged is None:
+            merged = bc
+            merged.path = p
+        else:
+            merged.merge(bc)
+    return merged
+
+
+class _All:
+    def __contains__(self, item) -> bool:
+        return True
+
+
+# --------------------------------------------------------------------------- recovery
+def recover(src: PathLike, dst: PathLike, definitions: Optional[MessageDefinitions] = None) -> int:
+    """Rewrite the readable part of the MCAP file ``src`` (e.g. left by a killed recorder)
+    as a complete bag ``dst`` (file or directory, as :class:`BagWriter`); returns the
+    message count.  Schemas are copied from ``src``: no installed definitions are needed."""
+    from mcap.records import Channel, Message, Metadata, Schema
     records = list(iter_records(src))
-    for rec in records:
-        if isinstance(rec, Schema):
-            schemas[rec.id] = rec
-            texts[rec.name] = rec.data.decode('utf-8')
+    texts = {r.name: r.data.decode('utf-8') for r in records if isinstance(r, Schema)}
+    schemas = {r.id: r for r in records if isinstance(r, Schema)}
+    channels: Dict[int, object] = {}
     writer = BagWriter(dst, definitions or _SchemaTexts(texts), min_free_bytes=0)
     try:
         for rec in records:
             if isinstance(rec, Channel):
                 channels[rec.id] = rec
-                sc = schemas[rec.schema_id]
                 qos = rec.metadata.get('offered_qos_profiles', '')
-                profiles = yaml.safe_load(qos) if qos else []
-                writer.add_topic(rec.topic, sc.name, profiles or [],
+                writer.add_topic(rec.topic, schemas[rec.schema_id].name,
+                                 (yaml.safe_load(qos) if qos else None) or [],
                                  type_hash=rec.metadata.get('topic_type_hash', ''))
             elif isinstance(rec, Metadata) and rec.name != ROSBAG2_METADATA_NAME:
-                extra_meta.append(rec)
                 if rec.name == RUN_METADATA_NAME:
                     writer.custom_data.update({k: v for k, v in rec.metadata.items() if k != 'parameters'})
-                writer._write_metadata(rec.name, dict(rec.metadata))
+                writer.add_metadata(rec.name, dict(rec.metadata))
             elif isinstance(rec, Message) and rec.channel_id in channels:
                 writer.write(channels[rec.channel_id].topic, rec.data, rec.log_time, rec.publish_time)
     finally:
@@ -839,32 +936,16 @@ def recover(src: Union[str, os.PathLike], dst: Union[str, os.PathLike],
     return writer.message_count
 
 
-class _SchemaTexts(MessageDefinitions):
-    """Definitions taken verbatim from existing schemas (full text incl. nested types)."""
-
-    def __init__(self, texts: Mapping[str, str]):
-        super().__init__(prefixes=[])
-        self._full = dict(texts)
-
-    def schema_text(self, type_name: str) -> str:
-        pkg, name = _split_type(type_name)
-        return self._full[f'{pkg}/msg/{name}']
-
-    def type_hash(self, type_name: str) -> str:
-        return ''
-
-
 # --------------------------------------------------------------------------- provenance
-def git_revision(path: Union[str, os.PathLike]) -> str:
-    """``git describe``-like revision of the work tree at ``path``: the commit hash, with
-    ``-dirty`` when there are uncommitted changes; ``'unknown'`` outside git."""
+def git_revision(path: PathLike) -> str:
+    """Commit hash of the work tree at ``path``, ``-dirty`` with uncommitted changes;
+    ``'unknown'`` outside git."""
     try:
         rev = subprocess.run(['git', '-C', str(path), 'rev-parse', 'HEAD'], capture_output=True,
                              text=True, timeout=10)
         if rev.returncode != 0:
             return 'unknown'
-        status = subprocess.run(['git', '-C', str(path), 'status', '--porcelain',
-                                 '--untracked-files=no'],
+        status = subprocess.run(['git', '-C', str(path), 'status', '--porcelain', '--untracked-files=no'],
                                 capture_output=True, text=True, timeout=10)
         dirty = status.returncode == 0 and status.stdout.strip() != ''
         return rev.stdout.strip() + ('-dirty' if dirty else '')

@@ -1,9 +1,9 @@
-"""Read a recorded run (rosbag2-layout MCAP) into a :class:`~sub_autopilot.analysis.run.Run`.
+"""Read a recorded run (a rosbag2 bag) into a :class:`~sub_autopilot.analysis.run.Run`.
 
-No ROS is needed: the messages are decoded with mcap-ros2-support from the
-``ros2msg`` schemas stored in the file, so bags written by the project's
-recorder and by ``ros2 bag record`` both work; topics the analysis does not
-know are ignored.
+No ROS is needed: :func:`sub_autopilot.bagio.scan` reads the bag (a ``.mcap`` or
+``.db3`` file or a bag directory) and decodes the messages from the definitions
+stored in it, so bags written by the project's recorder and by ``ros2 bag record``
+both work; topics the analysis does not know are ignored.
 
 Topics used (docs/ARCHITECTURE.md):
 
@@ -23,8 +23,8 @@ Time base: message header stamps, s.  Simulated time (stamps below 1e6 s) is
 kept as is; wall-clock stamps (a real-time run) are shifted so that the first
 truth sample is at 0 (the shift is ``meta['t_origin_s']``).
 
-Damaged files
--------------
+Damaged files (errors: the :class:`~sub_autopilot.bagio.BagError` family of bagio)
+-----------------------------------------------------------------------------------
 * A file without its footer (a recorder killed with SIGKILL) is read up to the
   last complete record; ``meta['truncated']`` is True and ``meta['warnings']``
   says so.  If nothing usable was complete, :class:`BagTruncated` is raised.
@@ -35,12 +35,12 @@ Damaged files
 from __future__ import annotations
 
 import math
-import os
-from dataclasses import dataclass, field
 
 import numpy as np
 import yaml
 
+from .. import bagio
+from ..bagio import BagContents, BagCorrupt, BagError, BagMissingTopics, BagTruncated  # noqa: F401
 from .run import OrderEvent, Run
 
 __all__ = ["BagError", "BagCorrupt", "BagTruncated", "BagMissingTopics", "read_bag", "scan_bag",
@@ -58,175 +58,14 @@ TOPICS = {
 }
 
 #: Name of the project's Metadata record.
-RUN_METADATA_NAME = "sub_autopilot_run"
+RUN_METADATA_NAME = bagio.RUN_METADATA_NAME
 
-_MAGIC = b"\x89MCAP0\r\n"
 _WALL_CLOCK_S = 1.0e6
 
 
-class BagError(Exception):
-    """A bag that cannot be analysed.  ``exit_code`` is what ``sub-analyze`` exits with."""
-
-    exit_code = 3
-
-
-class BagCorrupt(BagError):
-    """Not an MCAP file, or damaged records inside a file whose end is intact."""
-
-    exit_code = 3
-
-
-class BagTruncated(BagError):
-    """Truncated file with no usable data before the cut."""
-
-    exit_code = 3
-
-
-class BagMissingTopics(BagError):
-    """Expected topics are absent or have no messages; ``missing`` lists them."""
-
-    exit_code = 4
-
-    def __init__(self, path, missing, present):
-        self.missing = list(missing)
-        self.present = list(present)
-        super().__init__(
-            f"{path}: missing topics: {', '.join(self.missing)} "
-            f"(topics with messages in the bag: {', '.join(self.present) or 'none'})")
-
-
-@dataclass
-class BagContents:
-    """What a scan of the file found (raw, before conversion to a Run)."""
-
-    path: str
-    messages: dict = field(default_factory=dict)   # topic -> list of (log_time_ns, decoded)
-    types: dict = field(default_factory=dict)      # topic -> schema name (every channel)
-    counts: dict = field(default_factory=dict)     # topic -> messages seen (every channel)
-    metadata: dict = field(default_factory=dict)   # name -> dict (last record of each name)
-    profile: str = ""
-    library: str = ""
-    truncated: bool = False
-    warnings: list = field(default_factory=list)
-
-
-def _has_intact_end(path):
-    """True when the file ends with the MCAP magic (a footer was written)."""
-    try:
-        size = os.path.getsize(path)
-        if size < 2 * len(_MAGIC):
-            return False
-        with open(path, "rb") as f:
-            f.seek(size - len(_MAGIC))
-            return f.read(len(_MAGIC)) == _MAGIC
-    except OSError:
-        return False
-
-
 def scan_bag(path, topics=None):
-    """Read every complete record of an MCAP file, decoding the messages of ``topics``.
-
-    Parameters
-    ----------
-    path : str or path-like
-    topics : iterable of str, optional
-        Topics to decode (default :data:`TOPICS`); other channels are counted only.
-
-    Returns
-    -------
-    BagContents
-
-    Raises
-    ------
-    BagCorrupt, BagTruncated
-    """
-    from mcap.records import Channel, Footer, Header, Message, Metadata, Schema
-    from mcap.stream_reader import StreamReader
-    from mcap_ros2.decoder import DecoderFactory
-
-    path = os.fspath(path)
-    wanted = set(TOPICS if topics is None else topics)
-    out = BagContents(path=path)
-    try:
-        f = open(path, "rb")
-    except OSError as e:
-        raise BagCorrupt(f"{path}: cannot open: {e.strerror or e}") from e
-    with f:
-        head = f.read(len(_MAGIC))
-        if len(head) < len(_MAGIC):
-            raise BagTruncated(f"{path}: {len(head)} bytes, too short to be an MCAP file "
-                               "(truncated before the first record)")
-        if head != _MAGIC:
-            raise BagCorrupt(f"{path}: not an MCAP file (bad magic {head!r})")
-        f.seek(0)
-        intact = _has_intact_end(path)
-        schemas, channels, decoders = {}, {}, {}
-        factory = DecoderFactory()
-        footer = False
-        n_records = 0
-        reader = StreamReader(f, validate_crcs=True)
-        try:
-            for rec in reader.records:
-                n_records += 1
-                if isinstance(rec, Header):
-                    out.profile, out.library = rec.profile, rec.library
-                elif isinstance(rec, Schema):
-                    schemas[rec.id] = rec
-                elif isinstance(rec, Channel):
-                    channels[rec.id] = rec
-                    sc = schemas.get(rec.schema_id)
-                    out.types[rec.topic] = sc.name if sc else ""
-                    out.counts.setdefault(rec.topic, 0)
-                elif isinstance(rec, Message):
-                    ch = channels.get(rec.channel_id)
-                    if ch is None:
-                        raise BagCorrupt(f"{path}: message on unknown channel {rec.channel_id}")
-                    out.counts[ch.topic] = out.counts.get(ch.topic, 0) + 1
-                    if ch.topic not in wanted:
-                        continue
-                    dec = decoders.get(ch.id)
-                    if dec is None:
-                        sc = schemas.get(ch.schema_id)
-                        try:
-                            dec = factory.decoder_for(ch.message_encoding, sc)
-                        except Exception as e:   # schema text that mcap-ros2 cannot parse
-                            raise BagCorrupt(f"{path}: topic {ch.topic}: cannot parse schema "
-                                             f"{sc.name if sc else '?'}: {e}") from e
-                        if dec is None:
-                            raise BagCorrupt(
-                                f"{path}: topic {ch.topic}: no ROS 2 decoder for encoding "
-                                f"{ch.message_encoding!r} / schema "
-                                f"{sc.encoding if sc else None!r}")
-                        decoders[ch.id] = dec
-                    try:
-                        msg = dec(rec.data)
-                    except Exception as e:
-                        raise BagCorrupt(f"{path}: topic {ch.topic}: message at log time "
-                                         f"{rec.log_time} ns does not decode: {e}") from e
-                    out.messages.setdefault(ch.topic, []).append((rec.log_time, msg))
-                elif isinstance(rec, Metadata):
-                    out.metadata[rec.name] = dict(rec.metadata)
-                elif isinstance(rec, Footer):
-                    footer = True
-        except BagError:
-            raise
-        except Exception as e:  # McapError, struct/EOF/decode errors, zstd/lz4's own types, OSError
-            kind = type(e).__name__
-            if intact:
-                raise BagCorrupt(f"{path}: damaged record after {n_records} complete records "
-                                 f"({kind}: {e})") from e
-            if n_records == 0:
-                raise BagTruncated(f"{path}: truncated before the first complete record") from e
-            out.truncated = True
-            out.warnings.append(
-                f"{path} is truncated (no footer: the recorder did not close it, e.g. it was "
-                f"killed); read up to the last complete record ({n_records} records, "
-                f"{sum(len(v) for v in out.messages.values())} messages decoded; stopped at "
-                f"{kind}: {e})")
-        if not footer and not out.truncated:
-            out.truncated = True
-            out.warnings.append(f"{path} has no footer (truncated); all complete records read")
-    return out
+    """:func:`sub_autopilot.bagio.scan` of ``path`` decoding ``topics`` (default :data:`TOPICS`)."""
+    return bagio.scan(path, TOPICS if topics is None else topics)
 
 
 # --------------------------------------------------------------------------- conversion
@@ -273,33 +112,6 @@ def _parse_run_metadata(md, warnings):
     return meta
 
 
-def _scan_any(path):
-    """Scan a .mcap file, or a rosbag2 bag directory (its .mcap files merged in name order)."""
-    p = os.fspath(path)
-    if not os.path.isdir(p):
-        return scan_bag(p)
-    files = sorted(f for f in os.listdir(p) if f.endswith(".mcap"))
-    if not files:
-        raise BagCorrupt(f"{p}: a directory without .mcap files (a rosbag2 bag in another "
-                         "storage format?)")
-    merged = None
-    for f in files:
-        bc = scan_bag(os.path.join(p, f))
-        if merged is None:
-            merged = bc
-            merged.path = p
-            continue
-        for topic, items in bc.messages.items():
-            merged.messages.setdefault(topic, []).extend(items)
-        for topic, n in bc.counts.items():
-            merged.counts[topic] = merged.counts.get(topic, 0) + n
-        merged.types.update({k: v for k, v in bc.types.items() if k not in merged.types})
-        merged.metadata.update(bc.metadata)
-        merged.truncated |= bc.truncated
-        merged.warnings.extend(bc.warnings)
-    return merged
-
-
 def read_bag(path):
     """Read a bag (a .mcap file, or a rosbag2 bag directory) into a :class:`Run` (SI units).
 
@@ -315,7 +127,7 @@ def read_bag(path):
     ------
     BagCorrupt, BagTruncated, BagMissingTopics
     """
-    bc = _scan_any(path)
+    bc = scan_bag(path)
     p = bc.path
     present = sorted(t for t, n in bc.counts.items() if n > 0)
     has = {t: len(bc.messages.get(t, [])) > 0 for t in TOPICS}

@@ -61,12 +61,13 @@ def _default_out(bag):
 def _main_analyze(argv):
     ap = argparse.ArgumentParser(
         prog="sub-analyze",
-        description="Check a recorded run (MCAP bag) against a criteria file (default: the "
+        description="Check a recorded run (a rosbag2 bag: directory, .mcap or .db3) against a criteria file (default: the "
                     "thesis's chapter 3 specifications) and write a Markdown/JSON/PNG report. "
                     "`sub-analyze replay BAG` re-runs the controller on the bag.",
         epilog="exit codes: 0 pass, 1 criterion failed, 2 usage/criteria error, 3 unreadable "
                "bag, 4 missing topics")
-    ap.add_argument("bag", help="MCAP file (rosbag2 layout)")
+    ap.add_argument("bag", help="the recorded run: a rosbag2 bag directory (metadata.yaml + "
+                    "storage files), an .mcap file or a sqlite3 .db3 file")
     ap.add_argument("--criteria", help="criteria YAML (default config/criteria/thesis.yaml)")
     ap.add_argument("--out", help="report directory (default: <bag>_report next to the bag)")
     ap.add_argument("--json", action="store_true", help="print the JSON report on stdout")
@@ -106,7 +107,7 @@ def _main_replay(argv):
                     "deflections and orders, and compare its commands with the recorded ones.",
         epilog="exit codes: 0 within tolerance, 3 unreadable bag, 4 missing topics, "
                "5 difference above tolerance, 6 bag not replayable")
-    ap.add_argument("bag")
+    ap.add_argument("bag", help="the recorded run: a rosbag2 bag directory, an .mcap or a .db3 file")
     ap.add_argument("--tolerance-deg", type=float, default=1e-6,
                     help="largest acceptable command difference, deg (default 1e-6)")
     ap.add_argument("--schedule", nargs="+", metavar="FILE",

@@ -24,9 +24,7 @@ from sub_interfaces.msg import HeadingOrder, Measurement  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
-SAMPLES = REPO.parent / 'shared' / 'rosbag2-samples'
-if not SAMPLES.is_dir():
-    SAMPLES = Path('/work/shared/rosbag2-samples')
+SAMPLES = REPO / 'test' / 'data' / 'rosbag2'   # real rosbag2 files (PROVENANCE.md there)
 
 RECORDED = ['/sub/measurement', '/sub/orders/heading']
 

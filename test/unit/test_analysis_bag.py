@@ -11,7 +11,7 @@ from sub_autopilot.analysis.bag import (BagCorrupt, BagMissingTopics, BagTruncat
 from sub_autopilot.analysis.metrics import run_metrics
 from sub_sim.units import ft_to_m
 
-SAMPLES = Path("/work/shared/rosbag2-samples")
+SAMPLES = Path(__file__).resolve().parents[1] / "data" / "rosbag2"   # PROVENANCE.md there
 META = {"scenario": "step", "speed_kt": 20, "parameters": {"controller": {"period_s": 0.1}},
         "git_revision": "deadbeef"}
 
@@ -123,8 +123,6 @@ def test_heading_is_continuous_through_180_deg(tmp_path):
 @pytest.mark.parametrize("name", ["only_topics.mcap", "topics_and_services.mcap"])
 def test_real_rosbag2_file_says_which_topics_are_missing(name):
     p = SAMPLES / name
-    if not p.exists():
-        pytest.skip(f"{p} not present on this machine")
     bc = scan_bag(p)
     assert bc.profile == "ros2" and "/rosout" in bc.types     # read, unknown topics counted
     with pytest.raises(BagMissingTopics) as ei:

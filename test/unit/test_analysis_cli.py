@@ -88,3 +88,31 @@ def test_module_entry_point_runs_as_a_process(bags, tmp_path):
                        text=True, cwd=REPO, timeout=120)
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["metrics"]["max_sternplane_deg"] == pytest.approx(5.0)
+
+
+def test_every_bag_layout_and_storage_gives_the_same_report(bags, tmp_path, capsys):
+    """sub-analyze takes the .mcap file, a bag directory and a sqlite3 (db3) bag, directory or
+    file; the directories are made by rosbags-convert, an independent rosbag2 writer."""
+    _, good, _ = bags
+    exe = Path(sys.executable).with_name("rosbags-convert")
+    mcap_dir, db3_dir = tmp_path / "good_dir", tmp_path / "good_db3"
+    for dst, storage in ((mcap_dir, "mcap"), (db3_dir, "sqlite3")):
+        out = subprocess.run([str(exe), "--src", str(good), "--dst", str(dst), "--dst-storage", storage],
+                             capture_output=True, text=True, timeout=120)
+        assert out.returncode == 0, out.stderr
+    db3_file = next(db3_dir.glob("*.db3"))
+    reports = {}
+    for bag in (good, mcap_dir, db3_dir, db3_file):
+        assert main([str(bag), "--json", "--no-plot", "--out", str(tmp_path / f"rep_{bag.name}")]) == 0
+        rep = json.loads(capsys.readouterr().out)
+        reports[bag.name] = rep["metrics"]["heading_settle_s"], rep["metrics"]["depth_settle_s"]
+    assert len(set(reports.values())) == 1, reports
+    assert reports[good.name][0] == pytest.approx(30 * math.log(10), abs=0.02)
+
+
+@pytest.mark.parametrize("sample", ["sqlite3_talker", "sqlite3_cdr_test", "mcap_cdr_test"])
+def test_real_rosbag2_directories_name_the_missing_topics(sample, capsys):
+    bag = Path(__file__).resolve().parents[1] / "data" / "rosbag2" / sample
+    assert main([str(bag), "--no-plot", "--out", "/nonexistent/never-written"]) == 4
+    err = capsys.readouterr().err
+    assert "missing topics: /sub/state" in err and "Traceback" not in err

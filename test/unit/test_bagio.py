@@ -20,9 +20,7 @@ from mcap.exceptions import McapError
 from sub_autopilot import bagio
 
 REPO = Path(__file__).resolve().parents[2]
-SAMPLES = REPO.parent / 'shared' / 'rosbag2-samples'
-if not SAMPLES.is_dir():
-    SAMPLES = Path('/work/shared/rosbag2-samples')
+SAMPLES = REPO / 'test' / 'data' / 'rosbag2'   # real rosbag2 files (PROVENANCE.md there)
 
 HEADER_MSG = 'builtin_interfaces/Time stamp\nstring frame_id\n'
 TIME_MSG = 'int32 sec\nuint32 nanosec\n'
@@ -314,7 +312,199 @@ def test_write_error_during_the_run_is_reported(tmp_path):
     if not Path('/dev/full').exists():
         pytest.skip('/dev/full not available')
     w = write_bag(tmp_path / 'run.mcap', n=1)
-    w._file.close()
-    w._file = open('/dev/full', 'wb', buffering=0)
+    # The disk fills up under the open bag: its file descriptor now writes to /dev/full.
+    full = os.open('/dev/full', os.O_WRONLY)
+    os.dup2(full, w._file.fileno())
+    os.close(full)
     with pytest.raises(bagio.BagWriteError, match='No space left'):
         w.flush()
+
+
+# --------------------------------------------------------------------------- SIGKILL
+_CHILD = r'''
+import sys, time
+sys.path.insert(0, sys.argv[1])
+import test_bagio as tb
+from sub_autopilot import bagio
+clock = [0.0]
+if sys.argv[4] == 'fake':
+    bagio.time.monotonic = lambda: clock[0]   # the writer's wall clock, advanced below
+dt, interval = float(sys.argv[3]), 0.5
+w = tb.write_bag(__import__('pathlib').Path(sys.argv[2]), n=0, flush_interval_s=interval)
+w.flush()
+t0 = time.monotonic()
+for k in range(10**6):
+    clock[0] = k * dt
+    log = k * dt if sys.argv[4] == 'fake' else time.monotonic() - t0
+    print(k, int(log * 1e9), flush=True)          # announced before it is written
+    w.write('/sub/measurement', tb.cdr_measurement(k, 0.0), int(log * 1e9))
+    time.sleep(0.002)
+'''
+
+
+@pytest.mark.parametrize('clock', ['fake', 'real'])
+def test_sigkill_loses_at_most_the_flush_interval(tmp_path, clock):
+    """SIGKILL a process that writes a bag: what is on disk reaches to within
+    flush_interval_s (0.5 s) of the last message the writer was given.
+
+    ``fake``: the writer's clock advances 10 ms per message (2 ms real), so the bound is
+    exact and asserted: loss <= interval + one message period (+ one for the message
+    announced but maybe not yet handed over).  ``real``: wall-clock log times about 2 ms
+    apart; the on-disk part is checked to be a prefix and the loss is printed (it also
+    depends on the scheduling delay inside one write() call, so it is not asserted: no
+    wall-clock race decides this test).  The process is frozen (SIGSTOP) before the kill,
+    so the announced messages are final.
+    """
+    import signal
+    import subprocess
+    import select
+    path = tmp_path / 'killed.mcap'
+    dt = 0.010 if clock == 'fake' else 0.002
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get('PYTHONPATH', '')]))
+    proc = subprocess.Popen([sys.executable, '-c', _CHILD, str(Path(__file__).parent), str(path),
+                             str(dt), clock], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=env)
+    announced = []
+    # Fake clock: chunks close at messages 50, 101, 152, ... (every 51); stopping after 712
+    # is the worst moment, the last message before the next chunk is due.
+    stop_after = 712 if clock == 'fake' else 700
+    try:
+        while len(announced) < stop_after:   # > 1 s of data in both modes, several chunks
+            line = proc.stdout.readline()
+            assert line, proc.stderr.read()
+            announced.append(int(line.split()[1]))
+        proc.send_signal(signal.SIGSTOP)
+        while select.select([proc.stdout], [], [], 0.2)[0]:
+            line = proc.stdout.readline()
+            if not line:
+                break
+            announced.append(int(line.split()[1]))
+        proc.kill()
+    finally:
+        proc.kill()
+        proc.wait(timeout=30)
+    on_disk = [m.message.log_time for m in bagio.iter_messages(path)]
+    assert not bagio.is_complete(path) and on_disk == announced[:len(on_disk)]
+    lost_s = (announced[-1] - on_disk[-1]) * 1e-9
+    print(f'[{clock} clock] SIGKILL after {len(announced)} messages: {len(on_disk)} on disk, '
+          f'lost {len(announced) - len(on_disk)} = {lost_s:.3f} s (bound 0.5 s)')
+    assert len(on_disk) >= 300, 'earlier chunks must be on disk'
+    if clock == 'fake':
+        assert lost_s <= 0.5 + 2 * dt, lost_s
+
+
+# --------------------------------------------------------------------------- bag directories
+def test_bag_directory_is_written_as_rosbag2_writes_it(tmp_path):
+    """`<run>/metadata.yaml` + `<run>/<run>_0.mcap`, metadata.yaml with the keys of rosbag2's
+    own (test/data/rosbag2/mcap_cdr_test, version 7) plus version 9's ros_distro."""
+    bag = tmp_path / 'step_20kt'
+    w = write_bag(bag, n=25)
+    assert w.path == bag / 'step_20kt_0.mcap' and not (bag / 'metadata.yaml').exists()
+    w.close()
+    assert sorted(p.name for p in bag.iterdir()) == ['metadata.yaml', 'step_20kt_0.mcap']
+    assert bagio.is_complete(bag / 'step_20kt_0.mcap')
+    ours = yaml.safe_load((bag / 'metadata.yaml').read_text())
+    ref = yaml.safe_load((SAMPLES / 'mcap_cdr_test' / 'metadata.yaml').read_text())
+    assert set(ours) == set(ref) == {'rosbag2_bagfile_information'}
+    o, r = ours['rosbag2_bagfile_information'], ref['rosbag2_bagfile_information']
+    assert set(o) == set(r) | {'ros_distro'}
+    assert o['version'] == 9 and o['storage_identifier'] == 'mcap' and o['message_count'] == 25
+    assert o['relative_file_paths'] == ['step_20kt_0.mcap'] and o['files'][0]['path'] == 'step_20kt_0.mcap'
+    assert set(o['files'][0]) == set(r['files'][0])
+    assert set(o['topics_with_message_count'][0]) == set(r['topics_with_message_count'][0])
+    assert set(o['topics_with_message_count'][0]['topic_metadata']) == \
+        set(r['topics_with_message_count'][0]['topic_metadata'])
+    # The same BagMetadata as the file's own `rosbag2` record (which has no wrapper key).
+    record = bagio.read_metadata(bag / 'step_20kt_0.mcap')['rosbag2']['serialized_metadata']
+    assert yaml.safe_load(record) == o
+    assert o['custom_data']['scenario'] == 'step' and o['custom_data']['git_revision'] == 'deadbeef'
+
+
+def test_existing_bag_directory_is_never_overwritten(tmp_path):
+    (tmp_path / 'run').mkdir()
+    with pytest.raises(bagio.BagWriteError, match='already exists'):
+        bagio.BagWriter(tmp_path / 'run', _definitions(), min_free_bytes=0)
+
+
+def _typestore_for(reader):
+    from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+    store = get_typestore(Stores.EMPTY)
+    for c in reader.connections:
+        store.register(get_types_from_msg(c.msgdef.data, c.msgtype))
+    return store
+
+
+@pytest.mark.parametrize('layout', ['file', 'directory'])
+def test_rosbags_reads_our_bags(tmp_path, layout):
+    """rosbags (an independent implementation) opens the file and the directory, finds the
+    QoS profiles and definitions, and decodes every message."""
+    from rosbags.rosbag2 import Reader
+    bag = tmp_path / ('run.mcap' if layout == 'file' else 'run')
+    write_bag(bag, n=40).close()
+    with Reader(bag) as r:
+        assert r.message_count == 40
+        conns = {c.topic: c for c in r.connections}
+        assert conns['/sub/measurement'].msgtype == 'sub_interfaces/msg/Measurement'
+        qos = conns['/sub/orders/heading'].ext.offered_qos_profiles[0]
+        assert qos.depth == 1 and qos.durability.name == 'TRANSIENT_LOCAL'
+        store = _typestore_for(r)
+        got = [store.deserialize_cdr(data, c.msgtype) for c, _, data in r.messages()]
+    assert [m.header.stamp.sec for m in got] == list(range(40))
+    assert got[7].heading == pytest.approx(0.07) and got[7].depth == 30.0
+
+
+def test_rosbags_convert_round_trip_to_sqlite3_and_back(tmp_path):
+    """rosbags-convert mcap -> sqlite3 -> mcap: every stage is read by bagio.scan with the
+    same messages; the sqlite3 directory is read through its metadata.yaml."""
+    exe = Path(sys.executable).with_name('rosbags-convert')
+    src = tmp_path / 'run'
+    write_bag(src, n=30).close()
+    db3, back = tmp_path / 'run_db3', tmp_path / 'run_back'
+    import subprocess
+    for a, b, storage in ((src, db3, 'sqlite3'), (db3, back, 'mcap')):
+        out = subprocess.run([str(exe), '--src', str(a), '--dst', str(b), '--dst-storage', storage],
+                             capture_output=True, text=True, timeout=120)
+        assert out.returncode == 0, out.stderr
+    assert any(p.suffix == '.db3' for p in db3.iterdir())
+    stages = [bagio.scan(p) for p in (src, db3, back)]
+    assert [s.storage for s in stages] == ['mcap', 'sqlite3', 'mcap']
+    ref = [(t, m.header.stamp.sec, m.heading) for t, m in stages[0].messages['/sub/measurement']]
+    assert len(ref) == 30
+    for s in stages[1:]:
+        assert [(t, m.header.stamp.sec, m.heading) for t, m in s.messages['/sub/measurement']] == ref
+        assert s.types['/sub/measurement'] == 'sub_interfaces/msg/Measurement'
+
+
+def test_real_rosbag2_bags_are_read_in_every_layout_and_storage():
+    """rosbag2's own bags: an MCAP directory and the same recording in sqlite3, as directory
+    and as bare storage file, give the same 7 messages."""
+    results = {}
+    for p in ('mcap_cdr_test', 'mcap_cdr_test/cdr_test_0.mcap', 'sqlite3_cdr_test',
+              'sqlite3_cdr_test/cdr_test_0.db3'):
+        bc = bagio.scan(SAMPLES / p)
+        results[p] = sorted((topic, t, repr(m)) for topic, items in bc.messages.items() for t, m in items)
+        assert bc.counts == {'/test_topic': 3, '/array_topic': 4}, (p, bc.counts)
+        assert not bc.truncated
+    first = next(iter(results.values()))
+    assert len(first) == 7 and all(v == first for v in results.values())
+    talker = bagio.scan(SAMPLES / 'sqlite3_talker')
+    assert talker.storage == 'sqlite3' and talker.counts['/topic'] == 10
+    assert [m.data for _, m in talker.messages['/topic']][:2] == ['Hello, world! 0', 'Hello, world! 1']
+
+
+def test_not_a_bag_is_one_clear_error(tmp_path):
+    (tmp_path / 'empty').mkdir()
+    with pytest.raises(bagio.BagCorrupt, match='without metadata.yaml, .mcap or .db3'):
+        bagio.scan(tmp_path / 'empty')
+    with pytest.raises(bagio.BagCorrupt, match='no such bag'):
+        bagio.scan(tmp_path / 'nope')
+    (tmp_path / 'x.db3').write_bytes(b'not sqlite')
+    with pytest.raises(bagio.BagCorrupt, match='not a readable rosbag2 bag'):
+        bagio.scan(tmp_path / 'x.db3')
+    d = tmp_path / 'gone'
+    d.mkdir()
+    (d / 'metadata.yaml').write_text(
+        'rosbag2_bagfile_information:\n  storage_identifier: sqlite3\n  relative_file_paths: [gone_0.db3]\n')
+    with pytest.raises(bagio.BagCorrupt, match='missing'):
+        bagio.scan(d)
+    assert issubclass(bagio.BagWriteError, bagio.BagError) and issubclass(bagio.BagWriteError, OSError)
