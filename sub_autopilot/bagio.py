@@ -64,12 +64,16 @@ __all__ = [
     'DefinitionNotFound', 'MessageDefinitions', 'BagWriter', 'qos_profile', 'RUN_METADATA_NAME',
     'ROSBAG2_METADATA_NAME', 'MAGIC', 'is_complete', 'iter_records', 'iter_messages',
     'read_metadata', 'recover', 'git_revision', 'RawMessage', 'BagContents', 'scan',
-    'bag_files', 'rosbag2_metadata',
+    'bag_files', 'rosbag2_metadata', 'RUN_INFO_TOPIC', 'RUN_INFO_TYPE', 'RUN_INFO_QOS',
+    'run_info_cdr', 'run_info_record',
 ]
 
 PathLike = Union[str, os.PathLike]
 MAGIC = b'\x89MCAP0\r\n'
 RUN_METADATA_NAME = 'sub_autopilot_run'
+#: The run's description as a topic (latched): it survives conversions that drop MCAP metadata.
+RUN_INFO_TOPIC = '/sub/run_info'
+RUN_INFO_TYPE = 'sub_interfaces/msg/RunInfo'
 ROSBAG2_METADATA_NAME = 'rosbag2'
 ROSBAG2_METADATA_VERSION = 9
 LIBRARY = 'sub_autopilot.bagio'
@@ -219,15 +223,17 @@ class MessageDefinitions:
 
 
 class _SchemaTexts(MessageDefinitions):
-    """Definitions taken verbatim from existing schemas (full text incl. nested types)."""
+    """Definitions taken verbatim from existing schemas (full text incl. nested types), then
+    from ``fallback``."""
 
-    def __init__(self, texts: Mapping[str, str]):
+    def __init__(self, texts: Mapping[str, str], fallback: MessageDefinitions):
         super().__init__(prefixes=[])
-        self._full = dict(texts)
+        self._full, self._fallback = dict(texts), fallback
 
     def schema_text(self, type_name: str) -> str:
         pkg, name = _split_type(type_name)
-        return self._full[f'{pkg}/msg/{name}']
+        full = self._full.get(f'{pkg}/msg/{name}')
+        return full if full is not None else self._fallback.schema_text(type_name)
 
     def type_hash(self, type_name: str) -> str:
         return ''
@@ -285,6 +291,10 @@ def qos_profile(reliability='reliable', durability='volatile', history='keep_las
     }
 
 
+#: How /sub/run_info is offered: latched, one sample.
+RUN_INFO_QOS = qos_profile(depth=1, durability='transient_local')
+
+
 def _yaml(data) -> str:
     return yaml.safe_dump(data, default_flow_style=False, sort_keys=False).rstrip('\n')
 
@@ -319,6 +329,35 @@ def rosbag2_metadata(topics: Iterable[Tuple[str, str, list, str, int]], start_ns
         'custom_data': dict(custom_data) or None,
         'ros_distro': ros_distro,
     }
+
+
+# --------------------------------------------------------------------------- run description
+def run_info_cdr(definitions: MessageDefinitions, scenario: str, speed_kt: float, parameters: str,
+                 git_revision: str, stamp_ns: int = 0) -> bytes:
+    """CDR bytes of a ``sub_interfaces/msg/RunInfo`` (what ``/sub/run_info`` carries; speed in
+    m/s on the wire), encoded by rosbags from the installed definition."""
+    from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+    from sub_sim.units import kt_to_mps
+    store = get_typestore(Stores.EMPTY)
+    text = definitions.schema_text(RUN_INFO_TYPE)
+    for i, part in enumerate(text.split(SEPARATOR)):
+        name = RUN_INFO_TYPE if i == 0 else part.split('\n', 1)[0][len('MSG: '):]
+        body = part if i == 0 else part.split('\n', 1)[1]
+        store.register(get_types_from_msg(body, '%s/msg/%s' % _split_type(name)))
+    T = store.types
+    stamp = T['builtin_interfaces/msg/Time'](sec=int(stamp_ns // 1_000_000_000),
+                                            nanosec=int(stamp_ns % 1_000_000_000))
+    msg = T[RUN_INFO_TYPE](header=T['std_msgs/msg/Header'](stamp=stamp, frame_id=''),
+                           scenario=str(scenario), speed=float(kt_to_mps(float(speed_kt))),
+                           parameters=str(parameters), git_revision=str(git_revision))
+    return bytes(store.serialize_cdr(msg, RUN_INFO_TYPE))
+
+
+def run_info_record(msg) -> Dict[str, str]:
+    """A decoded RunInfo message as the ``sub_autopilot_run`` record's strings (speed in kt)."""
+    from sub_sim.units import mps_to_kt
+    return {'scenario': str(msg.scenario), 'speed_kt': repr(round(float(mps_to_kt(msg.speed)), 9)),
+            'parameters': str(msg.parameters), 'git_revision': str(msg.git_revision)}
 
 
 # --------------------------------------------------------------------------- writer
@@ -392,6 +431,8 @@ class BagWriter:
         self._topics: Dict[str, _Topic] = {}
         self._count, self._start, self._end = 0, 0, 0
         self._pending_bytes, self._opened_at = 0, 0.0   # the chunk being filled
+        self._run_info: Optional[Dict[str, str]] = None   # written before the first message
+        self.warnings: List[str] = []
         self._writer = Writer(self._file, chunk_size=1 << 62, compression=kinds[compression])
         try:
             with self._io():
@@ -492,6 +533,7 @@ class BagWriter:
         record.update({str(k): str(v) for k, v in extra.items()})
         self.add_metadata(RUN_METADATA_NAME, record)
         self.custom_data.update({k: v for k, v in record.items() if k != 'parameters'})
+        self._run_info = record
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """Write a Metadata record (string keys and values), at once."""
@@ -509,6 +551,8 @@ class BagWriter:
         if t is None:
             raise KeyError(f'topic {topic} is not registered (call add_topic first)')
         log_time_ns = int(log_time_ns)
+        if self._run_info is not None and topic != RUN_INFO_TOPIC:
+            self._write_run_info(log_time_ns)
         t.count += 1
         with self._io():
             self._writer.add_message(t.channel_id, log_time_ns, bytes(data),
@@ -524,6 +568,22 @@ class BagWriter:
         if (self._pending_bytes >= self.chunk_size
                 or time.monotonic() - self._opened_at >= self.flush_interval_s):
             self.flush()
+
+    def _write_run_info(self, log_time_ns: int) -> None:
+        """The run description as a /sub/run_info message, stamped and logged at the run's
+        first message (unless the graph's own /sub/run_info was recorded already)."""
+        r, self._run_info = self._run_info, None
+        if self._topics.get(RUN_INFO_TOPIC) is not None and self._topics[RUN_INFO_TOPIC].count:
+            return
+        try:
+            data = run_info_cdr(self.definitions, r['scenario'], float(r['speed_kt']), r['parameters'],
+                                r['git_revision'], stamp_ns=log_time_ns)
+            self.add_topic(RUN_INFO_TOPIC, RUN_INFO_TYPE, [RUN_INFO_QOS])
+        except DefinitionNotFound as exc:
+            self.warnings.append(f'{RUN_INFO_TOPIC} not written (only the {RUN_METADATA_NAME} '
+                                 f'record): {exc}')
+            return
+        self.write(RUN_INFO_TOPIC, data, log_time_ns)
 
     def flush_if_due(self) -> bool:
         """Write the open chunk if it is older than ``flush_interval_s``; True if written."""
@@ -910,13 +970,15 @@ class _All:
 def recover(src: PathLike, dst: PathLike, definitions: Optional[MessageDefinitions] = None) -> int:
     """Rewrite the readable part of the MCAP file ``src`` (e.g. left by a killed recorder)
     as a complete bag ``dst`` (file or directory, as :class:`BagWriter`); returns the
-    message count.  Schemas are copied from ``src``: no installed definitions are needed."""
+    message count.  Schemas are copied from ``src``; ``definitions`` (default: the
+    installed ones) are only needed for the ``/sub/run_info`` message that a run record
+    without it gets."""
     from mcap.records import Channel, Message, Metadata, Schema
     records = list(iter_records(src))
     texts = {r.name: r.data.decode('utf-8') for r in records if isinstance(r, Schema)}
     schemas = {r.id: r for r in records if isinstance(r, Schema)}
     channels: Dict[int, object] = {}
-    writer = BagWriter(dst, definitions or _SchemaTexts(texts), min_free_bytes=0)
+    writer = BagWriter(dst, _SchemaTexts(texts, definitions or MessageDefinitions()), min_free_bytes=0)
     try:
         for rec in records:
             if isinstance(rec, Channel):
@@ -925,9 +987,11 @@ def recover(src: PathLike, dst: PathLike, definitions: Optional[MessageDefinitio
                 writer.add_topic(rec.topic, schemas[rec.schema_id].name,
                                  (yaml.safe_load(qos) if qos else None) or [],
                                  type_hash=rec.metadata.get('topic_type_hash', ''))
+            elif isinstance(rec, Metadata) and rec.name == RUN_METADATA_NAME:
+                md = dict(rec.metadata)   # also gives the /sub/run_info message, if src lacks it
+                writer.add_run_metadata(md.pop('scenario', ''), float(md.pop('speed_kt', 0.0) or 0.0),
+                                        md.pop('parameters', ''), md.pop('git_revision', 'unknown'), **md)
             elif isinstance(rec, Metadata) and rec.name != ROSBAG2_METADATA_NAME:
-                if rec.name == RUN_METADATA_NAME:
-                    writer.custom_data.update({k: v for k, v in rec.metadata.items() if k != 'parameters'})
                 writer.add_metadata(rec.name, dict(rec.metadata))
             elif isinstance(rec, Message) and rec.channel_id in channels:
                 writer.write(channels[rec.channel_id].topic, rec.data, rec.log_time, rec.publish_time)

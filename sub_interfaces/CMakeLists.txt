@@ -10,6 +10,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/DepthOrder.msg"
   "msg/HeadingOrder.msg"
   "msg/Measurement.msg"
+  "msg/RunInfo.msg"
   "msg/SurfaceDeflections.msg"
   "msg/VehicleState.msg"
   DEPENDENCIES std_msgs

@@ -64,8 +64,16 @@ _WALL_CLOCK_S = 1.0e6
 
 
 def scan_bag(path, topics=None):
-    """:func:`sub_autopilot.bagio.scan` of ``path`` decoding ``topics`` (default :data:`TOPICS`)."""
-    return bagio.scan(path, TOPICS if topics is None else topics)
+    """:func:`sub_autopilot.bagio.scan` of ``path`` decoding ``topics`` (default :data:`TOPICS`).
+
+    The run description is the ``sub_autopilot_run`` record, or where a conversion dropped
+    MCAP metadata (sqlite3, rosbags-convert), the last ``/sub/run_info`` message.
+    """
+    bc = bagio.scan(path, set(TOPICS if topics is None else topics) | {bagio.RUN_INFO_TOPIC})
+    infos = bc.messages.pop(bagio.RUN_INFO_TOPIC, [])
+    if infos and RUN_METADATA_NAME not in bc.metadata:
+        bc.metadata[RUN_METADATA_NAME] = bagio.run_info_record(infos[-1][1])
+    return bc
 
 
 # --------------------------------------------------------------------------- conversion
@@ -151,12 +159,13 @@ def read_bag(path):
     warnings = list(bc.warnings)
     meta = {"source": p, "truncated": bc.truncated, "warnings": warnings,
             "topics": dict(sorted(bc.counts.items())),
-            "ignored_topics": sorted(t for t in bc.counts if t not in TOPICS)}
+            "ignored_topics": sorted(t for t in bc.counts
+                                     if t not in TOPICS and t != bagio.RUN_INFO_TOPIC)}
     if RUN_METADATA_NAME in bc.metadata:
         meta.update(_parse_run_metadata(bc.metadata[RUN_METADATA_NAME], warnings))
     else:
-        warnings.append(f"no '{RUN_METADATA_NAME}' metadata record (scenario, speed, parameters "
-                        "unknown)")
+        warnings.append(f"no run description (no {bagio.RUN_INFO_TOPIC} message, no "
+                        f"'{RUN_METADATA_NAME}' metadata record): scenario, speed, parameters unknown")
     if "rosbag2" in bc.metadata:
         meta["rosbag2_metadata"] = True
 

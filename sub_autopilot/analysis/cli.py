@@ -115,6 +115,10 @@ def _main_replay(argv):
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="override a recorded controller parameter (YAML value), e.g. "
                          "estimator_input=commanded")
+    ap.add_argument("--params", metavar="FILE",
+                    help="the nodes' parameters (YAML {node: {name: value}} or a ROS 2 params "
+                         "file such as config/params/controller.yaml) instead of the recorded "
+                         "ones; needed for a bag without run description")
     ap.add_argument("--json", action="store_true", help="print the result as JSON")
     a = ap.parse_args(argv)
     import yaml
@@ -139,7 +143,17 @@ def _main_replay(argv):
                 print(f"sub-analyze replay: cannot load --schedule {a.schedule}: {e}",
                       file=sys.stderr)
                 return EXIT_USAGE
-        res = replay_run(run, schedule=schedule, overrides=overrides)
+        params = None
+        if a.params:
+            try:
+                params = yaml.safe_load(Path(a.params).read_text(encoding="utf-8")) or {}
+            except (OSError, yaml.YAMLError) as e:
+                print(f"sub-analyze replay: cannot read --params {a.params}: {e}", file=sys.stderr)
+                return EXIT_USAGE
+            if not isinstance(params, dict):
+                print(f"sub-analyze replay: --params {a.params} is not a YAML mapping", file=sys.stderr)
+                return EXIT_USAGE
+        res = replay_run(run, schedule=schedule, overrides=overrides, parameters=params)
     except BagError as e:
         print(f"sub-analyze replay: {e}", file=sys.stderr)
         return e.exit_code

@@ -247,7 +247,7 @@ def _orders_for_replay(run):
     return out
 
 
-def replay_run(run, schedule=None, overrides=None):
+def replay_run(run, schedule=None, overrides=None, parameters=None):
     """Run the controller core again on a run's recorded inputs (see the module docstring).
 
     Parameters
@@ -256,6 +256,12 @@ def replay_run(run, schedule=None, overrides=None):
         From :func:`~sub_autopilot.analysis.bag.read_bag` (or the batch runner).
     schedule, overrides
         See :func:`autopilot_from_parameters`.
+    parameters : dict, optional
+        The nodes' parameters (``{node: {name: value}}``, as ``config/params/*.yaml`` or a
+        run description's ``parameters``) to use instead of the recorded ones.  Required
+        for a bag read from a file without run description (no ``/sub/run_info`` and no
+        ``sub_autopilot_run`` record, e.g. after a conversion that dropped it): replaying
+        it with guessed parameters would compare against the wrong controller.
 
     Returns
     -------
@@ -264,9 +270,21 @@ def replay_run(run, schedule=None, overrides=None):
     Raises
     ------
     ReplayError
-        No recorded commands, or no measurements at all.
+        No recorded commands, no measurements at all, or no run description and no
+        ``parameters``.
     """
     from ..autopilot import Measurement
+
+    meta = dict(run.meta or {})
+    if parameters is not None:
+        meta["parameters"] = parameters
+    elif meta.get("source") and "parameters" not in meta:
+        raise ReplayError(
+            f"{meta['source']} has no run description (no /sub/run_info message and no "
+            "'sub_autopilot_run' record, e.g. dropped by a conversion): the controller's "
+            "parameters are unknown, so a replay could not tell a regression from other "
+            "settings. Give them: sub-analyze replay BAG --params FILE (YAML {node: {name: "
+            "value}}, e.g. config/params/controller.yaml)")
 
     warnings = []
     tc = np.asarray(run.commands_t, float)
@@ -297,10 +315,10 @@ def replay_run(run, schedule=None, overrides=None):
             (run.meta or {}).get("scenario", "")):
         warnings.append("the run had a controller restart; the replay does not reproduce it")
 
-    ap, used = autopilot_from_parameters(run.meta, schedule, overrides)
+    ap, used = autopilot_from_parameters(meta, schedule, overrides)
     orders = _orders_for_replay(run)
     ps = used["period_s"]
-    injector = _recorded_faults(run.meta, ps)
+    injector = _recorded_faults(meta, ps)
     if injector:
         used["faults"] = f"{len(injector.topic)} injected topic fault(s) applied as in the run"
     out = np.full_like(rec, np.nan)

@@ -14,7 +14,7 @@ NODE_EXES = ['plant_node', 'controller_node', 'actuator_node', 'recorder_node']
 CLI_EXES = ['sub-sim', 'sub-design', 'sub-analyze', 'sub-sil', 'sub-order']
 ROS_FREE_CLIS = {'sub-sim': 'sub_sim.cli:main', 'sub-design': 'sub_autopilot.design.cli:main',
                  'sub-analyze': 'sub_autopilot.analysis.cli:main'}
-MESSAGES = ['ControllerStatus', 'DepthOrder', 'HeadingOrder', 'Measurement',
+MESSAGES = ['ControllerStatus', 'DepthOrder', 'HeadingOrder', 'Measurement', 'RunInfo',
             'SurfaceDeflections', 'VehicleState']
 
 

@@ -95,14 +95,18 @@ def test_recorder_writes_every_message_in_rosbag2_layout(ros_process, ros_node, 
     # Structure, compared with a file written by rosbag2 itself.
     s_header, s_summary, s_metadata = _sample_summary()
     assert header.profile == s_header.profile == 'ros2'
-    assert summary.statistics.message_count == n + 1
+    # + the order + the run description the writer puts on /sub/run_info (latched QoS).
+    assert summary.statistics.message_count == n + 2
+    (info,) = [d for t, _, d in decoded if t == '/sub/run_info']
+    assert info.scenario == 'unit' and info.git_revision == 'test-rev'
+    assert yaml.safe_load(info.parameters) == {'controller': {'period_s': 0.1}}
     assert summary.statistics.channel_message_counts
     assert {sc.encoding for sc in summary.schemas.values()} == {'ros2msg'}
     assert {sc.name for sc in summary.schemas.values()} == {
-        'sub_interfaces/msg/Measurement', 'sub_interfaces/msg/HeadingOrder'}
+        'sub_interfaces/msg/Measurement', 'sub_interfaces/msg/HeadingOrder', 'sub_interfaces/msg/RunInfo'}
     ref_channel = next(iter(s_summary.channels.values()))
     by_topic = {ch.topic: ch for ch in summary.channels.values()}
-    assert set(by_topic) == set(RECORDED)
+    assert set(by_topic) == set(RECORDED) | {'/sub/run_info'}
     for ch in by_topic.values():
         assert ch.message_encoding == ref_channel.message_encoding == 'cdr'
         assert set(ch.metadata) == set(ref_channel.metadata)
@@ -121,8 +125,9 @@ def test_recorder_writes_every_message_in_rosbag2_layout(ros_process, ros_node, 
     ours = yaml.safe_load(metadata[-1].metadata['serialized_metadata'])
     ref = yaml.safe_load(s_metadata[-1].metadata['serialized_metadata'])
     assert set(ours) == set(ref)
-    assert ours['message_count'] == n + 1
-    assert {t['topic_metadata']['name'] for t in ours['topics_with_message_count']} == set(RECORDED)
+    assert ours['message_count'] == n + 2
+    assert {t['topic_metadata']['name'] for t in ours['topics_with_message_count']} == \
+        set(RECORDED) | {'/sub/run_info'}
     run = {m.name: m.metadata for m in metadata}['sub_autopilot_run']
     assert run['scenario'] == 'unit' and float(run['speed_kt']) == 20.0
     assert run['git_revision'] == 'test-rev'
@@ -194,9 +199,9 @@ def test_sigkilled_recorder_loses_at_most_the_last_second(ros_process, ros_node,
     assert [m.message.sequence for m in bagio.iter_messages(bag)
             if m.topic == '/sub/measurement'] == list(range(1, len(seqs) + 1))
     fixed = tmp_path / 'fixed.mcap'
-    assert bagio.recover(bag, fixed) == len(seqs)
+    assert bagio.recover(bag, fixed) == len(seqs) + 1   # + /sub/run_info
     with open(fixed, 'rb') as f:
-        assert make_reader(f).get_summary().statistics.message_count == len(seqs)
+        assert make_reader(f).get_summary().statistics.message_count == len(seqs) + 1
 
 
 @pytest.mark.parametrize('case', ['missing_dir', 'full_disk', 'existing_file'])

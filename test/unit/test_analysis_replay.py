@@ -88,3 +88,54 @@ def test_replay_cli_with_other_gains_reports_the_difference(lockstep, capsys):
     import json
     d = json.loads(out[out.index("{"):])
     assert d["max_diff_deg"] > 1.0 and d["parameters"]["schedule_files"] == "given", d
+
+
+def _convert(src, dst, storage):
+    import subprocess
+    import sys
+    from pathlib import Path
+    exe = Path(sys.executable).with_name("rosbags-convert")
+    out = subprocess.run([str(exe), "--src", str(src), "--dst", str(dst), "--dst-storage", storage],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    return dst
+
+
+def test_run_description_survives_rosbags_convert_to_sqlite3_and_back(lockstep, tmp_path, capsys):
+    """The writer puts the run description on /sub/run_info too, so rosbags-convert (which
+    drops MCAP metadata records) keeps it: analysis and replay work on every stage."""
+    from sub_autopilot import bagio
+    _, good, _, _ = lockstep
+    ours = tmp_path / "lockstep"                      # a bag directory written by BagWriter
+    bagio.recover(good, ours)
+    db3 = _convert(ours, tmp_path / "lockstep_db3", "sqlite3")
+    back = _convert(db3, tmp_path / "lockstep_back", "mcap")
+    for bag in (ours, db3, back):
+        run = read_bag(bag)
+        assert run.meta["scenario"] == "replay_test" and run.meta["speed_kt"] == 20.0, bag
+        assert run.meta["parameters"]["controller"]["estimator_input"] == "actual"
+        assert "/sub/run_info" not in run.meta["ignored_topics"]
+        assert main(["replay", str(bag)]) == 0, capsys.readouterr().err
+        # A 40 s run does not settle: a verdict (0 or 1), not a bag error, naming the scenario.
+        assert main([str(bag), "--no-plot", "--out", str(tmp_path / f"rep_{bag.name}")]) in (0, 1)
+        assert "replay_test" in capsys.readouterr().out
+    assert "/sub/run_info" in bagio.scan(db3).counts
+
+
+def test_replay_refuses_a_bag_without_run_description_unless_given_the_parameters(lockstep, tmp_path,
+                                                                                  capsys):
+    import yaml
+    _, good, _, _ = lockstep
+    # The test factory writes only the MCAP metadata record, which the conversion drops.
+    db3 = _convert(good, tmp_path / "bare_db3", "sqlite3")
+    assert "scenario" not in read_bag(db3).meta
+    assert main(["replay", str(db3)]) == 6
+    err = capsys.readouterr().err
+    assert "no run description" in err and "--params FILE" in err and "Traceback" not in err
+    params = tmp_path / "params.yaml"
+    params.write_text(yaml.safe_dump({"controller": {"ros__parameters": {
+        "period_s": 0.1, "estimator_input": "actual", "error_limit_speed_kt": 15.0,
+        "schedule_files": [str(REPO / "config" / "designs" / "default_schedule.yaml")]}}}))
+    assert main(["replay", str(db3), "--params", str(params)]) == 0
+    assert "largest command difference" in capsys.readouterr().out
+    assert main(["replay", str(db3), "--params", str(tmp_path / "nope.yaml")]) == 2

@@ -59,6 +59,12 @@ def write_bag(path: Path, n: int = 50, **kw) -> bagio.BagWriter:
     return w
 
 
+def measurement_log_times(path):
+    """Log times of the /sub/measurement messages on disk (write_bag also writes the run
+    description, one /sub/run_info message at the first message's time)."""
+    return [m.message.log_time for m in bagio.iter_messages(path) if m.topic == '/sub/measurement']
+
+
 def summary_of(path):
     with open(path, 'rb') as f:
         r = make_reader(f)
@@ -115,7 +121,8 @@ def test_closed_bag_has_rosbag2_layout_and_statistics(tmp_path):
     header, summary, metadata = summary_of(path)
     assert header.profile == 'ros2'
     st = summary.statistics
-    assert st.message_count == 50 and st.channel_count == 2 and st.schema_count == 2
+    # + the run description: one /sub/run_info message, its channel and schema.
+    assert st.message_count == 51 and st.channel_count == 3 and st.schema_count == 3
     assert st.message_start_time == 1_000_000_000
     assert st.message_end_time == 1_000_000_000 + 49 * 10_000_000
     assert summary.chunk_indexes, 'messages must be in indexed chunks'
@@ -140,7 +147,7 @@ def test_rosbag2_metadata_has_the_fields_of_the_real_sample(tmp_path):
     ref = yaml.safe_load([m for m in sample_meta if m.name == 'rosbag2'][-1].metadata['serialized_metadata'])
     assert set(ours) == set(ref)
     assert ours['version'] == 9 and ours['storage_identifier'] == 'mcap'
-    assert ours['message_count'] == 10
+    assert ours['message_count'] == 11   # + one /sub/run_info
     assert ours['duration']['nanoseconds'] == 9 * 10_000_000
     assert ours['starting_time']['nanoseconds_since_epoch'] == 1_000_000_000
     assert set(ours['files'][0]) == set(ref['files'][0])
@@ -151,6 +158,8 @@ def test_rosbag2_metadata_has_the_fields_of_the_real_sample(tmp_path):
     assert set(tm) == set(ref['topics_with_message_count'][0]['topic_metadata'])
     assert topics['/sub/measurement']['message_count'] == 10
     assert topics['/sub/orders/heading']['message_count'] == 0
+    assert topics['/sub/run_info']['message_count'] == 1
+    assert topics['/sub/run_info']['topic_metadata']['offered_qos_profiles'][0]['durability'] == 'transient_local'
     # v9: offered_qos_profiles is a YAML sequence of maps with policy names.
     assert tm['offered_qos_profiles'][0]['history'] == 'keep_last'
     assert tm['serialization_format'] == 'cdr'
@@ -191,8 +200,7 @@ def test_chunk_written_within_flush_interval_even_without_new_messages(tmp_path,
     now[0] += 0.5
     assert w.flush_if_due() is True
     assert path.stat().st_size > size_open
-    assert [m.message.log_time for m in bagio.iter_messages(path)] == \
-        [1_000_000_000 + i * 10_000_000 for i in range(5)]
+    assert measurement_log_times(path) == [1_000_000_000 + i * 10_000_000 for i in range(5)]
     w.close()
 
 
@@ -204,7 +212,7 @@ def test_write_closes_a_chunk_once_it_is_older_than_the_interval(tmp_path, monke
     for i in range(100):  # 100 messages over 1 s of wall time
         w.write('/sub/measurement', cdr_measurement(i, 0.0), i)
         now[0] += 0.01
-    on_disk = len(list(bagio.iter_messages(path)))
+    on_disk = len(measurement_log_times(path))
     # Whatever is not on disk yet arrived within the last flush interval.
     assert on_disk >= 100 - 51, on_disk
     w.close()
@@ -225,7 +233,7 @@ def test_truncated_file_reads_up_to_the_last_complete_chunk_at_every_cut(tmp_pat
     for cut in range(0, len(data), 7):
         part = tmp_path / 'cut.mcap'
         part.write_bytes(data[:cut])
-        logs = [m.message.log_time for m in bagio.iter_messages(part)]
+        logs = measurement_log_times(part)
         assert logs == expected[:len(logs)], f'cut at {cut}: not a prefix'
         assert len(logs) >= previous, f'cut at {cut}: fewer messages than a shorter cut'
         previous = len(logs)
@@ -251,11 +259,11 @@ def test_killed_writer_file_is_recoverable_into_a_complete_bag(tmp_path):
                 got.append(m.log_time)
         except McapError:
             pass
-    assert len(got) == 20
+    assert len(got) == 21   # 20 measurements + the run description
     fixed = tmp_path / 'fixed.mcap'
-    assert bagio.recover(crashed, fixed) == 20
+    assert bagio.recover(crashed, fixed) == 21
     header, summary, metadata = summary_of(fixed)
-    assert summary.statistics.message_count == 20
+    assert summary.statistics.message_count == 21 and measurement_log_times(fixed) == got[1:]
     assert bagio.read_metadata(fixed)[bagio.RUN_METADATA_NAME]['git_revision'] == 'deadbeef'
     w.close()
 
@@ -383,7 +391,7 @@ def test_sigkill_loses_at_most_the_flush_interval(tmp_path, clock):
     finally:
         proc.kill()
         proc.wait(timeout=30)
-    on_disk = [m.message.log_time for m in bagio.iter_messages(path)]
+    on_disk = measurement_log_times(path)
     assert not bagio.is_complete(path) and on_disk == announced[:len(on_disk)]
     lost_s = (announced[-1] - on_disk[-1]) * 1e-9
     print(f'[{clock} clock] SIGKILL after {len(announced)} messages: {len(on_disk)} on disk, '
@@ -408,7 +416,7 @@ def test_bag_directory_is_written_as_rosbag2_writes_it(tmp_path):
     assert set(ours) == set(ref) == {'rosbag2_bagfile_information'}
     o, r = ours['rosbag2_bagfile_information'], ref['rosbag2_bagfile_information']
     assert set(o) == set(r) | {'ros_distro'}
-    assert o['version'] == 9 and o['storage_identifier'] == 'mcap' and o['message_count'] == 25
+    assert o['version'] == 9 and o['storage_identifier'] == 'mcap' and o['message_count'] == 26
     assert o['relative_file_paths'] == ['step_20kt_0.mcap'] and o['files'][0]['path'] == 'step_20kt_0.mcap'
     assert set(o['files'][0]) == set(r['files'][0])
     assert set(o['topics_with_message_count'][0]) == set(r['topics_with_message_count'][0])
@@ -442,14 +450,20 @@ def test_rosbags_reads_our_bags(tmp_path, layout):
     bag = tmp_path / ('run.mcap' if layout == 'file' else 'run')
     write_bag(bag, n=40).close()
     with Reader(bag) as r:
-        assert r.message_count == 40
+        assert r.message_count == 41   # + /sub/run_info
         conns = {c.topic: c for c in r.connections}
         assert conns['/sub/measurement'].msgtype == 'sub_interfaces/msg/Measurement'
         qos = conns['/sub/orders/heading'].ext.offered_qos_profiles[0]
         assert qos.depth == 1 and qos.durability.name == 'TRANSIENT_LOCAL'
         store = _typestore_for(r)
-        got = [store.deserialize_cdr(data, c.msgtype) for c, _, data in r.messages()]
+        got = [store.deserialize_cdr(data, c.msgtype) for c, _, data in r.messages()
+               if c.topic == '/sub/measurement']
+        (info,) = [store.deserialize_cdr(data, c.msgtype) for c, _, data in r.messages()
+                   if c.topic == '/sub/run_info']
     assert [m.header.stamp.sec for m in got] == list(range(40))
+    assert info.scenario == 'step' and info.git_revision == 'deadbeef'
+    assert info.speed == pytest.approx(20.0 * 0.514444, rel=1e-5)   # m/s on the wire
+    assert yaml.safe_load(info.parameters) == {'controller': {'period_s': 0.1}}
     assert got[7].heading == pytest.approx(0.07) and got[7].depth == 30.0
 
 
