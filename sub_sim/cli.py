@@ -251,20 +251,25 @@ def build_parser():
     p.set_defaults(func=_cmd_linearize)
     p = sub.add_parser("maneuver", help="open-loop response from trim, surfaces held")
     common(p)
-    p.add_argument("--rudder-deg", type=float, default=0.0)
-    p.add_argument("--sternplane-deg", type=float, default=0.0)
-    p.add_argument("--fairwater-deg", type=float, default=0.0)
-    p.add_argument("--duration", type=float, required=True, help="s")
+    p.add_argument("--rudder-deg", type=float, default=0.0,
+                   help="rudder deflection held from t = 0, deg, change from trim (default 0)")
+    p.add_argument("--sternplane-deg", type=float, default=0.0,
+                   help="sternplane deflection held from t = 0, deg, change from trim (default 0)")
+    p.add_argument("--fairwater-deg", type=float, default=0.0,
+                   help="fairwater plane deflection held from t = 0, deg, change from trim (default 0)")
+    p.add_argument("--duration", type=float, required=True, help="simulated time, s")
     p.add_argument("--dt", type=float, default=None, help="RK4 step, s (default sub_sim.integrate.DEFAULT_DT_S)")
     p.add_argument("--every", type=int, default=1, help="output every N-th step")
     p.set_defaults(func=_cmd_maneuver)
     p = sub.add_parser("identify", help="regenerate config/vehicle/thesis_vehicle*.yaml")
-    p.add_argument("--vortex", action="store_true")
-    p.add_argument("--output", default=None)
+    p.add_argument("--vortex", action="store_true",
+                   help="calibrate with the fairwater vortex memory on (thesis_vehicle_vortex.yaml)")
+    p.add_argument("--output", default=None,
+                   help="output YAML (default config/vehicle/thesis_vehicle.yaml, or _vortex with --vortex)")
     p.set_defaults(func=_cmd_identify)
     p = sub.add_parser("report", help="measured figures of issue 2")
-    p.add_argument("--vehicle", default=None)
-    p.add_argument("--vortex", action="store_true")
+    p.add_argument("--vehicle", default=None, help="vehicle YAML (default config/vehicle/thesis_vehicle.yaml)")
+    p.add_argument("--vortex", action="store_true", help="fairwater vortex memory on")
     p.set_defaults(func=_cmd_report)
     return ap
 
@@ -274,7 +279,7 @@ def main(argv=None):
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except ValueError as exc:
+    except (ValueError, KeyError, OSError) as exc:   # bad numbers, missing coefficients or files
         print(f"sub-sim: error: {exc}", file=sys.stderr)
         return 2
 

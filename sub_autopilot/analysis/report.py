@@ -1,8 +1,10 @@
 """Reports of an analysed run: Markdown, JSON and a PNG of the time histories.
 
 The plot has the panels of the thesis's Figure 4.13 (psi, z, heading error,
-depth error, control action against time) in degrees and feet.  matplotlib
-runs with the Agg backend (no display needed).
+depth error, control action against time) in degrees and feet, with the commands
+on an axis of their own, the +-10 % settle bands, specification and settling
+times, and the thesis's values on the thesis's cases (:func:`run_figure`).
+matplotlib runs with the Agg backend (no display needed).
 """
 from __future__ import annotations
 
@@ -16,7 +18,7 @@ from sub_sim.units import m_to_ft
 
 from .metrics import SURFACES, reference_series
 
-__all__ = ["plot_run", "markdown_report", "json_report", "write_report", "to_jsonable", "verdict"]
+__all__ = ["plot_run", "run_figure", "markdown_report", "json_report", "write_report", "to_jsonable", "verdict"]
 
 
 def to_jsonable(x):
@@ -61,59 +63,153 @@ def _fmt(v, nd=2):
     return str(v)
 
 
-def plot_run(run, path, title=None):
-    """Write a PNG of psi, z, their errors and the surfaces against time (Figure 4.13 layout).
+def _thesis_marks(run):
+    """The thesis's values for this run's case (its scenario and speed, nonlinear-model
+    entries of ``config/criteria/thesis_figures.yaml``) as plot marks
+    ``(panel, t, y, yerr, label)`` in report units (deg, ft), times from the run's start:
+    a settling time at the target, a value at its time, an error at a time as a bar of
+    +- that error around the target (the thesis gives no sign), a deflection change."""
+    from .thesis_figures import _first_window, load_thesis_figures
+    meta = run.meta or {}
+    scen, speed = meta.get("scenario"), meta.get("speed_kt")
+    if not scen or speed is None:
+        return []
+    try:
+        entries = load_thesis_figures()["entries"]
+    except (OSError, ValueError, KeyError):
+        return []
+    t = np.asarray(run.t, float)
+    marks = []
+    for e in entries:
+        if (e.get("scenario") != scen or e.get("model", "nonlinear") == "linear"
+                or not math.isclose(float(e.get("speed_kt", -1)), float(speed), abs_tol=0.01)):
+            continue
+        label = f"thesis {e.get('section', '')}, {e.get('gains', '')} gains"
+        for f in e.get("figures", []):
+            kind, q, v = f.get("kind"), f.get("quantity"), float(f.get("value", 0.0))
+            if q == "max_deflection" and t.size and "at_s" in f:
+                i = SURFACES.index(f["surface"])
+                d = np.degrees(np.asarray(run.surfaces, float).reshape(-1, 3)[:, i])
+                ta = float(f["at_s"])
+                sign = math.copysign(1.0, float(np.interp(ta, t, d)) - d[0] or 1.0)
+                marks.append(("surfaces", ta, d[0] + sign * v, 0.0, label))
+                continue
+            w = _first_window(run, kind) if kind in ("heading", "depth") else None
+            if w is None:
+                continue
+            change = w["target"] - w["y0"]
+            sign = math.copysign(1.0, change or 1.0)
+            if q == "settle_s":
+                marks.append((kind, w["t0"] + v, w["target"], 0.0, label))
+            elif q == "value_at":
+                marks.append((kind, w["t0"] + float(f["at_s"]), w["y0"] + sign * v, 0.0, label))
+            elif q in ("error_pct_at", "error_at"):
+                err = v if q == "error_at" else v / 100.0 * abs(change)
+                marks.append((kind, w["t0"] + float(f["at_s"]), w["target"], err, label))
+    return marks
 
-    Heading in deg, depth in ft, surfaces in deg; the references (recorded, or
-    rebuilt from the orders) are dashed; commands, when recorded, dotted.  The commands are
-    the input of the 0.1 rad/s lag, far larger than the deflections it produces, so the
-    surface axis is scaled to the actual deflections and the command traces are cut by it.
+
+def plot_run(run, path, title=None, metrics=None):
+    """Write :func:`run_figure` as a PNG; returns the path."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig = run_figure(run, title=title, metrics=metrics)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return Path(path)
+
+
+def run_figure(run, title=None, metrics=None):
+    """The figure (matplotlib, Agg) of psi, z, their errors, the surfaces and the commands against time.
+
+    The panels of the thesis's Figure 4.13 in degrees and feet, every axis labelled with its
+    unit.  On heading and depth: the reference (recorded, or rebuilt from the orders)
+    dashed, for each step or ramp order the +-10 % band around its target that defines the
+    settling time (shaded), the specification time (dash-dot, Table 3.2 at the order's
+    speed) and the measured settling time (dotted); where the run is one of the thesis's
+    cases (its scenario and speed in ``config/criteria/thesis_figures.yaml``), the thesis's
+    values as black crosses (:func:`_thesis_marks`; errors as bars around the target).  The actual deflections have their own panel; the commands
+    (the input of the 0.1 rad/s lag, far larger than the deflections it produces, e.g.
+    212 deg) are on a panel of their own, so neither is cut.
+    ``metrics``: :func:`~sub_autopilot.analysis.metrics.run_metrics` of the run (computed
+    when not given).
     """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from .metrics import run_metrics
+
     t = np.asarray(run.t, float)
     psi = np.degrees(np.asarray(run.heading, float))
     z = m_to_ft(np.asarray(run.depth, float))
-    psi_ref = reference_series(run, "heading")
-    z_ref = reference_series(run, "depth")
-    fig, ax = plt.subplots(5, 1, figsize=(8.0, 11.0), sharex=True)
-    ax[0].plot(t, psi, label="psi")
-    ax[0].plot(t, psi_ref, "--", label="reference")
+    d = np.degrees(np.asarray(run.surfaces, float).reshape(-1, 3))
+    cmd = np.degrees(np.asarray(run.commands, float).reshape(-1, 3))
+    has_cmd = cmd.shape[0] > 0 and cmd.shape[0] == np.size(run.commands_t)
+    fig, ax = plt.subplots(6 if has_cmd else 5, 1, figsize=(8.0, 13.0 if has_cmd else 11.0), sharex=True)
+    panels = {"heading": ax[0], "depth": ax[1]}
+    for kind, y, unit in (("heading", psi, "deg"), ("depth", z, "ft")):
+        a = panels[kind]
+        a.plot(t, y, label="psi" if kind == "heading" else "z")
+        a.plot(t, reference_series(run, kind), "--", label="reference")
     ax[0].set_ylabel("heading psi (deg)")
-    ax[1].plot(t, z, label="z")
-    ax[1].plot(t, z_ref, "--", label="reference")
     ax[1].set_ylabel("depth z (ft, down)")
+    if metrics is None:
+        metrics = run_metrics(run)
+    labelled = set()
+
+    def once(name):
+        if name in labelled:
+            return None
+        labelled.add(name)
+        return name
+    for rec in metrics.get("orders") or []:
+        a = panels.get(rec.get("kind"))
+        change = rec.get("change") or 0.0
+        if a is None or rec.get("shape") not in ("step", "ramp") or not change:
+            continue
+        t0, target, band = float(rec["t_s"]), float(rec["target"]), 0.1 * abs(float(change))
+        a.fill_between([float(rec.get("ramp_end_s", t0)), float(rec.get("end_s", t[-1]))],
+                       target - band, target + band, color="tab:green", alpha=0.12, linewidth=0,
+                       label=once("+-10 % settle band"))
+        if rec.get("spec_time_s") is not None:
+            a.axvline(t0 + float(rec["spec_time_s"]), color="tab:red", linestyle="-.", linewidth=1.0,
+                      label=once("spec time (Table 3.2)"))
+        if rec.get("settle_s") is not None:
+            a.axvline(t0 + float(rec["settle_s"]), color="tab:green", linestyle=":", linewidth=1.2,
+                      label=once("settled"))
+    panels["surfaces"] = ax[4]
+    for kind, tm, ym, err, label in _thesis_marks(run):
+        panels[kind].errorbar([tm], [ym], yerr=[err] if err else None, fmt="kx", markersize=8,
+                              markeredgewidth=2, capsize=4, label=once(label))
     ax[1].invert_yaxis()
+    psi_ref, z_ref = reference_series(run, "heading"), reference_series(run, "depth")
     ax[2].plot(t, psi_ref - psi)
     ax[2].set_ylabel("heading error (deg)")
     ax[3].plot(t, z_ref - z)
     ax[3].set_ylabel("depth error (ft)")
-    d = np.degrees(np.asarray(run.surfaces, float).reshape(-1, 3))
-    cmd = np.degrees(np.asarray(run.commands, float).reshape(-1, 3))
     for i, s in enumerate(SURFACES):
         if d.shape[0] and (s != "fairwater" or np.any(d[:, i] != 0)):
             line, = ax[4].plot(t, d[:, i], label=s)
-            if cmd.shape[0] == np.size(run.commands_t) and cmd.shape[0]:
-                ax[4].plot(np.asarray(run.commands_t, float), cmd[:, i], ":",
-                           color=line.get_color(), linewidth=0.8)
-    if d.shape[0]:
-        span = max(1.0, float(np.nanmax(np.abs(d)))) * 1.25
-        ax[4].set_ylim(-span, span)
-    ax[4].set_ylabel("deflection (deg)\n(dotted: lag input)")
-    ax[4].set_xlabel("time (s)")
+            if has_cmd:
+                ax[5].plot(np.asarray(run.commands_t, float), cmd[:, i], color=line.get_color(),
+                           linewidth=0.9, label=f"{s} command")
+    ax[4].set_ylabel("deflection, actual (deg)")
+    if has_cmd:
+        ax[5].set_ylabel("command = lag input (deg)")
+        ax[5].legend(loc="best", fontsize=8)
+    ax[-1].set_xlabel("time (s)")
     for a in ax:
         a.grid(True, alpha=0.3)
-    ax[0].legend(loc="best", fontsize=8)
+    ax[0].legend(loc="best", fontsize=7)
+    ax[1].legend(loc="best", fontsize=7)
     ax[4].legend(loc="best", fontsize=8)
     meta = run.meta or {}
     fig.suptitle(title or f"{meta.get('scenario', 'run')} at "
                  f"{_fmt(meta.get('speed_kt'), 1)} kt ({Path(str(meta.get('source', ''))).name})")
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return Path(path)
+    return fig
 
 
 _ORDER_COLS = [("kind", "order"), ("shape", "shape"), ("t_s", "t (s)"), ("change", "change"),
@@ -204,5 +300,5 @@ def write_report(run, metrics, results, out_dir, stem=None, criteria_name="", pl
     paths["json"].write_text(json.dumps(json_report(run, metrics, results, criteria_name),
                                         indent=2), encoding="utf-8")
     if plot:
-        paths["plot"] = plot_run(run, out / f"{stem}.png")
+        paths["plot"] = plot_run(run, out / f"{stem}.png", metrics=metrics)
     return paths

@@ -85,8 +85,14 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ['matrix']:
         # The matrix has its own option set (sub_autopilot.sil.matrix); hand it the rest.
+        from ..analysis.criteria import CriteriaError
         from .matrix import main as matrix_main
-        return matrix_main(argv[1:])
+        from .scenarios import ScenarioError
+        try:
+            return matrix_main(argv[1:])
+        except (ScenarioError, CriteriaError, FileNotFoundError) as exc:   # usage, not a failed cell
+            print(f'sub-sil matrix: {exc}', file=sys.stderr)
+            return EXIT_USAGE
     ap = argparse.ArgumentParser(prog='sub-sil', description=__doc__.split('\n\n')[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest='cmd', required=True)
