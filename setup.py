@@ -91,6 +91,8 @@ setup(
             # `list` and `matrix --backend batch` work without ROS; `run` and the graph
             # backend need rclpy (they say so in one line).
             'sub-sil=sub_autopilot.sil.cli:main',
+            # Streams a bag to Foxglove; needs foxglove-sdk (the 'ros' extra).
+            'sub-foxglove=sub_autopilot.live_view:main',
             # Need rclpy: without it they exit 2 with "<exe> needs ROS 2: ..."
             # (sub_autopilot.ros_entry, the table of executable -> node module).
             'sub-order=sub_autopilot.ros_entry:sub_order',

@@ -1,4 +1,4 @@
-"""Every option of sub-sim, sub-analyze (and replay) and sub-sil run has help text, and
+"""Every option of sub-sim, sub-analyze (and replay), sub-sil run and sub-foxglove has help text, and
 usage errors are one line without traceback."""
 from __future__ import annotations
 
@@ -28,6 +28,7 @@ def _options_without_help(monkeypatch, main, argv):
     ("sub_autopilot.analysis.cli", ["--help"]),
     ("sub_autopilot.analysis.cli", ["replay", "--help"]),
     ("sub_autopilot.sil.cli", ["run", "--help"]),
+    ("sub_autopilot.live_view", ["--help"]),
 ])
 def test_every_option_has_help(monkeypatch, capsys, cli, argv):
     import importlib
