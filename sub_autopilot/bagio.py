@@ -431,7 +431,8 @@ class BagWriter:
         self._topics: Dict[str, _Topic] = {}
         self._count, self._start, self._end = 0, 0, 0
         self._pending_bytes, self._opened_at = 0, 0.0   # the chunk being filled
-        self._run_info: Optional[Dict[str, str]] = None   # written before the first message
+        self._run_info: Optional[Dict[str, str]] = None   # written before the next message
+        self._own_run_infos = 0                            # /sub/run_info messages written by us
         self.warnings: List[str] = []
         self._writer = Writer(self._file, chunk_size=1 << 62, compression=kinds[compression])
         try:
@@ -517,10 +518,13 @@ class BagWriter:
 
     def add_run_metadata(self, scenario: str, speed_kt: float, parameters: Union[str, Mapping, None] = None,
                          git_revision: Optional[str] = None, **extra: str) -> None:
-        """Write the ``sub_autopilot_run`` Metadata record (all values are strings).
+        """Write the run description: the ``sub_autopilot_run`` Metadata record (all values
+        are strings) at once, and a ``/sub/run_info`` message before the next message.
 
         ``parameters``: the run's parameters as YAML text or a mapping (dumped to YAML).
-        ``git_revision``: default :func:`git_revision` of the source tree.
+        ``git_revision``: default :func:`git_revision` of the source tree.  May be called
+        again, e.g. with the parameters the nodes report once they are active: readers take
+        the last record and the last ``/sub/run_info`` message.
         """
         if parameters is None:
             params = ''
@@ -570,10 +574,11 @@ class BagWriter:
             self.flush()
 
     def _write_run_info(self, log_time_ns: int) -> None:
-        """The run description as a /sub/run_info message, stamped and logged at the run's
-        first message (unless the graph's own /sub/run_info was recorded already)."""
+        """The pending run description as a /sub/run_info message, stamped and logged with
+        the next message's log time (unless the graph's own /sub/run_info is recorded)."""
         r, self._run_info = self._run_info, None
-        if self._topics.get(RUN_INFO_TOPIC) is not None and self._topics[RUN_INFO_TOPIC].count:
+        recorded = self._topics.get(RUN_INFO_TOPIC)
+        if recorded is not None and recorded.count > self._own_run_infos:
             return
         try:
             data = run_info_cdr(self.definitions, r['scenario'], float(r['speed_kt']), r['parameters'],
@@ -583,6 +588,7 @@ class BagWriter:
             self.warnings.append(f'{RUN_INFO_TOPIC} not written (only the {RUN_METADATA_NAME} '
                                  f'record): {exc}')
             return
+        self._own_run_infos += 1
         self.write(RUN_INFO_TOPIC, data, log_time_ns)
 
     def flush_if_due(self) -> bool:

@@ -522,3 +522,29 @@ def test_not_a_bag_is_one_clear_error(tmp_path):
     with pytest.raises(bagio.BagCorrupt, match='missing'):
         bagio.scan(d)
     assert issubclass(bagio.BagWriteError, bagio.BagError) and issubclass(bagio.BagWriteError, OSError)
+
+
+def test_run_description_can_be_updated_and_the_last_one_counts(tmp_path):
+    """E.g. the parameters the nodes report once active: a second record and a second
+    /sub/run_info message; a conversion that drops records keeps the last message."""
+    import subprocess
+    from sub_autopilot.analysis.bag import scan_bag
+    bag = tmp_path / 'run'
+    w = write_bag(bag, n=5)
+    w.add_run_metadata('step', 20.0, {'controller': {'period_s': 0.2}}, git_revision='cafe')
+    for i in range(5, 10):
+        w.write('/sub/measurement', cdr_measurement(i, 0.0), 2_000_000_000 + i)
+    w.close()
+    assert yaml.safe_load(bagio.read_metadata(bag)['sub_autopilot_run']['parameters']) == \
+        {'controller': {'period_s': 0.2}}
+    infos = bagio.scan(bag, topics=['/sub/run_info']).messages['/sub/run_info']
+    assert [m.git_revision for _, m in infos] == ['deadbeef', 'cafe']
+    assert infos[1][0] == 2_000_000_005          # logged with the next message's time
+    db3 = tmp_path / 'run_db3'
+    exe = Path(sys.executable).with_name('rosbags-convert')
+    out = subprocess.run([str(exe), '--src', str(bag), '--dst', str(db3), '--dst-storage', 'sqlite3'],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    record = scan_bag(db3).metadata['sub_autopilot_run']
+    assert record['git_revision'] == 'cafe' and yaml.safe_load(record['parameters']) == \
+        {'controller': {'period_s': 0.2}}
