@@ -300,11 +300,13 @@ def _yaml(data) -> str:
 
 
 def rosbag2_metadata(topics: Iterable[Tuple[str, str, list, str, int]], start_ns: int,
-                     end_ns: int, count: int, files: Sequence[str], custom_data: Mapping[str, str],
-                     ros_distro: str, storage: str = 'mcap') -> Dict[str, object]:
+                     end_ns: int, count: int, files: Sequence[Tuple[str, int, int, int]],
+                     custom_data: Mapping[str, str], ros_distro: str,
+                     storage: str = 'mcap') -> Dict[str, object]:
     """rosbag2's BagMetadata (version 9) as a plain dict.
 
-    ``topics``: ``(name, type, offered_qos_profiles, type_description_hash, message_count)``.
+    ``topics``: ``(name, type, offered_qos_profiles, type_description_hash, message_count)``;
+    ``files``: ``(relative path, first log time, last log time, message count)``.
     ``metadata.yaml`` holds it under ``rosbag2_bagfile_information:``; the MCAP ``rosbag2``
     record holds it without that key.
     """
@@ -323,9 +325,10 @@ def rosbag2_metadata(topics: Iterable[Tuple[str, str, list, str, int]], start_ns
             for name, type_name, qos, thash, n in sorted(topics)],
         'compression_format': '',
         'compression_mode': '',
-        'relative_file_paths': list(files),
-        'files': [{'path': f, 'starting_time': {'nanoseconds_since_epoch': start},
-                   'duration': {'nanoseconds': duration}, 'message_count': count} for f in files],
+        'relative_file_paths': [f[0] for f in files],
+        'files': [{'path': f, 'starting_time': {'nanoseconds_since_epoch': fs if n else _NO_TIME},
+                   'duration': {'nanoseconds': (fe - fs) if n else 0}, 'message_count': n}
+                  for f, fs, fe, n in files],
         'custom_data': dict(custom_data) or None,
         'ros_distro': ros_distro,
     }
@@ -395,13 +398,20 @@ class BagWriter:
         ``os.fsync`` after each chunk (survives a power cut, not only a killed process).
     ros_distro : str
         Written into the rosbag2 metadata (default ``$ROS_DISTRO`` or ``kilted``).
+    max_chunks_per_file : int
+        A bag directory starts its next file (``<name>_1.mcap``, ...; each complete, with
+        the schemas, channels and run description) after this many chunks, as rosbag2
+        splits a bag: the writer keeps an index entry per chunk of the open file only, so
+        its memory stays bounded (default 1200: 10 min at one chunk per 0.5 s).  A single
+        ``.mcap`` file is never split.
     """
 
     def __init__(self, path: PathLike, definitions: Optional[MessageDefinitions] = None, *,
                  chunk_size: int = 512 * 1024, flush_interval_s: float = 0.5,
                  compression: str = 'zstd', min_free_bytes: int = 64 * 1024 * 1024,
-                 fsync: bool = False, ros_distro: Optional[str] = None):
-        from mcap.writer import CompressionType, Writer
+                 fsync: bool = False, ros_distro: Optional[str] = None,
+                 max_chunks_per_file: int = 1200):
+        from mcap.writer import CompressionType
         kinds = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4, '': CompressionType.NONE}
         if compression not in kinds:
             raise ValueError(f"compression {compression!r} is not one of 'zstd', 'lz4', ''")
@@ -412,6 +422,8 @@ class BagWriter:
         self.path = target if self.directory is None else target / f'{target.name}_0.mcap'
         self.bag = target
         self.chunk_size = int(chunk_size)
+        self.max_chunks_per_file = max(1, int(max_chunks_per_file))
+        self._compression = kinds[compression]
         self.flush_interval_s = float(flush_interval_s)
         self.fsync = bool(fsync)
         self.ros_distro = ros_distro or os.environ.get('ROS_DISTRO', '') or 'kilted'
@@ -434,17 +446,58 @@ class BagWriter:
         self._run_info: Optional[Dict[str, str]] = None   # written before the next message
         self._own_run_infos = 0                            # /sub/run_info messages written by us
         self.warnings: List[str] = []
-        self._writer = Writer(self._file, chunk_size=1 << 62, compression=kinds[compression])
+        self._done_files: List[Tuple[str, int, int, int]] = []   # finished files of a directory
+        self._run_record: Optional[Dict[str, str]] = None
         try:
-            with self._io():
-                self._writer.start(profile='ros2', library=LIBRARY)
-                # rosbag2 writes an (empty) metadata record on open and the full one on close.
-                self._writer.add_metadata(ROSBAG2_METADATA_NAME,
-                                          {'serialized_metadata': _yaml(self._metadata())})
-            self._sync()
+            self._start_file()
         except BaseException:
             self._file.close()
             raise
+
+    def _start_file(self) -> None:
+        """Header and the (empty) rosbag2 record of the file just opened, as rosbag2 writes on
+        open (the full one on close); a split's next file also repeats schemas, channels and
+        the run description."""
+        from mcap.writer import Writer
+        self._writer = Writer(self._file, chunk_size=1 << 62, compression=self._compression)
+        self._file_start, self._file_end, self._file_count, self._file_chunks = 0, 0, 0, 0
+        with self._io():
+            self._writer.start(profile='ros2', library=LIBRARY)
+            self._writer.add_metadata(ROSBAG2_METADATA_NAME,
+                                      {'serialized_metadata': _yaml(self._metadata())})
+            schema_ids = {}
+            for full_type in self._schemas:
+                text = self.definitions.schema_text(full_type)
+                schema_ids[full_type] = self._writer.register_schema(full_type, 'ros2msg', text.encode())
+            for t in self._topics.values():   # in registration order: the channel ids stay
+                cid = self._writer.register_channel(
+                    t.name, 'cdr', schema_ids[t.type_name],
+                    {'offered_qos_profiles': _yaml(t.qos_profiles) if t.qos_profiles else '',
+                     'topic_type_hash': t.type_hash})
+                assert cid == t.channel_id
+            if self._run_record is not None:
+                self._writer.add_metadata(RUN_METADATA_NAME, self._run_record)
+                self._run_info = self._run_record   # its /sub/run_info before the next message
+        self._sync()
+
+    def _split(self) -> None:
+        """Finish the current file of a bag directory and open ``<name>_<n+1>.mcap``."""
+        with self._io():
+            self._writer.add_metadata(ROSBAG2_METADATA_NAME,
+                                      {'serialized_metadata': _yaml(self._metadata())})
+            self._writer.finish()
+        self._sync()
+        self._file.close()
+        self._done_files.append(self._current_file())
+        self.path = self.directory / f'{self.directory.name}_{len(self._done_files)}.mcap'
+        try:
+            self._file = open(self.path, 'xb')
+        except OSError as exc:
+            raise BagWriteError(f'cannot create {self.path}: {exc.strerror or exc}') from exc
+        self._start_file()
+
+    def _current_file(self) -> Tuple[str, int, int, int]:
+        return (self.path.name, self._file_start, self._file_end, self._file_count)
 
     # ---------------------------------------------------------------- checks and I/O
     def _check_destination(self, min_free_bytes: int) -> None:
@@ -537,7 +590,7 @@ class BagWriter:
         record.update({str(k): str(v) for k, v in extra.items()})
         self.add_metadata(RUN_METADATA_NAME, record)
         self.custom_data.update({k: v for k, v in record.items() if k != 'parameters'})
-        self._run_info = record
+        self._run_info = self._run_record = record
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """Write a Metadata record (string keys and values), at once."""
@@ -566,6 +619,10 @@ class BagWriter:
             self._start = log_time_ns
         self._end = max(self._end, log_time_ns) if self._count else log_time_ns
         self._count += 1
+        if self._file_count == 0 or log_time_ns < self._file_start:
+            self._file_start = log_time_ns
+        self._file_end = max(self._file_end, log_time_ns) if self._file_count else log_time_ns
+        self._file_count += 1
         if self._pending_bytes == 0:
             self._opened_at = time.monotonic()
         self._pending_bytes += len(data) + _MESSAGE_OVERHEAD
@@ -605,8 +662,12 @@ class BagWriter:
         self._check_open()
         with self._io():
             self._writer.flush()
+        if self._pending_bytes:
+            self._file_chunks += 1
         self._pending_bytes = 0
         self._sync()
+        if self.directory is not None and self._file_chunks >= self.max_chunks_per_file:
+            self._split()
 
     def close(self) -> None:
         """Write the last chunk, the final rosbag2 metadata, the summary and the footer
@@ -635,8 +696,9 @@ class BagWriter:
 
     def _metadata(self) -> Dict[str, object]:
         topics = [(t.name, t.type_name, t.qos_profiles, t.type_hash, t.count) for t in self._topics.values()]
-        return rosbag2_metadata(topics, self._start, self._end, self._count, [self.path.name],
-                                self.custom_data, self.ros_distro)
+        return rosbag2_metadata(topics, self._start, self._end, self._count,
+                                self._done_files + [self._current_file()], self.custom_data,
+                                self.ros_distro)
 
     def metadata_yaml(self) -> str:
         """``metadata.yaml`` text of a rosbag2 bag directory holding this file."""
@@ -938,8 +1000,11 @@ def bag_files(path: PathLike) -> Tuple[str, List[str]]:
         if missing:
             raise BagCorrupt(f'{p}: metadata.yaml lists files that are missing: {", ".join(missing)}')
         return storage, files
+    def split_order(f: Path):   # <name>_2 before <name>_10
+        stem, _, n = f.stem.rpartition('_')
+        return (stem, int(n)) if n.isdigit() else (f.stem, -1)
     for storage, suffix in (('mcap', '.mcap'), ('sqlite3', '.db3')):
-        files = sorted(str(f) for f in p.iterdir() if f.suffix == suffix)
+        files = [str(f) for f in sorted((f for f in p.iterdir() if f.suffix == suffix), key=split_order)]
         if files:
             return storage, files
     raise BagCorrupt(f'{p}: a directory without metadata.yaml, .mcap or .db3 files (not a bag)')

@@ -548,3 +548,36 @@ def test_run_description_can_be_updated_and_the_last_one_counts(tmp_path):
     record = scan_bag(db3).metadata['sub_autopilot_run']
     assert record['git_revision'] == 'cafe' and yaml.safe_load(record['parameters']) == \
         {'controller': {'period_s': 0.2}}
+
+
+def test_bag_directory_is_split_into_complete_files_and_read_as_one(tmp_path, monkeypatch):
+    """After max_chunks_per_file chunks the next file starts, each complete and self-contained
+    (schemas, channels, run description); metadata.yaml lists them with their counts; the
+    readers (bagio, rosbags) see one bag; a killed recorder's directory (no metadata.yaml)
+    is read in split order (_2 before _10)."""
+    from rosbags.rosbag2 import Reader
+    now = [0.0]
+    monkeypatch.setattr(bagio.time, 'monotonic', lambda: now[0])
+    bag = tmp_path / 'long'
+    w = bagio.BagWriter(bag, _definitions(), min_free_bytes=0, max_chunks_per_file=2)
+    w.add_run_metadata('step', 20.0, {'controller': {'period_s': 0.1}}, git_revision='deadbeef')
+    w.add_topic('/sub/measurement', 'sub_interfaces/msg/Measurement', [bagio.qos_profile()])
+    for i in range(200):
+        w.write('/sub/measurement', cdr_measurement(i, 0.0), 1_000_000_000 + i * 10_000_000)
+        now[0] += 0.1        # a chunk at the latest every 0.5 s: a file every ~12 messages
+    w.close()
+    files = sorted(bag.glob('*.mcap'), key=lambda f: int(f.stem.rsplit('_', 1)[1]))
+    assert len(files) >= 12 and all(bagio.is_complete(f) for f in files)
+    assert [f.name for f in files] == [f'long_{i}.mcap' for i in range(len(files))]
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['relative_file_paths'] == [f.name for f in files]
+    assert sum(f['message_count'] for f in meta['files']) == meta['message_count']
+    for f in files:   # each file stands alone: its own schemas, channels, run description
+        bc = bagio.scan(f)
+        assert 'sub_autopilot_run' in bc.metadata and bc.counts['/sub/run_info'] == 1, f
+    whole = bagio.scan(bag)
+    assert [m.header.stamp.sec for _, m in whole.messages['/sub/measurement']] == list(range(200))
+    with Reader(bag) as r:
+        assert sum(1 for c, _, _ in r.messages() if c.topic == '/sub/measurement') == 200
+    (bag / 'metadata.yaml').unlink()             # as a killed recorder leaves it
+    assert [m.header.stamp.sec for _, m in bagio.scan(bag).messages['/sub/measurement']] == list(range(200))
