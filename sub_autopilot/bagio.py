@@ -49,9 +49,11 @@ from __future__ import annotations
 
 import json
 import os
+import queue
 import shutil
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -448,9 +450,11 @@ class BagWriter:
         self.warnings: List[str] = []
         self._done_files: List[Tuple[str, int, int, int]] = []   # finished files of a directory
         self._run_record: Optional[Dict[str, str]] = None
+        self._worker = _Uninterruptible()
         try:
             self._start_file()
         except BaseException:
+            self._worker.stop()
             self._file.close()
             raise
 
@@ -485,7 +489,7 @@ class BagWriter:
         with self._io():
             self._writer.add_metadata(ROSBAG2_METADATA_NAME,
                                       {'serialized_metadata': _yaml(self._metadata())})
-            self._writer.finish()
+            self._worker.call(self._writer.finish)
         self._sync()
         self._file.close()
         self._done_files.append(self._current_file())
@@ -556,17 +560,18 @@ class BagWriter:
                 raise ValueError(f'topic {topic} already registered with type {t.type_name}, not {type_name}')
             return t.channel_id
         full_type = '%s/msg/%s' % _split_type(type_name)
-        if full_type not in self._schemas:
-            text = self.definitions.schema_text(full_type)
-            self._schemas[full_type] = self._writer.register_schema(full_type, 'ros2msg', text.encode())
+        text = self.definitions.schema_text(full_type) if full_type not in self._schemas else None
         if type_hash is None:
             type_hash = self.definitions.type_hash(full_type)
         profiles = [dict(p) for p in qos_profiles]
-        channel_id = self._writer.register_channel(
-            topic, 'cdr', self._schemas[full_type],
-            {'offered_qos_profiles': _yaml(profiles) if profiles else '',
-             'topic_type_hash': type_hash or ''})
-        self._topics[topic] = _Topic(channel_id, topic, full_type, profiles, type_hash or '')
+        with self._io():
+            if text is not None:
+                self._schemas[full_type] = self._writer.register_schema(full_type, 'ros2msg', text.encode())
+            channel_id = self._writer.register_channel(
+                topic, 'cdr', self._schemas[full_type],
+                {'offered_qos_profiles': _yaml(profiles) if profiles else '',
+                 'topic_type_hash': type_hash or ''})
+            self._topics[topic] = _Topic(channel_id, topic, full_type, profiles, type_hash or '')
         return channel_id
 
     def add_run_metadata(self, scenario: str, speed_kt: float, parameters: Union[str, Mapping, None] = None,
@@ -661,7 +666,7 @@ class BagWriter:
         """Close the open chunk (if any), write it with its message indexes, flush to the OS."""
         self._check_open()
         with self._io():
-            self._writer.flush()
+            self._worker.call(self._writer.flush)
         if self._pending_bytes:
             self._file_chunks += 1
         self._pending_bytes = 0
@@ -676,13 +681,14 @@ class BagWriter:
             return
         try:
             with self._io():
-                self._writer.flush()
+                self._worker.call(self._writer.flush)
                 self._writer.add_metadata(ROSBAG2_METADATA_NAME,
                                           {'serialized_metadata': _yaml(self._metadata())})
-                self._writer.finish()
+                self._worker.call(self._writer.finish)
             self._sync()
         finally:
             self._closed = True
+            self._worker.stop()
             self._file.close()
         if self.directory is not None:
             with self._io():
@@ -718,6 +724,68 @@ class _WrapOSError:
         if exc is not None and isinstance(exc, OSError) and not isinstance(exc, BagWriteError):
             raise BagWriteError(f'writing {self.path} failed: {exc.strerror or exc}') from exc
         return False
+
+
+class _Job:
+    def __init__(self, fn):
+        self.fn, self.out, self.err, self.done, self.queued = fn, None, None, threading.Event(), False
+
+
+class _Uninterruptible:
+    """Runs the mcap Writer's chunk flush and summary in a worker thread, so that a
+    KeyboardInterrupt cannot cut them short.
+
+    rclpy's SIGINT handler ends in Python's, which raises KeyboardInterrupt wherever the
+    main thread is, e.g. inside the Writer between taking a chunk's data and resetting its
+    message indexes; the summary written at close then indexes an empty chunk (seen: a
+    recorder stopped with SIGINT under load left a complete file in which no reader found
+    a message).  Python runs signal handlers in the main thread only: the worker finishes
+    the call, and an interrupt that arrived meanwhile is raised after it.  The thread is
+    started with the writer (not per call: an interrupt could cut Thread.start short).
+    Used twice a second at most, not per message.
+    """
+
+    def __init__(self):
+        self._jobs: 'queue.SimpleQueue[Optional[_Job]]' = queue.SimpleQueue()
+        self._thread = threading.Thread(target=self._serve, name='bagio-writer', daemon=True)
+        self._thread.start()
+
+    def _serve(self) -> None:
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                return
+            if job.done.is_set():
+                continue            # queued twice by an interrupted call(): run once
+            try:
+                job.out = job.fn()
+            except BaseException as exc:  # noqa: BLE001  (raised again in call())
+                job.err = exc
+            finally:
+                job.done.set()
+
+    def call(self, fn):
+        job, interrupt = _Job(fn), None
+        # The handler may raise at any bytecode of the main thread: all of the hand-over
+        # and the wait are inside the try, and a job queued twice runs once.
+        while True:
+            try:
+                if not job.queued:
+                    self._jobs.put(job)
+                    job.queued = True
+                while not job.done.is_set():
+                    job.done.wait()
+                break
+            except BaseException as exc:  # noqa: BLE001  KeyboardInterrupt while waiting
+                interrupt = exc
+        if job.err is not None:
+            raise job.err
+        if interrupt is not None:
+            raise interrupt
+        return job.out
+
+    def stop(self) -> None:
+        self._jobs.put(None)
 
 
 def _plain(obj):

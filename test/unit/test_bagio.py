@@ -581,3 +581,28 @@ def test_bag_directory_is_split_into_complete_files_and_read_as_one(tmp_path, mo
         assert sum(1 for c, _, _ in r.messages() if c.topic == '/sub/measurement') == 200
     (bag / 'metadata.yaml').unlink()             # as a killed recorder leaves it
     assert [m.header.stamp.sec for _, m in bagio.scan(bag).messages['/sub/measurement']] == list(range(200))
+
+
+def test_sigint_in_the_middle_of_a_chunk_leaves_the_writer_whole(tmp_path, monkeypatch):
+    """SIGINT arrives while the mcap Writer compresses a chunk (rclpy's handler ends in
+    KeyboardInterrupt wherever the main thread is): it is delivered after the call, so
+    close() still writes a file whose index finds every message."""
+    import signal
+    import zstandard
+    path = tmp_path / 'run.mcap'
+    w = write_bag(path, n=10)
+    real = zstandard.compress
+
+    def interrupted(data, *a, **kw):
+        os.kill(os.getpid(), signal.SIGINT)   # pending: the Python handler runs at the next chance
+        return real(data, *a, **kw)
+    monkeypatch.setattr(zstandard, 'compress', interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        w.flush()
+    monkeypatch.setattr(zstandard, 'compress', real)
+    for i in range(10, 15):
+        w.write('/sub/measurement', cdr_measurement(i, 0.0), 2_000_000_000 + i)
+    w.close()
+    with open(path, 'rb') as f:
+        secs = [m.log_time for _, _, m in make_reader(f).iter_messages(topics=['/sub/measurement'])]
+    assert len(secs) == 15
