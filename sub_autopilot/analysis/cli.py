@@ -61,12 +61,13 @@ def _default_out(bag):
 def _main_analyze(argv):
     ap = argparse.ArgumentParser(
         prog="sub-analyze",
-        description="Check a recorded run (MCAP bag) against a criteria file (default: the "
+        description="Check a recorded run (a rosbag2 bag: directory, .mcap or .db3) against a criteria file (default: the "
                     "thesis's chapter 3 specifications) and write a Markdown/JSON/PNG report. "
                     "`sub-analyze replay BAG` re-runs the controller on the bag.",
         epilog="exit codes: 0 pass, 1 criterion failed, 2 usage/criteria error, 3 unreadable "
                "bag, 4 missing topics")
-    ap.add_argument("bag", help="MCAP file (rosbag2 layout)")
+    ap.add_argument("bag", help="the recorded run: a rosbag2 bag directory (metadata.yaml + "
+                    "storage files), an .mcap file or a sqlite3 .db3 file")
     ap.add_argument("--criteria", help="criteria YAML (default config/criteria/thesis.yaml)")
     ap.add_argument("--out", help="report directory (default: <bag>_report next to the bag)")
     ap.add_argument("--json", action="store_true", help="print the JSON report on stdout")
@@ -106,7 +107,7 @@ def _main_replay(argv):
                     "deflections and orders, and compare its commands with the recorded ones.",
         epilog="exit codes: 0 within tolerance, 3 unreadable bag, 4 missing topics, "
                "5 difference above tolerance, 6 bag not replayable")
-    ap.add_argument("bag")
+    ap.add_argument("bag", help="the recorded run: a rosbag2 bag directory, an .mcap or a .db3 file")
     ap.add_argument("--tolerance-deg", type=float, default=1e-6,
                     help="largest acceptable command difference, deg (default 1e-6)")
     ap.add_argument("--schedule", nargs="+", metavar="FILE",
@@ -114,6 +115,10 @@ def _main_replay(argv):
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="override a recorded controller parameter (YAML value), e.g. "
                          "estimator_input=commanded")
+    ap.add_argument("--params", metavar="FILE",
+                    help="the nodes' parameters (YAML {node: {name: value}} or a ROS 2 params "
+                         "file such as config/params/controller.yaml) instead of the recorded "
+                         "ones; needed for a bag without run description")
     ap.add_argument("--json", action="store_true", help="print the result as JSON")
     a = ap.parse_args(argv)
     import yaml
@@ -138,7 +143,17 @@ def _main_replay(argv):
                 print(f"sub-analyze replay: cannot load --schedule {a.schedule}: {e}",
                       file=sys.stderr)
                 return EXIT_USAGE
-        res = replay_run(run, schedule=schedule, overrides=overrides)
+        params = None
+        if a.params:
+            try:
+                params = yaml.safe_load(Path(a.params).read_text(encoding="utf-8")) or {}
+            except (OSError, yaml.YAMLError) as e:
+                print(f"sub-analyze replay: cannot read --params {a.params}: {e}", file=sys.stderr)
+                return EXIT_USAGE
+            if not isinstance(params, dict):
+                print(f"sub-analyze replay: --params {a.params} is not a YAML mapping", file=sys.stderr)
+                return EXIT_USAGE
+        res = replay_run(run, schedule=schedule, overrides=overrides, parameters=params)
     except BagError as e:
         print(f"sub-analyze replay: {e}", file=sys.stderr)
         return e.exit_code

@@ -37,7 +37,6 @@ why; ``skip`` is for a criterion that does not apply (e.g. the depth excursion
 from __future__ import annotations
 
 import math
-import os
 import sys
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -58,12 +57,10 @@ class CriteriaError(ValueError):
 
 
 def _config_candidates(rel):
-    here = Path(__file__).resolve()
-    yield here.parents[2] / "config" / rel                       # source tree / develop install
-    yield Path(sys.prefix) / "share" / "sub_autopilot" / "config" / rel   # pip / colcon data_files
-    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
-        if prefix:
-            yield Path(prefix) / "share" / "sub_autopilot" / "config" / rel
+    """``<root>/<rel>`` for each root of the project's one data lookup (sub_sim.config_data)."""
+    from sub_sim.config_data import config_candidates   # noqa: PLC0415
+    for root in config_candidates():
+        yield root / rel
 
 
 def criteria_path(name):

@@ -106,8 +106,14 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ['matrix']:
         # The matrix has its own option set (sub_autopilot.sil.matrix); hand it the rest.
+        from ..analysis.criteria import CriteriaError
         from .matrix import main as matrix_main
-        return matrix_main(argv[1:])
+        from .scenarios import ScenarioError
+        try:
+            return matrix_main(argv[1:])
+        except (ScenarioError, CriteriaError, FileNotFoundError) as exc:   # usage, not a failed cell
+            print(f'sub-sil matrix: {exc}', file=sys.stderr)
+            return EXIT_USAGE
     ap = argparse.ArgumentParser(prog='sub-sil', description=__doc__.split('\n\n')[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest='cmd', required=True)
@@ -131,6 +137,14 @@ def main(argv=None) -> int:
     sub.add_parser('list', help='list the scenarios')
     sub.add_parser('matrix', help="the thesis's test cases over 5-30 kt (sub-sil matrix --help)", add_help=False)
     args = ap.parse_args(argv)
+    if args.cmd == 'run':
+        from ..ros_entry import ros_missing
+        reason = ros_missing()
+        if reason is not None:
+            print(f'sub-sil run needs ROS 2: rclpy cannot be imported here ({reason}); install the '
+                  "ROS 2 pip wheels (pip install 'sub_autopilot[ros]') or source a ROS 2 workspace. "
+                  'Without ROS: sub-sil matrix --backend batch.', file=sys.stderr)
+            return EXIT_USAGE
     try:
         return _run(args) if args.cmd == 'run' else _list(args)
     except KeyboardInterrupt:

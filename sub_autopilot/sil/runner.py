@@ -115,14 +115,13 @@ def executable(name: str) -> Path:
 
 
 def params_dir() -> Path:
-    """``config/params`` of the source tree, else of the installed package share directory."""
-    src = REPO / 'config' / 'params'
-    if src.is_dir():
-        return src
-    share = _prefix() / 'share' / PACKAGE / 'config' / 'params'
-    if share.is_dir():
-        return share
-    raise RunnerError(f'no config/params in {REPO} or {share}')
+    """The shipped ``config/params`` (:func:`sub_sim.config_data.config_dir`: the source tree, else
+    the installed package's share directory)."""
+    from sub_sim.config_data import ConfigNotFound, config_dir
+    try:
+        return Path(config_dir('params'))
+    except ConfigNotFound as exc:
+        raise RunnerError(str(exc)) from None
 
 
 # --------------------------------------------------------------------------- domain
