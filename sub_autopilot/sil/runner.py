@@ -746,12 +746,17 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
             session.pump()
         t_run1 = time.monotonic()
         say(f'run complete: {sc.duration_s:g} s simulated in {t_run1 - t_run0:.2f} s of wall time')
-        # Let the recorder take what is still queued: wait until it has counted the last period.
+        # Let the recorder take what is still queued: wait until it has counted the last period
+        # of every lockstep stream (under load it drains its topics unevenly: stopping it once
+        # the measurements were in once cut 517 of 601 commands from a bag).
         if session.alive('recorder'):
             want = n_steps + 1 if not realtime else 1
+            killed = {f.node for f in sc.faults if f.kind == 'kill'}
+            streams = [graph.MEASUREMENT.name, graph.STATE.name]          # the plant's, never killed here
+            streams += [graph.ACTUAL.name] if 'actuator' not in killed else []
+            streams += [graph.COMMAND.name] if 'controller' not in killed else []
             try:
-                session.spin_until(lambda: state['rec_counts'].get(graph.MEASUREMENT.name, 0) >= want
-                                   and state['rec_counts'].get(graph.ACTUAL.name, 0) >= want, 30.0,
+                session.spin_until(lambda: all(state['rec_counts'].get(t, 0) >= want for t in streams), 120.0,
                                    'the recorder to write the last period', watch=('recorder',))
             except RunnerError as exc:
                 events.append(f'warning: {exc}')

@@ -86,3 +86,10 @@ def test_before_after_table_compares_the_shared_cells(tmp_path):
                                    json.loads((tmp_path / "a" / "matrix.json").read_text()))
     assert "| turn_90 | 30 |" in text and "FAIL -> **PASS**" in text
     assert math.isfinite(a.cells[0].metrics["depth_hold_max_deviation_ft"])
+
+
+@pytest.mark.parametrize("scenario, speed", [("turn_180", 13.3), ("depth_500", 22.5), ("turn_depth", 5.5)])
+def test_large_orders_pass_between_the_matrix_speeds(scenario, speed, large):
+    # "At any speed from 5 to 30 kt (the matrix speeds and speeds between them)".
+    c = matrix.run_cell(scenario, speed, backend="batch", criteria=large)
+    assert c.verdict == "PASS", (c.failures, c.error)
