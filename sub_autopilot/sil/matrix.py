@@ -494,7 +494,7 @@ def rejudge_bags(bag_dir, out_dir=None, criteria_path=None, progress=True, large
     large_crit = _large_criteria(large_criteria_path)
     bag_dir = Path(bag_dir)
     out = Path(out_dir) if out_dir is not None else bag_dir.parent
-    pat = re.compile(r"^(?P<sc>[a-z_]+?)_(?P<sp>[0-9.]+)kt_(?P<var>nominal|current|noise)"
+    pat = re.compile(r"^(?P<sc>[a-z0-9_]+?)_(?P<sp>[0-9.]+)kt_(?P<var>nominal|current|noise)"
                      r"(?:_(?P<label>.+?))?(?:_\d+)?$")
     files = sorted(bag_dir.glob("*.mcap"))
     bar = _Progress(len(files), progress)
