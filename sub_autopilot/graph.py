@@ -44,7 +44,7 @@ from typing import Dict, Tuple
 __all__ = ['MAP_FRAME', 'BODY_FRAME', 'TIME_MODES', 'WRITER_DEPTH', 'Qos', 'Topic',
            'STREAM_WRITER', 'STREAM_READER', 'ORDER_WRITER', 'ORDER_READER', 'STATUS', 'CLOCK_WRITER',
            'MEASUREMENT', 'STATE', 'ODOM', 'TF', 'HEADING_ORDER', 'DEPTH_ORDER', 'COMMAND', 'ACTUAL',
-           'CONTROLLER_STATUS', 'DIAGNOSTICS', 'CLOCK', 'TOPICS', 'ORDER_TOPICS', 'ANALYSIS_TOPICS',
+           'CONTROLLER_STATUS', 'DIAGNOSTICS', 'CLOCK', 'ORDER_ACTION', 'ORDER_ACTION_TYPE', 'TOPICS', 'ORDER_TOPICS', 'ANALYSIS_TOPICS',
            'topic_types', 'import_type', 'check_time_mode']
 
 #: World frame: north-east-down (REP-103 / draft REP-156).
@@ -122,6 +122,10 @@ ACTUAL = Topic('/sub/surfaces/actual', 'sub_interfaces/msg/SurfaceDeflections', 
 CONTROLLER_STATUS = Topic('/sub/controller/status', 'sub_interfaces/msg/ControllerStatus', STREAM_WRITER, STATUS)
 DIAGNOSTICS = Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', STATUS, STATUS)
 CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', CLOCK_WRITER, Qos('reliable', 'volatile', 10))
+
+#: The order action (heading, depth or both; feedback and result): name and type.
+ORDER_ACTION = '/sub/order'
+ORDER_ACTION_TYPE = 'sub_interfaces/action/Order'
 
 #: Every topic of the graph, by name, in the order the recorder lists them.
 TOPICS: Dict[str, Topic] = {t.name: t for t in (

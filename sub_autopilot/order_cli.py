@@ -4,6 +4,7 @@ Usage::
 
     sub-order --heading-deg H [--rate-deg-s R] --depth-ft D [--rate-ft-s R]
               [--at-s T] [--subscribers N] [--timeout-s S] [--keep]
+    sub-order --action [--wait [--settle-window-s W]] --heading-deg H ... --depth-ft D ...
 
 Either order may be given alone.  A rate makes a ramp order (the thesis's 30 deg turn
 over 100 s is ``--heading-deg 30 --rate-deg-s 0.3``); without one the order is a step.
@@ -14,10 +15,16 @@ waits until ``--subscribers`` readers (default 1: the controller) are matched on
 topic and have acknowledged the order, then exits; with ``--keep`` it stays (until Ctrl-C)
 so that a controller started or restarted later still receives the order.
 
+With ``--action`` the orders go as one goal of the ``/sub/order`` action
+(``sub_interfaces/action/Order``, at once); ``--wait`` then prints the feedback (references,
+errors, time to go) about once a second and the result (settled, settle time, overshoot,
+depth excursion).
+
 The controller validates orders (finite, inside the depth envelope, rate > 0) and rejects
 bad ones with a logged reason; this command only refuses what cannot be sent (a rate
-without its order, a non-finite number).  Exit codes: 0 delivered; 1 not matched or not
-acknowledged in time; 2 usage error.
+without its order, a non-finite number).  Exit codes: 0 delivered (``--wait``: settled); 1 not
+matched or not acknowledged in time, a rejected goal, or (``--wait``) a goal that ended
+without settling; 2 usage error.
 """
 from __future__ import annotations
 
@@ -71,9 +78,15 @@ def main(argv=None) -> int:
     ap.add_argument('--subscribers', type=int, default=1, help='readers to wait for on each topic (default 1)')
     ap.add_argument('--timeout-s', type=float, default=30.0, help='how long to wait for them, s (default 30)')
     ap.add_argument('--keep', action='store_true', help='stay until Ctrl-C (late-joining controllers get the order)')
+    ap.add_argument('--action', action='store_true', help='send the orders as one goal of the /sub/order action')
+    ap.add_argument('--wait', action='store_true', help='with --action: wait for the result, print the progress')
+    ap.add_argument('--settle-window-s', type=float, default=10.0,
+                    help='with --action: how long the errors must stay in their bands, s (default 10)')
     args = ap.parse_args(argv)
     try:
         orders = build_orders(args.heading_deg, args.rate_deg_s, args.depth_ft, args.rate_ft_s)
+        if args.wait and not args.action:
+            raise ValueError('--wait needs --action')
         if not (math.isfinite(args.at_s) and args.at_s >= 0):
             raise ValueError(f'--at-s must be finite and >= 0, got {args.at_s!r}')
     except ValueError as exc:
@@ -86,6 +99,9 @@ def main(argv=None) -> int:
 
     from .graph import ORDER_WRITER
     from .stamps import set_stamp
+
+    if args.action:
+        return _send_goal(orders, args)
 
     rclpy.init()
     node = rclpy.create_node('sub_order')
@@ -131,6 +147,73 @@ def main(argv=None) -> int:
         if rclpy.ok():
             rclpy.shutdown()
     return code
+
+
+def _send_goal(orders, args) -> int:
+    """``--action``: one goal of the order action; with ``--wait`` its progress and result."""
+    import rclpy
+    from action_msgs.msg import GoalStatus
+    from rclpy.action import ActionClient
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from sub_interfaces.action import Order
+
+    from .graph import ORDER_ACTION
+
+    goal = Order.Goal(settle_window=float(args.settle_window_s))
+    goal.header.frame_id = MAP_FRAME
+    for topic, msg in orders:
+        if topic == HEADING_ORDER.name:
+            goal.set_heading, goal.heading, goal.heading_rate = True, msg.heading, msg.rate if msg.ramp else 0.0
+        else:
+            goal.set_depth, goal.depth, goal.depth_rate = True, msg.depth, msg.rate if msg.ramp else 0.0
+    rclpy.init()
+    node = rclpy.create_node('sub_order')
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    client = ActionClient(node, Order, ORDER_ACTION)
+    last = [0.0]
+
+    def progress(fb):
+        now = time.monotonic()
+        if now - last[0] >= 1.0:
+            last[0] = now
+            f = fb.feedback
+            print(f'heading ref {math.degrees(f.heading_reference):.2f} deg (error {math.degrees(f.heading_error):.2f}), '
+                  f'depth ref {f.depth_reference / 0.3048:.1f} ft (error {f.depth_error / 0.3048:.2f}), '
+                  f'time to go {f.time_to_go:.1f} s', flush=True)
+    try:
+        deadline = time.monotonic() + args.timeout_s
+        while not client.server_is_ready():
+            if time.monotonic() > deadline:
+                print(f'sub-order: no {ORDER_ACTION} action server within {args.timeout_s:g} s '
+                      '(is the controller configured, in this ROS_DOMAIN_ID?)', file=sys.stderr)
+                return 1
+            ex.spin_once(timeout_sec=0.05)
+        fut = client.send_goal_async(goal, feedback_callback=progress if args.wait else None)
+        ex.spin_until_future_complete(fut, timeout_sec=args.timeout_s)
+        handle = fut.result() if fut.done() else None
+        if handle is None or not handle.accepted:
+            print('sub-order: goal rejected by the controller (its reason: controller status faults, '
+                  '/diagnostics)', file=sys.stderr)
+            return 1
+        print('goal accepted', flush=True)
+        if not args.wait:
+            return 0
+        res_fut = handle.get_result_async()
+        ex.spin_until_future_complete(res_fut)
+        res = res_fut.result()
+        r = res.result
+        print(f'result: {r.message}; settled {r.settled}, settle time {r.settle_time:.1f} s, overshoot '
+              f'{math.degrees(r.heading_overshoot):.2f} deg / {r.depth_overshoot / 0.3048:.2f} ft, depth excursion '
+              f'{r.depth_excursion / 0.3048:.2f} ft', flush=True)
+        return 0 if res.status == GoalStatus.STATUS_SUCCEEDED and r.settled else 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 130
+    finally:
+        ex.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
 
 
 if __name__ == '__main__':

@@ -35,14 +35,18 @@ import sys
 import time
 
 import numpy as np
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.task import Future
+from sub_interfaces.action import Order as OrderAction
 from sub_interfaces.msg import ControllerStatus, DepthOrder, HeadingOrder, Measurement, SurfaceDeflections
 
-from sub_sim.units import ft_to_m, kt_to_mps, m_to_ft, mps_to_kt
+from sub_sim.units import ft_to_m, kt_to_mps, m_to_ft, mps_to_kt, wrap_angle
 
 from .. import graph
 from .. import orders as core_orders
 from ..autopilot import Autopilot
 from ..design.records import resolve_design_path
+from ..goal import CANCEL_DECEL_DEPTH_M_S2, CANCEL_DECEL_HEADING_RAD_S2, GoalProgress, RampStop
 from ..autopilot import Measurement as CoreMeasurement
 from ..schedule import GainSchedule
 from ..stamps import StampJoin, period_ns_of, set_stamp, stamp_ns, stamp_time_s
@@ -101,6 +105,9 @@ class ControllerNode(ManagedNode):
         # Structural: the spin loop is chosen from it before configure.
         self.time_mode = graph.check_time_mode(self.get_parameter('time_mode').value)
         self.sub_heading = self.sub_depth = self.sub_act = self.sub_meas = None
+        self._goal = None
+        self._stops = None
+        self._action = None
         self.diagnostics = Diagnostics(self, 'controller', self._diag)
 
     # ------------------------------------------------------------- lifecycle
@@ -121,6 +128,7 @@ class ControllerNode(ManagedNode):
             f'schedule {[f for f in c.schedule_files if f] or "default"} over {self.schedule.speed_range_kt} kt, '
             f'period {self.period_s:g} s, {self.time_mode} mode (compensator built in {time.monotonic() - t0:.1f} s)')
         self._last_depth_ft = None   # the last measured depth the core stepped with
+        self._last_heading_rad = None
         self._join = StampJoin()  # lockstep: measurement (a) and actual deflection (b) by stamp
         self._t_last = None      # time of the last step, s
         self._latest_meas = None  # realtime
@@ -149,6 +157,11 @@ class ControllerNode(ManagedNode):
         self.sub_act = sub(SurfaceDeflections, graph.ACTUAL.name, self._on_actual, graph.ACTUAL.reader.profile())
         self.sub_meas = sub(Measurement, graph.MEASUREMENT.name, self._on_measurement,
                             graph.MEASUREMENT.reader.profile())
+        # Orders as an action too (sub_interfaces/action/Order), served by the executor pass.
+        self._goal = None            # [goal_handle, GoalProgress, Future of the outcome label]
+        self._stops = None           # a canceled goal's axes being brought to rest (RampStop)
+        self._action = ActionServer(self, OrderAction, graph.ORDER_ACTION, self._execute_goal,
+                                    goal_callback=self._on_goal, cancel_callback=lambda _h: CancelResponse.ACCEPT)
 
     def activate(self):
         """Start stepping: realtime starts the wall timer; lockstep steps on what is waiting."""
@@ -159,6 +172,10 @@ class ControllerNode(ManagedNode):
 
 
     def cleanup(self):
+        self._end_goal('aborted', 'the controller was cleaned up')
+        if getattr(self, '_action', None) is not None:
+            self._action.destroy()
+            self._action = None
         self.sub_heading = self.sub_depth = self.sub_act = self.sub_meas = None
 
     # ------------------------------------------------------------- run-time parameters
@@ -230,6 +247,7 @@ class ControllerNode(ManagedNode):
         return stamp_time_s(stamp_ns(stamp), self.period_ns, self.period_s)
 
     def _on_heading(self, msg):
+        self._end_goal('aborted', 'preempted')           # a topic order replaces the active goal
         o = core_orders.HeadingOrder(heading_rad=float(msg.heading), ramp=bool(msg.ramp), rate_rad_s=float(msg.rate),
                                      t=self._order_time(msg.header.stamp), frame_id=msg.header.frame_id)
         self._submit(o, f'heading {o.heading_rad:.4f} rad'
@@ -237,11 +255,121 @@ class ControllerNode(ManagedNode):
                      + f' from t = {o.t:g} s')
 
     def _on_depth(self, msg):
+        self._end_goal('aborted', 'preempted')
         o = core_orders.DepthOrder(depth_ft=m_to_ft(float(msg.depth)), ramp=bool(msg.ramp),
                              rate_ft_s=m_to_ft(float(msg.rate)), t=self._order_time(msg.header.stamp),
                              frame_id=msg.header.frame_id)
         self._submit(o, f'depth {float(msg.depth):.3f} m'
                      + (f' at {float(msg.rate):.4g} m/s' if o.ramp else ' (step)') + f' from t = {o.t:g} s')
+
+    # ------------------------------------------------------------- the order action
+    def _goal_orders(self, goal):
+        """The core orders of an action goal (at once: stamp 0)."""
+        out = []
+        frame = goal.header.frame_id
+        if goal.set_heading:
+            out.append(core_orders.HeadingOrder(heading_rad=float(goal.heading), ramp=goal.heading_rate > 0,
+                                                rate_rad_s=float(goal.heading_rate), t=0.0, frame_id=frame))
+        if goal.set_depth:
+            out.append(core_orders.DepthOrder(depth_ft=m_to_ft(float(goal.depth)), ramp=goal.depth_rate > 0,
+                                              rate_ft_s=m_to_ft(float(goal.depth_rate)), t=0.0, frame_id=frame))
+        return out
+
+    def _on_goal(self, goal):
+        """Accept a valid goal; reject an invalid one with its reason (log, status, diagnostics)."""
+        orders = self._goal_orders(goal)
+        reason = 'a goal must set the heading, the depth or both' if not orders else None
+        for o in orders:
+            reason = reason or core_orders.validate_order(o, self.autopilot.envelope)
+        if reason is not None:
+            self._reject(f'goal rejected: {si_text(reason)}')
+            return GoalResponse.REJECT
+        return GoalResponse.ACCEPT
+
+    async def _execute_goal(self, handle):
+        """Run one goal: submit its orders, report progress each step, end settled, canceled or preempted."""
+        self._end_goal('aborted', 'preempted')           # a new goal replaces the active one
+        goal = handle.request
+        for o in self._goal_orders(goal):
+            self._submit(o, f'goal {o.kind}')
+        st = self.autopilot.status
+        psi0 = float(self._last_heading_rad if self._last_heading_rad is not None else st.heading_reference_rad)
+        z0 = ft_to_m(self._last_depth_ft) if self._last_depth_ft is not None else ft_to_m(st.depth_reference_ft)
+        progress = GoalProgress(self._t_last or 0.0, psi0, z0,
+                                heading_rad=float(goal.heading) if goal.set_heading else None,
+                                depth_m=float(goal.depth) if goal.set_depth else None,
+                                heading_rate_rad_s=max(0.0, goal.heading_rate), depth_rate_m_s=max(0.0, goal.depth_rate),
+                                settle_window_s=goal.settle_window)
+        done = Future()
+        self._goal = [handle, progress, done]
+        label, message = await done
+        out = progress.outcome()
+        result = OrderAction.Result(settled=out.settled, settle_time=out.settle_time_s,
+                                    heading_overshoot=out.heading_overshoot_rad, depth_overshoot=out.depth_overshoot_m,
+                                    depth_excursion=out.depth_excursion_m, message=message)
+        getattr(handle, {'succeeded': 'succeed', 'canceled': 'canceled', 'aborted': 'abort'}[label])()
+        return result
+
+    def _plan_stops(self, t, progress, status_msg):
+        """On a cancel: a RampStop per axis still ramping toward its goal (a step is at rest already)."""
+        stops = {}
+        href, zref = float(status_msg.heading_reference), float(status_msg.depth_reference)
+        if (progress.heading_rad is not None and progress.heading_rate > 0
+                and abs(float(wrap_angle(progress.heading_rad - href))) > 1e-9):
+            direction = math.copysign(1.0, float(wrap_angle(progress.heading_rad - href)))
+            stops['heading'] = RampStop(t, href, direction * progress.heading_rate, CANCEL_DECEL_HEADING_RAD_S2)
+        if progress.depth_m is not None and progress.depth_rate > 0 and abs(progress.depth_m - zref) > 1e-9:
+            direction = math.copysign(1.0, progress.depth_m - zref)
+            stops['depth'] = RampStop(t, zref, direction * progress.depth_rate, CANCEL_DECEL_DEPTH_M_S2)
+        return stops
+
+    def _bring_to_rest(self, t) -> bool:
+        """One step of the cancel: order each stopping axis a ramp to its rest point at its present
+        (decreasing) speed; True while an axis is still moving."""
+        moving = False
+        for axis, stop in list(self._stops.items()):
+            step = stop.at(t)
+            if step is None:                       # at rest: hold the rest point
+                rest, speed = stop.rest, 0.0
+                del self._stops[axis]
+            else:
+                (rest, speed), moving = step, True
+            if axis == 'heading':
+                o = core_orders.HeadingOrder(heading_rad=rest, ramp=speed > 0, rate_rad_s=speed, t=0.0, frame_id='')
+            else:
+                o = core_orders.DepthOrder(depth_ft=m_to_ft(rest), ramp=speed > 0, rate_ft_s=m_to_ft(speed), t=0.0,
+                                           frame_id='')
+            self.autopilot.submit(o, self._t_last)  # quietly: one order per step while stopping
+        return moving
+
+    def _end_goal(self, label, message):
+        """End the active goal (if any) with ``label`` ('succeeded', 'canceled', 'aborted')."""
+        if self._goal is not None:
+            handle, _, done = self._goal
+            self._goal = None
+            self._stops = None
+            if not done.done():
+                done.set_result((label, message))
+
+    def _goal_step(self, t, status_msg, m):
+        """Per controller step: feedback, settling, a requested cancel (the references are held)."""
+        handle, progress, _ = self._goal
+        if handle.is_cancel_requested:
+            if self._stops is None:
+                self._stops = self._plan_stops(t, progress, status_msg)
+            if self._bring_to_rest(t):
+                return
+            self._stops = None
+            self._end_goal('canceled', 'canceled')
+            return
+        psi, z = float(m.heading_rad), ft_to_m(float(m.depth_ft))
+        href, zref = float(status_msg.heading_reference), float(status_msg.depth_reference)
+        fb = OrderAction.Feedback(heading_reference=href, depth_reference=zref,
+                                  heading_error=float(status_msg.heading_error), depth_error=float(status_msg.depth_error),
+                                  time_to_go=progress.time_to_go(href, zref))
+        handle.publish_feedback(fb)
+        if progress.update(t, href, zref, psi, z):
+            self._end_goal('succeeded', 'settled')
 
     # ------------------------------------------------------------- inputs
     def _to_core(self, msg, t):
@@ -284,6 +412,7 @@ class ControllerNode(ManagedNode):
         cmd, st = self.autopilot.step(t, m, delta)
         if m is not None and math.isfinite(getattr(m, 'depth_ft', math.nan)):
             self._last_depth_ft = float(m.depth_ft)
+            self._last_heading_rad = float(m.heading_rad)
         if inj:
             cmd = inj.command_view(t, cmd)
         self._t_last = t
@@ -297,6 +426,8 @@ class ControllerNode(ManagedNode):
         c.sternplane, c.fairwater, c.rudder = float(cmd[0]), float(cmd[1]), float(cmd[2])
         s = self._status_msg(st, c.header.stamp)
         self.hs_cmd.publish(c, (self.pub_status, s))
+        if self._goal is not None and m is not None:
+            self._goal_step(t, s, m)
 
     def _status_msg(self, st, stamp):
         s = self._status

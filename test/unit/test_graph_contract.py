@@ -85,7 +85,7 @@ def test_the_vehicle_core_imports_neither_the_autopilot_nor_ros():
 
 
 def test_the_cores_and_the_contract_import_no_ros_at_import_time():
-    cores = ['graph.py', 'stamps.py', 'errors.py', 'autopilot.py', 'orders.py', 'mbc.py', 'schedule.py',
+    cores = ['graph.py', 'stamps.py', 'errors.py', 'goal.py', 'nodes/config.py', 'autopilot.py', 'orders.py', 'mbc.py', 'schedule.py',
              'actuator.py', 'sil/lockstep.py', 'sil/scenarios.py', 'sil/faults.py']
     bad = {(c, m) for c in cores for m in _imports(REPO / 'sub_autopilot' / c, True) if m.split('.')[0] == 'rclpy'}
     assert not bad, bad
