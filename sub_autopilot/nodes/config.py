@@ -168,9 +168,15 @@ class ControllerConfig(NodeConfig):
     NODE = 'controller'
     time_mode: str = par('lockstep', _TIME_MODE, choices=TIME_MODES)
     period_s: float = par(0.1, 'controller period Ts, s', 1e-3, 1.0)
-    schedule_files: list = par([''], 'gain schedule: one schedule file or design records, paths or names in '
-                               'config/designs ([""]: default_schedule.yaml)')
-    error_limit_speed_kt: float = par(15.0, 'speed from which the high error limits apply, kt', 0.0, 40.0)
+    schedule: str = par('plant', 'gain schedule: plant (designs at the plant\'s own linearization, with '
+                        'integral action and turn feedforward), thesis (the thesis\'s 5/10/20 kt designs), '
+                        'plant-noint (first release, no integral action), or a schedule file / design record '
+                        '(as given, else in config/designs)')
+    order_mode: str = par('shaped', 'order handling: shaped (rate- and acceleration-limited references, '
+                          'config/shaping.yaml) or thesis (steps jump, errors clipped to the error_limit_* '
+                          'parameters: the thesis\'s figures)', choices=('shaped', 'thesis'))
+    error_limit_speed_kt: float = par(15.0, 'order_mode thesis: speed from which the high error limits apply, kt',
+                                      0.0, 40.0)
     error_limit_heading_high_rad: float = par(math.radians(10.0), 'heading error limit at and above '
                                               'error_limit_speed_kt, rad (thesis: 10 deg)', 1e-6, math.pi)
     error_limit_depth_high_m: float = par(3.048, 'depth error limit at and above error_limit_speed_kt, m '

@@ -29,6 +29,7 @@ Time modes (parameter ``time_mode``)
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 import sys
@@ -45,10 +46,9 @@ from sub_sim.units import ft_to_m, kt_to_mps, m_to_ft, mps_to_kt, wrap_angle
 from .. import graph
 from .. import orders as core_orders
 from ..autopilot import Autopilot
-from ..design.records import resolve_design_path
 from ..goal import CANCEL_DECEL_DEPTH_M_S2, CANCEL_DECEL_HEADING_RAD_S2, GoalProgress, RampStop
 from ..autopilot import Measurement as CoreMeasurement
-from ..schedule import GainSchedule
+from ..schedule import load_schedule
 from ..stamps import StampJoin, period_ns_of, set_stamp, stamp_ns, stamp_time_s
 from .lockstep import HandshakePublisher
 from .config import ControllerConfig
@@ -85,11 +85,11 @@ def build_autopilot(cfg: ControllerConfig):
     def limits(speed_kt, _s=lim_speed, _hi=lim_hi, _lo=lim_lo):
         return _hi if speed_kt >= _s else _lo
 
-    files = [resolve_design_path(f) for f in cfg.schedule_files if f]   # FileNotFoundError names it
-    # one schedule file (records: [...]), one record, or records; none: the default schedule
-    schedule = GainSchedule.from_records(files) if files else GainSchedule.default()
+    schedule = load_schedule(cfg.schedule)          # ValueError naming the schedule
     envelope = core_orders.Envelope(min_depth_ft=m_to_ft(cfg.min_depth_m), max_depth_ft=m_to_ft(cfg.max_depth_m))
-    autopilot = Autopilot(schedule, period_s=float(cfg.period_s), error_limits=limits,
+    # The error_limit_* parameters are the thesis's clip: they apply in the thesis order mode.
+    autopilot = Autopilot(schedule, period_s=float(cfg.period_s), order_mode=cfg.order_mode,
+                          error_limits=limits if cfg.order_mode == 'thesis' else None,
                           measurement_timeout_s=float(cfg.measurement_timeout_s), envelope=envelope,
                           safe_state=cfg.safe_state, estimator_input=cfg.estimator_input)
     return schedule, autopilot
@@ -125,7 +125,7 @@ class ControllerNode(ManagedNode):
         t0 = time.monotonic()
         self.schedule, self.autopilot = build_autopilot(c)
         self.get_logger().info(
-            f'schedule {[f for f in c.schedule_files if f] or "default"} over {self.schedule.speed_range_kt} kt, '
+            f'schedule {c.schedule} over {self.schedule.speed_range_kt} kt, {c.order_mode} orders, '
             f'period {self.period_s:g} s, {self.time_mode} mode (compensator built in {time.monotonic() - t0:.1f} s)')
         self._last_depth_ft = None   # the last measured depth the core stepped with
         self._last_heading_rad = None
@@ -205,8 +205,9 @@ class ControllerNode(ManagedNode):
     def _set_envelope(self, lo_m, hi_m):
         """A new depth envelope for orders; a depth order in force outside it is rejected and
         the present depth (inside the envelope) is held, reported like a rejected order."""
-        env = core_orders.Envelope(min_depth_ft=m_to_ft(lo_m), max_depth_ft=m_to_ft(hi_m))
         ap = self.autopilot
+        # Only the depth limits change (the envelope's other bounds stay as configured).
+        env = dataclasses.replace(ap.envelope, min_depth_ft=m_to_ft(lo_m), max_depth_ft=m_to_ft(hi_m))
         ap.envelope = env
         ref = ap.reference
         if ref is None:
@@ -311,9 +312,32 @@ class ControllerNode(ManagedNode):
         return result
 
     def _plan_stops(self, t, progress, status_msg):
-        """On a cancel: a RampStop per axis still ramping toward its goal (a step is at rest already)."""
+        """On a cancel: bring each moving reference to rest with a bounded deceleration.
+
+        Shaped order mode: one step order to where the reference comes to rest braking at the
+        shaping table's acceleration (the core's shaped path then brakes exactly there); nothing
+        is left to do per step.  Thesis mode (constant-rate ramps): a RampStop per ramping axis,
+        ordered step by step (:meth:`_bring_to_rest`).
+        """
         stops = {}
         href, zref = float(status_msg.heading_reference), float(status_msg.depth_reference)
+        ap = self.autopilot
+        if getattr(ap, 'order_mode', 'thesis') == 'shaped' and ap.reference is not None:
+            # The shaped axes' own state (value, rate) at the last step, in the core's units.
+            lim = ap.shaping.at(mps_to_kt(float(status_msg.scheduled_speed)))
+            for axis, accel in (('heading', lim.turn_accel_rad_s2), ('depth', lim.depth_accel_ft_s2)):
+                if (progress.heading_rad if axis == 'heading' else progress.depth_m) is None:
+                    continue
+                shaped = getattr(ap.reference, f'_{axis}', None)
+                if shaped is None or not hasattr(shaped, 'state'):
+                    continue
+                x, v, _ = shaped.state(self._t_last)
+                rest = x + math.copysign(v * v / (2.0 * accel), v)
+                o = (core_orders.HeadingOrder(heading_rad=rest, ramp=False, rate_rad_s=0.0, t=0.0, frame_id='')
+                     if axis == 'heading' else
+                     core_orders.DepthOrder(depth_ft=rest, ramp=False, rate_ft_s=0.0, t=0.0, frame_id=''))
+                ap.submit(o, self._t_last)
+            return stops
         if (progress.heading_rad is not None and progress.heading_rate > 0
                 and abs(float(wrap_angle(progress.heading_rad - href))) > 1e-9):
             direction = math.copysign(1.0, float(wrap_angle(progress.heading_rad - href)))

@@ -148,7 +148,7 @@ def test_recorder_creates_its_bag_in_configure_and_closes_it_in_cleanup(ros_proc
 
 
 @pytest.mark.parametrize('node,bad', [('plant', {'plant': 'banana'}),
-                                      ('controller', {'schedule_files': ['no_such_design.yaml']})])
+                                      ('controller', {'schedule': 'no_such_design.yaml'})])
 def test_a_bad_parameter_fails_configure_with_its_reason_and_the_node_stays_unconfigured(
         node, bad, ros_process, ros_node, wait_for):
     n = ros_node

@@ -25,12 +25,14 @@ PARAMS = REPO / 'config' / 'params'
 
 
 @pytest.fixture
-def setup(ros_process, ros_node, wait_for):
+def setup(request, ros_process, ros_node, wait_for):
     n = ros_node
     feed = n.controller_inputs()
     status = n.collect(graph.CONTROLLER_STATUS.name, ControllerStatus, graph.STATUS.profile())
+    mode = getattr(request, 'param', 'shaped')          # the controller's order_mode
     proc = ros_process('controller_node', params_file=PARAMS / 'controller.yaml',
-                       params={'time_mode': 'realtime', 'use_sim_time': False, 'autostart': True})
+                       params={'time_mode': 'realtime', 'use_sim_time': False, 'autostart': True,
+                               'order_mode': mode})
     n.wait_for_subscribers(feed.meas, proc=proc, timeout=180)
 
     def tracking():
@@ -87,6 +89,7 @@ def test_a_goal_at_the_present_depth_settles_and_reports(setup, wait_for):
     assert fbs and fbs[-1].feedback.time_to_go == 0.0 and fbs[-1].feedback.depth_reference == pytest.approx(30.48)
 
 
+@pytest.mark.parametrize('setup', ['shaped', 'thesis'], indirect=True)
 def test_a_cancel_brings_the_reference_to_rest_with_bounded_deceleration(setup, wait_for):
     from sub_autopilot.goal import CANCEL_DECEL_DEPTH_M_S2
     proc, client, status, feed = setup
@@ -101,14 +104,19 @@ def test_a_cancel_brings_the_reference_to_rest_with_bounded_deceleration(setup, 
     ref_at_cancel = fbs[-1].feedback.depth_reference
     res = _result(handle, wait_for, feed, proc)
     assert res.status == GoalStatus.STATUS_CANCELED and res.result.message == 'canceled'
+    # The reference comes to rest (shaped mode: braking at the shaping acceleration; thesis
+    # mode: at CANCEL_DECEL_DEPTH_M_S2) without turning back, a little beyond where it was.
     k = len(status)
-    wait_for(lambda: (feed(), len(status) >= k + 10)[1], timeout=30, what='10 more status', proc=proc)
-    held = {round(s.depth_reference, 9) for s in status[k:]}
-    assert len(held) == 1, [s.depth_reference for s in status[k:]]               # at rest
-    # it went on for v**2 / (2 a) = 0.1 m beyond where it was (a few steps of feedback latency aside)
-    travel = held.pop() - ref_at_cancel
-    stop = 0.1 ** 2 / (2 * CANCEL_DECEL_DEPTH_M_S2)
-    assert stop - 1e-6 <= travel <= stop + 0.05, travel
+
+    def at_rest():
+        feed()
+        refs = [s.depth_reference for s in status[k:]]
+        return len(refs) >= 10 and max(refs[-10:]) - min(refs[-10:]) < 1e-9
+    wait_for(at_rest, timeout=60, what='the reference at rest', proc=proc)
+    refs = [s.depth_reference for s in status[k:]]
+    assert all(b >= a - 1e-9 for a, b in zip(refs, refs[1:])), refs                # never back
+    travel = refs[-1] - ref_at_cancel
+    assert 0.0 < travel < 0.1 ** 2 / (2 * CANCEL_DECEL_DEPTH_M_S2) + 0.05, travel
 
 
 def test_a_new_goal_or_a_topic_order_preempts_the_active_goal(setup, ros_node, wait_for):

@@ -23,6 +23,8 @@ REPO = Path(__file__).resolve().parents[2]
 PARAMS = REPO / 'config' / 'params'
 EXE_DIR = REPO / 'install' / 'sub_autopilot' / 'lib' / 'sub_autopilot'
 REALTIME = {'time_mode': 'realtime', 'use_sim_time': False, 'autostart': True}
+# Thesis order mode: a step order moves the reference at once (the shaped mode ramps it), so
+# what an order or a parameter does shows in the next status.
 
 
 def _set(ros_node, wait_for, client, name, value, proc):
@@ -37,7 +39,8 @@ def controller(ros_process, ros_node, wait_for):
     n = ros_node
     feed = n.controller_inputs()
     status = n.collect(graph.CONTROLLER_STATUS.name, ControllerStatus, graph.STATUS.profile())
-    proc = ros_process('controller_node', params_file=PARAMS / 'controller.yaml', params=REALTIME)
+    proc = ros_process('controller_node', params_file=PARAMS / 'controller.yaml',
+                       params=dict(REALTIME, order_mode='thesis'))
     n.wait_for_subscribers(feed.meas, proc=proc, timeout=180)
     client = AsyncParameterClient(n.node, 'controller')
     wait_for(client.services_are_ready, timeout=60, what='parameter services', proc=proc)

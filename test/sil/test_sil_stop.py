@@ -62,7 +62,7 @@ def test_a_node_that_refuses_its_parameters_fails_the_run_with_its_reason_in_one
     from sub_autopilot.sil import runner
     with pytest.raises(ConfigError) as exc:
         runner.run('step', plant='linear', bag_dir=tmp_path, run_name='bad_schedule',
-                   overrides={'controller': {'schedule_files': ['no_such_design.yaml']}})
+                   overrides={'controller': {'schedule': 'no_such_design.yaml'}})
     msg = str(exc.value)
     assert msg.startswith('controller: ') and 'no_such_design.yaml' in msg and '\n' not in msg, msg
     # a misspelt override never starts a process
