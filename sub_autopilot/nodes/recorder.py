@@ -190,9 +190,21 @@ class RecorderNode(ManagedNode):
         """Effective at once: the bag-size cap (raising it above the present size resumes writing)."""
         if name == 'max_bag_size_mb':
             self.max_bytes = int(float(value) * 1e6)
-            if self.capped and (not self.max_bytes or self.writer._offset < self.max_bytes):
+            if self.capped and (not self.max_bytes or self._bag_bytes() < self.max_bytes):
                 self.capped = False
         self.get_logger().info(f'parameter {name} = {value!r}: in effect')
+
+    def _bag_bytes(self) -> int:
+        """Bytes of the bag on disk so far (every file of a bag directory; the open chunk aside)."""
+        directory = getattr(self.writer, 'directory', None)
+        paths = sorted(Path(directory).glob('*.mcap')) if directory is not None else [Path(self.writer.path)]
+        total = 0
+        for f in paths:
+            try:
+                total += f.stat().st_size
+            except OSError:
+                pass
+        return total
 
     def spin(self):
         spin_node(self)
@@ -276,8 +288,8 @@ class RecorderNode(ManagedNode):
         except bagio.BagWriteError as exc:
             self._fail(exc)
             return
-        # The size cap (max_bag_size_mb): bytes in the file so far, the open chunk aside.
-        if self.max_bytes and not self.capped and self.writer._offset >= self.max_bytes:
+        # The size cap (max_bag_size_mb): bytes on disk so far, the open chunk aside.
+        if self.max_bytes and not self.capped and self._bag_bytes() >= self.max_bytes:
             self.capped = True
             self.get_logger().warning(
                 f'{self.bag_path} reached max_bag_size_mb = {self.max_bytes / 1e6:g} MB: recording stopped '

@@ -185,3 +185,32 @@ def test_core_messages_reach_the_graph_in_metres():
                    '[0.0, 164.04199475065616] ft') == 'depth order 60.000 m is outside the operating envelope [0, 50] m'
     assert si_text('rate 3.2808398950131235 ft/s') == 'rate 1.000 m/s'
     assert si_text('heading 0.5 rad') == 'heading 0.5 rad'
+
+
+def test_the_recorder_size_cap_stops_writing_and_raising_it_at_run_time_resumes(ros_process, ros_node, wait_for,
+                                                                               tmp_path):
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from sub_interfaces.msg import Measurement
+    from sub_autopilot import bagio
+    n = ros_node
+    bag = tmp_path / 'capped.mcap'
+    pub = n.publisher(graph.MEASUREMENT.name, Measurement, graph.STREAM_WRITER.profile())
+    diags = n.collect(graph.DIAGNOSTICS.name, DiagnosticArray, graph.STATUS.profile())
+    rec = ros_process('recorder_node', params_file=PARAMS / 'recorder.yaml',
+                      params={'autostart': True, 'bag_path': str(bag), 'max_bag_size_mb': 0.002,
+                              'flush_interval_s': 0.05})
+    n.wait_for_subscribers(pub, proc=rec)
+
+    def capped():
+        pub.publish(Measurement())
+        return any(st.name == 'recorder' and st.level == DiagnosticStatus.WARN and 'max_bag_size_mb' in st.message
+                   for d in diags for st in d.status)
+    wait_for(capped, timeout=60, what='the cap reached (WARN)', proc=rec)
+    client = AsyncParameterClient(n.node, 'recorder')
+    wait_for(client.services_are_ready, timeout=60, what='parameter services', proc=rec)
+    assert _set(n, wait_for, client, 'max_bag_size_mb', 0.0, rec)[0]           # no cap: writing resumes
+    k = len(diags)
+    wait_for(lambda: (pub.publish(Measurement()),
+                      any(st.name == 'recorder' and st.message == 'recording' for d in diags[k:] for st in d.status))[1],
+             timeout=30, what='recording again', proc=rec)
+    assert rec.stop() == 0 and bagio.is_complete(bag)
