@@ -50,8 +50,8 @@ def _tree(src, dest):
     for dirpath, dirnames, filenames in os.walk(root):
         dirnames[:] = sorted(d for d in dirnames if d != '__pycache__')
         files = sorted(
-            os.path.relpath(os.path.join(dirpath, f), HERE)
-            for f in filenames if not f.endswith(('.pyc', '~')))
+            os.path.relpath(os.path.join(dirpath, f), HERE) for f in filenames if not f.endswith(('.pyc', '~'))
+        )
         if files:
             rel = os.path.relpath(dirpath, root)
             target = dest if rel == '.' else os.path.join(dest, rel)
@@ -69,11 +69,9 @@ data_files += _tree('launch', os.path.join('share', PACKAGE, 'launch'))
 setup(
     name=PACKAGE,
     version='0.1.0',
-    description=('SIL depth-and-heading autopilot for a submarine '
-                 '(reproduction of Milliken, MIT 1984)'),
+    description=('SIL depth-and-heading autopilot for a submarine (reproduction of Milliken, MIT 1984)'),
     license='Apache-2.0',
-    packages=find_packages(
-        include=['sub_sim', 'sub_sim.*', 'sub_autopilot', 'sub_autopilot.*']),
+    packages=find_packages(include=['sub_sim', 'sub_sim.*', 'sub_autopilot', 'sub_autopilot.*']),
     data_files=data_files,
     python_requires='>=3.10',
     install_requires=_requirements('core'),

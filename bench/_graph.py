@@ -13,6 +13,7 @@ shipped parameter files plus the run's overrides, a ROS domain of its own).  Wha
   of every node process below this one, sampled in a thread.
 * :func:`loadavg`: printed beside every figure (the machine is shared).
 """
+
 from __future__ import annotations
 
 import os
@@ -23,6 +24,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 NODES = ("plant_node", "controller_node", "actuator_node", "recorder_node")
+
 
 def loadavg() -> str:
     """The 1/5/15-minute load averages, as printed beside every figure."""
@@ -100,6 +102,7 @@ class ProcSampler:
 
     def __init__(self, period_s=1.0, root_pid=None):
         import threading
+
         self.period_s = period_s
         self.root = root_pid or os.getpid()
         self.samples = {}
@@ -119,8 +122,9 @@ class ProcSampler:
             st = proc_status(pid)
             if not st:
                 continue
-            self.samples.setdefault(name, []).append((now, pid, st.get("VmRSS", 0), st.get("VmHWM", 0),
-                                                      proc_cpu_s(pid)))
+            self.samples.setdefault(name, []).append(
+                (now, pid, st.get("VmRSS", 0), st.get("VmHWM", 0), proc_cpu_s(pid))
+            )
 
     def _loop(self):
         while not self._stop.is_set():
@@ -152,8 +156,16 @@ def bag_messages(path, topics=None):
     """(topic, log_time ns, publish_time ns, stamp ns or None, size bytes) of every message."""
     sys.path.insert(0, str(REPO))
     from sub_autopilot import bagio
-    stamped = {"/sub/measurement", "/sub/state", "/sub/surfaces/command", "/sub/surfaces/actual",
-               "/sub/controller/status", "/sub/orders/heading", "/sub/orders/depth"}
+
+    stamped = {
+        "/sub/measurement",
+        "/sub/state",
+        "/sub/surfaces/command",
+        "/sub/surfaces/actual",
+        "/sub/controller/status",
+        "/sub/orders/heading",
+        "/sub/orders/depth",
+    }
     for m in bagio.iter_messages(path):
         if topics is not None and m.topic not in topics:
             continue
@@ -170,6 +182,7 @@ def bag_timing(path, period_s=0.1, topic="/sub/measurement"):
     message counts and CDR bytes per topic.
     """
     import numpy as np
+
     first = {}
     counts = {}
     sizes = {}
@@ -187,7 +200,17 @@ def bag_timing(path, period_s=0.1, topic="/sub/measurement"):
     n = int(round((stamps[-1] - stamps[0]) * 1e-9 / period_s))
     span = float(t[-1] - t[0])
     inc = np.diff(t) * 1e3
-    return {"n_periods": n, "messages": int(len(stamps)), "span_s": span, "period_cost_ms": 1e3 * span / n,
-            "period_p50_ms": float(np.percentile(inc, 50)), "period_p99_ms": float(np.percentile(inc, 99)),
-            "period_max_ms": float(inc.max()), "sim_s": n * period_s, "counts": counts, "bytes": sizes,
-            "t0_wall": float(t[0]), "t1_wall": float(t[-1])}
+    return {
+        "n_periods": n,
+        "messages": int(len(stamps)),
+        "span_s": span,
+        "period_cost_ms": 1e3 * span / n,
+        "period_p50_ms": float(np.percentile(inc, 50)),
+        "period_p99_ms": float(np.percentile(inc, 99)),
+        "period_max_ms": float(inc.max()),
+        "sim_s": n * period_s,
+        "counts": counts,
+        "bytes": sizes,
+        "t0_wall": float(t[0]),
+        "t1_wall": float(t[-1]),
+    }

@@ -17,6 +17,7 @@ Throughput = bag file size (MB, 10^6 bytes) / time.  The load average is printed
 Run:  source scripts/env.sh && python bench/bench_analysis.py [--bag PATH] [--hours 1]
       [--repeat 3] [--json]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -43,7 +44,7 @@ def timed_cmd(argv):
     p = subprocess.run(argv, capture_output=True, text=True)
     wall = time.perf_counter() - t0
     ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    if p.returncode not in (0, 1):          # 1: a criterion failed, still a complete analysis
+    if p.returncode not in (0, 1):  # 1: a criterion failed, still a complete analysis
         raise RuntimeError(f"{' '.join(argv)} exited {p.returncode}: {p.stderr[-2000:]}")
     return wall, (ru1.ru_utime + ru1.ru_stime) - (ru0.ru_utime + ru0.ru_stime), p.returncode
 
@@ -69,8 +70,10 @@ def main(argv=None):
         source = f"given: {bag}"
     else:
         from bench_sil import run_graph
-        res, _s, wall, _c = run_graph("step", 20.0, round(a.hours * 36000) / 10.0, 0.1, "nonlinear", tmp,
-                                      sample_period_s=30.0)
+
+        res, _s, wall, _c = run_graph(
+            "step", 20.0, round(a.hours * 36000) / 10.0, 0.1, "nonlinear", tmp, sample_period_s=30.0
+        )
         bag = Path(res.bag)
         made = wall
         source = f"recorded now: {a.hours:g} h lockstep graph run ({wall:.0f} s of wall time)"
@@ -93,21 +96,36 @@ def main(argv=None):
         fig["cli_plot"].append((w, c))
     from sub_autopilot.analysis.bag import read_bag
     from sub_autopilot.analysis.cli import analyze
-    read_bag(bag)                                   # warm-up (imports, caches)
+
+    read_bag(bag)  # warm-up (imports, caches)
     for i in range(a.repeat):
         fig["read_bag"].append(timed_call(lambda: read_bag(bag)))
-        fig["analyze_no_plot"].append(timed_call(lambda i=i: analyze(bag, None, os.path.join(tmp, f"a{i}"),
-                                                                     plot=False)))
+        fig["analyze_no_plot"].append(
+            timed_call(lambda i=i: analyze(bag, None, os.path.join(tmp, f"a{i}"), plot=False))
+        )
     load1 = _graph.loadavg()
-    out = {"bag": str(bag), "bag_source": source, "bag_mb": size_mb, "messages": n_msgs, "bag_sim_s": sim_s,
-           "sub_analyze_exit": rc, "loadavg_before": load0, "loadavg_after": load1, "repeat": a.repeat}
+    out = {
+        "bag": str(bag),
+        "bag_source": source,
+        "bag_mb": size_mb,
+        "messages": n_msgs,
+        "bag_sim_s": sim_s,
+        "sub_analyze_exit": rc,
+        "loadavg_before": load0,
+        "loadavg_after": load1,
+        "repeat": a.repeat,
+    }
     for k, v in fig.items():
         walls = [x[0] for x in v]
         cpus = [x[1] for x in v]
-        out[k] = {"wall_s_best": min(walls), "wall_s_median": statistics.median(walls),
-                  "cpu_s_best": min(cpus), "mb_per_s_best": size_mb / min(walls),
-                  "mb_per_s_median": size_mb / statistics.median(walls),
-                  "mb_per_cpu_s": size_mb / max(min(cpus), 1e-9)}
+        out[k] = {
+            "wall_s_best": min(walls),
+            "wall_s_median": statistics.median(walls),
+            "cpu_s_best": min(cpus),
+            "mb_per_s_best": size_mb / min(walls),
+            "mb_per_s_median": size_mb / statistics.median(walls),
+            "mb_per_cpu_s": size_mb / max(min(cpus), 1e-9),
+        }
     if a.keep_bag and made is not None:
         Path(a.keep_bag).parent.mkdir(parents=True, exist_ok=True)
         shutil.move(str(bag), a.keep_bag)
@@ -116,15 +134,23 @@ def main(argv=None):
     if a.json:
         print(json.dumps(out, indent=2))
         return 0
-    print(f"sub-analyze throughput on a {size_mb:.1f} MB bag ({n_msgs} messages, {sim_s:.0f} s simulated; {source}), "
-          f"best / median of {a.repeat}")
+    print(
+        f"sub-analyze throughput on a {size_mb:.1f} MB bag ({n_msgs} messages, {sim_s:.0f} s simulated; {source}), "
+        f"best / median of {a.repeat}"
+    )
     print(f"  load average {load0} (before)  {load1} (after), {os.cpu_count()} cores")
-    names = {"cli_no_plot": "sub-analyze --no-plot (process)", "cli_plot": "sub-analyze with plot (process)",
-             "read_bag": "read_bag in-process", "analyze_no_plot": "analyze in-process, no plot"}
+    names = {
+        "cli_no_plot": "sub-analyze --no-plot (process)",
+        "cli_plot": "sub-analyze with plot (process)",
+        "read_bag": "read_bag in-process",
+        "analyze_no_plot": "analyze in-process, no plot",
+    }
     for k, label in names.items():
         d = out[k]
-        print(f"  {label:34s} {d['wall_s_best']:7.2f} s ({d['mb_per_s_best']:6.2f} MB/s; median "
-              f"{d['mb_per_s_median']:6.2f} MB/s); CPU {d['cpu_s_best']:.2f} s ({d['mb_per_cpu_s']:.2f} MB per CPU s)")
+        print(
+            f"  {label:34s} {d['wall_s_best']:7.2f} s ({d['mb_per_s_best']:6.2f} MB/s; median "
+            f"{d['mb_per_s_median']:6.2f} MB/s); CPU {d['cpu_s_best']:.2f} s ({d['mb_per_cpu_s']:.2f} MB per CPU s)"
+        )
     print(f"  sub-analyze exit code {rc} (0 pass, 1 a criterion failed)")
     return 0
 

@@ -16,6 +16,7 @@ well, because on an oversubscribed machine wall time measures the neighbours.
 
 Run:  .venv/bin/python bench/bench_batch.py [--repeat 5] [--duration 600] [--plant nonlinear] [--json]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -66,13 +67,14 @@ def main(argv=None):
 
     schedule = GainSchedule.from_records(REPO / "config" / "designs" / "default_schedule.yaml")
     sc = dataclasses.replace(load_scenario("step"), duration_s=args.duration)
-    batch.run(dataclasses.replace(sc, duration_s=10.0), plant=args.plant, schedule=schedule,
-              period_s=args.period)       # warm-up: trims, compensator prototype, caches
+    batch.run(
+        dataclasses.replace(sc, duration_s=10.0), plant=args.plant, schedule=schedule, period_s=args.period
+    )  # warm-up: trims, compensator prototype, caches
     xrt, walls, cpus = [], [], []
     for _ in range(args.repeat):
         c0 = time.process_time()
         r = batch.run(sc, plant=args.plant, schedule=schedule, period_s=args.period, record_status=False)
-        cpus.append(time.process_time() - c0)      # includes the run's set-up (trim), not only the loop
+        cpus.append(time.process_time() - c0)  # includes the run's set-up (trim), not only the loop
         walls.append(r.meta["wall_s"])
         xrt.append(r.meta["x_real_time"])
 
@@ -105,25 +107,32 @@ def main(argv=None):
     cmd = np.array([0.9, 0.0, -0.2])
     cost["actuator_step_us"] = per_call_us(lambda: act.step(cmd, args.period), 5000)
     out = {
-        "plant": args.plant, "scenario": sc.name, "duration_s": args.duration, "period_s": args.period,
-        "runs": args.repeat, "x_real_time_best": max(xrt), "x_real_time_median": statistics.median(xrt),
-        "wall_s_best": min(walls), "step_us_best": min(walls) / round(args.duration / args.period) * 1e6,
-        "x_real_time_cpu_best": args.duration / min(cpus), "load_average_1min": os.getloadavg()[0],
+        "plant": args.plant,
+        "scenario": sc.name,
+        "duration_s": args.duration,
+        "period_s": args.period,
+        "runs": args.repeat,
+        "x_real_time_best": max(xrt),
+        "x_real_time_median": statistics.median(xrt),
+        "wall_s_best": min(walls),
+        "step_us_best": min(walls) / round(args.duration / args.period) * 1e6,
+        "x_real_time_cpu_best": args.duration / min(cpus),
+        "load_average_1min": os.getloadavg()[0],
         "cpus": os.cpu_count(),
         **cost,
     }
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
-    print(f"batch {out['plant']} {out['scenario']} {args.duration:g} s at Ts = {args.period:g} s, "
-          f"{args.repeat} runs")
+    print(f"batch {out['plant']} {out['scenario']} {args.duration:g} s at Ts = {args.period:g} s, {args.repeat} runs")
     print(f"  x real time         best {out['x_real_time_best']:8.0f}   median {out['x_real_time_median']:8.0f}")
     print(f"  wall per run, best  {out['wall_s_best']:8.3f} s   ({out['step_us_best']:.0f} us per period)")
-    print(f"  x real time on CPU time (set-up included), best {out['x_real_time_cpu_best']:.0f}; "
-          f"load average {out['load_average_1min']:.1f} on {out['cpus']} CPUs")
+    print(
+        f"  x real time on CPU time (set-up included), best {out['x_real_time_cpu_best']:.0f}; "
+        f"load average {out['load_average_1min']:.1f} on {out['cpus']} CPUs"
+    )
     print(f"  {'per call':<22s} {'wall':>8s} {'CPU':>8s}  (us)")
-    for key in ("plant_derivative_us", "plant_period_rk4_us", "autopilot_step_us", "mbc_update_us",
-                "actuator_step_us"):
+    for key in ("plant_derivative_us", "plant_period_rk4_us", "autopilot_step_us", "mbc_update_us", "actuator_step_us"):
         print(f"  {key[:-3]:<22s} {out[key][0]:8.1f} {out[key][1]:8.1f}")
     return 0
 

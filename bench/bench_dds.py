@@ -14,6 +14,7 @@ lockstep period; the figure is printed for the SIL benchmark to compare with.
 Run:  .venv/bin/python bench/bench_dds.py [--count 3000] [--rate-hz 500] [--json]
 (inside the environment of ``scripts/env.sh``, i.e. after ``source scripts/env.sh``).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -91,8 +92,10 @@ def main(argv=None) -> int:
 
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
     node.create_subscription(Measurement, "/bench/measurement", on_msg, qos)
-    child = subprocess.Popen([sys.executable, __file__, "--publisher", "--count", str(args.count),
-                              "--rate-hz", str(args.rate_hz)], env=os.environ.copy())
+    child = subprocess.Popen(
+        [sys.executable, __file__, "--publisher", "--count", str(args.count), "--rate-hz", str(args.rate_hz)],
+        env=os.environ.copy(),
+    )
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     t_end = time.monotonic() + 60.0 + args.count / args.rate_hz
@@ -109,7 +112,7 @@ def main(argv=None) -> int:
     if len(latencies) < args.count // 2:
         print(f"bench_dds: received only {len(latencies)} of {args.count} messages", file=sys.stderr)
         return 1
-    lat = np.array(latencies[len(latencies) // 20:])  # drop the first 5 % (warm-up)
+    lat = np.array(latencies[len(latencies) // 20 :])  # drop the first 5 % (warm-up)
     res = {
         "messages": len(latencies),
         "one_hop_median_us": float(np.median(lat)),
@@ -121,10 +124,14 @@ def main(argv=None) -> int:
         print(json.dumps(res, indent=2))
     else:
         print(f"one-hop latency, two processes, {res['messages']} messages of sub_interfaces/Measurement:")
-        print(f"  median {res['one_hop_median_us']:.0f} us   p99 {res['one_hop_p99_us']:.0f} us   "
-              f"max {res['one_hop_max_us']:.0f} us")
-        print(f"  lockstep floor (3 hops per control period): {res['lockstep_period_floor_ms']:.2f} ms "
-              f"-> at most {100.0 / res['lockstep_period_floor_ms']:.0f}x real time at Ts = 0.1 s")
+        print(
+            f"  median {res['one_hop_median_us']:.0f} us   p99 {res['one_hop_p99_us']:.0f} us   "
+            f"max {res['one_hop_max_us']:.0f} us"
+        )
+        print(
+            f"  lockstep floor (3 hops per control period): {res['lockstep_period_floor_ms']:.2f} ms "
+            f"-> at most {100.0 / res['lockstep_period_floor_ms']:.0f}x real time at Ts = 0.1 s"
+        )
     return 0
 
 

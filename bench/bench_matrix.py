@@ -14,6 +14,7 @@ seconds per cell here.  ``--speeds 5,20`` restricts the speeds (the figure then 
 
 Run:  source scripts/env.sh && python bench/bench_matrix.py [--backend batch|graph] [--speeds LIST] [--json]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -42,28 +43,38 @@ def main(argv=None):
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     from sub_autopilot.sil import matrix
+
     speeds = tuple(float(x) for x in a.speeds.split(",")) if a.speeds else matrix.SPEEDS_KT
     out_dir = a.keep or tempfile.mkdtemp(prefix="bench_matrix_")
     load0 = _graph.loadavg()
     c0 = time.process_time()
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    res, _paths = matrix.run_matrix(speeds=speeds, speed_ramp=not a.no_speed_ramp, backend=a.backend,
-                                    out_dir=out_dir, progress=False)
+    res, _paths = matrix.run_matrix(
+        speeds=speeds, speed_ramp=not a.no_speed_ramp, backend=a.backend, out_dir=out_dir, progress=False
+    )
     wall = time.perf_counter() - t0
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu_self = time.process_time() - c0
     cpu_children = (r1.ru_utime + r1.ru_stime) - (r0.ru_utime + r0.ru_stime)
     load1 = _graph.loadavg()
     verdicts = Counter(c.verdict for c in res.cells)
-    out = {"backend": a.backend, "speeds_kt": list(speeds), "cells": len(res.cells),
-           "sim_s": sum(c.duration_s for c in res.cells), "matrix_wall_s": res.wall_s, "wall_s": wall,
-           "cpu_s_self": cpu_self, "cpu_s_children": cpu_children,
-           "cell_wall_s_mean": sum(c.wall_s for c in res.cells) / max(len(res.cells), 1),
-           "cell_wall_s_max": max((c.wall_s for c in res.cells), default=0.0),
-           "verdicts": dict(verdicts),
-           "errors": [f"{c.scenario} {c.speed_kt:g} kt: {c.error}" for c in res.cells if c.verdict == "ERROR"],
-           "loadavg_before": load0, "loadavg_after": load1}
+    out = {
+        "backend": a.backend,
+        "speeds_kt": list(speeds),
+        "cells": len(res.cells),
+        "sim_s": sum(c.duration_s for c in res.cells),
+        "matrix_wall_s": res.wall_s,
+        "wall_s": wall,
+        "cpu_s_self": cpu_self,
+        "cpu_s_children": cpu_children,
+        "cell_wall_s_mean": sum(c.wall_s for c in res.cells) / max(len(res.cells), 1),
+        "cell_wall_s_max": max((c.wall_s for c in res.cells), default=0.0),
+        "verdicts": dict(verdicts),
+        "errors": [f"{c.scenario} {c.speed_kt:g} kt: {c.error}" for c in res.cells if c.verdict == "ERROR"],
+        "loadavg_before": load0,
+        "loadavg_after": load1,
+    }
     if not a.keep:
         shutil.rmtree(out_dir, ignore_errors=True)
     if a.json:
@@ -72,8 +83,10 @@ def main(argv=None):
     full = "all speeds" if not a.speeds else f"speeds {a.speeds} kt only"
     print(f"scenario matrix, backend {a.backend}, {full}: {out['cells']} cells, {out['sim_s']:.0f} s simulated")
     print(f"  load average {load0} (before)  {load1} (after), {os.cpu_count()} cores")
-    print(f"  total wall {wall:.1f} s (matrix's own figure {res.wall_s:.1f} s); per cell mean "
-          f"{out['cell_wall_s_mean']:.2f} s, max {out['cell_wall_s_max']:.2f} s")
+    print(
+        f"  total wall {wall:.1f} s (matrix's own figure {res.wall_s:.1f} s); per cell mean "
+        f"{out['cell_wall_s_mean']:.2f} s, max {out['cell_wall_s_max']:.2f} s"
+    )
     print(f"  CPU: this process {cpu_self:.1f} s, child processes {cpu_children:.1f} s")
     print(f"  verdicts {dict(verdicts)}")
     for e in out["errors"][:5]:

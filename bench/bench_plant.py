@@ -9,6 +9,7 @@ reports for its nonlinear model: the 30 deg ramp turn's largest depth excursion 
 (sections 5.2 and 4.7.5: 2.93, 3.3, 4.7 ft) and the 30 kt step overshoots (section 5.2: 0.66 deg,
 2.82 ft).  These figures chose the second-order structure (sub_sim.identify.REJECTED_PRIORS).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -52,6 +53,7 @@ def closed_loop(plant=None):
     from sub_autopilot.schedule import GainSchedule
     from sub_autopilot.sil.batch import run
     from sub_autopilot.sil.scenarios import load_scenario
+
     root = Path(__file__).resolve().parent.parent
     sch = GainSchedule.from_records([str(root / "config" / "designs" / "thesis_20kt.yaml")])
     plant = plant or NonlinearPlant()
@@ -71,17 +73,22 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--dt", type=float, default=DEFAULT_DT_S)
-    ap.add_argument("--closed-loop", action="store_true",
-                    help="also print the thesis closed-loop figures (needs sub_autopilot)")
+    ap.add_argument(
+        "--closed-loop", action="store_true", help="also print the thesis closed-loop figures (needs sub_autopilot)"
+    )
     a = ap.parse_args(argv)
-    cases = [("nonlinear, 2 deg rudder, 20 kt", NonlinearPlant(), 20.0, [0, 0, 2.0]),
-             ("nonlinear + vortex, 2 deg rudder, 20 kt", NonlinearPlant(vortex=True), 20.0, [0, 0, 2.0]),
-             ("linear (Table C.2), 2 deg rudder, 20 kt", LinearPlant(thesis_model(20.0)), 20.0, [0, 0, 2.0])]
+    cases = [
+        ("nonlinear, 2 deg rudder, 20 kt", NonlinearPlant(), 20.0, [0, 0, 2.0]),
+        ("nonlinear + vortex, 2 deg rudder, 20 kt", NonlinearPlant(vortex=True), 20.0, [0, 0, 2.0]),
+        ("linear (Table C.2), 2 deg rudder, 20 kt", LinearPlant(thesis_model(20.0)), 20.0, [0, 0, 2.0]),
+    ]
     print(f"600 s open-loop runs, RK4 dt = {a.dt} s, best of {a.repeat}")
     for name, pl, s, d in cases:
         xrt, wall, xcpu, us = bench(pl, s, d, dt=a.dt, repeat=a.repeat)
-        print(f"{name:42s} {xrt:7.0f} x real time (wall {wall:.3f} s); {xcpu:7.0f} x per CPU second "
-              f"({us:.1f} us CPU per RK4 stage)")
+        print(
+            f"{name:42s} {xrt:7.0f} x real time (wall {wall:.3f} s); {xcpu:7.0f} x per CPU second "
+            f"({us:.1f} us CPU per RK4 stage)"
+        )
     if a.closed_loop:
         print("\nthesis 20 kt compensator on the nonlinear plant (plant value, thesis nonlinear value)")
         for k, (v, t) in closed_loop().items():

@@ -20,6 +20,7 @@ checked to match.  The load average is printed before and after (the machine is 
 
 Run:  source scripts/env.sh && python bench/bench_realtime.py [--minutes 10] [--period 0.1] [--json]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -44,10 +45,16 @@ def summarize(t_s, period_s):
     t = np.asarray(t_s, dtype=float)
     dt = np.diff(t)
     j = np.abs(dt - period_s) * 1e3
-    return {"intervals": int(dt.size), "mean_interval_ms": float(dt.mean() * 1e3),
-            "jitter_p50_ms": float(np.percentile(j, 50)), "jitter_p99_ms": float(np.percentile(j, 99)),
-            "jitter_max_ms": float(j.max()), "interval_min_ms": float(dt.min() * 1e3),
-            "interval_max_ms": float(dt.max() * 1e3), "missed_periods": int(np.sum(dt > 1.5 * period_s))}
+    return {
+        "intervals": int(dt.size),
+        "mean_interval_ms": float(dt.mean() * 1e3),
+        "jitter_p50_ms": float(np.percentile(j, 50)),
+        "jitter_p99_ms": float(np.percentile(j, 99)),
+        "jitter_max_ms": float(j.max()),
+        "interval_min_ms": float(dt.min() * 1e3),
+        "interval_max_ms": float(dt.max() * 1e3),
+        "missed_periods": int(np.sum(dt > 1.5 * period_s)),
+    }
 
 
 def _matched(status_ns, command_ns):
@@ -67,8 +74,9 @@ def main(argv=None):
     duration = round(a.minutes * 60.0 / a.period) * a.period
     tmp = tempfile.mkdtemp(prefix="bench_rt_")
     load0 = _graph.loadavg()
-    res, sampler, wall, children_cpu = run_graph("step", a.speed_kt, duration, a.period, "nonlinear", tmp,
-                                                 sample_period_s=2.0, realtime=True)
+    res, sampler, wall, children_cpu = run_graph(
+        "step", a.speed_kt, duration, a.period, "nonlinear", tmp, sample_period_s=2.0, realtime=True
+    )
     load1 = _graph.loadavg()
     cmd = [(st, pub, log) for tp, log, pub, st, _ in _graph.bag_messages(res.bag, {"/sub/surfaces/command"})]
     status = [st for tp, _l, _p, st, _ in _graph.bag_messages(res.bag, {"/sub/controller/status"})]
@@ -80,16 +88,24 @@ def main(argv=None):
     arr = np.array([c[2] for c in cmd]) * 1e-9
     # Drop the first 5 s (start-up: discovery, first messages) from the statistics.
     keep = stamp >= stamp[0] + 5.0
-    out = {"period_s": a.period, "minutes_requested": a.minutes, "run_wall_s": wall,
-           "commands": len(cmd), "status_messages": len(status),
-           "status_matched": _matched(status, [c[0] for c in cmd]),
-           "span_s": float(stamp[-1] - stamp[0]),
-           "stamp": summarize(stamp[keep], a.period), "publish": summarize(pub[keep], a.period),
-           "arrival": summarize(np.sort(arr[keep]), a.period),
-           "arrival_minus_stamp_ms_p50": float(np.percentile((arr - stamp)[keep], 50) * 1e3),
-           "arrival_minus_stamp_ms_p99": float(np.percentile((arr - stamp)[keep], 99) * 1e3),
-           "children_cpu_s": children_cpu, "loadavg_before": load0, "loadavg_after": load1,
-           "returncodes": res.returncodes}
+    out = {
+        "period_s": a.period,
+        "minutes_requested": a.minutes,
+        "run_wall_s": wall,
+        "commands": len(cmd),
+        "status_messages": len(status),
+        "status_matched": _matched(status, [c[0] for c in cmd]),
+        "span_s": float(stamp[-1] - stamp[0]),
+        "stamp": summarize(stamp[keep], a.period),
+        "publish": summarize(pub[keep], a.period),
+        "arrival": summarize(np.sort(arr[keep]), a.period),
+        "arrival_minus_stamp_ms_p50": float(np.percentile((arr - stamp)[keep], 50) * 1e3),
+        "arrival_minus_stamp_ms_p99": float(np.percentile((arr - stamp)[keep], 99) * 1e3),
+        "children_cpu_s": children_cpu,
+        "loadavg_before": load0,
+        "loadavg_after": load1,
+        "returncodes": res.returncodes,
+    }
     cpu = {}
     for node, ss in sampler.samples.items():
         if len(ss) >= 2 and ss[0][1] == ss[-1][1] and ss[-1][0] > ss[0][0]:
@@ -102,18 +118,27 @@ def main(argv=None):
     if a.json:
         print(json.dumps(out, indent=2))
         return 0
-    print(f"real-time mode, controller period {a.period:g} s, {out['span_s'] / 60:.2f} min of commands "
-          f"({out['commands']} commands; first 5 s excluded from the statistics)")
+    print(
+        f"real-time mode, controller period {a.period:g} s, {out['span_s'] / 60:.2f} min of commands "
+        f"({out['commands']} commands; first 5 s excluded from the statistics)"
+    )
     print(f"  load average {load0} (before)  {load1} (after), {os.cpu_count()} cores")
-    for key, what in (("stamp", "controller timer (header stamp)"), ("publish", "publish (DDS source time)"),
-                      ("arrival", "arrival at the recorder")):
+    for key, what in (
+        ("stamp", "controller timer (header stamp)"),
+        ("publish", "publish (DDS source time)"),
+        ("arrival", "arrival at the recorder"),
+    ):
         s = out[key]
-        print(f"  {what:34s} jitter p50 {s['jitter_p50_ms']:6.2f}  p99 {s['jitter_p99_ms']:6.2f}  "
-              f"max {s['jitter_max_ms']:7.2f} ms; mean interval {s['mean_interval_ms']:.3f} ms; "
-              f"{s['missed_periods']} intervals > 1.5 Ts")
-    print(f"  stamp -> arrival latency p50 {out['arrival_minus_stamp_ms_p50']:.2f} ms, "
-          f"p99 {out['arrival_minus_stamp_ms_p99']:.2f} ms; {out['status_matched']} of "
-          f"{out['status_messages']} status stamps equal a command stamp")
+        print(
+            f"  {what:34s} jitter p50 {s['jitter_p50_ms']:6.2f}  p99 {s['jitter_p99_ms']:6.2f}  "
+            f"max {s['jitter_max_ms']:7.2f} ms; mean interval {s['mean_interval_ms']:.3f} ms; "
+            f"{s['missed_periods']} intervals > 1.5 Ts"
+        )
+    print(
+        f"  stamp -> arrival latency p50 {out['arrival_minus_stamp_ms_p50']:.2f} ms, "
+        f"p99 {out['arrival_minus_stamp_ms_p99']:.2f} ms; {out['status_matched']} of "
+        f"{out['status_messages']} status stamps equal a command stamp"
+    )
     if cpu:
         print("  CPU share of a core: " + "  ".join(f"{k} {100 * v:.0f} %" for k, v in sorted(cpu.items())))
     return 0

@@ -21,6 +21,7 @@ nonlinear plant, recording on.  Prints:
 Run:  source scripts/env.sh && python bench/bench_sil.py [--duration 600] [--floor-ms X]
       [--plant nonlinear] [--keep-bag] [--json]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -43,25 +44,48 @@ import _graph  # noqa: E402
 
 def dds_floor(count=2000):
     """Run bench_dds.py (a fresh pair of processes) and return its JSON figures."""
-    out = subprocess.run([sys.executable, str(Path(__file__).with_name("bench_dds.py")), "--count", str(count),
-                          "--json"], capture_output=True, text=True, timeout=600)
+    out = subprocess.run(
+        [sys.executable, str(Path(__file__).with_name("bench_dds.py")), "--count", str(count), "--json"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     if out.returncode != 0:
         raise RuntimeError(f"bench_dds.py failed: {out.stderr[-2000:]}")
     return json.loads(out.stdout)
 
 
-def run_graph(scenario="step", speed_kt=20.0, duration_s=600.0, period_s=0.1, plant="nonlinear",
-              bag_dir=None, sample_period_s=0.5, realtime=False, log=None, overrides=None):
+def run_graph(
+    scenario="step",
+    speed_kt=20.0,
+    duration_s=600.0,
+    period_s=0.1,
+    plant="nonlinear",
+    bag_dir=None,
+    sample_period_s=0.5,
+    realtime=False,
+    log=None,
+    overrides=None,
+):
     """One runner run with a ProcSampler around it: (RunResult, sampler, wall s, children CPU s)."""
     from sub_autopilot.sil import runner
     from sub_autopilot.sil.scenarios import load_scenario
+
     sc = dataclasses.replace(load_scenario(scenario), duration_s=float(duration_s))
     sampler = _graph.ProcSampler(sample_period_s).start()
     ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     try:
-        res = runner.run(sc, speed_kt=speed_kt, plant=plant, realtime=realtime, bag_dir=bag_dir,
-                         period_s=period_s, log=log, overrides=overrides)
+        res = runner.run(
+            sc,
+            speed_kt=speed_kt,
+            plant=plant,
+            realtime=realtime,
+            bag_dir=bag_dir,
+            period_s=period_s,
+            log=log,
+            overrides=overrides,
+        )
     finally:
         sampler.stop()
     wall = time.perf_counter() - t0
@@ -77,16 +101,23 @@ def main(argv=None):
     ap.add_argument("--duration", type=float, default=600.0, help="simulated s")
     ap.add_argument("--period", type=float, default=0.1, help="controller period Ts, s")
     ap.add_argument("--plant", default="nonlinear", choices=("nonlinear", "linear"))
-    ap.add_argument("--floor-ms", type=float, default=None,
-                    help="lockstep DDS floor per period, ms (default: run bench_dds.py now)")
+    ap.add_argument(
+        "--floor-ms", type=float, default=None, help="lockstep DDS floor per period, ms (default: run bench_dds.py now)"
+    )
     ap.add_argument("--bag-dir", default=None, help="where the bag goes (default: a temporary directory)")
     ap.add_argument("--keep-bag", action="store_true", help="keep the bag and the node logs")
-    ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
-                    help="extra node parameter for the runner (YAML value), e.g. plant.odom_decimation=10; "
-                         "the figures then describe that variant, not the default graph")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NODE.PARAM=VALUE",
+        help="extra node parameter for the runner (YAML value), e.g. plant.odom_decimation=10; "
+        "the figures then describe that variant, not the default graph",
+    )
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     import yaml
+
     overrides = {}
     for item in a.set:
         key, sep, val = item.partition("=")
@@ -100,8 +131,9 @@ def main(argv=None):
     if bag_dir is None:
         tmp = bag_dir = tempfile.mkdtemp(prefix="bench_sil_")
     load0 = _graph.loadavg()
-    res, sampler, wall, children_cpu = run_graph(a.scenario, a.speed_kt, a.duration, a.period, a.plant, bag_dir,
-                                                 overrides=overrides or None)
+    res, sampler, wall, children_cpu = run_graph(
+        a.scenario, a.speed_kt, a.duration, a.period, a.plant, bag_dir, overrides=overrides or None
+    )
     load1 = _graph.loadavg()
     timing = _graph.bag_timing(res.bag, a.period)
     floor = {"lockstep_period_floor_ms": a.floor_ms} if a.floor_ms else dds_floor()
@@ -111,25 +143,43 @@ def main(argv=None):
     node_cpu = {}
     for node, (cpu_s, span_s) in sampler.cpu_rate(timing["t0_wall"], timing["t1_wall"]).items():
         if span_s > 0:
-            node_cpu[node] = {"cpu_s": cpu_s, "wall_s": span_s, "cpu_fraction": cpu_s / span_s,
-                              "us_per_period": 1e6 * cpu_s / (span_s / timing["period_cost_ms"] * 1e3)}
+            node_cpu[node] = {
+                "cpu_s": cpu_s,
+                "wall_s": span_s,
+                "cpu_fraction": cpu_s / span_s,
+                "us_per_period": 1e6 * cpu_s / (span_s / timing["period_cost_ms"] * 1e3),
+            }
     out = {
-        "scenario": a.scenario, "speed_kt": a.speed_kt, "plant": a.plant, "period_s": a.period,
+        "scenario": a.scenario,
+        "speed_kt": a.speed_kt,
+        "plant": a.plant,
+        "period_s": a.period,
         "overrides": overrides,
-        "sim_s": timing["sim_s"], "n_periods": n, "wall_total_s": wall, "stepping_wall_s": timing["span_s"],
+        "sim_s": timing["sim_s"],
+        "n_periods": n,
+        "wall_total_s": wall,
+        "stepping_wall_s": timing["span_s"],
         "runner_wall_s": res.wall_s,
         "real_time_factor": timing["sim_s"] / timing["span_s"],
         "real_time_factor_total": timing["sim_s"] / wall,
-        "period_cost_ms": timing["period_cost_ms"], "period_p50_ms": timing["period_p50_ms"],
-        "period_p99_ms": timing["period_p99_ms"], "period_max_ms": timing["period_max_ms"],
-        "dds_floor_ms": floor_ms, "dds_one_hop_median_us": floor.get("one_hop_median_us"),
+        "period_cost_ms": timing["period_cost_ms"],
+        "period_p50_ms": timing["period_p50_ms"],
+        "period_p99_ms": timing["period_p99_ms"],
+        "period_max_ms": timing["period_max_ms"],
+        "dds_floor_ms": floor_ms,
+        "dds_one_hop_median_us": floor.get("one_hop_median_us"),
         "dds_one_hop_p99_us": floor.get("one_hop_p99_us"),
         "cost_over_floor": timing["period_cost_ms"] / floor_ms,
         "rtf_at_floor": 1e3 * a.period / floor_ms,
-        "node_cpu": node_cpu, "children_cpu_s": children_cpu,
-        "bag_bytes": Path(res.bag).stat().st_size, "bag_messages": sum(timing["counts"].values()),
-        "returncodes": res.returncodes, "loadavg_before": load0, "loadavg_after_run": load1,
-        "loadavg_after_dds": load2, "cpu_count": os.cpu_count(),
+        "node_cpu": node_cpu,
+        "children_cpu_s": children_cpu,
+        "bag_bytes": Path(res.bag).stat().st_size,
+        "bag_messages": sum(timing["counts"].values()),
+        "returncodes": res.returncodes,
+        "loadavg_before": load0,
+        "loadavg_after_run": load1,
+        "loadavg_after_dds": load2,
+        "cpu_count": os.cpu_count(),
     }
     if a.keep_bag or a.bag_dir:
         out["bag"] = str(res.bag)
@@ -138,24 +188,40 @@ def main(argv=None):
     if a.json:
         print(json.dumps(out, indent=2))
         return 0
-    print(f"SIL lockstep, {a.scenario} at {a.speed_kt:g} kt, {a.plant} plant, {out['sim_s']:g} s simulated, "
-          f"Ts = {a.period:g} s, separate processes, recording on"
-          + (f", overrides {overrides}" if overrides else ""))
+    print(
+        f"SIL lockstep, {a.scenario} at {a.speed_kt:g} kt, {a.plant} plant, {out['sim_s']:g} s simulated, "
+        f"Ts = {a.period:g} s, separate processes, recording on" + (f", overrides {overrides}" if overrides else "")
+    )
     print(f"  load average {load0} (before)  {load1} (after the run), {out['cpu_count']} cores")
-    print(f"  wall total  {wall:7.1f} s (start-up, compensator build, shut-down included) -> "
-          f"{out['real_time_factor_total']:.1f}x")
-    print(f"  stepping    {out['stepping_wall_s']:7.2f} s for {n} periods (runner: {res.wall_s:.2f} s) -> "
-          f"real-time factor {out['real_time_factor']:.1f}x (target >= 50)")
-    print(f"  period cost {out['period_cost_ms']:.3f} ms (increments p50 {out['period_p50_ms']:.3f}, "
-          f"p99 {out['period_p99_ms']:.3f}, max {out['period_max_ms']:.1f} ms)")
-    src = "given" if a.floor_ms else (f"bench_dds now: one-hop median {floor['one_hop_median_us']:.0f} us, "
-                                      f"p99 {floor['one_hop_p99_us']:.0f} us, load {load2}")
+    print(
+        f"  wall total  {wall:7.1f} s (start-up, compensator build, shut-down included) -> "
+        f"{out['real_time_factor_total']:.1f}x"
+    )
+    print(
+        f"  stepping    {out['stepping_wall_s']:7.2f} s for {n} periods (runner: {res.wall_s:.2f} s) -> "
+        f"real-time factor {out['real_time_factor']:.1f}x (target >= 50)"
+    )
+    print(
+        f"  period cost {out['period_cost_ms']:.3f} ms (increments p50 {out['period_p50_ms']:.3f}, "
+        f"p99 {out['period_p99_ms']:.3f}, max {out['period_max_ms']:.1f} ms)"
+    )
+    src = (
+        "given"
+        if a.floor_ms
+        else (
+            f"bench_dds now: one-hop median {floor['one_hop_median_us']:.0f} us, "
+            f"p99 {floor['one_hop_p99_us']:.0f} us, load {load2}"
+        )
+    )
     print(f"  DDS floor   {floor_ms:.3f} ms per period (3 hops; {src})")
-    print(f"  cost/floor  {out['cost_over_floor']:.2f} (target <= 2); the floor alone allows "
-          f"{out['rtf_at_floor']:.0f}x")
+    print(
+        f"  cost/floor  {out['cost_over_floor']:.2f} (target <= 2); the floor alone allows {out['rtf_at_floor']:.0f}x"
+    )
     for node, c in sorted(node_cpu.items()):
-        print(f"  CPU {node:10s} {c['cpu_s']:6.2f} s over {c['wall_s']:.1f} s of stepping "
-              f"({100 * c['cpu_fraction']:.0f} % of a core, {c['us_per_period']:.0f} us per period)")
+        print(
+            f"  CPU {node:10s} {c['cpu_s']:6.2f} s over {c['wall_s']:.1f} s of stepping "
+            f"({100 * c['cpu_fraction']:.0f} % of a core, {c['us_per_period']:.0f} us per period)"
+        )
     print(f"  CPU of all the run's processes (RUSAGE_CHILDREN): {children_cpu:.1f} s")
     print(f"  bag {out['bag_bytes'] / 1e6:.2f} MB, {out['bag_messages']} messages; exit codes {res.returncodes}")
     return 0

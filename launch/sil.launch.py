@@ -18,6 +18,7 @@ says why in its log; the chain stops there.  The default is real time, the inter
 transient-local) and set ``duration_s``.  ``sub-sil run`` does all of this (and the analysis)
 without ``ros2 launch``.
 """
+
 import os
 
 from ament_index_python.packages import get_package_share_directory
@@ -49,13 +50,23 @@ def _nodes(context):
     common = {'time_mode': mode, 'use_sim_time': sim}
 
     def node(name, extra):
-        return LifecycleNode(package='sub_autopilot', executable=f'{name}_node', name=name, namespace='',
-                             output='screen', parameters=[os.path.join(params, f'{name}.yaml'), extra])
+        return LifecycleNode(
+            package='sub_autopilot',
+            executable=f'{name}_node',
+            name=name,
+            namespace='',
+            output='screen',
+            parameters=[os.path.join(params, f'{name}.yaml'), extra],
+        )
 
     chain = []
     if record:
-        chain.append(node('recorder', {'use_sim_time': sim, 'bag_dir': arg('bag_dir'),
-                                       'max_bag_size_mb': float(arg('max_bag_size_mb'))}))
+        chain.append(
+            node(
+                'recorder',
+                {'use_sim_time': sim, 'bag_dir': arg('bag_dir'), 'max_bag_size_mb': float(arg('max_bag_size_mb'))},
+            )
+        )
     chain += [
         node('actuator', dict(common, duration_s=duration)),
         node('controller', dict(common, duration_s=duration)),
@@ -64,30 +75,55 @@ def _nodes(context):
     actions = list(chain)
     for i, n in enumerate(chain):
         # configured -> activate it
-        actions.append(RegisterEventHandler(OnStateTransition(
-            target_lifecycle_node=n, start_state='configuring', goal_state='inactive',
-            entities=[_change(n, Transition.TRANSITION_ACTIVATE)])))
+        actions.append(
+            RegisterEventHandler(
+                OnStateTransition(
+                    target_lifecycle_node=n,
+                    start_state='configuring',
+                    goal_state='inactive',
+                    entities=[_change(n, Transition.TRANSITION_ACTIVATE)],
+                )
+            )
+        )
         if i + 1 < len(chain):
             # active -> configure the next one
-            actions.append(RegisterEventHandler(OnStateTransition(
-                target_lifecycle_node=n, start_state='activating', goal_state='active',
-                entities=[_change(chain[i + 1], Transition.TRANSITION_CONFIGURE)])))
+            actions.append(
+                RegisterEventHandler(
+                    OnStateTransition(
+                        target_lifecycle_node=n,
+                        start_state='activating',
+                        goal_state='active',
+                        entities=[_change(chain[i + 1], Transition.TRANSITION_CONFIGURE)],
+                    )
+                )
+            )
     actions.append(_change(chain[0], Transition.TRANSITION_CONFIGURE))
     return actions
 
 
 def generate_launch_description():
-    return LaunchDescription([
-        DeclareLaunchArgument('time_mode', default_value='realtime',
-                              description='realtime (wall clock, the default) or lockstep (simulated time, '
-                                          'as fast as the graph allows)'),
-        DeclareLaunchArgument('plant', default_value='nonlinear', description='nonlinear or linear'),
-        DeclareLaunchArgument('speed_kt', default_value='20.0', description='initial speed, kt (5..30)'),
-        DeclareLaunchArgument('duration_s', default_value='0.0',
-                              description='lockstep: stop stepping after this simulated time, s (0: never)'),
-        DeclareLaunchArgument('record', default_value='true', description='start the MCAP recorder'),
-        DeclareLaunchArgument('bag_dir', default_value='bags', description='directory of the bag'),
-        DeclareLaunchArgument('max_bag_size_mb', default_value='100.0',
-                              description='the recorder stops writing (and says so) at this bag size, MB'),
-        OpaqueFunction(function=_nodes),
-    ])
+    return LaunchDescription(
+        [
+            DeclareLaunchArgument(
+                'time_mode',
+                default_value='realtime',
+                description='realtime (wall clock, the default) or lockstep (simulated time, '
+                'as fast as the graph allows)',
+            ),
+            DeclareLaunchArgument('plant', default_value='nonlinear', description='nonlinear or linear'),
+            DeclareLaunchArgument('speed_kt', default_value='20.0', description='initial speed, kt (5..30)'),
+            DeclareLaunchArgument(
+                'duration_s',
+                default_value='0.0',
+                description='lockstep: stop stepping after this simulated time, s (0: never)',
+            ),
+            DeclareLaunchArgument('record', default_value='true', description='start the MCAP recorder'),
+            DeclareLaunchArgument('bag_dir', default_value='bags', description='directory of the bag'),
+            DeclareLaunchArgument(
+                'max_bag_size_mb',
+                default_value='100.0',
+                description='the recorder stops writing (and says so) at this bag size, MB',
+            ),
+            OpaqueFunction(function=_nodes),
+        ]
+    )

@@ -36,6 +36,7 @@ its jam angle whatever is commanded.  The travel limits hold for every output,
 whatever arrives (property-tested).  A malformed call (wrong length, dt
 negative or non-finite) raises ``ValueError`` naming the value.
 """
+
 from __future__ import annotations
 
 import math
@@ -43,8 +44,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["SURFACES", "DEFAULT_LAG_RAD_S", "DEFAULT_RATE_LIMIT_RAD_S", "DEFAULT_TRAVEL_RAD",
-           "SERVO_TABLE_4_1", "lag_rate_step", "ActuatorStatus", "ActuatorModel", "surface_index"]
+__all__ = [
+    "SURFACES",
+    "DEFAULT_LAG_RAD_S",
+    "DEFAULT_RATE_LIMIT_RAD_S",
+    "DEFAULT_TRAVEL_RAD",
+    "SERVO_TABLE_4_1",
+    "lag_rate_step",
+    "ActuatorStatus",
+    "ActuatorModel",
+    "surface_index",
+]
 
 #: Surface order of every deflection vector.
 SURFACES = ("sternplane", "fairwater", "rudder")
@@ -72,8 +82,11 @@ def surface_index(surface) -> int:
 
 
 def _per_surface(name, value, lo, hi, allow_inf=False):
-    vals = np.broadcast_to(np.asarray(value, dtype=float), (3,)).copy() if np.ndim(value) == 0 \
+    vals = (
+        np.broadcast_to(np.asarray(value, dtype=float), (3,)).copy()
+        if np.ndim(value) == 0
         else np.asarray(value, dtype=float)
+    )
     if vals.shape != (3,):
         raise ValueError(f"{name} must be a scalar or 3 values ({SURFACES}), got {value!r}")
     for v in vals:
@@ -95,9 +108,9 @@ def lag_rate_step(d, u, a, rate, h):
         return d, False
     ae = abs(e)
     if a * ae <= rate:
-        return d - e * math.expm1(-a * h), False      # = u - e exp(-a h), exact at h = 0
+        return d - e * math.expm1(-a * h), False  # = u - e exp(-a h), exact at h = 0
     s = 1.0 if e > 0.0 else -1.0
-    e_knee = rate / a                        # |u - d| at which the lag rate falls to the limit
+    e_knee = rate / a  # |u - d| at which the lag rate falls to the limit
     t_knee = (ae - e_knee) / rate
     if h <= t_knee:
         return d + s * rate * h, True
@@ -153,9 +166,15 @@ class ActuatorModel:
         Initial deflections, rad (inside the travel limits).
     """
 
-    def __init__(self, lag_rad_s=DEFAULT_LAG_RAD_S, rate_limit_rad_s=DEFAULT_RATE_LIMIT_RAD_S,
-                 travel_rad=DEFAULT_TRAVEL_RAD, servo=False, servo_substep_s=0.005,
-                 initial_rad=(0.0, 0.0, 0.0)):
+    def __init__(
+        self,
+        lag_rad_s=DEFAULT_LAG_RAD_S,
+        rate_limit_rad_s=DEFAULT_RATE_LIMIT_RAD_S,
+        travel_rad=DEFAULT_TRAVEL_RAD,
+        servo=False,
+        servo_substep_s=0.005,
+        initial_rad=(0.0, 0.0, 0.0),
+    ):
         self.lag_rad_s = _per_surface("lag_rad_s", lag_rad_s, 0.0, 100.0, allow_inf=True)
         self.rate_limit_rad_s = _per_surface("rate_limit_rad_s", rate_limit_rad_s, 0.0, 10.0, allow_inf=True)
         self.travel_rad = _per_surface("travel_rad", travel_rad, 0.0, math.pi / 2)
@@ -179,8 +198,10 @@ class ActuatorModel:
             raise ValueError(f"actual_rad must have 3 values {SURFACES}, got {actual_rad!r}")
         for i, v in enumerate(a):
             if not (math.isfinite(v) and abs(v) <= self.travel_rad[i]):
-                raise ValueError(f"deflections {actual_rad!r} rad: {SURFACES[i]} must be finite and within "
-                                 f"+-{self.travel_rad[i]:.6g} rad, got {v!r}")
+                raise ValueError(
+                    f"deflections {actual_rad!r} rad: {SURFACES[i]} must be finite and within "
+                    f"+-{self.travel_rad[i]:.6g} rad, got {v!r}"
+                )
         self._lag = list(a)
         self._pos = list(a)
         self._vel = [0.0, 0.0, 0.0]
@@ -211,8 +232,10 @@ class ActuatorModel:
         i = surface_index(surface)
         a = float(angle_rad)
         if not (math.isfinite(a) and abs(a) <= self.travel_rad[i]):
-            raise ValueError(f"jam angle of {SURFACES[i]} must be finite and within +-{self.travel_rad[i]:.6g} "
-                             f"rad, got {angle_rad!r}")
+            raise ValueError(
+                f"jam angle of {SURFACES[i]} must be finite and within +-{self.travel_rad[i]:.6g} "
+                f"rad, got {angle_rad!r}"
+            )
         self._jam[i] = a
         self._lag[i] = self._pos[i] = a
         self._vel[i] = 0.0
@@ -244,10 +267,11 @@ class ActuatorModel:
         key = (i, h)
         m = self._servo_cache.get(key)
         if m is None:
-            from scipy.linalg import expm   # noqa: PLC0415  (only with servo=True)
+            from scipy.linalg import expm  # noqa: PLC0415  (only with servo=True)
+
             wn, zeta = SERVO_TABLE_4_1[SURFACES[i]]
             Ac = np.array([[0.0, 1.0, 0.0], [-wn * wn, -2.0 * zeta * wn, wn * wn], [0.0, 0.0, 0.0]])
-            E = expm(Ac * h)                 # ZOH: demand held over the substep
+            E = expm(Ac * h)  # ZOH: demand held over the substep
             m = (E[0, 0], E[0, 1], E[0, 2], E[1, 0], E[1, 1], E[1, 2])
             self._servo_cache[key] = m
         return m
@@ -314,7 +338,7 @@ class ActuatorModel:
                 d_new, rl = lag_rate_step(d, cmd[i], a, R, hs)
                 d_new = min(max(d_new, -T), T)
                 rate_lim[i] |= rl
-                dem = 0.5 * (d + d_new)       # demand over the substep (lag output, averaged)
+                dem = 0.5 * (d + d_new)  # demand over the substep (lag output, averaged)
                 d = d_new
                 x_old = x
                 x, v = e00 * x + e01 * v + e02 * dem, e10 * x + e11 * v + e12 * dem

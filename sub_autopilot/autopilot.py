@@ -69,6 +69,7 @@ in force and are reported (``last_order_rejection``).
 
 Deterministic: no clock, no randomness; the same inputs give the same outputs.
 """
+
 from __future__ import annotations
 
 import math
@@ -155,7 +156,8 @@ _SHAPING = []
 def _default_shaping():
     """``config/shaping.yaml``, read once per process."""
     if not _SHAPING:
-        from .orders import load_shaping_table   # noqa: PLC0415
+        from .orders import load_shaping_table  # noqa: PLC0415
+
         _SHAPING.append(load_shaping_table())
     return _SHAPING[0]
 
@@ -211,11 +213,28 @@ class Autopilot:
         A ready compensator (otherwise built from ``schedule`` and ``period_s``).
     """
 
-    def __init__(self, schedule, period_s=0.1, *, order_mode="shaped", shaping=None, error_limits=None,
-                 measurement_timeout_s=2.0, envelope=Envelope(), trim=None, travel_rad=DEFAULT_TRAVEL_RAD,
-                 rate_limit_rad_s=DEFAULT_RATE_LIMIT_RAD_S, lag_rad_s=DEFAULT_LAG_RAD_S,
-                 operating_range_kt=(5.0, 30.0), safe_state="neutral", estimator_input="actual",
-                 surface_check_tol_rad=math.radians(0.5), surface_check_s=2.0, feedforward=True, mbc=None):
+    def __init__(
+        self,
+        schedule,
+        period_s=0.1,
+        *,
+        order_mode="shaped",
+        shaping=None,
+        error_limits=None,
+        measurement_timeout_s=2.0,
+        envelope=Envelope(),
+        trim=None,
+        travel_rad=DEFAULT_TRAVEL_RAD,
+        rate_limit_rad_s=DEFAULT_RATE_LIMIT_RAD_S,
+        lag_rad_s=DEFAULT_LAG_RAD_S,
+        operating_range_kt=(5.0, 30.0),
+        safe_state="neutral",
+        estimator_input="actual",
+        surface_check_tol_rad=math.radians(0.5),
+        surface_check_s=2.0,
+        feedforward=True,
+        mbc=None,
+    ):
         self.period_s = _check_range("period_s", period_s, 1e-4, 1.0, "s")
         self.measurement_timeout_s = _check_range("measurement_timeout_s", measurement_timeout_s, 1e-3, 60.0, "s")
         if order_mode not in ORDER_MODES:
@@ -274,16 +293,16 @@ class Autopilot:
         self.surface_check_tol_rad = surface_check_tol_rad
         self.surface_check_s = float(surface_check_s)
         self._lag_decay = math.exp(-self.lag_rad_s * self.period_s)
-        self.reference = None               # ReferenceGenerator, created at the first valid measurement
-        self._pending_orders = []           # orders submitted before the first valid measurement
+        self.reference = None  # ReferenceGenerator, created at the first valid measurement
+        self._pending_orders = []  # orders submitted before the first valid measurement
         self._t = -math.inf
-        self._speed_kt = None               # last valid speed
+        self._speed_kt = None  # last valid speed
         self._needs_reset = True
         self._reinit_speed = None
-        self._last_cmd = None               # last command issued (3,)
+        self._last_cmd = None  # last command issued (3,)
         self._last_track_cmd = None
-        self._last_actual = None            # last valid actual deflections (3,)
-        self._naive_lag = None              # naive variant's lag states (2,), deviations
+        self._last_actual = None  # last valid actual deflections (3,)
+        self._naive_lag = None  # naive variant's lag states (2,), deviations
         self._follow_bad_s = [0.0, 0.0, 0.0]
         self.status = Status()
         self._rejected = 0
@@ -297,13 +316,16 @@ class Autopilot:
         Returns :class:`sub_autopilot.orders.OrderResult`; a rejected order leaves the
         previous order in force and is reported in the next :class:`Status`.
         """
-        from .orders import OrderResult, validate_order   # noqa: PLC0415
+        from .orders import OrderResult, validate_order  # noqa: PLC0415
+
         if self.reference is None:
             now = self._t if t_now is None else float(t_now)
             reason = validate_order(order, self.envelope, now if math.isfinite(now) else None)
             if reason is None and len(self._pending_orders) >= self.envelope.max_pending:
-                reason = (f"{order.kind} order rejected: {len(self._pending_orders)} orders already wait for the "
-                          f"first measurement (max_pending {self.envelope.max_pending})")
+                reason = (
+                    f"{order.kind} order rejected: {len(self._pending_orders)} orders already wait for the "
+                    f"first measurement (max_pending {self.envelope.max_pending})"
+                )
             if reason is None:
                 self._pending_orders.append(order)
                 res = OrderResult(True, None, order)
@@ -432,8 +454,10 @@ class Autopilot:
         lo, hi = self.operating_range_kt
         if speed < lo or speed > hi:
             st.speed_clamped = True
-            faults.append(f"speed {speed:.3f} kt outside the operating range [{lo:g}, {hi:g}] kt; "
-                          f"schedule clamped to {self.schedule.clamp(speed)[0]:g} kt")
+            faults.append(
+                f"speed {speed:.3f} kt outside the operating range [{lo:g}, {hi:g}] kt; "
+                f"schedule clamped to {self.schedule.clamp(speed)[0]:g} kt"
+            )
         sched_speed, _ = self.schedule.clamp(speed)
         st.scheduled_speed_kt = sched_speed
         trim = self._trim_floats(sched_speed)
@@ -461,12 +485,13 @@ class Autopilot:
 
         psi_m, z_m = float(measurement.heading_rad), float(measurement.depth_ft)
         if self.reference is None:
-            self.reference = ReferenceGenerator(psi_m, z_m, t=t, envelope=self.envelope,
-                                                shaping=self._shaping_at(sched_speed))
+            self.reference = ReferenceGenerator(
+                psi_m, z_m, t=t, envelope=self.envelope, shaping=self._shaping_at(sched_speed)
+            )
             for o in self._pending_orders:
                 self.reference.submit(o, t)
             self._pending_orders = []
-        if actual is None:           # first step ever and no deflections: assume at trim
+        if actual is None:  # first step ever and no deflections: assume at trim
             actual = trim
         dev = (actual[0] - trim[0], actual[1] - trim[1], actual[2] - trim[2])
         self._reinit_speed = sched_speed
@@ -492,8 +517,9 @@ class Autopilot:
             if self._feedforward and not self.reference.heading_at_rest(t):
                 ref = self.reference
                 rs, as_ = ref.heading_motion(t + self.shaping.sternplane_preview_s)
-                ff = self.schedule.feedforward(sched_speed, rs, as_,
-                                               rudder_turn=ref.heading_motion(t + self.shaping.rudder_preview_s))
+                ff = self.schedule.feedforward(
+                    sched_speed, rs, as_, rudder_turn=ref.heading_motion(t + self.shaping.rudder_preview_s)
+                )
                 st.feedforward_rad = ff
         if self._needs_reset:
             self._reinitialize((dev[0], dev[2]), ff)
@@ -507,7 +533,7 @@ class Autopilot:
             hold_h = hold_h or abs(actual[2]) >= tr[2] - _AT_TRAVEL_RAD
             mbc.integrator_limit = (lp, lz)
         du = mbc.update(ep, ez, lag_in, speed, feedforward=ff, hold=(hold_h, hold_z))
-        if not (math.isfinite(du[0]) and math.isfinite(du[1])):   # defensive: never pass on NaN
+        if not (math.isfinite(du[0]) and math.isfinite(du[1])):  # defensive: never pass on NaN
             faults.append(f"compensator output non-finite {du!r}; safe state")
             st.mode = "safe_hold"
             self._needs_reset = True
@@ -565,7 +591,7 @@ class Autopilot:
         G = self.schedule.at(self._reinit_speed)[1]
         n = z.size
         free = [i for i in range(n - 2) if not np.any(self.schedule.C[:, i])]
-        rhs = -np.asarray(lag_dev, dtype=float) - G[:, n - 2:] @ z[n - 2:]
+        rhs = -np.asarray(lag_dev, dtype=float) - G[:, n - 2 :] @ z[n - 2 :]
         sol, *_ = np.linalg.lstsq(G[:, free], rhs, rcond=None)
         if np.all(np.isfinite(sol)):
             z[free] = sol
@@ -586,8 +612,10 @@ class Autopilot:
                 else:
                     self._follow_bad_s[i] = 0.0
                 if self._follow_bad_s[i] >= self.surface_check_s - 1e-9:
-                    faults.append(f"{SURFACES[i]} not following its command (at {math.degrees(actual[i]):.2f} deg, "
-                                  f"expected {math.degrees(pred[i]):.2f} deg): jammed?")
+                    faults.append(
+                        f"{SURFACES[i]} not following its command (at {math.degrees(actual[i]):.2f} deg, "
+                        f"expected {math.degrees(pred[i]):.2f} deg): jammed?"
+                    )
 
     def _finish(self, st, cmd, actual, faults):
         """Flags, bookkeeping; ``cmd`` and ``actual`` are 3-tuples of floats."""

@@ -45,6 +45,7 @@ Errors: every failure is a :class:`BagError` (``exit_code`` is what the CLIs exi
 bag exists; raised by the constructor before anything runs), :class:`BagCorrupt`,
 :class:`BagTruncated`, :class:`BagMissingTopics`, :class:`DefinitionNotFound`.
 """
+
 from __future__ import annotations
 
 import json
@@ -62,12 +63,34 @@ from typing import Dict, Iterable, Iterator, List, Mapping, Optional, Sequence, 
 import yaml
 
 __all__ = [
-    'BagError', 'BagWriteError', 'BagCorrupt', 'BagTruncated', 'BagMissingTopics',
-    'DefinitionNotFound', 'MessageDefinitions', 'BagWriter', 'qos_profile', 'RUN_METADATA_NAME',
-    'ROSBAG2_METADATA_NAME', 'MAGIC', 'is_complete', 'iter_records', 'iter_messages',
-    'read_metadata', 'recover', 'git_revision', 'RawMessage', 'BagContents', 'scan',
-    'bag_files', 'rosbag2_metadata', 'RUN_INFO_TOPIC', 'RUN_INFO_TYPE', 'RUN_INFO_QOS',
-    'run_info_cdr', 'run_info_record',
+    'BagError',
+    'BagWriteError',
+    'BagCorrupt',
+    'BagTruncated',
+    'BagMissingTopics',
+    'DefinitionNotFound',
+    'MessageDefinitions',
+    'BagWriter',
+    'qos_profile',
+    'RUN_METADATA_NAME',
+    'ROSBAG2_METADATA_NAME',
+    'MAGIC',
+    'is_complete',
+    'iter_records',
+    'iter_messages',
+    'read_metadata',
+    'recover',
+    'git_revision',
+    'RawMessage',
+    'BagContents',
+    'scan',
+    'bag_files',
+    'rosbag2_metadata',
+    'RUN_INFO_TOPIC',
+    'RUN_INFO_TYPE',
+    'RUN_INFO_QOS',
+    'run_info_cdr',
+    'run_info_record',
 ]
 
 PathLike = Union[str, os.PathLike]
@@ -80,9 +103,9 @@ ROSBAG2_METADATA_NAME = 'rosbag2'
 ROSBAG2_METADATA_VERSION = 9
 LIBRARY = 'sub_autopilot.bagio'
 SEPARATOR = '\n' + '=' * 80 + '\n'
-_INFINITE = {'sec': 9223372036, 'nsec': 854775807}   # rmw's infinite duration, as rosbag2 writes it
-_NO_TIME = 9223372036854775807                         # rosbag2's starting_time of an empty bag
-_MESSAGE_OVERHEAD = 31   # bytes of an MCAP Message record besides its data (opcode, length, fields)
+_INFINITE = {'sec': 9223372036, 'nsec': 854775807}  # rmw's infinite duration, as rosbag2 writes it
+_NO_TIME = 9223372036854775807  # rosbag2's starting_time of an empty bag
+_MESSAGE_OVERHEAD = 31  # bytes of an MCAP Message record besides its data (opcode, length, fields)
 
 
 # --------------------------------------------------------------------------- errors
@@ -114,7 +137,8 @@ class BagMissingTopics(BagError):
         self.present = list(present)
         super().__init__(
             f"{path}: missing topics: {', '.join(self.missing)} "
-            f"(topics with messages in the bag: {', '.join(self.present) or 'none'})")
+            f"(topics with messages in the bag: {', '.join(self.present) or 'none'})"
+        )
 
 
 class DefinitionNotFound(BagError, LookupError):
@@ -137,6 +161,7 @@ def _nested_types(text: str, type_name: str) -> List[str]:
     (parsed by rosbags, which resolves ``Header`` and same-package names)."""
     from rosbags.typesys import get_types_from_msg
     from rosbags.interfaces import Nodetype
+
     pkg, name = _split_type(type_name)
     full = f'{pkg}/msg/{name}'
     try:
@@ -162,8 +187,7 @@ class MessageDefinitions:
     ``{'pkg/msg/Type': msg_text}`` used first (tests, types that are not installed).
     """
 
-    def __init__(self, prefixes: Optional[Sequence[PathLike]] = None,
-                 extra: Optional[Mapping[str, str]] = None):
+    def __init__(self, prefixes: Optional[Sequence[PathLike]] = None, extra: Optional[Mapping[str, str]] = None):
         if prefixes is None:
             prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
             prefixes.append(sys.prefix)
@@ -190,7 +214,8 @@ class MessageDefinitions:
                 searched = ', '.join(str(p) for p in self.prefixes) or '(none)'
                 raise DefinitionNotFound(
                     f'no definition of {pkg}/msg/{name}: share/{pkg}/msg/{name}.msg is in '
-                    f'none of the prefixes {searched} (source the workspace: scripts/env.sh)')
+                    f'none of the prefixes {searched} (source the workspace: scripts/env.sh)'
+                )
             self._texts[key] = path.read_text(encoding='utf-8')
         return self._texts[key]
 
@@ -266,15 +291,22 @@ def _duration(value) -> Dict[str, int]:
     if isinstance(value, Mapping):
         return {'sec': int(value['sec']), 'nsec': int(value['nsec'])}
     ns = int(value.nanoseconds) if hasattr(value, 'nanoseconds') else int(round(float(value) * 1e9))
-    if ns <= 0:   # rclpy reports "unspecified" as 0; rosbag2 records the infinite duration
+    if ns <= 0:  # rclpy reports "unspecified" as 0; rosbag2 records the infinite duration
         return dict(_INFINITE)
     return {'sec': ns // 1_000_000_000, 'nsec': ns % 1_000_000_000}
 
 
-def qos_profile(reliability='reliable', durability='volatile', history='keep_last', depth=10,
-                deadline=None, lifespan=None, liveliness='automatic',
-                liveliness_lease_duration=None,
-                avoid_ros_namespace_conventions=False) -> Dict[str, object]:
+def qos_profile(
+    reliability='reliable',
+    durability='volatile',
+    history='keep_last',
+    depth=10,
+    deadline=None,
+    lifespan=None,
+    liveliness='automatic',
+    liveliness_lease_duration=None,
+    avoid_ros_namespace_conventions=False,
+) -> Dict[str, object]:
     """One QoS map as rosbag2 writes it in ``offered_qos_profiles`` (metadata version 9).
 
     Policies are names (``'reliable'``), ints or rclpy enums; durations are seconds,
@@ -301,10 +333,16 @@ def _yaml(data) -> str:
     return yaml.safe_dump(data, default_flow_style=False, sort_keys=False).rstrip('\n')
 
 
-def rosbag2_metadata(topics: Iterable[Tuple[str, str, list, str, int]], start_ns: int,
-                     end_ns: int, count: int, files: Sequence[Tuple[str, int, int, int]],
-                     custom_data: Mapping[str, str], ros_distro: str,
-                     storage: str = 'mcap') -> Dict[str, object]:
+def rosbag2_metadata(
+    topics: Iterable[Tuple[str, str, list, str, int]],
+    start_ns: int,
+    end_ns: int,
+    count: int,
+    files: Sequence[Tuple[str, int, int, int]],
+    custom_data: Mapping[str, str],
+    ros_distro: str,
+    storage: str = 'mcap',
+) -> Dict[str, object]:
     """rosbag2's BagMetadata (version 9) as a plain dict.
 
     ``topics``: ``(name, type, offered_qos_profiles, type_description_hash, message_count)``;
@@ -321,48 +359,77 @@ def rosbag2_metadata(topics: Iterable[Tuple[str, str, list, str, int]], start_ns
         'starting_time': {'nanoseconds_since_epoch': start},
         'message_count': count,
         'topics_with_message_count': [
-            {'topic_metadata': {'name': name, 'type': type_name, 'serialization_format': 'cdr',
-                                'offered_qos_profiles': list(qos), 'type_description_hash': thash},
-             'message_count': n}
-            for name, type_name, qos, thash, n in sorted(topics)],
+            {
+                'topic_metadata': {
+                    'name': name,
+                    'type': type_name,
+                    'serialization_format': 'cdr',
+                    'offered_qos_profiles': list(qos),
+                    'type_description_hash': thash,
+                },
+                'message_count': n,
+            }
+            for name, type_name, qos, thash, n in sorted(topics)
+        ],
         'compression_format': '',
         'compression_mode': '',
         'relative_file_paths': [f[0] for f in files],
-        'files': [{'path': f, 'starting_time': {'nanoseconds_since_epoch': fs if n else _NO_TIME},
-                   'duration': {'nanoseconds': (fe - fs) if n else 0}, 'message_count': n}
-                  for f, fs, fe, n in files],
+        'files': [
+            {
+                'path': f,
+                'starting_time': {'nanoseconds_since_epoch': fs if n else _NO_TIME},
+                'duration': {'nanoseconds': (fe - fs) if n else 0},
+                'message_count': n,
+            }
+            for f, fs, fe, n in files
+        ],
         'custom_data': dict(custom_data) or None,
         'ros_distro': ros_distro,
     }
 
 
 # --------------------------------------------------------------------------- run description
-def run_info_cdr(definitions: MessageDefinitions, scenario: str, speed_kt: float, parameters: str,
-                 git_revision: str, stamp_ns: int = 0) -> bytes:
+def run_info_cdr(
+    definitions: MessageDefinitions,
+    scenario: str,
+    speed_kt: float,
+    parameters: str,
+    git_revision: str,
+    stamp_ns: int = 0,
+) -> bytes:
     """CDR bytes of a ``sub_interfaces/msg/RunInfo`` (what ``/sub/run_info`` carries; speed in
     m/s on the wire), encoded by rosbags from the installed definition."""
     from rosbags.typesys import Stores, get_typestore, get_types_from_msg
     from sub_sim.units import kt_to_mps
+
     store = get_typestore(Stores.EMPTY)
     text = definitions.schema_text(RUN_INFO_TYPE)
     for i, part in enumerate(text.split(SEPARATOR)):
-        name = RUN_INFO_TYPE if i == 0 else part.split('\n', 1)[0][len('MSG: '):]
+        name = RUN_INFO_TYPE if i == 0 else part.split('\n', 1)[0][len('MSG: ') :]
         body = part if i == 0 else part.split('\n', 1)[1]
         store.register(get_types_from_msg(body, '%s/msg/%s' % _split_type(name)))
     T = store.types
-    stamp = T['builtin_interfaces/msg/Time'](sec=int(stamp_ns // 1_000_000_000),
-                                            nanosec=int(stamp_ns % 1_000_000_000))
-    msg = T[RUN_INFO_TYPE](header=T['std_msgs/msg/Header'](stamp=stamp, frame_id=''),
-                           scenario=str(scenario), speed=float(kt_to_mps(float(speed_kt))),
-                           parameters=str(parameters), git_revision=str(git_revision))
+    stamp = T['builtin_interfaces/msg/Time'](sec=int(stamp_ns // 1_000_000_000), nanosec=int(stamp_ns % 1_000_000_000))
+    msg = T[RUN_INFO_TYPE](
+        header=T['std_msgs/msg/Header'](stamp=stamp, frame_id=''),
+        scenario=str(scenario),
+        speed=float(kt_to_mps(float(speed_kt))),
+        parameters=str(parameters),
+        git_revision=str(git_revision),
+    )
     return bytes(store.serialize_cdr(msg, RUN_INFO_TYPE))
 
 
 def run_info_record(msg) -> Dict[str, str]:
     """A decoded RunInfo message as the ``sub_autopilot_run`` record's strings (speed in kt)."""
     from sub_sim.units import mps_to_kt
-    return {'scenario': str(msg.scenario), 'speed_kt': repr(round(float(mps_to_kt(msg.speed)), 9)),
-            'parameters': str(msg.parameters), 'git_revision': str(msg.git_revision)}
+
+    return {
+        'scenario': str(msg.scenario),
+        'speed_kt': repr(round(float(mps_to_kt(msg.speed)), 9)),
+        'parameters': str(msg.parameters),
+        'git_revision': str(msg.git_revision),
+    }
 
 
 # --------------------------------------------------------------------------- writer
@@ -408,12 +475,21 @@ class BagWriter:
         ``.mcap`` file is never split.
     """
 
-    def __init__(self, path: PathLike, definitions: Optional[MessageDefinitions] = None, *,
-                 chunk_size: int = 512 * 1024, flush_interval_s: float = 0.5,
-                 compression: str = 'zstd', min_free_bytes: int = 64 * 1024 * 1024,
-                 fsync: bool = False, ros_distro: Optional[str] = None,
-                 max_chunks_per_file: int = 1200):
+    def __init__(
+        self,
+        path: PathLike,
+        definitions: Optional[MessageDefinitions] = None,
+        *,
+        chunk_size: int = 512 * 1024,
+        flush_interval_s: float = 0.5,
+        compression: str = 'zstd',
+        min_free_bytes: int = 64 * 1024 * 1024,
+        fsync: bool = False,
+        ros_distro: Optional[str] = None,
+        max_chunks_per_file: int = 1200,
+    ):
         from mcap.writer import CompressionType
+
         kinds = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4, '': CompressionType.NONE}
         if compression not in kinds:
             raise ValueError(f"compression {compression!r} is not one of 'zstd', 'lz4', ''")
@@ -444,11 +520,11 @@ class BagWriter:
         self._schemas: Dict[str, int] = {}
         self._topics: Dict[str, _Topic] = {}
         self._count, self._start, self._end = 0, 0, 0
-        self._pending_bytes, self._opened_at = 0, 0.0   # the chunk being filled
-        self._run_info: Optional[Dict[str, str]] = None   # written before the next message
-        self._own_run_infos = 0                            # /sub/run_info messages written by us
+        self._pending_bytes, self._opened_at = 0, 0.0  # the chunk being filled
+        self._run_info: Optional[Dict[str, str]] = None  # written before the next message
+        self._own_run_infos = 0  # /sub/run_info messages written by us
         self.warnings: List[str] = []
-        self._done_files: List[Tuple[str, int, int, int]] = []   # finished files of a directory
+        self._done_files: List[Tuple[str, int, int, int]] = []  # finished files of a directory
         self._run_record: Optional[Dict[str, str]] = None
         self._worker = _Uninterruptible()
         try:
@@ -463,32 +539,36 @@ class BagWriter:
         open (the full one on close); a split's next file also repeats schemas, channels and
         the run description."""
         from mcap.writer import Writer
+
         self._writer = Writer(self._file, chunk_size=1 << 62, compression=self._compression)
         self._file_start, self._file_end, self._file_count, self._file_chunks = 0, 0, 0, 0
         with self._io():
             self._writer.start(profile='ros2', library=LIBRARY)
-            self._writer.add_metadata(ROSBAG2_METADATA_NAME,
-                                      {'serialized_metadata': _yaml(self._metadata())})
+            self._writer.add_metadata(ROSBAG2_METADATA_NAME, {'serialized_metadata': _yaml(self._metadata())})
             schema_ids = {}
             for full_type in self._schemas:
                 text = self.definitions.schema_text(full_type)
                 schema_ids[full_type] = self._writer.register_schema(full_type, 'ros2msg', text.encode())
-            for t in self._topics.values():   # in registration order: the channel ids stay
+            for t in self._topics.values():  # in registration order: the channel ids stay
                 cid = self._writer.register_channel(
-                    t.name, 'cdr', schema_ids[t.type_name],
-                    {'offered_qos_profiles': _yaml(t.qos_profiles) if t.qos_profiles else '',
-                     'topic_type_hash': t.type_hash})
+                    t.name,
+                    'cdr',
+                    schema_ids[t.type_name],
+                    {
+                        'offered_qos_profiles': _yaml(t.qos_profiles) if t.qos_profiles else '',
+                        'topic_type_hash': t.type_hash,
+                    },
+                )
                 assert cid == t.channel_id
             if self._run_record is not None:
                 self._writer.add_metadata(RUN_METADATA_NAME, self._run_record)
-                self._run_info = self._run_record   # its /sub/run_info before the next message
+                self._run_info = self._run_record  # its /sub/run_info before the next message
         self._sync()
 
     def _split(self) -> None:
         """Finish the current file of a bag directory and open ``<name>_<n+1>.mcap``."""
         with self._io():
-            self._writer.add_metadata(ROSBAG2_METADATA_NAME,
-                                      {'serialized_metadata': _yaml(self._metadata())})
+            self._writer.add_metadata(ROSBAG2_METADATA_NAME, {'serialized_metadata': _yaml(self._metadata())})
             self._worker.call(self._writer.finish)
         self._sync()
         self._file.close()
@@ -517,8 +597,10 @@ class BagWriter:
         except OSError as exc:
             raise BagWriteError(f'cannot query free space of {directory}: {exc}') from exc
         if free < min_free_bytes:
-            raise BagWriteError(f'bag directory {directory} has {free / 1e6:.1f} MB free, less '
-                                f'than the {min_free_bytes / 1e6:.1f} MB required to record')
+            raise BagWriteError(
+                f'bag directory {directory} has {free / 1e6:.1f} MB free, less '
+                f'than the {min_free_bytes / 1e6:.1f} MB required to record'
+            )
 
     def _io(self):
         return _WrapOSError(self.path)
@@ -546,8 +628,13 @@ class BagWriter:
     def has_topic(self, topic: str) -> bool:
         return topic in self._topics
 
-    def add_topic(self, topic: str, type_name: str, qos_profiles: Sequence[Mapping[str, object]] = (),
-                  type_hash: Optional[str] = None) -> int:
+    def add_topic(
+        self,
+        topic: str,
+        type_name: str,
+        qos_profiles: Sequence[Mapping[str, object]] = (),
+        type_hash: Optional[str] = None,
+    ) -> int:
         """Register a topic (its Schema and Channel); returns its channel id.
 
         ``qos_profiles`` are the publishers' offered profiles (:func:`qos_profile` maps).
@@ -568,14 +655,22 @@ class BagWriter:
             if text is not None:
                 self._schemas[full_type] = self._writer.register_schema(full_type, 'ros2msg', text.encode())
             channel_id = self._writer.register_channel(
-                topic, 'cdr', self._schemas[full_type],
-                {'offered_qos_profiles': _yaml(profiles) if profiles else '',
-                 'topic_type_hash': type_hash or ''})
+                topic,
+                'cdr',
+                self._schemas[full_type],
+                {'offered_qos_profiles': _yaml(profiles) if profiles else '', 'topic_type_hash': type_hash or ''},
+            )
             self._topics[topic] = _Topic(channel_id, topic, full_type, profiles, type_hash or '')
         return channel_id
 
-    def add_run_metadata(self, scenario: str, speed_kt: float, parameters: Union[str, Mapping, None] = None,
-                         git_revision: Optional[str] = None, **extra: str) -> None:
+    def add_run_metadata(
+        self,
+        scenario: str,
+        speed_kt: float,
+        parameters: Union[str, Mapping, None] = None,
+        git_revision: Optional[str] = None,
+        **extra: str,
+    ) -> None:
         """Write the run description: the ``sub_autopilot_run`` Metadata record (all values
         are strings) at once, and a ``/sub/run_info`` message before the next message.
 
@@ -590,8 +685,12 @@ class BagWriter:
             params = parameters
         else:
             params = yaml.safe_dump(_plain(parameters), sort_keys=True)
-        record = {'scenario': str(scenario), 'speed_kt': repr(float(speed_kt)), 'parameters': params,
-                  'git_revision': git_revision if git_revision is not None else git_revision_of_source()}
+        record = {
+            'scenario': str(scenario),
+            'speed_kt': repr(float(speed_kt)),
+            'parameters': params,
+            'git_revision': git_revision if git_revision is not None else git_revision_of_source(),
+        }
         record.update({str(k): str(v) for k, v in extra.items()})
         self.add_metadata(RUN_METADATA_NAME, record)
         self.custom_data.update({k: v for k, v in record.items() if k != 'parameters'})
@@ -617,9 +716,13 @@ class BagWriter:
             self._write_run_info(log_time_ns)
         t.count += 1
         with self._io():
-            self._writer.add_message(t.channel_id, log_time_ns, bytes(data),
-                                     log_time_ns if publish_time_ns is None else int(publish_time_ns),
-                                     t.count)
+            self._writer.add_message(
+                t.channel_id,
+                log_time_ns,
+                bytes(data),
+                log_time_ns if publish_time_ns is None else int(publish_time_ns),
+                t.count,
+            )
         if self._count == 0 or log_time_ns < self._start:
             self._start = log_time_ns
         self._end = max(self._end, log_time_ns) if self._count else log_time_ns
@@ -631,8 +734,7 @@ class BagWriter:
         if self._pending_bytes == 0:
             self._opened_at = time.monotonic()
         self._pending_bytes += len(data) + _MESSAGE_OVERHEAD
-        if (self._pending_bytes >= self.chunk_size
-                or time.monotonic() - self._opened_at >= self.flush_interval_s):
+        if self._pending_bytes >= self.chunk_size or time.monotonic() - self._opened_at >= self.flush_interval_s:
             self.flush()
 
     def _write_run_info(self, log_time_ns: int) -> None:
@@ -643,12 +745,17 @@ class BagWriter:
         if recorded is not None and recorded.count > self._own_run_infos:
             return
         try:
-            data = run_info_cdr(self.definitions, r['scenario'], float(r['speed_kt']), r['parameters'],
-                                r['git_revision'], stamp_ns=log_time_ns)
+            data = run_info_cdr(
+                self.definitions,
+                r['scenario'],
+                float(r['speed_kt']),
+                r['parameters'],
+                r['git_revision'],
+                stamp_ns=log_time_ns,
+            )
             self.add_topic(RUN_INFO_TOPIC, RUN_INFO_TYPE, [RUN_INFO_QOS])
         except DefinitionNotFound as exc:
-            self.warnings.append(f'{RUN_INFO_TOPIC} not written (only the {RUN_METADATA_NAME} '
-                                 f'record): {exc}')
+            self.warnings.append(f'{RUN_INFO_TOPIC} not written (only the {RUN_METADATA_NAME} record): {exc}')
             return
         self._own_run_infos += 1
         self.write(RUN_INFO_TOPIC, data, log_time_ns)
@@ -682,8 +789,7 @@ class BagWriter:
         try:
             with self._io():
                 self._worker.call(self._writer.flush)
-                self._writer.add_metadata(ROSBAG2_METADATA_NAME,
-                                          {'serialized_metadata': _yaml(self._metadata())})
+                self._writer.add_metadata(ROSBAG2_METADATA_NAME, {'serialized_metadata': _yaml(self._metadata())})
                 self._worker.call(self._writer.finish)
             self._sync()
         finally:
@@ -702,9 +808,15 @@ class BagWriter:
 
     def _metadata(self) -> Dict[str, object]:
         topics = [(t.name, t.type_name, t.qos_profiles, t.type_hash, t.count) for t in self._topics.values()]
-        return rosbag2_metadata(topics, self._start, self._end, self._count,
-                                self._done_files + [self._current_file()], self.custom_data,
-                                self.ros_distro)
+        return rosbag2_metadata(
+            topics,
+            self._start,
+            self._end,
+            self._count,
+            self._done_files + [self._current_file()],
+            self.custom_data,
+            self.ros_distro,
+        )
 
     def metadata_yaml(self) -> str:
         """``metadata.yaml`` text of a rosbag2 bag directory holding this file."""
@@ -756,7 +868,7 @@ class _Uninterruptible:
             if job is None:
                 return
             if job.done.is_set():
-                continue            # queued twice by an interrupted call(): run once
+                continue  # queued twice by an interrupted call(): run once
             try:
                 job.out = job.fn()
             except BaseException as exc:  # noqa: BLE001  (raised again in call())
@@ -814,7 +926,8 @@ def is_complete(path: PathLike) -> bool:
     except OSError:
         return False
     from mcap.opcode import Opcode
-    return tail[-len(MAGIC):] == MAGIC and tail[0] == Opcode.FOOTER
+
+    return tail[-len(MAGIC) :] == MAGIC and tail[0] == Opcode.FOOTER
 
 
 @dataclass
@@ -834,6 +947,7 @@ def _records(path: PathLike, cut: _Cut) -> Iterator[object]:
     ``cut.records`` counts the records read, ``cut.error`` keeps what stopped the reading.
     """
     from mcap.stream_reader import StreamReader
+
     path = os.fspath(path)
     try:
         f = open(path, 'rb')
@@ -853,8 +967,9 @@ def _records(path: PathLike, cut: _Cut) -> Iterator[object]:
                 yield rec
         except Exception as exc:  # noqa: BLE001  McapError, struct/EOF, zstd/lz4's own types
             if is_complete(path):
-                raise BagCorrupt(f'{path}: damaged record after {cut.records} complete records '
-                                 f'({type(exc).__name__}: {exc})') from exc
+                raise BagCorrupt(
+                    f'{path}: damaged record after {cut.records} complete records ({type(exc).__name__}: {exc})'
+                ) from exc
             cut.error = exc
 
 
@@ -876,6 +991,7 @@ class RawMessage:
 def iter_messages(path: PathLike) -> Iterator[RawMessage]:
     """Messages of a complete or truncated MCAP file, in file order, with schema/channel."""
     from mcap.records import Channel, Message, Schema
+
     schemas: Dict[int, object] = {}
     channels: Dict[int, object] = {}
     for rec in iter_records(path):
@@ -899,10 +1015,10 @@ class BagContents:
     """What a scan of a bag found (raw, before conversion to a Run)."""
 
     path: str
-    messages: dict = field(default_factory=dict)   # topic -> list of (log_time_ns, decoded)
-    types: dict = field(default_factory=dict)      # topic -> type name (every topic)
-    counts: dict = field(default_factory=dict)     # topic -> messages seen (every topic)
-    metadata: dict = field(default_factory=dict)   # name -> dict (last record of each name)
+    messages: dict = field(default_factory=dict)  # topic -> list of (log_time_ns, decoded)
+    types: dict = field(default_factory=dict)  # topic -> type name (every topic)
+    counts: dict = field(default_factory=dict)  # topic -> messages seen (every topic)
+    metadata: dict = field(default_factory=dict)  # name -> dict (last record of each name)
     profile: str = ''
     library: str = ''
     storage: str = 'mcap'
@@ -925,6 +1041,7 @@ class _Decoders:
 
     def __init__(self, path):
         from mcap_ros2.decoder import DecoderFactory
+
         self.path, self.factory, self.cache = path, DecoderFactory(), {}
 
     def get(self, key, topic, encoding, schema):
@@ -932,11 +1049,14 @@ class _Decoders:
             try:
                 dec = self.factory.decoder_for(encoding, schema)
             except Exception as e:  # noqa: BLE001  schema text that mcap-ros2 cannot parse
-                raise BagCorrupt(f'{self.path}: topic {topic}: cannot parse schema '
-                                 f'{schema.name if schema else "?"}: {e}') from e
+                raise BagCorrupt(
+                    f'{self.path}: topic {topic}: cannot parse schema {schema.name if schema else "?"}: {e}'
+                ) from e
             if dec is None:
-                raise BagCorrupt(f'{self.path}: topic {topic}: no ROS 2 decoder for encoding '
-                                 f'{encoding!r} / schema {schema.encoding if schema else None!r}')
+                raise BagCorrupt(
+                    f'{self.path}: topic {topic}: no ROS 2 decoder for encoding '
+                    f'{encoding!r} / schema {schema.encoding if schema else None!r}'
+                )
             self.cache[key] = dec
         return self.cache[key]
 
@@ -945,12 +1065,12 @@ def _decode(dec, path, topic, data, log_time):
     try:
         return dec(data)
     except Exception as e:  # noqa: BLE001
-        raise BagCorrupt(f'{path}: topic {topic}: message at log time {log_time} ns does not '
-                         f'decode: {e}') from e
+        raise BagCorrupt(f'{path}: topic {topic}: message at log time {log_time} ns does not decode: {e}') from e
 
 
 def _scan_mcap(path: str, wanted) -> BagContents:
     from mcap.records import Channel, Footer, Header, Message, Metadata, Schema
+
     out = BagContents(path=path)
     schemas, channels = {}, {}
     decoders = _Decoders(path)
@@ -974,14 +1094,16 @@ def _scan_mcap(path: str, wanted) -> BagContents:
             if ch.topic in wanted:
                 dec = decoders.get(ch.id, ch.topic, ch.message_encoding, schemas.get(ch.schema_id))
                 out.messages.setdefault(ch.topic, []).append(
-                    (rec.log_time, _decode(dec, path, ch.topic, rec.data, rec.log_time)))
+                    (rec.log_time, _decode(dec, path, ch.topic, rec.data, rec.log_time))
+                )
         elif isinstance(rec, Metadata):
             out.metadata[rec.name] = dict(rec.metadata)
         elif isinstance(rec, Footer):
             footer = True
     if cut.error is not None and cut.records == 0:
-        raise BagTruncated(f'{path}: truncated before the first complete record '
-                           f'({type(cut.error).__name__}: {cut.error})')
+        raise BagTruncated(
+            f'{path}: truncated before the first complete record ({type(cut.error).__name__}: {cut.error})'
+        )
     if cut.error is not None:
         out.truncated = True
         e = cut.error
@@ -989,7 +1111,8 @@ def _scan_mcap(path: str, wanted) -> BagContents:
             f'{path} is truncated (no footer: the recorder did not close it, e.g. it was '
             f'killed); read up to the last complete record ({cut.records} records, '
             f'{sum(len(v) for v in out.messages.values())} messages decoded; stopped at '
-            f'{type(e).__name__}: {e})')
+            f'{type(e).__name__}: {e})'
+        )
     elif not footer:
         out.truncated = True
         out.warnings.append(f'{path} has no footer (truncated); all complete records read')
@@ -1002,11 +1125,14 @@ def _standard_definition(type_name: str) -> str:
         return MessageDefinitions().schema_text(type_name)
     except (DefinitionNotFound, ValueError):
         from rosbags.typesys import Stores, get_typestore
+
         try:
             return get_typestore(Stores.LATEST).generate_msgdef(type_name, ros_version=2)[0]
         except Exception as exc:  # noqa: BLE001
-            raise DefinitionNotFound(f'no definition of {type_name}: the bag does not store it and '
-                                     'it is neither installed nor a standard type') from exc
+            raise DefinitionNotFound(
+                f'no definition of {type_name}: the bag does not store it and '
+                'it is neither installed nor a standard type'
+            ) from exc
 
 
 def _scan_rosbags(path: str, wanted) -> BagContents:
@@ -1015,6 +1141,7 @@ def _scan_rosbags(path: str, wanted) -> BagContents:
     from mcap.records import Schema
     from rosbags.rosbag2 import Reader
     from rosbags.rosbag2.errors import ReaderError
+
     out = BagContents(path=path, storage='sqlite3')
     decoders = _Decoders(path)
     try:
@@ -1037,8 +1164,7 @@ def _scan_rosbags(path: str, wanted) -> BagContents:
                 out.counts[c.topic] = out.counts.get(c.topic, 0) + 1
                 if c.topic in wanted:
                     dec = decoders.get(c.id, c.topic, 'cdr', schemas[c.id])
-                    out.messages.setdefault(c.topic, []).append(
-                        (log_time, _decode(dec, path, c.topic, data, log_time)))
+                    out.messages.setdefault(c.topic, []).append((log_time, _decode(dec, path, c.topic, data, log_time)))
         except ReaderError as exc:
             raise BagCorrupt(f'{path}: {exc}') from exc
     finally:
@@ -1068,9 +1194,11 @@ def bag_files(path: PathLike) -> Tuple[str, List[str]]:
         if missing:
             raise BagCorrupt(f'{p}: metadata.yaml lists files that are missing: {", ".join(missing)}')
         return storage, files
-    def split_order(f: Path):   # <name>_2 before <name>_10
+
+    def split_order(f: Path):  # <name>_2 before <name>_10
         stem, _, n = f.stem.rpartition('_')
         return (stem, int(n)) if n.isdigit() else (f.stem, -1)
+
     for storage, suffix in (('mcap', '.mcap'), ('sqlite3', '.db3')):
         files = [str(f) for f in sorted((f for f in p.iterdir() if f.suffix == suffix), key=split_order)]
         if files:
@@ -1113,6 +1241,7 @@ def recover(src: PathLike, dst: PathLike, definitions: Optional[MessageDefinitio
     installed ones) are only needed for the ``/sub/run_info`` message that a run record
     without it gets."""
     from mcap.records import Channel, Message, Metadata, Schema
+
     records = list(iter_records(src))
     texts = {r.name: r.data.decode('utf-8') for r in records if isinstance(r, Schema)}
     schemas = {r.id: r for r in records if isinstance(r, Schema)}
@@ -1123,13 +1252,21 @@ def recover(src: PathLike, dst: PathLike, definitions: Optional[MessageDefinitio
             if isinstance(rec, Channel):
                 channels[rec.id] = rec
                 qos = rec.metadata.get('offered_qos_profiles', '')
-                writer.add_topic(rec.topic, schemas[rec.schema_id].name,
-                                 (yaml.safe_load(qos) if qos else None) or [],
-                                 type_hash=rec.metadata.get('topic_type_hash', ''))
+                writer.add_topic(
+                    rec.topic,
+                    schemas[rec.schema_id].name,
+                    (yaml.safe_load(qos) if qos else None) or [],
+                    type_hash=rec.metadata.get('topic_type_hash', ''),
+                )
             elif isinstance(rec, Metadata) and rec.name == RUN_METADATA_NAME:
-                md = dict(rec.metadata)   # also gives the /sub/run_info message, if src lacks it
-                writer.add_run_metadata(md.pop('scenario', ''), float(md.pop('speed_kt', 0.0) or 0.0),
-                                        md.pop('parameters', ''), md.pop('git_revision', 'unknown'), **md)
+                md = dict(rec.metadata)  # also gives the /sub/run_info message, if src lacks it
+                writer.add_run_metadata(
+                    md.pop('scenario', ''),
+                    float(md.pop('speed_kt', 0.0) or 0.0),
+                    md.pop('parameters', ''),
+                    md.pop('git_revision', 'unknown'),
+                    **md,
+                )
             elif isinstance(rec, Metadata) and rec.name != ROSBAG2_METADATA_NAME:
                 writer.add_metadata(rec.name, dict(rec.metadata))
             elif isinstance(rec, Message) and rec.channel_id in channels:
@@ -1144,12 +1281,15 @@ def git_revision(path: PathLike) -> str:
     """Commit hash of the work tree at ``path``, ``-dirty`` with uncommitted changes;
     ``'unknown'`` outside git."""
     try:
-        rev = subprocess.run(['git', '-C', str(path), 'rev-parse', 'HEAD'], capture_output=True,
-                             text=True, timeout=10)
+        rev = subprocess.run(['git', '-C', str(path), 'rev-parse', 'HEAD'], capture_output=True, text=True, timeout=10)
         if rev.returncode != 0:
             return 'unknown'
-        status = subprocess.run(['git', '-C', str(path), 'status', '--porcelain', '--untracked-files=no'],
-                                capture_output=True, text=True, timeout=10)
+        status = subprocess.run(
+            ['git', '-C', str(path), 'status', '--porcelain', '--untracked-files=no'],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
         dirty = status.returncode == 0 and status.stdout.strip() != ''
         return rev.stdout.strip() + ('-dirty' if dirty else '')
     except (OSError, subprocess.SubprocessError):

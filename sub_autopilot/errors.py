@@ -13,6 +13,7 @@ The bag errors stay next to their code for now: ``sub_autopilot.bagio.BagWriteEr
 ``DefinitionNotFound`` (writing) and ``sub_autopilot.analysis.bag.BagError`` and its
 subclasses (reading).
 """
+
 from __future__ import annotations
 
 __all__ = ['SubAutopilotError', 'ConfigError', 'ScenarioError', 'RunnerError', 'GraphStopped', 'ReplayError']
@@ -39,6 +40,7 @@ class GraphStopped(RunnerError):
 
     def __init__(self, signum: int):
         import signal
+
         self.signum = int(signum)
         super().__init__(f'stopped by {signal.Signals(self.signum).name}: the graph was shut down')
 

@@ -8,6 +8,7 @@ Settling: every ordered axis has its reference at the ordered value and its meas
 inside its band for ``settle_window_s`` without a break.  Bands: 2 % of the ordered change,
 at least :data:`MIN_HEADING_BAND_RAD` (0.5 deg) and :data:`MIN_DEPTH_BAND_M` (0.3048 m = 1 ft).
 """
+
 from __future__ import annotations
 
 import math
@@ -16,8 +17,16 @@ from typing import Optional
 
 from sub_sim.units import wrap_angle
 
-__all__ = ['GoalProgress', 'GoalOutcome', 'RampStop', 'MIN_HEADING_BAND_RAD', 'MIN_DEPTH_BAND_M',
-           'DEFAULT_SETTLE_WINDOW_S', 'CANCEL_DECEL_HEADING_RAD_S2', 'CANCEL_DECEL_DEPTH_M_S2']
+__all__ = [
+    'GoalProgress',
+    'GoalOutcome',
+    'RampStop',
+    'MIN_HEADING_BAND_RAD',
+    'MIN_DEPTH_BAND_M',
+    'DEFAULT_SETTLE_WINDOW_S',
+    'CANCEL_DECEL_HEADING_RAD_S2',
+    'CANCEL_DECEL_DEPTH_M_S2',
+]
 
 MIN_HEADING_BAND_RAD = math.radians(0.5)
 MIN_DEPTH_BAND_M = 0.3048
@@ -56,8 +65,17 @@ class GoalProgress:
         How long the errors must stay inside their bands, s (<= 0: the default 10 s).
     """
 
-    def __init__(self, t0, heading0_rad, depth0_m, heading_rad=None, depth_m=None, heading_rate_rad_s=0.0,
-                 depth_rate_m_s=0.0, settle_window_s=DEFAULT_SETTLE_WINDOW_S):
+    def __init__(
+        self,
+        t0,
+        heading0_rad,
+        depth0_m,
+        heading_rad=None,
+        depth_m=None,
+        heading_rate_rad_s=0.0,
+        depth_rate_m_s=0.0,
+        settle_window_s=DEFAULT_SETTLE_WINDOW_S,
+    ):
         self.t0 = float(t0)
         self.heading_rad, self.depth_m = heading_rad, depth_m
         self.depth0_m = float(depth0_m)
@@ -90,7 +108,7 @@ class GoalProgress:
             return True
         inside = self.time_to_go(heading_ref_rad, depth_ref_m) <= 1e-9
         if self._dpsi is not None:
-            err = float(wrap_angle(heading_rad - self.heading_rad))     # beyond the target: overshoot
+            err = float(wrap_angle(heading_rad - self.heading_rad))  # beyond the target: overshoot
             over = err * math.copysign(1.0, self._dpsi) if self._dpsi else abs(err)
             self.heading_overshoot = max(self.heading_overshoot, over)
             inside = inside and abs(err) <= self.band_heading
@@ -111,8 +129,13 @@ class GoalProgress:
         return self.settled
 
     def outcome(self) -> GoalOutcome:
-        return GoalOutcome(self.settled, self.settle_time_s, max(0.0, self.heading_overshoot),
-                           max(0.0, self.depth_overshoot), self.depth_excursion)
+        return GoalOutcome(
+            self.settled,
+            self.settle_time_s,
+            max(0.0, self.heading_overshoot),
+            max(0.0, self.depth_overshoot),
+            self.depth_excursion,
+        )
 
 
 class RampStop:
@@ -130,7 +153,7 @@ class RampStop:
             raise ValueError(f'decel must be > 0, got {decel!r}')
         self.t0, self.ref0, self.rate0, self.decel = float(t0), float(ref0), float(rate0), float(decel)
         self.sign = math.copysign(1.0, self.rate0)
-        self.rest = self.ref0 + self.sign * self.rate0 ** 2 / (2.0 * self.decel)
+        self.rest = self.ref0 + self.sign * self.rate0**2 / (2.0 * self.decel)
 
     def rate_at(self, t) -> float:
         """The reference's speed at ``t`` (>= 0)."""

@@ -35,17 +35,46 @@ QoS (all reliable):
 * status: volatile, keep_last 10.
 * clock: volatile, keep_last :data:`WRITER_DEPTH` (rclpy's best-effort time source matches).
 """
+
 from __future__ import annotations
 
 import importlib
 from dataclasses import dataclass
 from typing import Dict, Tuple
 
-__all__ = ['MAP_FRAME', 'BODY_FRAME', 'TIME_MODES', 'WRITER_DEPTH', 'Qos', 'Topic',
-           'STREAM_WRITER', 'STREAM_READER', 'ORDER_WRITER', 'ORDER_READER', 'STATUS', 'CLOCK_WRITER',
-           'MEASUREMENT', 'STATE', 'ODOM', 'TF', 'HEADING_ORDER', 'DEPTH_ORDER', 'COMMAND', 'ACTUAL',
-           'CONTROLLER_STATUS', 'DIAGNOSTICS', 'CLOCK', 'ORDER_ACTION', 'ORDER_ACTION_TYPE', 'TOPICS', 'ORDER_TOPICS', 'ANALYSIS_TOPICS',
-           'topic_types', 'import_type', 'check_time_mode']
+__all__ = [
+    'MAP_FRAME',
+    'BODY_FRAME',
+    'TIME_MODES',
+    'WRITER_DEPTH',
+    'Qos',
+    'Topic',
+    'STREAM_WRITER',
+    'STREAM_READER',
+    'ORDER_WRITER',
+    'ORDER_READER',
+    'STATUS',
+    'CLOCK_WRITER',
+    'MEASUREMENT',
+    'STATE',
+    'ODOM',
+    'TF',
+    'HEADING_ORDER',
+    'DEPTH_ORDER',
+    'COMMAND',
+    'ACTUAL',
+    'CONTROLLER_STATUS',
+    'DIAGNOSTICS',
+    'CLOCK',
+    'ORDER_ACTION',
+    'ORDER_ACTION_TYPE',
+    'TOPICS',
+    'ORDER_TOPICS',
+    'ANALYSIS_TOPICS',
+    'topic_types',
+    'import_type',
+    'check_time_mode',
+]
 
 #: World frame: north-east-down (REP-103 / draft REP-156).
 MAP_FRAME = 'map_ned'
@@ -78,10 +107,15 @@ class Qos:
     def profile(self):
         """The rclpy ``QoSProfile`` (imports rclpy)."""
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
         rel = {'reliable': ReliabilityPolicy.RELIABLE, 'best_effort': ReliabilityPolicy.BEST_EFFORT}
         dur = {'volatile': DurabilityPolicy.VOLATILE, 'transient_local': DurabilityPolicy.TRANSIENT_LOCAL}
-        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(self.depth),
-                          reliability=rel[self.reliability], durability=dur[self.durability])
+        return QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=int(self.depth),
+            reliability=rel[self.reliability],
+            durability=dur[self.durability],
+        )
 
 
 STREAM_WRITER = Qos('reliable', 'volatile', WRITER_DEPTH)
@@ -128,14 +162,28 @@ ORDER_ACTION = '/sub/order'
 ORDER_ACTION_TYPE = 'sub_interfaces/action/Order'
 
 #: Every topic of the graph, by name, in the order the recorder lists them.
-TOPICS: Dict[str, Topic] = {t.name: t for t in (
-    MEASUREMENT, STATE, ODOM, TF, HEADING_ORDER, DEPTH_ORDER, COMMAND, ACTUAL, CONTROLLER_STATUS,
-    DIAGNOSTICS, CLOCK)}
+TOPICS: Dict[str, Topic] = {
+    t.name: t
+    for t in (
+        MEASUREMENT,
+        STATE,
+        ODOM,
+        TF,
+        HEADING_ORDER,
+        DEPTH_ORDER,
+        COMMAND,
+        ACTUAL,
+        CONTROLLER_STATUS,
+        DIAGNOSTICS,
+        CLOCK,
+    )
+}
 #: The order topics (latched).
 ORDER_TOPICS: Tuple[str, ...] = tuple(t.name for t in TOPICS.values() if t.latched)
 #: The topics the analysis decodes from a bag (sub_autopilot.analysis.bag.TOPICS).
-ANALYSIS_TOPICS: Dict[str, str] = {t.name: t.type_name for t in (
-    STATE, MEASUREMENT, HEADING_ORDER, DEPTH_ORDER, ACTUAL, COMMAND, CONTROLLER_STATUS)}
+ANALYSIS_TOPICS: Dict[str, str] = {
+    t.name: t.type_name for t in (STATE, MEASUREMENT, HEADING_ORDER, DEPTH_ORDER, ACTUAL, COMMAND, CONTROLLER_STATUS)
+}
 
 
 def topic_types() -> Dict[str, str]:

@@ -17,6 +17,7 @@ their references, surfaces against commands, pitch, the controller's mode and fa
 
 Needs the ``foxglove-sdk`` package (in ``requirements/ros.txt``); imported lazily.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -43,8 +44,13 @@ class LiveView:
         Where the schemas come from (default: the installed packages).
     """
 
-    def __init__(self, port: int = 8765, host: str = "127.0.0.1",
-                 definitions: Optional[bagio.MessageDefinitions] = None, name: str = "sub_autopilot"):
+    def __init__(
+        self,
+        port: int = 8765,
+        host: str = "127.0.0.1",
+        definitions: Optional[bagio.MessageDefinitions] = None,
+        name: str = "sub_autopilot",
+    ):
         try:
             import foxglove
         except ImportError as exc:
@@ -66,13 +72,11 @@ class LiveView:
         full = "%s/msg/%s" % bagio._split_type(type_name)
         text = schema_text if schema_text is not None else self.definitions.schema_text(full)
         schema = self._fox.Schema(name=full, encoding="ros2msg", data=text.encode("utf-8"))
-        self._channels[topic] = self._fox.Channel(topic, message_encoding="cdr", schema=schema,
-                                                  context=self._context)
+        self._channels[topic] = self._fox.Channel(topic, message_encoding="cdr", schema=schema, context=self._context)
 
     def log(self, topic: str, data: bytes, log_time_ns: Optional[int] = None) -> None:
         """Send one CDR message of an advertised topic (log time default: now)."""
-        self._channels[topic].log(bytes(data), log_time=int(time.time_ns() if log_time_ns is None
-                                                             else log_time_ns))
+        self._channels[topic].log(bytes(data), log_time=int(time.time_ns() if log_time_ns is None else log_time_ns))
 
     def close(self) -> None:
         for ch in self._channels.values():
@@ -99,11 +103,11 @@ def raw_messages(path) -> Iterator[Tuple[str, str, str, int, bytes]]:
                 yield m.topic, m.type_name, text, m.message.log_time, m.message.data
             continue
         from rosbags.rosbag2 import Reader
+
         with Reader(f) as r:
             texts = {}
             for c in r.connections:
-                texts[c.id] = (c.msgdef.data if c.msgdef and c.msgdef.data
-                               else bagio._standard_definition(c.msgtype))
+                texts[c.id] = c.msgdef.data if c.msgdef and c.msgdef.data else bagio._standard_definition(c.msgtype)
             for c, t, data in r.messages():
                 yield c.topic, c.msgtype, texts[c.id], t, data
 
@@ -130,14 +134,17 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(
         prog="sub-foxglove",
         description="Stream a recorded bag live to Foxglove over its WebSocket protocol "
-                    "(open ws://localhost:PORT in Foxglove; layout: config/foxglove/sub_autopilot.json).")
+        "(open ws://localhost:PORT in Foxglove; layout: config/foxglove/sub_autopilot.json).",
+    )
     ap.add_argument("bag", help="the recorded run: a rosbag2 bag directory, an .mcap or a .db3 file")
     ap.add_argument("--port", type=int, default=8765, help="WebSocket port (default 8765)")
     ap.add_argument("--host", default="127.0.0.1", help="interface to listen on (default 127.0.0.1)")
-    ap.add_argument("--rate", type=float, default=1.0,
-                    help="playback rate, x recorded time (default 1; 0: as fast as possible)")
-    ap.add_argument("--wait-s", type=float, default=0.0,
-                    help="wait this long for Foxglove to connect before streaming (default 0)")
+    ap.add_argument(
+        "--rate", type=float, default=1.0, help="playback rate, x recorded time (default 1; 0: as fast as possible)"
+    )
+    ap.add_argument(
+        "--wait-s", type=float, default=0.0, help="wait this long for Foxglove to connect before streaming (default 0)"
+    )
     a = ap.parse_args(argv)
     if a.rate < 0:
         ap.error("--rate must be >= 0")

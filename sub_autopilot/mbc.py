@@ -51,6 +51,7 @@ thesis's compensator, to the bit.
 Units: errors psi in rad, z in ft; deflections and commands in rad, deviations
 from trim; speed in knots; period in seconds.
 """
+
 from __future__ import annotations
 
 import bisect
@@ -89,9 +90,11 @@ def discretize(A, B, C, G, H, period_s: float):
     n = A.shape[0]
     # Imported here: scipy.signal costs ~80 MB and ~0.8 s at import, and the actuator node
     # reaches this module through the fault injector without ever discretizing anything.
-    from scipy.signal import cont2discrete   # noqa: PLC0415
-    phi, gam, _, _, _ = cont2discrete((A, np.hstack([B, H]), np.zeros((1, n)), np.zeros((1, 4))),
-                                      period_s, method="zoh")
+    from scipy.signal import cont2discrete  # noqa: PLC0415
+
+    phi, gam, _, _, _ = cont2discrete(
+        (A, np.hstack([B, H]), np.zeros((1, n)), np.zeros((1, 4))), period_s, method="zoh"
+    )
     gam_u, gam_h = gam[:, :2], gam[:, 2:]
     K = np.zeros((2 + n, n + 2))
     K[:2, :n] = -G
@@ -175,16 +178,18 @@ class DiscreteMBC:
         self.z = np.zeros(self.n)
         self.z[self._lags] = d
         self.innovation = np.zeros(2)
-        self.xi = [0.0, 0.0]            # error integrators (psi rad, z ft), integral action only
-        self.ff_lag = [0.0, 0.0]        # the feedforward's lag output (sternplane, rudder), rad
+        self.xi = [0.0, 0.0]  # error integrators (psi rad, z ft), integral action only
+        self.ff_lag = [0.0, 0.0]  # the feedforward's lag output (sternplane, rudder), rad
 
     def _deltas(self, delta_actual):
         d = np.asarray(delta_actual, dtype=float).ravel()
-        if d.size == 3:            # (sternplane, fairwater, rudder)
+        if d.size == 3:  # (sternplane, fairwater, rudder)
             d = d[[0, 2]]
         if d.size != 2 or not np.all(np.isfinite(d)):
-            raise ValueError(f"delta_actual must be 2 finite deflections [sternplane, rudder] rad "
-                             f"(or 3 with fairwater), got {delta_actual!r}")
+            raise ValueError(
+                f"delta_actual must be 2 finite deflections [sternplane, rudder] rad "
+                f"(or 3 with fairwater), got {delta_actual!r}"
+            )
         return d
 
     def matrices_at(self, speed_kt: float) -> np.ndarray:
@@ -197,8 +202,15 @@ class DiscreteMBC:
         w = (s - grid[i]) / (grid[i + 1] - grid[i])
         return self._K[i] + w * self._dK[i]
 
-    def update(self, error_psi_rad: float, error_z_ft: float, delta_actual, speed_kt: float,
-               feedforward=None, hold=(False, False)) -> np.ndarray:
+    def update(
+        self,
+        error_psi_rad: float,
+        error_z_ft: float,
+        delta_actual,
+        speed_kt: float,
+        feedforward=None,
+        hold=(False, False),
+    ) -> np.ndarray:
         """One controller period.
 
         Parameters
@@ -301,8 +313,10 @@ class DiscreteMBC:
         """
         z = np.asarray(state, dtype=float).ravel()
         if z.shape != (self.n + 4,) or not np.all(np.isfinite(z)):
-            raise ValueError(f"state must be {self.n + 4} finite values (estimate, integrators, feedforward lag), "
-                             f"got shape {z.shape}")
-        self.z = z[:self.n].copy()
+            raise ValueError(
+                f"state must be {self.n + 4} finite values (estimate, integrators, feedforward lag), "
+                f"got shape {z.shape}"
+            )
+        self.z = z[: self.n].copy()
         self.xi = [float(z[self.n]), float(z[self.n + 1])]
         self.ff_lag = [float(z[self.n + 2]), float(z[self.n + 3])]

@@ -26,6 +26,7 @@ without its order, a non-finite number).  Exit codes: 0 delivered (``--wait``: s
 matched or not acknowledged in time, a rejected goal, or (``--wait``) a goal that ended
 without settling; 2 usage error.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -43,33 +44,45 @@ __all__ = ['main', 'build_orders']
 def build_orders(heading_deg=None, rate_deg_s=None, depth_ft=None, rate_ft_s=None):
     """``[(topic, msg), ...]`` for the given orders (SI messages); ValueError on a usage error."""
     from sub_interfaces.msg import DepthOrder, HeadingOrder
+
     if heading_deg is None and depth_ft is None:
         raise ValueError('give --heading-deg and/or --depth-ft')
     if rate_deg_s is not None and heading_deg is None:
         raise ValueError('--rate-deg-s needs --heading-deg')
     if rate_ft_s is not None and depth_ft is None:
         raise ValueError('--rate-ft-s needs --depth-ft')
-    for name, v in (('--heading-deg', heading_deg), ('--rate-deg-s', rate_deg_s), ('--depth-ft', depth_ft),
-                    ('--rate-ft-s', rate_ft_s)):
+    for name, v in (
+        ('--heading-deg', heading_deg),
+        ('--rate-deg-s', rate_deg_s),
+        ('--depth-ft', depth_ft),
+        ('--rate-ft-s', rate_ft_s),
+    ):
         if v is not None and not math.isfinite(v):
             raise ValueError(f'{name} must be finite, got {v!r}')
     out = []
     if heading_deg is not None:
-        m = HeadingOrder(heading=math.radians(heading_deg), ramp=rate_deg_s is not None,
-                         rate=math.radians(rate_deg_s) if rate_deg_s is not None else 0.0)
+        m = HeadingOrder(
+            heading=math.radians(heading_deg),
+            ramp=rate_deg_s is not None,
+            rate=math.radians(rate_deg_s) if rate_deg_s is not None else 0.0,
+        )
         m.header.frame_id = MAP_FRAME
         out.append((HEADING_ORDER.name, m))
     if depth_ft is not None:
-        m = DepthOrder(depth=ft_to_m(depth_ft), ramp=rate_ft_s is not None,
-                       rate=ft_to_m(rate_ft_s) if rate_ft_s is not None else 0.0)
+        m = DepthOrder(
+            depth=ft_to_m(depth_ft),
+            ramp=rate_ft_s is not None,
+            rate=ft_to_m(rate_ft_s) if rate_ft_s is not None else 0.0,
+        )
         m.header.frame_id = MAP_FRAME
         out.append((DEPTH_ORDER.name, m))
     return out
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog='sub-order', description=__doc__.split('\n\n')[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        prog='sub-order', description=__doc__.split('\n\n')[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument('--heading-deg', type=float, help='ordered heading, deg (NED, clockwise from north)')
     ap.add_argument('--rate-deg-s', type=float, help='ramp rate of the heading order, deg/s (> 0)')
     ap.add_argument('--depth-ft', type=float, help='ordered depth, ft (positive down)')
@@ -80,8 +93,12 @@ def main(argv=None) -> int:
     ap.add_argument('--keep', action='store_true', help='stay until Ctrl-C (late-joining controllers get the order)')
     ap.add_argument('--action', action='store_true', help='send the orders as one goal of the /sub/order action')
     ap.add_argument('--wait', action='store_true', help='with --action: wait for the result, print the progress')
-    ap.add_argument('--settle-window-s', type=float, default=10.0,
-                    help='with --action: how long the errors must stay in their bands, s (default 10)')
+    ap.add_argument(
+        '--settle-window-s',
+        type=float,
+        default=10.0,
+        help='with --action: how long the errors must stay in their bands, s (default 10)',
+    )
     args = ap.parse_args(argv)
     try:
         orders = build_orders(args.heading_deg, args.rate_deg_s, args.depth_ft, args.rate_ft_s)
@@ -117,8 +134,11 @@ def main(argv=None) -> int:
         while not all(p.get_subscription_count() >= args.subscribers for p, _ in pubs):
             if time.monotonic() > deadline:
                 missing = [p.topic_name for p, _ in pubs if p.get_subscription_count() < args.subscribers]
-                print(f'sub-order: no {args.subscribers} subscriber(s) on {missing} within {args.timeout_s:g} s '
-                      '(is the controller running, in this ROS_DOMAIN_ID?)', file=sys.stderr)
+                print(
+                    f'sub-order: no {args.subscribers} subscriber(s) on {missing} within {args.timeout_s:g} s '
+                    '(is the controller running, in this ROS_DOMAIN_ID?)',
+                    file=sys.stderr,
+                )
                 return 1
             ex.spin_once(timeout_sec=0.05)
         for p, msg in pubs:
@@ -132,9 +152,12 @@ def main(argv=None) -> int:
             for topic, msg in orders:
                 if topic.endswith('heading'):
                     what = f'heading {math.degrees(msg.heading):g} deg' + (
-                        f' at {math.degrees(msg.rate):g} deg/s' if msg.ramp else ' (step)')
+                        f' at {math.degrees(msg.rate):g} deg/s' if msg.ramp else ' (step)'
+                    )
                 else:
-                    what = f'depth {msg.depth / 0.3048:g} ft' + (f' at {msg.rate / 0.3048:g} ft/s' if msg.ramp else ' (step)')
+                    what = f'depth {msg.depth / 0.3048:g} ft' + (
+                        f' at {msg.rate / 0.3048:g} ft/s' if msg.ramp else ' (step)'
+                    )
                 print(f'sent {what} on {topic}, acknowledged by {pubs[0][0].get_subscription_count()} reader(s)')
         if args.keep and code == 0:
             print('keeping the orders available for late joiners; Ctrl-C to stop', flush=True)
@@ -178,23 +201,32 @@ def _send_goal(orders, args) -> int:
         if now - last[0] >= 1.0:
             last[0] = now
             f = fb.feedback
-            print(f'heading ref {math.degrees(f.heading_reference):.2f} deg (error {math.degrees(f.heading_error):.2f}), '
-                  f'depth ref {f.depth_reference / 0.3048:.1f} ft (error {f.depth_error / 0.3048:.2f}), '
-                  f'time to go {f.time_to_go:.1f} s', flush=True)
+            print(
+                f'heading ref {math.degrees(f.heading_reference):.2f} deg (error {math.degrees(f.heading_error):.2f}), '
+                f'depth ref {f.depth_reference / 0.3048:.1f} ft (error {f.depth_error / 0.3048:.2f}), '
+                f'time to go {f.time_to_go:.1f} s',
+                flush=True,
+            )
+
     try:
         deadline = time.monotonic() + args.timeout_s
         while not client.server_is_ready():
             if time.monotonic() > deadline:
-                print(f'sub-order: no {ORDER_ACTION} action server within {args.timeout_s:g} s '
-                      '(is the controller configured, in this ROS_DOMAIN_ID?)', file=sys.stderr)
+                print(
+                    f'sub-order: no {ORDER_ACTION} action server within {args.timeout_s:g} s '
+                    '(is the controller configured, in this ROS_DOMAIN_ID?)',
+                    file=sys.stderr,
+                )
                 return 1
             ex.spin_once(timeout_sec=0.05)
         fut = client.send_goal_async(goal, feedback_callback=progress if args.wait else None)
         ex.spin_until_future_complete(fut, timeout_sec=args.timeout_s)
         handle = fut.result() if fut.done() else None
         if handle is None or not handle.accepted:
-            print('sub-order: goal rejected by the controller (its reason: controller status faults, '
-                  '/diagnostics)', file=sys.stderr)
+            print(
+                'sub-order: goal rejected by the controller (its reason: controller status faults, /diagnostics)',
+                file=sys.stderr,
+            )
             return 1
         print('goal accepted', flush=True)
         if not args.wait:
@@ -203,9 +235,12 @@ def _send_goal(orders, args) -> int:
         ex.spin_until_future_complete(res_fut)
         res = res_fut.result()
         r = res.result
-        print(f'result: {r.message}; settled {r.settled}, settle time {r.settle_time:.1f} s, overshoot '
-              f'{math.degrees(r.heading_overshoot):.2f} deg / {r.depth_overshoot / 0.3048:.2f} ft, depth excursion '
-              f'{r.depth_excursion / 0.3048:.2f} ft', flush=True)
+        print(
+            f'result: {r.message}; settled {r.settled}, settle time {r.settle_time:.1f} s, overshoot '
+            f'{math.degrees(r.heading_overshoot):.2f} deg / {r.depth_overshoot / 0.3048:.2f} ft, depth excursion '
+            f'{r.depth_excursion / 0.3048:.2f} ft',
+            flush=True,
+        )
         return 0 if res.status == GoalStatus.STATUS_SUCCEEDED and r.settled else 1
     except (KeyboardInterrupt, ExternalShutdownException):
         return 130

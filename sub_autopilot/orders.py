@@ -58,6 +58,7 @@ Timing
     are exact functions of time, so they do not depend on how often they are
     evaluated.
 """
+
 from __future__ import annotations
 
 import bisect
@@ -67,9 +68,21 @@ from dataclasses import dataclass
 
 from sub_sim.units import rad, wrap_angle
 
-__all__ = ["FRAMES", "MAX_HEADING_RAD", "HALF_TURN_TIE_RAD", "HeadingOrder", "DepthOrder", "Envelope",
-           "validate_order", "ReferenceGenerator", "OrderResult", "Shaping", "ShapingTable",
-           "load_shaping_table", "default_shaping_path"]
+__all__ = [
+    "FRAMES",
+    "MAX_HEADING_RAD",
+    "HALF_TURN_TIE_RAD",
+    "HeadingOrder",
+    "DepthOrder",
+    "Envelope",
+    "validate_order",
+    "ReferenceGenerator",
+    "OrderResult",
+    "Shaping",
+    "ShapingTable",
+    "load_shaping_table",
+    "default_shaping_path",
+]
 
 #: Frames an order may be given in (``""`` = unspecified, taken as ``map_ned``).
 FRAMES = ("", "map_ned")
@@ -162,8 +175,9 @@ class Envelope:
     def __post_init__(self):
         lo, hi = float(self.min_depth_ft), float(self.max_depth_ft)
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise ValueError(f"depth envelope must be finite with min < max, got [{self.min_depth_ft!r}, "
-                             f"{self.max_depth_ft!r}] ft")
+            raise ValueError(
+                f"depth envelope must be finite with min < max, got [{self.min_depth_ft!r}, {self.max_depth_ft!r}] ft"
+            )
         if _bad_number("max_future_s", self.max_future_s, "s") or not float(self.max_future_s) > 0.0:
             raise ValueError(f"Envelope max_future_s must be a finite number > 0 (s), got {self.max_future_s!r}")
         if isinstance(self.max_pending, bool) or not isinstance(self.max_pending, int) or self.max_pending < 1:
@@ -214,21 +228,26 @@ def validate_order(order, envelope: Envelope = Envelope(), t_now=None):
     if order.ramp and not float(rate[1]) > 0.0:
         return f"{kind} ramp order rate must be > 0 {rate[2]}, got {float(rate[1])!r}"
     if not order.ramp and float(rate[1]) < 0.0:
-        return (f"{kind} step order rate must be >= 0 {rate[2]} (a step does not use it; 0: not given), "
-                f"got {float(rate[1])!r}")
+        return (
+            f"{kind} step order rate must be >= 0 {rate[2]} (a step does not use it; 0: not given), "
+            f"got {float(rate[1])!r}"
+        )
     if kind == "depth":
         d = float(order.depth_ft)
         if not (envelope.min_depth_ft <= d <= envelope.max_depth_ft):
-            return (f"depth order {d!r} ft is outside the operating envelope "
-                    f"[{envelope.min_depth_ft}, {envelope.max_depth_ft}] ft")
+            return (
+                f"depth order {d!r} ft is outside the operating envelope "
+                f"[{envelope.min_depth_ft}, {envelope.max_depth_ft}] ft"
+            )
     else:
         h = float(order.heading_rad)
         if not (-MAX_HEADING_RAD <= h <= MAX_HEADING_RAD):
-            return (f"heading order {h!r} rad is outside [-2 pi, 2 pi] = "
-                    f"[{-MAX_HEADING_RAD!r}, {MAX_HEADING_RAD!r}] rad")
+            return f"heading order {h!r} rad is outside [-2 pi, 2 pi] = [{-MAX_HEADING_RAD!r}, {MAX_HEADING_RAD!r}] rad"
     if t_now is not None and float(order.t) - float(t_now) > envelope.max_future_s:
-        return (f"{kind} order t {float(order.t)!r} s is more than max_future_s {envelope.max_future_s!r} s "
-                f"after its submission at {float(t_now)!r} s")
+        return (
+            f"{kind} order t {float(order.t)!r} s is more than max_future_s {envelope.max_future_s!r} s "
+            f"after its submission at {float(t_now)!r} s"
+        )
     return None
 
 
@@ -244,8 +263,12 @@ class OrderResult:
 # ---------------------------------------------------------------------------------------------
 # Shaping limits and their speed table (config/shaping.yaml)
 
-_SHAPING_UNITS = (("turn_rate_rad_s", "rad/s"), ("turn_accel_rad_s2", "rad/s^2"),
-                  ("depth_rate_ft_s", "ft/s"), ("depth_accel_ft_s2", "ft/s^2"))
+_SHAPING_UNITS = (
+    ("turn_rate_rad_s", "rad/s"),
+    ("turn_accel_rad_s2", "rad/s^2"),
+    ("depth_rate_ft_s", "ft/s"),
+    ("depth_accel_ft_s2", "ft/s^2"),
+)
 
 
 @dataclass(frozen=True)
@@ -267,8 +290,16 @@ class Shaping:
 
     def __post_init__(self):
         a, b, c, d = self.turn_rate_rad_s, self.turn_accel_rad_s2, self.depth_rate_ft_s, self.depth_accel_ft_s2
-        if (type(a) is float and type(b) is float and type(c) is float and type(d) is float   # fast path
-                and 0.0 < a < math.inf and 0.0 < b < math.inf and 0.0 < c < math.inf and 0.0 < d < math.inf):
+        if (
+            type(a) is float
+            and type(b) is float
+            and type(c) is float
+            and type(d) is float  # fast path
+            and 0.0 < a < math.inf
+            and 0.0 < b < math.inf
+            and 0.0 < c < math.inf
+            and 0.0 < d < math.inf
+        ):
             return
         for name, unit in _SHAPING_UNITS:
             v = getattr(self, name)
@@ -292,8 +323,12 @@ def _shaping_unchecked(a, b, c, d, _new=object.__new__, _set=object.__setattr__)
 
 
 #: shaping.yaml row keys -> (Shaping field, unit conversion at load)
-_TABLE_KEYS = {"turn_rate_deg_s": ("turn_rate_rad_s", rad), "turn_accel_deg_s2": ("turn_accel_rad_s2", rad),
-               "depth_rate_ft_s": ("depth_rate_ft_s", float), "depth_accel_ft_s2": ("depth_accel_ft_s2", float)}
+_TABLE_KEYS = {
+    "turn_rate_deg_s": ("turn_rate_rad_s", rad),
+    "turn_accel_deg_s2": ("turn_accel_rad_s2", rad),
+    "depth_rate_ft_s": ("depth_rate_ft_s", float),
+    "depth_accel_ft_s2": ("depth_accel_ft_s2", float),
+}
 
 
 class ShapingTable:
@@ -314,13 +349,22 @@ class ShapingTable:
     DEFAULT_ERROR_LIMITS = (math.radians(20.0), 50.0)
     DEFAULT_INTEGRATOR_BAND = (math.radians(0.5), 2.0)
 
-    def __init__(self, speeds_kt, rows, source="<table>", rudder_preview_s=None, sternplane_preview_s=None,
-                 error_limits=None, integrator_band=None):
+    def __init__(
+        self,
+        speeds_kt,
+        rows,
+        source="<table>",
+        rudder_preview_s=None,
+        sternplane_preview_s=None,
+        error_limits=None,
+        integrator_band=None,
+    ):
         speeds = [float(s) for s in speeds_kt]
         rows = list(rows)
         if not speeds or len(speeds) != len(rows):
-            raise ValueError(f"{source}: a shaping table needs one Shaping per speed, got {len(speeds)} speeds "
-                             f"and {len(rows)} rows")
+            raise ValueError(
+                f"{source}: a shaping table needs one Shaping per speed, got {len(speeds)} speeds and {len(rows)} rows"
+            )
         if not all(math.isfinite(s) for s in speeds) or any(b <= a for a, b in zip(speeds, speeds[1:])):
             raise ValueError(f"{source}: shaping table speeds must be finite and strictly increasing, got {speeds}")
         if not all(isinstance(r, Shaping) for r in rows):
@@ -331,8 +375,10 @@ class ShapingTable:
         pre = self.DEFAULT_PREVIEW_S
         self.rudder_preview_s = float(pre["rudder"] if rudder_preview_s is None else rudder_preview_s)
         self.sternplane_preview_s = float(pre["sternplane"] if sternplane_preview_s is None else sternplane_preview_s)
-        for name, v in (("rudder_preview_s", self.rudder_preview_s),
-                        ("sternplane_preview_s", self.sternplane_preview_s)):
+        for name, v in (
+            ("rudder_preview_s", self.rudder_preview_s),
+            ("sternplane_preview_s", self.sternplane_preview_s),
+        ):
             if not (math.isfinite(v) and 0.0 <= v <= 600.0):
                 raise ValueError(f"{source}: {name} must be in [0, 600] s, got {v!r}")
         lim = self.DEFAULT_ERROR_LIMITS if error_limits is None else tuple(float(x) for x in error_limits)
@@ -342,8 +388,9 @@ class ShapingTable:
         self.error_limits = lim
         band = self.DEFAULT_INTEGRATOR_BAND if integrator_band is None else tuple(float(x) for x in integrator_band)
         if len(band) != 2 or not all(math.isfinite(x) and x > 0.0 for x in band):
-            raise ValueError(f"{source}: integrator band must be two finite numbers > 0 (rad, ft), "
-                             f"got {integrator_band!r}")
+            raise ValueError(
+                f"{source}: integrator band must be two finite numbers > 0 (rad, ft), got {integrator_band!r}"
+            )
         #: The integrators integrate only while the error is within ``(heading rad, depth ft)``.
         self.integrator_band = band
         self._last = (None, None)
@@ -365,10 +412,12 @@ class ShapingTable:
             i = bisect.bisect_right(sp, s)
             w = (s - sp[i - 1]) / (sp[i] - sp[i - 1])
             a, b = rows[i - 1], rows[i]
-            out = _shaping_unchecked(a.turn_rate_rad_s + w * (b.turn_rate_rad_s - a.turn_rate_rad_s),
-                                     a.turn_accel_rad_s2 + w * (b.turn_accel_rad_s2 - a.turn_accel_rad_s2),
-                                     a.depth_rate_ft_s + w * (b.depth_rate_ft_s - a.depth_rate_ft_s),
-                                     a.depth_accel_ft_s2 + w * (b.depth_accel_ft_s2 - a.depth_accel_ft_s2))
+            out = _shaping_unchecked(
+                a.turn_rate_rad_s + w * (b.turn_rate_rad_s - a.turn_rate_rad_s),
+                a.turn_accel_rad_s2 + w * (b.turn_accel_rad_s2 - a.turn_accel_rad_s2),
+                a.depth_rate_ft_s + w * (b.depth_rate_ft_s - a.depth_rate_ft_s),
+                a.depth_accel_ft_s2 + w * (b.depth_accel_ft_s2 - a.depth_accel_ft_s2),
+            )
         self._last = (speed_kt, out)
         return out
 
@@ -378,7 +427,8 @@ class ShapingTable:
 
 def default_shaping_path() -> str:
     """``shaping.yaml`` beside the design records' directory (:func:`sub_autopilot.design.records.config_dir`)."""
-    from .design.records import config_dir   # noqa: PLC0415
+    from .design.records import config_dir  # noqa: PLC0415
+
     return os.path.join(os.path.dirname(config_dir()), "shaping.yaml")
 
 
@@ -390,7 +440,8 @@ def load_shaping_table(path=None) -> ShapingTable:
     ``depth_accel_ft_s2``); they are converted to rad at load.  A missing, malformed or invalid
     file raises ``ValueError`` with a one-line message naming the file, the row and the key.
     """
-    import yaml   # noqa: PLC0415
+    import yaml  # noqa: PLC0415
+
     path = default_shaping_path() if path is None else os.fspath(path)
     try:
         with open(path, encoding="utf-8") as f:
@@ -406,21 +457,23 @@ def load_shaping_table(path=None) -> ShapingTable:
         raise ValueError(f"shaping table {path}: expected a mapping with 'rows', got {type(data).__name__}")
     unknown = sorted(set(data) - {"rows", "feedforward_preview_s", "error_limits", "integrator_band"})
     if unknown:
-        raise ValueError(f"shaping table {path}: unknown key(s) {unknown}; expected 'rows', "
-                         f"'feedforward_preview_s', 'error_limits', 'integrator_band'")
+        raise ValueError(
+            f"shaping table {path}: unknown key(s) {unknown}; expected 'rows', "
+            f"'feedforward_preview_s', 'error_limits', 'integrator_band'"
+        )
     settings = {}
-    for key, fields in (("feedforward_preview_s", {"rudder": ("rudder_preview_s", 1.0),
-                                                   "sternplane": ("sternplane_preview_s", 1.0)}),
-                        ("error_limits", {"heading_deg": ("heading", math.pi / 180.0),
-                                          "depth_ft": ("depth", 1.0)}),
-                        ("integrator_band", {"heading_deg": ("band_heading", math.pi / 180.0),
-                                             "depth_ft": ("band_depth", 1.0)})):
+    for key, fields in (
+        ("feedforward_preview_s", {"rudder": ("rudder_preview_s", 1.0), "sternplane": ("sternplane_preview_s", 1.0)}),
+        ("error_limits", {"heading_deg": ("heading", math.pi / 180.0), "depth_ft": ("depth", 1.0)}),
+        ("integrator_band", {"heading_deg": ("band_heading", math.pi / 180.0), "depth_ft": ("band_depth", 1.0)}),
+    ):
         sec = data.get(key)
         if sec is None:
             continue
         if not isinstance(sec, dict) or set(sec) != set(fields):
-            raise ValueError(f"shaping table {path}: {key} must be a mapping with exactly {sorted(fields)}, "
-                             f"got {sec!r}")
+            raise ValueError(
+                f"shaping table {path}: {key} must be a mapping with exactly {sorted(fields)}, got {sec!r}"
+            )
         for f, (name, conv) in fields.items():
             v = sec[f]
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)) or v < 0:
@@ -437,8 +490,12 @@ def load_shaping_table(path=None) -> ShapingTable:
         need = {"speed_kt", *_TABLE_KEYS}
         missing, extra = sorted(need - set(row)), sorted(set(row) - need)
         if missing or extra:
-            raise ValueError(f"{where}: " + "; ".join(
-                ([f"missing key(s) {missing}"] if missing else []) + ([f"unknown key(s) {extra}"] if extra else [])))
+            raise ValueError(
+                f"{where}: "
+                + "; ".join(
+                    ([f"missing key(s) {missing}"] if missing else []) + ([f"unknown key(s) {extra}"] if extra else [])
+                )
+            )
         vals = {}
         for key in ("speed_kt", *_TABLE_KEYS):
             v = row[key]
@@ -456,9 +513,15 @@ def load_shaping_table(path=None) -> ShapingTable:
     lim = (settings["heading"], settings["depth"]) if "heading" in settings else None
     band = (settings["band_heading"], settings["band_depth"]) if "band_heading" in settings else None
     try:
-        return ShapingTable(speeds, rows, source=path, rudder_preview_s=settings.get("rudder_preview_s"),
-                            sternplane_preview_s=settings.get("sternplane_preview_s"), error_limits=lim,
-                            integrator_band=band)
+        return ShapingTable(
+            speeds,
+            rows,
+            source=path,
+            rudder_preview_s=settings.get("rudder_preview_s"),
+            sternplane_preview_s=settings.get("sternplane_preview_s"),
+            error_limits=lim,
+            integrator_band=band,
+        )
     except ValueError as exc:
         raise ValueError(f"shaping table {exc}") from None
 
@@ -512,11 +575,11 @@ def _toward(d, v, vmax, amax, sa):
     the braking distance fits: ``v <= 0`` or ``v^2 / (2 amax) <= d`` (up to rounding).
     """
     a = sa * amax
-    if v > vmax:                         # above the limit: down to it, cruise, brake
+    if v > vmax:  # above the limit: down to it, cruise, brake
         d2 = d - v * v / (2.0 * amax)
         return [((v - vmax) / amax, -a), (d2 / vmax if d2 > 0.0 else 0.0, 0.0), (vmax / amax, -a)]
-    vp2 = amax * d + 0.5 * v * v         # peak rate of the triangle
-    if vp2 > vmax * vmax:                # trapezoid
+    vp2 = amax * d + 0.5 * v * v  # peak rate of the triangle
+    if vp2 > vmax * vmax:  # trapezoid
         d2 = d - (2.0 * vmax * vmax - v * v) / (2.0 * amax)
         return [((vmax - v) / amax, a), (d2 / vmax if d2 > 0.0 else 0.0, 0.0), (vmax / amax, -a)]
     vp = math.sqrt(vp2)
@@ -534,8 +597,8 @@ def _profile(d, v, vmax, amax):
     if d >= 0.0:
         s = 1.0
     else:
-        s, d, v = -1.0, -d, -v           # normalized: the target is ahead (d >= 0)
-    if v > 0.0 and v * v > 2.0 * amax * d * (1.0 + 1e-12):   # cannot stop in time: brake past, come back
+        s, d, v = -1.0, -d, -v  # normalized: the target is ahead (d >= 0)
+    if v > 0.0 and v * v > 2.0 * amax * d * (1.0 + 1e-12):  # cannot stop in time: brake past, come back
         return [(v / amax, -s * amax)] + _toward(v * v / (2.0 * amax) - d, 0.0, vmax, amax, -s)
     return _toward(d, v, vmax, amax, s)
 
@@ -580,7 +643,7 @@ class _ShapedAxis:
         segs = []
         add = segs.append
         for T, a in _profile(self.target - x, v, min(self.ordered, self.vlim), self.alim):
-            if T > 0.0:                  # each segment's start state from the previous one, closed form
+            if T > 0.0:  # each segment's start state from the previous one, closed form
                 add((t, x, v, a))
                 x += T * (v + 0.5 * a * T)
                 v += a * T
@@ -645,13 +708,12 @@ class ReferenceGenerator:
             self._heading = _Axis(self._t, float(heading_rad))
             self._depth = _Axis(self._t, float(depth_ft))
         else:
-            self._heading = _ShapedAxis(self._t, float(heading_rad), shaping.turn_rate_rad_s,
-                                        shaping.turn_accel_rad_s2)
+            self._heading = _ShapedAxis(self._t, float(heading_rad), shaping.turn_rate_rad_s, shaping.turn_accel_rad_s2)
             self._depth = _ShapedAxis(self._t, float(depth_ft), shaping.depth_rate_ft_s, shaping.depth_accel_ft_s2)
-        self._pending = []                 # (t_eff, seq, order)
+        self._pending = []  # (t_eff, seq, order)
         self._seq = 0
         self._apply_due = self._apply_due_thesis if shaping is None else self._apply_due_shaped
-        self.active = {"heading": None, "depth": None}   # order in force per axis
+        self.active = {"heading": None, "depth": None}  # order in force per axis
 
     @property
     def time(self) -> float:
@@ -688,9 +750,13 @@ class ReferenceGenerator:
             return OrderResult(False, reason, order)
         t_eff = max(float(order.t), now, self._t)
         if t_eff > self._t and len(self._pending) >= self.envelope.max_pending:
-            return OrderResult(False, f"{order.kind} order for t = {t_eff!r} s rejected: "
-                                      f"{len(self._pending)} orders already wait (max_pending "
-                                      f"{self.envelope.max_pending})", order)
+            return OrderResult(
+                False,
+                f"{order.kind} order for t = {t_eff!r} s rejected: "
+                f"{len(self._pending)} orders already wait (max_pending "
+                f"{self.envelope.max_pending})",
+                order,
+            )
         bisect.insort(self._pending, (t_eff, self._seq, order))
         self._seq += 1
         if t_eff <= self._t:
@@ -719,7 +785,7 @@ class ReferenceGenerator:
                 ax = self._heading
                 x, v, _ = ax.state(t_eff)
                 change = wrap_angle(float(order.heading_rad) - x)
-                if abs(change) >= math.pi - HALF_TURN_TIE_RAD:    # 180 deg: keep turning; from rest, starboard
+                if abs(change) >= math.pi - HALF_TURN_TIE_RAD:  # 180 deg: keep turning; from rest, starboard
                     change = -math.pi if v < 0.0 else math.pi
                 target = x + change
                 rate = float(order.rate_rad_s) if order.ramp else math.inf
@@ -789,7 +855,7 @@ class ReferenceGenerator:
         if kind not in (None, "heading", "depth"):
             raise ValueError(f"halt: kind must be 'heading', 'depth' or None, got {kind!r}")
         t = self._to(t)
-        for k in (("heading", "depth") if kind is None else (kind,)):
+        for k in ("heading", "depth") if kind is None else (kind,):
             ax = self._heading if k == "heading" else self._depth
             if self._shaping is None:
                 ax.set(t, ax.value(t), math.inf)

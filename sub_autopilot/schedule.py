@@ -18,6 +18,7 @@ the same number of states.
 
 Speeds are knots; matrices are in thesis units (see :mod:`sub_autopilot.design.ltr`).
 """
+
 from __future__ import annotations
 
 import bisect
@@ -29,9 +30,9 @@ __all__ = ["GainSchedule", "error_limits", "SCHEDULES", "resolve_schedule", "loa
 
 #: Named schedules (``--schedule``, the controller's ``schedule`` parameter): file in config/designs.
 SCHEDULES = {
-    "plant": "default_schedule.yaml",        # designs at the plant's own linearization, with integral action
-    "thesis": "thesis_schedule.yaml",        # the thesis's 5/10/20 kt designs (section 5.5)
-    "plant-noint": "plant_noint/schedule.yaml",   # wave-1 plant designs without integral action (before/after)
+    "plant": "default_schedule.yaml",  # designs at the plant's own linearization, with integral action
+    "thesis": "thesis_schedule.yaml",  # the thesis's 5/10/20 kt designs (section 5.5)
+    "plant-noint": "plant_noint/schedule.yaml",  # wave-1 plant designs without integral action (before/after)
 }
 
 
@@ -40,8 +41,9 @@ def resolve_schedule(name) -> str:
 
     Raises ValueError with a one-line reason when it does not exist.
     """
-    from .design.records import config_dir, resolve_design_path   # noqa: PLC0415
-    import os   # noqa: PLC0415
+    from .design.records import config_dir, resolve_design_path  # noqa: PLC0415
+    import os  # noqa: PLC0415
+
     text = os.fspath(name) if not isinstance(name, str) else name
     if text in SCHEDULES:
         return os.path.join(config_dir(), SCHEDULES[text])
@@ -115,21 +117,28 @@ class GainSchedule:
             for name, ref in (("B", self.B), ("C", self.C)):
                 m = np.asarray(getattr(d, name), dtype=float)
                 if m.shape != ref.shape or not np.allclose(m, ref, rtol=tol, atol=tol * np.max(np.abs(ref))):
-                    raise ValueError(f"design at {d.speed_kt} kt has a different {name} from the one at "
-                                     f"{speeds[0]} kt; the schedule needs the same {name} at every speed")
+                    raise ValueError(
+                        f"design at {d.speed_kt} kt has a different {name} from the one at "
+                        f"{speeds[0]} kt; the schedule needs the same {name} at every speed"
+                    )
             if np.shape(d.A) != (n, n) or np.shape(d.G) != (2, n) or np.shape(d.H) != (n, 2):
-                raise ValueError(f"design at {d.speed_kt} kt: A, G, H shapes {np.shape(d.A)}, {np.shape(d.G)}, "
-                                 f"{np.shape(d.H)} do not match n = {n}")
+                raise ValueError(
+                    f"design at {d.speed_kt} kt: A, G, H shapes {np.shape(d.A)}, {np.shape(d.G)}, "
+                    f"{np.shape(d.H)} do not match n = {n}"
+                )
         self._A = np.array([np.asarray(d.A, float) for d in designs])
         self._G = np.array([np.asarray(d.G, float) for d in designs])
         self._H = np.array([np.asarray(d.H, float) for d in designs])
         self._u0 = np.array([_trim_u0(d) for d in designs])
-        self._wi = np.array([float((getattr(d, "params", None) or {}).get("integrator_rad_s", 0.0) or 0.0)
-                             for d in designs])
+        self._wi = np.array(
+            [float((getattr(d, "params", None) or {}).get("integrator_rad_s", 0.0) or 0.0) for d in designs]
+        )
         has = self._wi > 0.0
         if np.any(has) and not np.all(has):
-            raise ValueError(f"designs at {[s for s, h in zip(speeds, has) if h]} kt have integral action and "
-                             f"those at {[s for s, h in zip(speeds, has) if not h]} kt do not; a schedule needs one kind")
+            raise ValueError(
+                f"designs at {[s for s, h in zip(speeds, has) if h]} kt have integral action and "
+                f"those at {[s for s, h in zip(speeds, has) if not h]} kt do not; a schedule needs one kind"
+            )
         self.integral = bool(np.all(has))
         if self.integral and n != 14:
             raise ValueError(f"designs with integral action must have 14 states, got {n}")
@@ -138,8 +147,14 @@ class GainSchedule:
         if any(ffs):
             if not all(ffs):
                 raise ValueError("some designs have a feedforward table and some do not; a schedule needs one kind")
-            self._ff = [(list(map(float, f["turn_rate_rad_s"])), list(map(float, f["sternplane_rad"])),
-                         list(map(float, f["rudder_rad"]))) for f in ffs]
+            self._ff = [
+                (
+                    list(map(float, f["turn_rate_rad_s"])),
+                    list(map(float, f["sternplane_rad"])),
+                    list(map(float, f["rudder_rad"])),
+                )
+                for f in ffs
+            ]
         lags = {float((getattr(d, "params", None) or {}).get("lag_rad_s", 0.1)) for d in designs}
         if len(lags) != 1:
             raise ValueError(f"designs assume different actuator lags {sorted(lags)} rad/s")
@@ -152,7 +167,8 @@ class GainSchedule:
         ``paths`` is a list of record files, or one file: a schedule file (``records: [...]``) or a
         single design record (a schedule of one design).  A one-element list is read the same way.
         """
-        from .design.records import is_schedule_file, load_record, load_schedule_paths   # noqa: PLC0415
+        from .design.records import is_schedule_file, load_record, load_schedule_paths  # noqa: PLC0415
+
         if isinstance(paths, (str, bytes)) or hasattr(paths, "__fspath__"):
             paths = [paths]
         paths = list(paths)
@@ -163,7 +179,8 @@ class GainSchedule:
     @classmethod
     def default(cls) -> "GainSchedule":
         """The schedule listed in ``config/designs/default_schedule.yaml``."""
-        from .design.records import default_schedule_path   # noqa: PLC0415
+        from .design.records import default_schedule_path  # noqa: PLC0415
+
         return cls.from_records(default_schedule_path())
 
     @property
@@ -214,8 +231,11 @@ class GainSchedule:
         if len(self.speeds_kt) == 1:
             return self._A[0].copy(), self._G[0].copy(), self._H[0].copy()
         j = i + 1
-        return ((1.0 - w) * self._A[i] + w * self._A[j], (1.0 - w) * self._G[i] + w * self._G[j],
-                (1.0 - w) * self._H[i] + w * self._H[j])
+        return (
+            (1.0 - w) * self._A[i] + w * self._A[j],
+            (1.0 - w) * self._G[i] + w * self._G[j],
+            (1.0 - w) * self._H[i] + w * self._H[j],
+        )
 
     @property
     def has_feedforward(self) -> bool:
@@ -231,8 +251,7 @@ class GainSchedule:
             return float(self._wi[0])
         return float((1.0 - w) * self._wi[i] + w * self._wi[i + 1])
 
-    def feedforward(self, speed_kt: float, turn_rate_rad_s: float, turn_accel_rad_s2: float = 0.0,
-                    rudder_turn=None):
+    def feedforward(self, speed_kt: float, turn_rate_rad_s: float, turn_accel_rad_s2: float = 0.0, rudder_turn=None):
         """Turn feedforward lag inputs ``(sternplane, rudder)``, rad, deviations from trim.
 
         The steady-turn deflections of the tables at ``|turn_rate_rad_s|`` (linear, held beyond
@@ -262,7 +281,7 @@ class GainSchedule:
         r = float(turn_rate_rad_s)
         a = -r if r < 0.0 else r
         sgn = 1.0 if r >= 0.0 else -1.0
-        da = sgn * float(turn_accel_rad_s2)          # d|r|/dt = sign(r) r'
+        da = sgn * float(turn_accel_rad_s2)  # d|r|/dt = sign(r) r'
         v = dv = 0.0
         for j, wj in ((i, 1.0 - w), (i + 1, w)):
             if wj == 0.0 or j >= len(self._ff):

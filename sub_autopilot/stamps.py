@@ -6,6 +6,7 @@ inputs (measurement ``y_k`` and actual deflection ``delta_k``) by equal stamp, o
 so the controller's output depends on the data only, never on arrival order.  Pure Python:
 no ROS import (the message helpers only touch ``sec`` / ``nanosec`` attributes).
 """
+
 from __future__ import annotations
 
 import math

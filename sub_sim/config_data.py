@@ -18,6 +18,7 @@ is found through :func:`config_dir`, whatever way the code was installed:
 The lookup lives in ``sub_sim``, the lowest package of the distribution (``sub_autopilot``
 imports ``sub_sim``, never the reverse), so the plant core can use it too.
 """
+
 from __future__ import annotations
 
 import os
@@ -26,8 +27,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import List, Optional
 
-__all__ = ["ConfigNotFound", "config_dir", "config_file", "config_candidates", "DISTRIBUTION",
-           "SHARE_SUBDIR"]
+__all__ = ["ConfigNotFound", "config_dir", "config_file", "config_candidates", "DISTRIBUTION", "SHARE_SUBDIR"]
 
 #: Name of the distribution (setup.py ``name``) and of its ament share directory.
 DISTRIBUTION = "sub_autopilot"
@@ -44,6 +44,7 @@ def _installed_root() -> Optional[Path]:
     """``share/sub_autopilot/config`` of the installed distribution, from its RECORD."""
     try:
         from importlib import metadata
+
         dist = metadata.distribution(DISTRIBUTION)
     except Exception:  # noqa: BLE001  (not installed, or broken metadata)
         return None
@@ -52,7 +53,7 @@ def _installed_root() -> Optional[Path]:
         posix = f.as_posix()
         i = posix.find(marker)
         if i >= 0:
-            located = Path(dist.locate_file(posix[:i + len(marker) - 1]))
+            located = Path(dist.locate_file(posix[: i + len(marker) - 1]))
             return Path(os.path.normpath(located))
     return None
 
@@ -94,8 +95,9 @@ def config_dir(kind: str = "") -> Path:
         if d.is_dir():
             return d
         searched.append(str(d))
-    raise ConfigNotFound(f"no shipped config/{kind} directory; searched: {', '.join(searched)} "
-                         "(set SUB_CONFIG_DIR to a config/ tree)")
+    raise ConfigNotFound(
+        f"no shipped config/{kind} directory; searched: {', '.join(searched)} (set SUB_CONFIG_DIR to a config/ tree)"
+    )
 
 
 def config_file(kind: str, name: str, must_exist: bool = True) -> Path:
@@ -112,8 +114,10 @@ def config_file(kind: str, name: str, must_exist: bool = True) -> Path:
             return p
         searched.append(str(p))
     if must_exist:
-        raise ConfigNotFound(f"shipped file config/{kind}/{name} not found; searched: "
-                             f"{', '.join(searched)} (set SUB_CONFIG_DIR to a config/ tree)")
+        raise ConfigNotFound(
+            f"shipped file config/{kind}/{name} not found; searched: "
+            f"{', '.join(searched)} (set SUB_CONFIG_DIR to a config/ tree)"
+        )
     try:
         return config_dir(kind) / name
     except ConfigNotFound:

@@ -20,6 +20,7 @@ State (thesis units): ``u v w`` ft/s, ``p q r`` rad/s, ``phi theta psi`` rad, ``
 (down, north, east), ``u_c`` ft/s (shaft-speed setting), [``v_fw`` ft/s, lagged sail crossflow].
 Inputs ``delta = (sternplane, fairwater, rudder)`` rad.
 """
+
 from __future__ import annotations
 
 import math
@@ -28,9 +29,9 @@ import numpy as np
 
 __all__ = ["N_BASE_STATES", "IDX_SHAFT", "IDX_VORTEX", "make_derivatives", "hydro_terms"]
 
-N_BASE_STATES = 13   #: u v w p q r phi theta psi z x y u_c
-IDX_SHAFT = 12       #: index of the shaft-speed setting u_c, ft/s
-IDX_VORTEX = 13      #: index of the lagged sail crossflow (vortex=True only), ft/s
+N_BASE_STATES = 13  #: u v w p q r phi theta psi z x y u_c
+IDX_SHAFT = 12  #: index of the shaft-speed setting u_c, ft/s
+IDX_VORTEX = 13  #: index of the lagged sail crossflow (vortex=True only), ft/s
 
 
 def _check(t, x, delta, n):
@@ -39,15 +40,17 @@ def _check(t, x, delta, n):
         raise ValueError(f"state must have {n} entries, got {len(xl)}")
     if not math.isfinite(sum(xl)):
         bad = [i for i, v in enumerate(xl) if not math.isfinite(v)]
-        raise ValueError(f"non-finite state at t={t} s, indices {bad}: {[xl[i] for i in bad]} "
-                         "(every state must be a finite number)")
+        raise ValueError(
+            f"non-finite state at t={t} s, indices {bad}: {[xl[i] for i in bad]} (every state must be a finite number)"
+        )
     try:
         ds, db, dr = (float(d) for d in delta)
     except (TypeError, ValueError):
         raise ValueError(f"delta must be 3 numbers (sternplane, fairwater, rudder) rad, got {delta!r}") from None
     if not (math.isfinite(ds) and math.isfinite(db) and math.isfinite(dr)):
-        raise ValueError(f"non-finite surface deflection at t={t} s: delta={delta!r} rad "
-                         "(allowed: finite, |delta| <= pi/2)")
+        raise ValueError(
+            f"non-finite surface deflection at t={t} s: delta={delta!r} rad (allowed: finite, |delta| <= pi/2)"
+        )
     if not (abs(ds) <= 1.5708 and abs(db) <= 1.5708 and abs(dr) <= 1.5708):
         raise ValueError(f"surface deflection delta={delta!r} rad is outside [-pi/2, pi/2]")
     if not xl[0] > 0.0:
@@ -74,7 +77,7 @@ def make_derivatives(vehicle, vortex=False, environment=None):
     c = vehicle.c
     h = vehicle.half_rho
     L = vehicle.L
-    L2, L3, L4, L5 = L ** 2, L ** 3, L ** 4, L ** 5
+    L2, L3, L4, L5 = L**2, L**3, L**4, L**5
     m = vehicle.mass_slug
     W = vehicle.weight_lbf
     zg = c["zG_ft"]
@@ -132,19 +135,55 @@ def make_derivatives(vehicle, vortex=False, environment=None):
         uc = xl[12]
         u2 = u * u
         # surge: propulsion (ETA, constant shaft speed), second-order terms, rigid body
-        X = (kX2 * (a1 * u2 + b1 * uc * u + c1 * uc * uc + Xvv * v * v + Xww * w * w
-                    + u2 * (Xdsds * ds * ds + Xdrdr * dr * dr + Xdbdb * db * db))
-             + kX3 * (Xvr * v * r + Xwq * w * q) + kX4 * (Xqq * q * q + Xrr * r * r)
-             + m * (r * v - q * w - zg * p * r))
+        X = (
+            kX2
+            * (
+                a1 * u2
+                + b1 * uc * u
+                + c1 * uc * uc
+                + Xvv * v * v
+                + Xww * w * w
+                + u2 * (Xdsds * ds * ds + Xdrdr * dr * dr + Xdbdb * db * db)
+            )
+            + kX3 * (Xvr * v * r + Xwq * w * q)
+            + kX4 * (Xqq * q * q + Xrr * r * r)
+            + m * (r * v - q * w - zg * p * r)
+        )
         Y = Yv * u * v + Ydr * u2 * dr + Yp * u * p + Yr * u * r + m * (p * w - u * r - zg * q * r)
-        Z = (Zw * u * w + Zds * u2 * ds + Zdb * u2 * db + Zvv * v * v + Zq * u * q + Zvr * v * r
-             + Zrr * r * r + m * (u * q - v * p + zg * (p * p + q * q)))
+        Z = (
+            Zw * u * w
+            + Zds * u2 * ds
+            + Zdb * u2 * db
+            + Zvv * v * v
+            + Zq * u * q
+            + Zvr * v * r
+            + Zrr * r * r
+            + m * (u * q - v * p + zg * (p * p + q * q))
+        )
         sph, cph = sin(phi), cos(phi)
         sth, cth = sin(theta), cos(theta)
-        K = (Kv * u * v + Kdr * u2 * dr + Keta * (uc * u - u2) + Kp * u * p + Kr * u * r
-             - BGW * cth * sph + (Iy - Iz) * q * r + m * zg * (u * r - w * p))
-        Mm = (Mw * u * w + Mds * u2 * ds + Mdb * u2 * db + Mvv * v * v + Mq * u * q + Mvr * v * r
-              + Mrr * r * r - BGW * sth + (Iz - Ix) * r * p - m * zg * (w * q - v * r))
+        K = (
+            Kv * u * v
+            + Kdr * u2 * dr
+            + Keta * (uc * u - u2)
+            + Kp * u * p
+            + Kr * u * r
+            - BGW * cth * sph
+            + (Iy - Iz) * q * r
+            + m * zg * (u * r - w * p)
+        )
+        Mm = (
+            Mw * u * w
+            + Mds * u2 * ds
+            + Mdb * u2 * db
+            + Mvv * v * v
+            + Mq * u * q
+            + Mvr * v * r
+            + Mrr * r * r
+            - BGW * sth
+            + (Iz - Ix) * r * p
+            - m * zg * (w * q - v * r)
+        )
         N = Nv * u * v + Ndr * u2 * dr + Np * u * p + Nr * u * r + (Ix - Iy) * p * q
         # crossflow drag strip integrals
         for xi, ky, kz in stations:
@@ -173,8 +212,9 @@ def make_derivatives(vehicle, vortex=False, environment=None):
         out[5] = b20 * Y + b21 * K + b22 * N
         # exact Euler kinematics (Appendix A)
         if abs(cth) < 1e-9:
-            raise ValueError(f"Euler kinematics singular at theta={math.degrees(theta):.6g} deg "
-                             "(allowed |theta| < 90 deg)")
+            raise ValueError(
+                f"Euler kinematics singular at theta={math.degrees(theta):.6g} deg (allowed |theta| < 90 deg)"
+            )
         a = q * sph + r * cph
         out[6] = p + a * sth / cth
         out[7] = q * cph - r * sph
@@ -197,4 +237,5 @@ def make_derivatives(vehicle, vortex=False, environment=None):
 def hydro_terms():
     """Names of the scalar coefficients the dynamics reads (see :data:`sub_sim.vehicle.REQUIRED`)."""
     from .vehicle import REQUIRED
+
     return REQUIRED

@@ -14,6 +14,7 @@ Sensor noise
     Zero-mean Gaussian noise on the measured heading (rad) and depth (ft), from a seeded
     :class:`numpy.random.Generator`, so that a run is reproducible.
 """
+
 from __future__ import annotations
 
 import math
@@ -49,8 +50,15 @@ class Environment:
         Seed of the noise generator.
     """
 
-    def __init__(self, current_north_fps=0.0, current_east_fps=0.0, current_drift_period_s=None,
-                 noise_psi_rad=0.0, noise_z_ft=0.0, seed=0):
+    def __init__(
+        self,
+        current_north_fps=0.0,
+        current_east_fps=0.0,
+        current_drift_period_s=None,
+        noise_psi_rad=0.0,
+        noise_z_ft=0.0,
+        seed=0,
+    ):
         self.current_north_fps = _finite("current_north_fps", current_north_fps, -30.0, 30.0)
         self.current_east_fps = _finite("current_east_fps", current_east_fps, -30.0, 30.0)
         if current_drift_period_s is not None:
@@ -62,10 +70,12 @@ class Environment:
         self.rng = np.random.default_rng(self.seed)
 
     def __repr__(self):
-        return (f"Environment(current_north_fps={self.current_north_fps}, "
-                f"current_east_fps={self.current_east_fps}, "
-                f"current_drift_period_s={self.current_drift_period_s}, "
-                f"noise_psi_rad={self.noise_psi_rad}, noise_z_ft={self.noise_z_ft}, seed={self.seed})")
+        return (
+            f"Environment(current_north_fps={self.current_north_fps}, "
+            f"current_east_fps={self.current_east_fps}, "
+            f"current_drift_period_s={self.current_drift_period_s}, "
+            f"noise_psi_rad={self.noise_psi_rad}, noise_z_ft={self.noise_z_ft}, seed={self.seed})"
+        )
 
     @property
     def has_current(self) -> bool:

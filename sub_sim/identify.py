@@ -26,6 +26,7 @@ NSRDC coefficients.  The procedure (``shared/vehicle-data/MODELING-NOTES.md`` se
 Run ``python -m sub_sim.identify`` (``sub-sim identify``); it writes the YAML with the
 provenance of every number and prints the fit figures.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -43,10 +44,20 @@ from .thesis_models import THESIS_U0_FPS, thesis_model
 from .units import fps_to_kt
 from .vehicle import DEFAULT_VEHICLE_PATH
 
-__all__ = ["identify", "main", "CONFIG_DIR", "FITTED_LINEAR", "ANCHORS", "THESIS_POLES", "THESIS_ZEROS",
-           "match_errors", "sv_db", "SV_FREQS"]
+__all__ = [
+    "identify",
+    "main",
+    "CONFIG_DIR",
+    "FITTED_LINEAR",
+    "ANCHORS",
+    "THESIS_POLES",
+    "THESIS_ZEROS",
+    "match_errors",
+    "sv_db",
+    "SV_FREQS",
+]
 
-CONFIG_DIR = DEFAULT_VEHICLE_PATH.parent   # config/vehicle (source tree or installed share/)
+CONFIG_DIR = DEFAULT_VEHICLE_PATH.parent  # config/vehicle (source tree or installed share/)
 SUBOFF = CONFIG_DIR / "suboff_roddy_1990.yaml"
 NPS = CONFIG_DIR / "npsauv_healey_lienard_1993.yaml"
 
@@ -56,8 +67,31 @@ G = 32.174
 SPEEDS = (5.0, 10.0, 20.0)
 
 #: Linear coefficients fitted in steps 2-3 (prime system), plus BG_ft.
-FITTED_LINEAR = ("Yv", "Yp", "Yr", "Ydr", "Zw", "Zq", "Zds", "Zdb", "Kv", "Kp", "Kr", "Kdr", "Keta",
-                 "Mw", "Mq", "Mds", "Mdb", "Nv", "Np", "Nr", "Ndr", "a1", "BG_ft")
+FITTED_LINEAR = (
+    "Yv",
+    "Yp",
+    "Yr",
+    "Ydr",
+    "Zw",
+    "Zq",
+    "Zds",
+    "Zdb",
+    "Kv",
+    "Kp",
+    "Kr",
+    "Kdr",
+    "Keta",
+    "Mw",
+    "Mq",
+    "Mds",
+    "Mdb",
+    "Nv",
+    "Np",
+    "Nr",
+    "Ndr",
+    "a1",
+    "BG_ft",
+)
 #: The 100 s anchors of section 2.3.6 at 20 kt (thesis values).
 ANCHORS = {"rudder_psi_deg": -60.0, "rudder_z_ft": 47.0, "sternplane_z_ft": 574.0}
 
@@ -71,8 +105,11 @@ def _drop_lags(poles):
 
 
 THESIS_POLES = {20.0: np.array(T.POLES20, complex), 10.0: _drop_lags(T.POLES10), 5.0: _drop_lags(T.POLES5)}
-THESIS_ZEROS = {20.0: np.array(T.ZEROS20, complex), 10.0: np.array(T.ZEROS10, complex),
-                5.0: np.array(T.ZEROS5, complex)}
+THESIS_ZEROS = {
+    20.0: np.array(T.ZEROS20, complex),
+    10.0: np.array(T.ZEROS10, complex),
+    5.0: np.array(T.ZEROS5, complex),
+}
 SV_FREQS = np.logspace(np.log10(0.003), 0.0, 25)
 
 
@@ -83,6 +120,7 @@ def match_errors(computed, reference, zero_tol=1e-6):
     error |c - r| / |r| (absolute |c| for reference roots at the origin).
     """
     from scipy.optimize import linear_sum_assignment
+
     c = np.asarray(computed, complex)
     r = np.asarray(reference, complex)
     cost = np.abs(r[:, None] - c[None, :]) / np.maximum(np.abs(r[:, None]), 1e-3)
@@ -124,16 +162,18 @@ def mass_properties(suboff, nps):
     n = nps["vehicle"]
     rho_si = n["rho_kg_m3"]
     Ln = n["length_m"]
-    m_nps = n["mass_kg"] / (0.5 * rho_si * Ln ** 3)
-    Ix_nps = n["Ix_kgm2"] / (0.5 * rho_si * Ln ** 5)
+    m_nps = n["mass_kg"] / (0.5 * rho_si * Ln**3)
+    Ix_nps = n["Ix_kgm2"] / (0.5 * rho_si * Ln**5)
     co = nps["coefficients"]
     R = "Roddy 1990 (SUBOFF), "
     c = {
         "m": _entry(mp, R + "Table 1 config 1 m'"),
         "Iy": _entry(Iyp, R + "Table 1 config 1 Iy'"),
         "Iz": _entry(Izp, R + "Table 1 config 2 Iz'"),
-        "Xudot": _entry(co["surge"]["Xudot"] / m_nps * mp,
-                        f"NPS AUV II Xudot'/m' = {co['surge']['Xudot']}/{m_nps:.5f} times SUBOFF m'"),
+        "Xudot": _entry(
+            co["surge"]["Xudot"] / m_nps * mp,
+            f"NPS AUV II Xudot'/m' = {co['surge']['Xudot']}/{m_nps:.5f} times SUBOFF m'",
+        ),
         "Yvdot": _entry(hp["Yvdot"][4], R + "Table 4 config 2 Yvdot'"),
         "Yrdot": _entry(hp["Yrdot"][4], R + "Table 4 config 2 Yrdot'"),
         "Zwdot": _entry(vp["Zwdot"], R + "Table 4 config 1 Zwdot'"),
@@ -146,17 +186,17 @@ def mass_properties(suboff, nps):
     A20 = thesis_model(20.0).A
     # structural ratios of the thesis 20 kt matrix (gravity and propeller-torque columns)
     targets = {
-        "uq": A20[0, 4] / A20[4, 4],    # Minv[u,q]/Minv[q,q]  (u-row couples through qdot only)
-        "wq": A20[2, 7] / A20[4, 7],    # Minv[w,q]/Minv[q,q]  (theta column)
-        "vp": A20[1, 6] / A20[3, 6],    # Minv[v,p]/Minv[p,p]  (phi column)
-        "rp": A20[5, 6] / A20[3, 6],    # Minv[r,p]/Minv[p,p]
-        "pq": A20[3, 6] / A20[4, 7],    # Minv[p,p]/Minv[q,q]  (same BG in roll and pitch)
+        "uq": A20[0, 4] / A20[4, 4],  # Minv[u,q]/Minv[q,q]  (u-row couples through qdot only)
+        "wq": A20[2, 7] / A20[4, 7],  # Minv[w,q]/Minv[q,q]  (theta column)
+        "vp": A20[1, 6] / A20[3, 6],  # Minv[v,p]/Minv[p,p]  (phi column)
+        "rp": A20[5, 6] / A20[3, 6],  # Minv[r,p]/Minv[p,p]
+        "pq": A20[3, 6] / A20[4, 7],  # Minv[p,p]/Minv[q,q]  (same BG in roll and pitch)
     }
     base = {k: v["value"] for k, v in c.items()}
+
     def build(y):
         zg, zqd, ix, ypd, npd = y
-        cc = dict(base, zG_ft=zg, Zqdot=zqd, Ix=ix, Kpdot=kp_ratio * ix, Ypdot=ypd, Kvdot=ypd,
-                  Npdot=npd, Krdot=npd)
+        cc = dict(base, zG_ft=zg, Zqdot=zqd, Ix=ix, Kpdot=kp_ratio * ix, Ypdot=ypd, Kvdot=ypd, Npdot=npd, Krdot=npd)
         return cc
 
     def minv(cc):
@@ -164,26 +204,34 @@ def mass_properties(suboff, nps):
 
     def resid(y):
         Mi = minv(build(y))
-        return np.array([
-            Mi[0, 4] / Mi[4, 4] - targets["uq"],
-            Mi[2, 4] / Mi[4, 4] - targets["wq"],
-            Mi[1, 3] / Mi[3, 3] - targets["vp"],
-            (Mi[5, 3] / Mi[3, 3] - targets["rp"]) * 100.0,
-            (Mi[3, 3] / Mi[4, 4] - targets["pq"]) / 64.0,
-        ])
+        return np.array(
+            [
+                Mi[0, 4] / Mi[4, 4] - targets["uq"],
+                Mi[2, 4] / Mi[4, 4] - targets["wq"],
+                Mi[1, 3] / Mi[3, 3] - targets["vp"],
+                (Mi[5, 3] / Mi[3, 3] - targets["rp"]) * 100.0,
+                (Mi[3, 3] / Mi[4, 4] - targets["pq"]) / 64.0,
+            ]
+        )
 
     y0 = np.array([0.1, -0.0006, Iyp / 60.0, -0.0005, 0.0])
-    sol = optimize.least_squares(resid, y0, x_scale=[0.1, 1e-3, 1e-5, 1e-3, 1e-4], xtol=1e-15, ftol=1e-15,
-                                 gtol=1e-15)
+    sol = optimize.least_squares(resid, y0, x_scale=[0.1, 1e-3, 1e-5, 1e-3, 1e-4], xtol=1e-15, ftol=1e-15, gtol=1e-15)
     zg, zqd, ix, ypd, npd = sol.x
-    why = ("solved (identify.py step 1) so that M^-1 reproduces the thesis's structural ratios "
-           + ", ".join(f"{k}={v:.5g}" for k, v in targets.items()))
-    c.update({
-        "zG_ft": _entry(zg, why), "Zqdot": _entry(zqd, why), "Ix": _entry(ix, why),
-        "Kpdot": _entry(kp_ratio * ix, f"NPS AUV II Kpdot'/Ix' = {kp_ratio:.4f} times Ix'"),
-        "Ypdot": _entry(ypd, why), "Kvdot": _entry(ypd, "= Ypdot (symmetry of the added-mass matrix)"),
-        "Npdot": _entry(npd, why), "Krdot": _entry(npd, "= Npdot (symmetry of the added-mass matrix)"),
-    })
+    why = "solved (identify.py step 1) so that M^-1 reproduces the thesis's structural ratios " + ", ".join(
+        f"{k}={v:.5g}" for k, v in targets.items()
+    )
+    c.update(
+        {
+            "zG_ft": _entry(zg, why),
+            "Zqdot": _entry(zqd, why),
+            "Ix": _entry(ix, why),
+            "Kpdot": _entry(kp_ratio * ix, f"NPS AUV II Kpdot'/Ix' = {kp_ratio:.4f} times Ix'"),
+            "Ypdot": _entry(ypd, why),
+            "Kvdot": _entry(ypd, "= Ypdot (symmetry of the added-mass matrix)"),
+            "Npdot": _entry(npd, why),
+            "Krdot": _entry(npd, "= Npdot (symmetry of the added-mass matrix)"),
+        }
+    )
     return c, float(np.max(np.abs(resid(sol.x)))), targets
 
 
@@ -194,6 +242,7 @@ def _mass_matrix(cc):
 def _vehicle_from_values(values, stations=None):
     """A Vehicle from a plain value dict (coefficients it does not give are zero)."""
     from .vehicle import REQUIRED, Vehicle
+
     c = {k: 0.0 for k in REQUIRED}
     c.update({"rho_slug_ft3": RHO, "g_fps2": G, "L_ft": L_FT, "x_sail_over_L": 0.2, "x_vortex_end_over_L": -0.25})
     c.update({k: float(v) for k, v in values.items()})
@@ -214,32 +263,38 @@ def stations(suboff, n_hull=8):
     dmax = g["diameter_ft"] / loa
     xi_origin = g["LCB_ft_from_FP"] / loa
     xg, wg = np.polynomial.legendre.leggauss(n_hull)
-    xi = 0.5 * (xg + 1.0)                     # from the nose, fraction of length
+    xi = 0.5 * (xg + 1.0)  # from the nose, fraction of length
     wt = 0.5 * wg
     rad = np.interp(xi * s_end, off["station"], off["B_over_Bx"])
     D = rad * dmax
     x = xi_origin - xi
     sail = g["sail"]
     x_sail = xi_origin - (sail["FP_to_LE_ft"] + 0.5 * sail["root_chord_ft"]) / loa
-    sail_area = sail["span_ft"] * sail["root_chord_ft"] / loa ** 2
+    sail_area = sail["span_ft"] * sail["root_chord_ft"] / loa**2
     tab = {
         "x_over_L": [float(v) for v in x] + [float(x_sail)],
         "D_over_L": [float(v) for v in D] + [0.0],
         "H_over_L": [float(v) for v in D] + [float(sail["span_ft"] / loa)],
         "dx_over_L": [float(v) for v in wt] + [float(sail["root_chord_ft"] / loa)],
-        "source": (f"{n_hull}-point Gauss-Legendre stations along the hull, diameter interpolated in the "
-                   "SUBOFF offsets (Roddy 1990 Table 2; D_max/L = 1.6667/14.2917), origin at the SUBOFF LCB "
-                   "(6.6042 ft from FP); last station = sail (span 0.729 ft, chord 1.208 ft, leading edge "
-                   "3.033 ft from FP), lateral area only; all scaled to L"),
+        "source": (
+            f"{n_hull}-point Gauss-Legendre stations along the hull, diameter interpolated in the "
+            "SUBOFF offsets (Roddy 1990 Table 2; D_max/L = 1.6667/14.2917), origin at the SUBOFF LCB "
+            "(6.6042 ft from FP); last station = sail (span 0.729 ft, chord 1.208 ft, leading edge "
+            "3.033 ft from FP), lateral area only; all scaled to L"
+        ),
     }
     return tab, float(x_sail), float(sail_area)
 
 
 #: NPS AUV II second-order terms not used, and why (checked with ``bench/bench_plant.py --closed-loop``).
-REJECTED_PRIORS = dict.fromkeys(("Zvv", "Zvr", "Zrr"), (
-    "the direct heave forces of a sail-less AUV in a turn; with them (and M_vv recalibrated) the thesis's "
-    "20 kt design turning 30 deg gives a 5.6 ft depth excursion at 20 kt (thesis Figure 4.14: 3.3 ft) and "
-    "the vehicle rises in low-speed turns, against the thesis's 'tendency to dive in a turn'"))
+REJECTED_PRIORS = dict.fromkeys(
+    ("Zvv", "Zvr", "Zrr"),
+    (
+        "the direct heave forces of a sail-less AUV in a turn; with them (and M_vv recalibrated) the thesis's "
+        "20 kt design turning 30 deg gives a 5.6 ft depth excursion at 20 kt (thesis Figure 4.14: 3.3 ft) and "
+        "the vehicle rises in low-speed turns, against the thesis's 'tendency to dive in a turn'"
+    ),
+)
 
 
 def nonlinear_priors(nps, mp):
@@ -248,21 +303,35 @@ def nonlinear_priors(nps, mp):
     m_nps = n["mass_kg"] / (0.5 * n["rho_kg_m3"] * n["length_m"] ** 3)
     s = mp / m_nps
     co = nps["coefficients"]
-    pick = {"Xvv": ("surge", "Xvv"), "Xww": ("surge", "Xww"), "Xvr": ("surge", "Xvr"), "Xwq": ("surge", "Xwq"),
-            "Xqq": ("surge", "Xqq"), "Xrr": ("surge", "Xrr"), "Xdsds": ("surge", "Xdsds"),
-            "Xdrdr": ("surge", "Xdrdr"), "Xdbdb": ("surge", "Xdsds"),
-            "Zvv": ("heave", "Zvv"), "Zvr": ("heave", "Zvr"), "Zrr": ("heave", "Zrr"),
-            "Mvr": ("pitch", "Mvr"), "Mrr": ("pitch", "Mrr")}
+    pick = {
+        "Xvv": ("surge", "Xvv"),
+        "Xww": ("surge", "Xww"),
+        "Xvr": ("surge", "Xvr"),
+        "Xwq": ("surge", "Xwq"),
+        "Xqq": ("surge", "Xqq"),
+        "Xrr": ("surge", "Xrr"),
+        "Xdsds": ("surge", "Xdsds"),
+        "Xdrdr": ("surge", "Xdrdr"),
+        "Xdbdb": ("surge", "Xdsds"),
+        "Zvv": ("heave", "Zvv"),
+        "Zvr": ("heave", "Zvr"),
+        "Zrr": ("heave", "Zrr"),
+        "Mvr": ("pitch", "Mvr"),
+        "Mrr": ("pitch", "Mrr"),
+    }
     out = {}
     for k in REJECTED_PRIORS:
         sec, name = pick.pop(k)
-        out[k] = _entry(0.0, f"zero: NPS AUV II prior {name}' = {co[sec][name]} (x {s:.4f}) rejected; "
-                             + REJECTED_PRIORS[k])
+        out[k] = _entry(
+            0.0, f"zero: NPS AUV II prior {name}' = {co[sec][name]} (x {s:.4f}) rejected; " + REJECTED_PRIORS[k]
+        )
     for k, (sec, name) in pick.items():
-        out[k] = _entry(co[sec][name] * s, f"NPS AUV II {name}' = {co[sec][name]} (Healey & Lienard 1993 via "
-                                           f"MSS npsauv.m) times m'/m'_NPS = {s:.4f}"
-                                           + (" (bow-plane drag by analogy with the sternplanes)"
-                                              if k == "Xdbdb" else ""))
+        out[k] = _entry(
+            co[sec][name] * s,
+            f"NPS AUV II {name}' = {co[sec][name]} (Healey & Lienard 1993 via "
+            f"MSS npsauv.m) times m'/m'_NPS = {s:.4f}"
+            + (" (bow-plane drag by analogy with the sternplanes)" if k == "Xdbdb" else ""),
+        )
     return out, s, co["pitch"]["Mvv"] * s
 
 
@@ -273,6 +342,7 @@ class _LinearBasis:
     def __init__(self, base_values, st):
         from .plant import NonlinearPlant
         from .linearize import jacobians
+
         self.names = FITTED_LINEAR
         self.J0, self.Ji, self.B0, self.Bi = {}, {}, {}, {}
         zero = dict(base_values, **{k: 0.0 for k in FITTED_LINEAR})
@@ -311,10 +381,22 @@ def fit_linear(basis, M6):
     for s in SPEEDS:
         tm = thesis_model(s)
         bcols = [0, 1, 2] if s == 20.0 else [0, 2]
-        rhs.append(np.concatenate([(M6 @ (tm.A[:6] - basis.J0[s][:6]))[:, cols].ravel(),
-                                   (M6 @ (tm.B[:6] - basis.B0[s][:6]))[:, bcols].ravel()]))
-        rows.append(np.array([np.concatenate([(M6 @ J[:6])[:, cols].ravel(), (M6 @ Bj[:6])[:, bcols].ravel()])
-                              for J, Bj in zip(basis.Ji[s], basis.Bi[s])]).T)
+        rhs.append(
+            np.concatenate(
+                [
+                    (M6 @ (tm.A[:6] - basis.J0[s][:6]))[:, cols].ravel(),
+                    (M6 @ (tm.B[:6] - basis.B0[s][:6]))[:, bcols].ravel(),
+                ]
+            )
+        )
+        rows.append(
+            np.array(
+                [
+                    np.concatenate([(M6 @ J[:6])[:, cols].ravel(), (M6 @ Bj[:6])[:, bcols].ravel()])
+                    for J, Bj in zip(basis.Ji[s], basis.Bi[s])
+                ]
+            ).T
+        )
     theta, *_ = np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)
     return theta
 
@@ -339,6 +421,7 @@ def _pz_sv_residuals(basis, theta, refs):
 
 def refine(basis, theta_ls, refs, reg=0.02):
     """Step 3: adjust the linear set to the printed poles/zeros and thesis singular values."""
+
     def res(y):
         th = theta_ls * (1.0 + y)
         return np.concatenate([_pz_sv_residuals(basis, th, refs), reg * y / 0.01])
@@ -355,6 +438,7 @@ def anchor_runs(plant, dt=0.1, duration=100.0):
     """
     from .integrate import simulate
     from .plant import LinearPlant
+
     spd = fps_to_kt(THESIS_U0_FPS[20.0])
     lin = LinearPlant(thesis_model(20.0))
     tr = plant.trim(spd)
@@ -363,8 +447,13 @@ def anchor_runs(plant, dt=0.1, duration=100.0):
     for name, d in (("rudder", np.radians([0.0, 0.0, 2.0])), ("sternplane", np.radians([2.0, 0.0, 0.0]))):
         tn = simulate(plant, tr.x, tr.delta + d, duration, dt)
         tl = simulate(lin, trl.x, trl.delta + d, duration, dt)
-        out[name] = {"t": tn.t, "psi_deg": np.degrees(tn.x[:, 8] - tr.x[8]), "z_ft": tn.x[:, 9] - tr.x[9],
-                     "lin_psi_deg": np.degrees(tl.x[:, 8] - trl.x[8]), "lin_z_ft": tl.x[:, 9] - trl.x[9]}
+        out[name] = {
+            "t": tn.t,
+            "psi_deg": np.degrees(tn.x[:, 8] - tr.x[8]),
+            "z_ft": tn.x[:, 9] - tr.x[9],
+            "lin_psi_deg": np.degrees(tl.x[:, 8] - trl.x[8]),
+            "lin_z_ft": tl.x[:, 9] - trl.x[9],
+        }
     return out
 
 
@@ -373,9 +462,12 @@ def anchor_figures(runs):
     r, s = runs["rudder"], runs["sternplane"]
     k30 = r["t"] <= 30.0 + 1e-9
     return {
-        "rudder_psi_deg": float(r["psi_deg"][-1]), "rudder_z_ft": float(r["z_ft"][-1]),
-        "sternplane_z_ft": float(s["z_ft"][-1]), "sternplane_psi_deg": float(s["psi_deg"][-1]),
-        "lin_rudder_psi_deg": float(r["lin_psi_deg"][-1]), "lin_rudder_z_ft": float(r["lin_z_ft"][-1]),
+        "rudder_psi_deg": float(r["psi_deg"][-1]),
+        "rudder_z_ft": float(r["z_ft"][-1]),
+        "sternplane_z_ft": float(s["z_ft"][-1]),
+        "sternplane_psi_deg": float(s["psi_deg"][-1]),
+        "lin_rudder_psi_deg": float(r["lin_psi_deg"][-1]),
+        "lin_rudder_z_ft": float(r["lin_z_ft"][-1]),
         "lin_sternplane_z_ft": float(s["lin_z_ft"][-1]),
         "d30_rudder_psi_deg": float(np.max(np.abs(r["psi_deg"][k30] - r["lin_psi_deg"][k30]))),
         "d30_rudder_z_ft": float(np.max(np.abs(r["z_ft"][k30] - r["lin_z_ft"][k30]))),
@@ -396,14 +488,29 @@ def calibrate(values, st, knobs, x0, vortex=False, log=print):
     def res(y):
         f = figs(y)
         r = [(f[k] - v) / abs(v) for k, v in ANCHORS.items()]
-        r += [max(0.0, f["d30_rudder_psi_deg"] - 1.5) / 1.5, max(0.0, f["d30_rudder_z_ft"] - 1.0),
-              max(0.0, f["d30_sternplane_z_ft"] - 1.0)]
-        log("  calib " + " ".join(f"{k}={v:.5g}" for k, v in zip(knobs, y)) + " -> "
-            + " ".join(f"{k}={f[k]:.2f}" for k in ANCHORS) + f" |r|={np.linalg.norm(r):.4f}")
+        r += [
+            max(0.0, f["d30_rudder_psi_deg"] - 1.5) / 1.5,
+            max(0.0, f["d30_rudder_z_ft"] - 1.0),
+            max(0.0, f["d30_sternplane_z_ft"] - 1.0),
+        ]
+        log(
+            "  calib "
+            + " ".join(f"{k}={v:.5g}" for k, v in zip(knobs, y))
+            + " -> "
+            + " ".join(f"{k}={f[k]:.2f}" for k in ANCHORS)
+            + f" |r|={np.linalg.norm(r):.4f}"
+        )
         return np.array(r)
 
-    sol = optimize.least_squares(res, np.array(x0, float), x_scale=np.abs(np.array(x0, float)) + 1e-4,
-                                 diff_step=1e-3, max_nfev=60, xtol=1e-6, ftol=1e-8)
+    sol = optimize.least_squares(
+        res,
+        np.array(x0, float),
+        x_scale=np.abs(np.array(x0, float)) + 1e-4,
+        diff_step=1e-3,
+        max_nfev=60,
+        xtol=1e-6,
+        ftol=1e-8,
+    )
     return dict(zip(knobs, sol.x)), figs(sol.x), sol
 
 
@@ -435,8 +542,10 @@ def identify(vortex=False, calibrate_nonlinear=True, log=print):
     refs = thesis_sv_refs()
     log("step 2: least squares " + " ".join(f"{k}={v:.5g}" for k, v in zip(FITTED_LINEAR, theta_ls)))
     theta, sol = refine(basis, theta_ls, refs)
-    log(f"step 3: refined (cost {sol.cost:.4g}, {sol.nfev} evaluations); changes "
-        + " ".join(f"{k}:{(b / a - 1) * 100:+.1f}%" for k, a, b in zip(FITTED_LINEAR, theta_ls, theta) if a))
+    log(
+        f"step 3: refined (cost {sol.cost:.4g}, {sol.nfev} evaluations); changes "
+        + " ".join(f"{k}:{(b / a - 1) * 100:+.1f}%" for k, a, b in zip(FITTED_LINEAR, theta_ls, theta) if a)
+    )
     lin = dict(zip(FITTED_LINEAR, theta))
     values = dict(base, **lin)
     values["c1"] = -lin["a1"]
@@ -458,17 +567,24 @@ def identify(vortex=False, calibrate_nonlinear=True, log=print):
 
 
 def _document(values, mass, priors, lin, theta_ls, cal, figs, st, ratios, s_scale, mvv_prior, vortex):
-    lsrc = ("identified (identify.py steps 2-3): least squares of M Ap, M Bp over the corrected thesis "
-            "models at 5/10/20 kt (Tables C.2, D.1, E.1 with OCR-CORRECTIONS.md), refined to Tables 2.2, "
-            "2.3, D.2, E.2 poles/zeros and the thesis models' singular values; plain LS value {ls:.6g}")
-    linear = {k: _entry(v, lsrc.format(ls=a)) for (k, v), a in zip(lin.items(), theta_ls) if k not in ("a1", "BG_ft", "Keta")}
+    lsrc = (
+        "identified (identify.py steps 2-3): least squares of M Ap, M Bp over the corrected thesis "
+        "models at 5/10/20 kt (Tables C.2, D.1, E.1 with OCR-CORRECTIONS.md), refined to Tables 2.2, "
+        "2.3, D.2, E.2 poles/zeros and the thesis models' singular values; plain LS value {ls:.6g}"
+    )
+    linear = {
+        k: _entry(v, lsrc.format(ls=a)) for (k, v), a in zip(lin.items(), theta_ls) if k not in ("a1", "BG_ft", "Keta")
+    }
     doc = {
         "name": "Milliken (1984) thesis vehicle, project identification" + (" (vortex memory on)" if vortex else ""),
         "meta": {
-            "description": ("Nonlinear Gertler-Hagen model whose linearization reproduces the corrected thesis "
-                            "models at 5/10/20 kt and whose open-loop 100 s responses at 20 kt meet the "
-                            "section 2.3.6 anchors. Regenerate with `python -m sub_sim.identify"
-                            + (" --vortex" if vortex else "") + "`."),
+            "description": (
+                "Nonlinear Gertler-Hagen model whose linearization reproduces the corrected thesis "
+                "models at 5/10/20 kt and whose open-loop 100 s responses at 20 kt meet the "
+                "section 2.3.6 anchors. Regenerate with `python -m sub_sim.identify"
+                + (" --vortex" if vortex else "")
+                + "`."
+            ),
             "calibrated": sorted(cal),
             "anchor_figures_at_identification": figs,
             "mass_ratio_targets": {k: float(v) for k, v in ratios.items()},
@@ -484,36 +600,61 @@ def _document(values, mass, priors, lin, theta_ls, cal, figs, st, ratios, s_scal
         "added_mass": {k: v for k, v in mass.items() if k not in ("m", "Ix", "Iy", "Iz", "zG_ft")},
         "linear": linear,
         "propulsion": {
-            "a1": _entry(lin["a1"], lsrc.format(ls=theta_ls[FITTED_LINEAR.index("a1")])
-                         + "; a1 = A(u,u)(m-Xudot)/(rho L^2 u0)"),
-            "b1": _entry(0.0, "assumption: thrust independent of eta at constant shaft speed (b1 is not "
-                              "identifiable from the linear models; only b1 + 2 a1 is)"),
+            "a1": _entry(
+                lin["a1"], lsrc.format(ls=theta_ls[FITTED_LINEAR.index("a1")]) + "; a1 = A(u,u)(m-Xudot)/(rho L^2 u0)"
+            ),
+            "b1": _entry(
+                0.0,
+                "assumption: thrust independent of eta at constant shaft speed (b1 is not "
+                "identifiable from the linear models; only b1 + 2 a1 is)",
+            ),
             "c1": _entry(-lin["a1"], "equilibrium at eta = 1: a1 + b1 + c1 = 0"),
-            "Keta": _entry(lin["Keta"], lsrc.format(ls=theta_ls[FITTED_LINEAR.index("Keta")])
-                           + "; propeller torque, from the u column of the roll row"),
+            "Keta": _entry(
+                lin["Keta"],
+                lsrc.format(ls=theta_ls[FITTED_LINEAR.index("Keta")])
+                + "; propeller torque, from the u column of the roll row",
+            ),
         },
         "hydrostatics": None,
-        "nonlinear": dict(priors, Mvv=_entry(values["Mvv"], (
-            f"calibrated (identify.py step 5) to the section 2.3.6 anchors; NPS prior {mvv_prior:.4g} "
-            "(opposite sign) rejected") if "Mvv" in cal else "zero: the vortex memory carries the dive-in-turn moment")),
+        "nonlinear": dict(
+            priors,
+            Mvv=_entry(
+                values["Mvv"],
+                (
+                    f"calibrated (identify.py step 5) to the section 2.3.6 anchors; NPS prior {mvv_prior:.4g} "
+                    "(opposite sign) rejected"
+                )
+                if "Mvv" in cal
+                else "zero: the vortex memory carries the dive-in-turn moment",
+            ),
+        ),
         "crossflow": {
-            "Cdy": _entry(values["Cdy"], "calibrated (identify.py step 5) to the section 2.3.6 anchors; "
-                                         "start 0.5 (NPS AUV II Cdy)"),
-            "Cdz": _entry(values["Cdz"], "calibrated (identify.py step 5) to the section 2.3.6 anchors; "
-                                         "start 0.6 (NPS AUV II Cdz)"),
+            "Cdy": _entry(
+                values["Cdy"],
+                "calibrated (identify.py step 5) to the section 2.3.6 anchors; start 0.5 (NPS AUV II Cdy)",
+            ),
+            "Cdz": _entry(
+                values["Cdz"],
+                "calibrated (identify.py step 5) to the section 2.3.6 anchors; start 0.6 (NPS AUV II Cdz)",
+            ),
         },
         "vortex": {
-            "Cv": _entry(values["Cv"], "calibrated (identify.py --vortex step 5) to the anchors" if vortex
-                         else "zero: this file is calibrated without the vortex memory (NonlinearPlant(vortex=True) "
-                              "loads thesis_vehicle_vortex.yaml)"),
+            "Cv": _entry(
+                values["Cv"],
+                "calibrated (identify.py --vortex step 5) to the anchors"
+                if vortex
+                else "zero: this file is calibrated without the vortex memory (NonlinearPlant(vortex=True) "
+                "loads thesis_vehicle_vortex.yaml)",
+            ),
             "x_sail_over_L": _entry(values["x_sail_over_L"], "SUBOFF sail mid-chord (Roddy 1990 Table 1 geometry)"),
             "x_vortex_end_over_L": _entry(-0.25, "assumption: the sail vortex acts on the stations aft of x = -L/4"),
         },
         "stations": st,
     }
     doc.pop("hydrostatics")
-    doc["mass"]["BG_ft"] = _entry(lin["BG_ft"], lsrc.format(ls=theta_ls[FITTED_LINEAR.index("BG_ft")])
-                                  + "; from A(p,phi) and A(q,theta)")
+    doc["mass"]["BG_ft"] = _entry(
+        lin["BG_ft"], lsrc.format(ls=theta_ls[FITTED_LINEAR.index("BG_ft")]) + "; from A(p,phi) and A(q,theta)"
+    )
     return doc
 
 
@@ -530,8 +671,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(prog="sub-sim identify", description=__doc__.splitlines()[0])
     ap.add_argument("--vortex", action="store_true", help="calibrate the vortex-memory variant")
     ap.add_argument("--output", type=Path, default=None, help="output YAML (default config/vehicle/...)")
-    ap.add_argument("--no-calibration", action="store_true",
-                    help="skip step 5 (keeps the starting values of the three scalars)")
+    ap.add_argument(
+        "--no-calibration", action="store_true", help="skip step 5 (keeps the starting values of the three scalars)"
+    )
     a = ap.parse_args(argv)
     out = a.output or CONFIG_DIR / ("thesis_vehicle_vortex.yaml" if a.vortex else "thesis_vehicle.yaml")
     doc = identify(vortex=a.vortex, calibrate_nonlinear=not a.no_calibration)

@@ -4,6 +4,7 @@ Time in seconds; the state and input are in whatever units the plant uses (thesi
 :mod:`sub_sim.plant`). The surface deflections are held constant over each step
 (zero-order hold), as a digital controller with period ``dt`` would hold them.
 """
+
 from __future__ import annotations
 
 import math

@@ -5,6 +5,7 @@ Body axes x forward, y starboard, z down; Euler angles roll phi, pitch theta, he
 No small-angle approximation; the attitude is singular at theta = +-90 deg, which the
 function reports instead of returning infinities.
 """
+
 from __future__ import annotations
 
 import math
@@ -21,8 +22,7 @@ def euler_rates(p, q, r, phi, theta):
     """
     ct = math.cos(theta)
     if abs(ct) < 1e-9:
-        raise ValueError(f"Euler kinematics singular at theta={math.degrees(theta):.6g} deg "
-                         "(allowed |theta| < 90 deg)")
+        raise ValueError(f"Euler kinematics singular at theta={math.degrees(theta):.6g} deg (allowed |theta| < 90 deg)")
     sp = math.sin(phi)
     cp = math.cos(phi)
     a = q * sp + r * cp

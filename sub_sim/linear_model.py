@@ -11,6 +11,7 @@
 The same class holds the thesis's corrected models (:mod:`sub_sim.thesis_models`)
 and the numerical linearizations of the project's nonlinear plant.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -24,9 +25,6 @@ INPUTS = ("sternplane", "fairwater", "rudder")
 OUTPUTS = ("psi", "z")
 STATE_UNITS = ("ft/s", "ft/s", "ft/s", "rad/s", "rad/s", "rad/s", "rad", "rad", "rad", "ft")
 INPUT_UNITS = ("rad", "rad", "rad")
-
-
-
 
 
 def _output_matrix() -> np.ndarray:
@@ -75,8 +73,9 @@ class LinearModel:
         self.x0 = np.asarray(self.x0, dtype=float)
         self.u0 = np.asarray(self.u0, dtype=float)
         if self.A.shape != (10, 10) or self.B.shape != (10, 3) or self.C.shape != (2, 10):
-            raise ValueError(f"LinearModel needs A 10x10, B 10x3, C 2x10; got {self.A.shape}, "
-                             f"{self.B.shape}, {self.C.shape}")
+            raise ValueError(
+                f"LinearModel needs A 10x10, B 10x3, C 2x10; got {self.A.shape}, {self.B.shape}, {self.C.shape}"
+            )
 
     @property
     def u0_fps(self) -> float:
@@ -94,8 +93,15 @@ class LinearModel:
     def to_dict(self) -> dict:
         """Plain-data form (lists) for JSON and YAML."""
         return {
-            "speed_kt": float(self.speed_kt), "states": list(self.states), "inputs": list(self.inputs),
-            "outputs": list(self.outputs), "A": self.A.tolist(), "B": self.B.tolist(), "C": self.C.tolist(),
-            "x0": self.x0.tolist(), "u0": self.u0.tolist(), "source": self.source,
+            "speed_kt": float(self.speed_kt),
+            "states": list(self.states),
+            "inputs": list(self.inputs),
+            "outputs": list(self.outputs),
+            "A": self.A.tolist(),
+            "B": self.B.tolist(),
+            "C": self.C.tolist(),
+            "x0": self.x0.tolist(),
+            "u0": self.u0.tolist(),
+            "source": self.source,
             "units": {"states": list(STATE_UNITS), "inputs": list(INPUT_UNITS), "time": "s"},
         }

@@ -5,6 +5,7 @@ Central-difference Jacobians of ``xdot = f(x, delta)`` with respect to the ten t
 ``B`` (10x3) and ``C`` (psi, z), in thesis units and order (Table 2.1).  Extra internal states
 (shaft speed, vortex memory) are held at their trim values.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -42,6 +43,7 @@ def thesis_trim_speed_kt(label_kt):
     """
     from .thesis_models import THESIS_U0_FPS
     from .units import fps_to_kt
+
     if float(label_kt) not in THESIS_U0_FPS:
         raise ValueError(f"the thesis has models labelled 5, 10, 20 kt only, not {label_kt!r}")
     return float(fps_to_kt(THESIS_U0_FPS[float(label_kt)]))
@@ -58,14 +60,21 @@ def linearize(plant, speed_kt):
     """
     tr = plant.trim(speed_kt)
     A, B = jacobians(plant, tr.x, tr.delta)
-    return LinearModel(speed_kt=float(speed_kt), A=A, B=B, x0=tr.x[:10].copy(), u0=tr.delta.copy(),
-                       source=f"numerical linearization of {plant!r} at {speed_kt} kt "
-                              f"(u0 = {tr.x[0]:.4f} ft/s; {kt_to_fps(speed_kt):.4f} ft/s asked)")
+    return LinearModel(
+        speed_kt=float(speed_kt),
+        A=A,
+        B=B,
+        x0=tr.x[:10].copy(),
+        u0=tr.delta.copy(),
+        source=f"numerical linearization of {plant!r} at {speed_kt} kt "
+        f"(u0 = {tr.x[0]:.4f} ft/s; {kt_to_fps(speed_kt):.4f} ft/s asked)",
+    )
 
 
 def transmission_zeros(A, B, C):
     """Finite transmission zeros of the square system (A, B, C, D=0), rad/s."""
     from scipy.linalg import eigvals
+
     n = A.shape[0]
     m = B.shape[1]
     if C.shape[0] != m:

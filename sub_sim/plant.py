@@ -14,6 +14,7 @@ gives in straight flight, set by :meth:`NonlinearPlant.trim`) and, with ``vortex
 ``13 v_fw`` (ft/s; the lagged crossflow at the sail).  Inputs
 ``delta = (sternplane, fairwater, rudder)`` rad: + sternplane dives, + rudder turns to port.
 """
+
 from __future__ import annotations
 
 import math
@@ -29,8 +30,7 @@ from .trim import Trim, check_speed, trim_nonlinear
 from .units import fps_to_kt, kt_to_fps
 from .vehicle import DEFAULT_VEHICLE_PATH, Vehicle, load_vehicle
 
-__all__ = ["NonlinearPlant", "LinearPlant", "Trim", "N_COMMON_STATES", "STATE_NAMES",
-           "DEFAULT_VORTEX_VEHICLE_PATH"]
+__all__ = ["NonlinearPlant", "LinearPlant", "Trim", "N_COMMON_STATES", "STATE_NAMES", "DEFAULT_VORTEX_VEHICLE_PATH"]
 
 N_COMMON_STATES = 12
 STATE_NAMES = ("u", "v", "w", "p", "q", "r", "phi", "theta", "psi", "z", "x", "y")
@@ -70,8 +70,10 @@ class NonlinearPlant(_PlantBase):
         if not isinstance(vehicle, Vehicle):
             raise TypeError(f"vehicle must be a Vehicle, a path or None, got {type(vehicle).__name__}")
         if vortex and vehicle.c["Cv"] == 0.0:
-            raise ValueError(f"vehicle {vehicle.name!r} has vortex coefficient Cv=0, so vortex=True would change "
-                             f"nothing; use {DEFAULT_VORTEX_VEHICLE_PATH.name} (calibrated with the vortex on)")
+            raise ValueError(
+                f"vehicle {vehicle.name!r} has vortex coefficient Cv=0, so vortex=True would change "
+                f"nothing; use {DEFAULT_VORTEX_VEHICLE_PATH.name} (calibrated with the vortex on)"
+            )
         self.vehicle = vehicle
         self.environment = environment if environment is not None else Environment()
         self.vortex = bool(vortex)
@@ -153,8 +155,9 @@ class LinearPlant(_PlantBase):
             bad = np.flatnonzero(~np.isfinite(x)).tolist()
             raise ValueError(f"non-finite state at t={t} s, indices {bad} (every state must be finite)")
         if not np.all(np.isfinite(d)):
-            raise ValueError(f"non-finite surface deflection at t={t} s: delta={delta!r} rad "
-                             "(allowed: finite, |delta| <= pi/2)")
+            raise ValueError(
+                f"non-finite surface deflection at t={t} s: delta={delta!r} rad (allowed: finite, |delta| <= pi/2)"
+            )
         out = np.empty(N_COMMON_STATES)
         out[:10] = self._A @ (x[:10] - self._x0) + self._B @ (d - self._u0)
         n, e, _ = position_rates(x[0], x[1], x[2], x[6], x[7], x[8])
@@ -176,8 +179,10 @@ class LinearPlant(_PlantBase):
         label = float(self.model.speed_kt)
         actual = fps_to_kt(self._x0[0])
         if not (math.isclose(s, label, abs_tol=1e-6) or math.isclose(s, actual, abs_tol=1e-6)):
-            raise ValueError(f"this linear plant is linearized at {label} kt (u0={self._x0[0]:.4g} ft/s); "
-                             f"it has no trim at speed_kt={speed_kt!r}")
+            raise ValueError(
+                f"this linear plant is linearized at {label} kt (u0={self._x0[0]:.4g} ft/s); "
+                f"it has no trim at speed_kt={speed_kt!r}"
+            )
         x = np.zeros(N_COMMON_STATES)
         x[:10] = self._x0
         return Trim(x=x, delta=self._u0.copy(), speed_kt=label, residual=0.0)

@@ -10,6 +10,7 @@ The 10 and 5 kt tables give only the sternplane and rudder columns; their
 fairwater column is the 20 kt column scaled by (u0 / 33.33)**2 (the G&H
 scaling that the other control columns obey), and is marked as inferred.
 """
+
 from __future__ import annotations
 
 import functools
@@ -30,26 +31,26 @@ THESIS_PHI0 = {20.0: 1.0626e-4, 10.0: -3.08e-4, 5.0: -1.94e-4}
 # (table, row, col, printed, corrected, kind)  rows/cols 1-based.
 CORRECTIONS = {
     20.0: [
-        ("A", 2, 2, -.09121E-01, -.89121E-01, "digit 0->8"),
-        ("A", 2, 4, -.09461E+00, -.89461E+00, "digit 0->8"),
-        ("A", 6, 2, -.14551E-02, -.16551E-02, "digit 4->6"),
-        ("A", 3, 3, -.50040E-01, -.58040E-01, "digit 0->8"),
-        ("A", 3, 5, 0.07214E+01, 0.87214E+01, "digit 0->8"),
-        ("A", 5, 8, -.23122E-02, -.25122E-02, "digit 3->5"),
+        ("A", 2, 2, -0.09121e-01, -0.89121e-01, "digit 0->8"),
+        ("A", 2, 4, -0.09461e00, -0.89461e00, "digit 0->8"),
+        ("A", 6, 2, -0.14551e-02, -0.16551e-02, "digit 4->6"),
+        ("A", 3, 3, -0.50040e-01, -0.58040e-01, "digit 0->8"),
+        ("A", 3, 5, 0.07214e01, 0.87214e01, "digit 0->8"),
+        ("A", 5, 8, -0.23122e-02, -0.25122e-02, "digit 3->5"),
     ],
     10.0: [
-        ("A", 4, 4, -.180, -.150, "digit 8->5"),
-        ("A", 2, 2, -.481E-01, -.451E-01, "digit 8->5"),
-        ("A", 2, 6, -.801E+01, -5.79, "fit"),
-        ("A", 5, 8, -.231E-02, -.251E-02, "digit 3->5"),
-        ("A", 5, 5, -.133, -.135, "digit 3->5"),
-        ("A", 5, 11, -.540E-02, -.570E-02, "fit"),
+        ("A", 4, 4, -0.180, -0.150, "digit 8->5"),
+        ("A", 2, 2, -0.481e-01, -0.451e-01, "digit 8->5"),
+        ("A", 2, 6, -0.801e01, -5.79, "fit"),
+        ("A", 5, 8, -0.231e-02, -0.251e-02, "digit 3->5"),
+        ("A", 5, 5, -0.133, -0.135, "digit 3->5"),
+        ("A", 5, 11, -0.540e-02, -0.570e-02, "fit"),
     ],
     5.0: [
-        ("A", 5, 5, -.787E-01, -.707E-01, "digit 8->0"),
-        ("A", 5, 3, 0.269E-05, 0.269E-03, "exponent"),
-        ("A", 6, 2, -.632E-03, -.432E-03, "digit 6->4"),
-        ("A", 3, 1, -.180E-04, -.180E-06, "exponent"),
+        ("A", 5, 5, -0.787e-01, -0.707e-01, "digit 8->0"),
+        ("A", 5, 3, 0.269e-05, 0.269e-03, "exponent"),
+        ("A", 6, 2, -0.632e-03, -0.432e-03, "digit 6->4"),
+        ("A", 3, 1, -0.180e-04, -0.180e-06, "exponent"),
     ],
 }
 
@@ -83,8 +84,10 @@ def _build(speed: float) -> LinearModel:
         B[:, 2] = aug[:10, 11]
         B[:, 1] = B20[:, 1] * (u0 / THESIS_U0_FPS[20.0]) ** 2
         table = "D.1" if speed == 10.0 else "E.1"
-        src = (f"Milliken 1984 Table {table}, {len(CORRECTIONS[speed])} OCR corrections "
-               "(OCR-CORRECTIONS.md); fairwater column inferred from Table C.2 by u0^2 scaling")
+        src = (
+            f"Milliken 1984 Table {table}, {len(CORRECTIONS[speed])} OCR corrections "
+            "(OCR-CORRECTIONS.md); fairwater column inferred from Table C.2 by u0^2 scaling"
+        )
     return LinearModel(speed_kt=speed, A=A, B=B, x0=x0, source=src)
 
 
@@ -94,8 +97,7 @@ def thesis_model(speed_kt: float) -> LinearModel:
     if speed not in THESIS_U0_FPS:
         raise ValueError(f"the thesis has linear models at {THESIS_SPEEDS_KT} kt only, not {speed_kt!r}")
     m = _build(speed)
-    return LinearModel(speed_kt=m.speed_kt, A=m.A.copy(), B=m.B.copy(), x0=m.x0.copy(), u0=m.u0.copy(),
-                       source=m.source)
+    return LinearModel(speed_kt=m.speed_kt, A=m.A.copy(), B=m.B.copy(), x0=m.x0.copy(), u0=m.u0.copy(), source=m.source)
 
 
 def thesis_models() -> dict:

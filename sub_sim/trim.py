@@ -4,6 +4,7 @@ For the nonlinear plant the trim solves ``f(x, delta) = 0`` for the body velocit
 roll and pitch angles and the sternplane deflection (fairwater fixed at zero, rudder chosen
 to keep the heading steady), with the shaft speed set for ``speed_kt``.  Units: ft/s, rad.
 """
+
 from __future__ import annotations
 
 import math
@@ -26,8 +27,9 @@ def check_speed(speed_kt):
     try:
         s = float(speed_kt)
     except (TypeError, ValueError):
-        raise ValueError(f"speed_kt must be a number in [{SPEED_RANGE_KT[0]}, {SPEED_RANGE_KT[1]}] kt, "
-                         f"got {speed_kt!r}") from None
+        raise ValueError(
+            f"speed_kt must be a number in [{SPEED_RANGE_KT[0]}, {SPEED_RANGE_KT[1]}] kt, got {speed_kt!r}"
+        ) from None
     lo, hi = SPEED_RANGE_KT
     if not (math.isfinite(s) and lo - 1e-9 <= s <= hi + 1e-9):
         raise ValueError(f"speed_kt={speed_kt!r} is outside the modelled range [{lo}, {hi}] kt")

@@ -4,16 +4,29 @@ The cores keep the thesis's units (ft, ft/s, rad, s) so that their matrices
 compare entry by entry with the thesis; ROS topics carry SI (m, m/s, rad).
 Convert at one boundary only, with these functions.
 """
+
 import math
 
 import numpy as np
 
-__all__ = ["FT", "KNOT", "KNOT_FPS", "ft_to_m", "m_to_ft", "kt_to_fps", "fps_to_kt", "kt_to_mps",
-           "mps_to_kt", "wrap_angle", "deg", "rad"]
+__all__ = [
+    "FT",
+    "KNOT",
+    "KNOT_FPS",
+    "ft_to_m",
+    "m_to_ft",
+    "kt_to_fps",
+    "fps_to_kt",
+    "kt_to_mps",
+    "mps_to_kt",
+    "wrap_angle",
+    "deg",
+    "rad",
+]
 
-FT = 0.3048                      #: metres per foot
-KNOT = 1852.0 / 3600.0           #: metres per second per knot
-KNOT_FPS = KNOT / FT             #: feet per second per knot
+FT = 0.3048  #: metres per foot
+KNOT = 1852.0 / 3600.0  #: metres per second per knot
+KNOT_FPS = KNOT / FT  #: feet per second per knot
 
 
 def ft_to_m(x):
@@ -63,7 +76,7 @@ def wrap_angle(a):
     so that 350 deg -> 10 deg is +20 deg, not -340 deg.
     """
     if np.ndim(a) == 0:
-        w = math.remainder(float(a), 2.0 * math.pi)   # in [-pi, pi]
+        w = math.remainder(float(a), 2.0 * math.pi)  # in [-pi, pi]
         return math.pi if w == -math.pi else w
-    w = np.remainder(np.asarray(a, float) + np.pi, 2.0 * np.pi) - np.pi   # [-pi, pi)
+    w = np.remainder(np.asarray(a, float) + np.pi, 2.0 * np.pi) - np.pi  # [-pi, pi)
     return np.where(w == -np.pi, np.pi, w)

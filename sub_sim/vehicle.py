@@ -5,6 +5,7 @@ vehicle length L (ft): forces on ``rho/2 L^2 u^2``, moments on ``rho/2 L^3 u^2``
 ft/s, rates rad/s, deflections rad.  Every number in the YAML file carries its provenance
 (``{value: ..., source: ...}``); :func:`load_vehicle` keeps both.
 """
+
 from __future__ import annotations
 
 import math
@@ -22,8 +23,7 @@ __all__ = ["DEFAULT_VEHICLE_PATH", "Vehicle", "load_vehicle", "COEFFICIENT_SECTI
 DEFAULT_VEHICLE_PATH = config_file("vehicle", "thesis_vehicle.yaml", must_exist=False)
 
 #: YAML sections whose entries are scalar coefficients (flattened into ``Vehicle.c``).
-COEFFICIENT_SECTIONS = ("constants", "mass", "added_mass", "linear", "propulsion", "nonlinear",
-                        "crossflow", "vortex")
+COEFFICIENT_SECTIONS = ("constants", "mass", "added_mass", "linear", "propulsion", "nonlinear", "crossflow", "vortex")
 
 #: Crossflow quadrature tables (stations, over L): position from the origin (+ forward), hull
 #: diameter, lateral height (hull + sail) and quadrature weight.
@@ -31,17 +31,73 @@ STATION_TABLES = ("x_over_L", "D_over_L", "H_over_L", "dx_over_L")
 
 #: Every scalar the dynamics reads; missing ones raise KeyError naming them.
 REQUIRED = (
-    "rho_slug_ft3", "g_fps2", "L_ft",
-    "m", "Ix", "Iy", "Iz", "zG_ft", "BG_ft",
-    "Xudot", "Yvdot", "Ypdot", "Yrdot", "Zwdot", "Zqdot", "Kvdot", "Kpdot", "Krdot",
-    "Mwdot", "Mqdot", "Nvdot", "Npdot", "Nrdot",
-    "Yv", "Yp", "Yr", "Ydr", "Zw", "Zq", "Zds", "Zdb", "Kv", "Kp", "Kr", "Kdr",
-    "Mw", "Mq", "Mds", "Mdb", "Nv", "Np", "Nr", "Ndr",
-    "a1", "b1", "c1", "Keta",
-    "Xvv", "Xww", "Xvr", "Xwq", "Xqq", "Xrr", "Xdsds", "Xdrdr", "Xdbdb",
-    "Zvv", "Zvr", "Zrr", "Mvv", "Mvr", "Mrr",
-    "Cdy", "Cdz",
-    "Cv", "x_sail_over_L", "x_vortex_end_over_L",
+    "rho_slug_ft3",
+    "g_fps2",
+    "L_ft",
+    "m",
+    "Ix",
+    "Iy",
+    "Iz",
+    "zG_ft",
+    "BG_ft",
+    "Xudot",
+    "Yvdot",
+    "Ypdot",
+    "Yrdot",
+    "Zwdot",
+    "Zqdot",
+    "Kvdot",
+    "Kpdot",
+    "Krdot",
+    "Mwdot",
+    "Mqdot",
+    "Nvdot",
+    "Npdot",
+    "Nrdot",
+    "Yv",
+    "Yp",
+    "Yr",
+    "Ydr",
+    "Zw",
+    "Zq",
+    "Zds",
+    "Zdb",
+    "Kv",
+    "Kp",
+    "Kr",
+    "Kdr",
+    "Mw",
+    "Mq",
+    "Mds",
+    "Mdb",
+    "Nv",
+    "Np",
+    "Nr",
+    "Ndr",
+    "a1",
+    "b1",
+    "c1",
+    "Keta",
+    "Xvv",
+    "Xww",
+    "Xvr",
+    "Xwq",
+    "Xqq",
+    "Xrr",
+    "Xdsds",
+    "Xdrdr",
+    "Xdbdb",
+    "Zvv",
+    "Zvr",
+    "Zrr",
+    "Mvv",
+    "Mvr",
+    "Mrr",
+    "Cdy",
+    "Cdz",
+    "Cv",
+    "x_sail_over_L",
+    "x_vortex_end_over_L",
 )
 
 
@@ -98,7 +154,7 @@ class Vehicle:
     @property
     def mass_slug(self) -> float:
         """Mass m, slug (= displaced water; the vehicle is neutrally buoyant)."""
-        return self.c["m"] * self.half_rho * self.L ** 3
+        return self.c["m"] * self.half_rho * self.L**3
 
     @property
     def weight_lbf(self) -> float:
@@ -115,7 +171,7 @@ class Vehicle:
         h, L = self.half_rho, self.L
         m = self.mass_slug
         zg = c["zG_ft"]
-        f3, f4, f5 = h * L ** 3, h * L ** 4, h * L ** 5
+        f3, f4, f5 = h * L**3, h * L**4, h * L**5
         M = np.zeros((6, 6))
         M[0, 0] = m - f3 * c["Xudot"]
         M[0, 4] = m * zg
@@ -144,8 +200,9 @@ class Vehicle:
                 raise KeyError(f"unknown coefficient {k!r}")
             c[k] = float(v)
             src[k] = "overridden in code"
-        return Vehicle(name=self.name, c=c, source=src, stations=dict(self.stations),
-                       meta=dict(self.meta), path=self.path)
+        return Vehicle(
+            name=self.name, c=c, source=src, stations=dict(self.stations), meta=dict(self.meta), path=self.path
+        )
 
 
 def _scalar(section, key, entry):
@@ -176,5 +233,6 @@ def load_vehicle(path=None) -> Vehicle:
     st = doc.get("stations") or {}
     stations = {k: [float(v) for v in st[k]] for k in STATION_TABLES if k in st}
     src["stations"] = str(st.get("source", ""))
-    return Vehicle(name=str(doc.get("name", p.stem)), c=c, source=src, stations=stations,
-                   meta=doc.get("meta") or {}, path=str(p))
+    return Vehicle(
+        name=str(doc.get("name", p.stem)), c=c, source=src, stations=stations, meta=doc.get("meta") or {}, path=str(p)
+    )

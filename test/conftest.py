@@ -43,6 +43,7 @@ Fixtures and helpers
     true or fail with a message, at once if ``proc`` died (never sleep a fixed time for
     discovery: wait for ``pub.get_subscription_count() > 0`` or a first message).
 """
+
 from __future__ import annotations
 
 import os
@@ -73,7 +74,8 @@ def _acquire_domain() -> int:
     forced = os.environ.get('SUB_TEST_DOMAIN_ID')
     if forced:
         return int(forced)
-    from sub_autopilot.sil.runner import lock_free_domain   # the same locks as the SIL runner
+    from sub_autopilot.sil.runner import lock_free_domain  # the same locks as the SIL runner
+
     domain, _domain_lock = lock_free_domain()
     return domain
 
@@ -83,8 +85,9 @@ def _env_sh_environment() -> Dict[str, str]:
     env_sh = REPO / 'scripts' / 'env.sh'
     if not (env_sh.is_file() and (INSTALL / 'setup.bash').is_file()):
         return {}
-    out = subprocess.run(['bash', '-c', f'source "{env_sh}" >/dev/null && env -0'],
-                         capture_output=True, timeout=60, env=dict(os.environ))
+    out = subprocess.run(
+        ['bash', '-c', f'source "{env_sh}" >/dev/null && env -0'], capture_output=True, timeout=60, env=dict(os.environ)
+    )
     if out.returncode != 0:
         return {}
     env = {}
@@ -109,9 +112,18 @@ def pytest_configure(config):
     # Installed packages: merge scripts/env.sh's environment if we were not started from it.
     if str(INSTALL) not in os.environ.get('AMENT_PREFIX_PATH', ''):
         for key, value in _env_sh_environment().items():
-            if key in ('AMENT_PREFIX_PATH', 'CMAKE_PREFIX_PATH', 'PYTHONPATH', 'PATH',
-                       'LD_LIBRARY_PATH', 'COLCON_PREFIX_PATH', 'ROS_DISTRO', 'ROS_VERSION',
-                       'ROS_PYTHON_VERSION', 'VIRTUAL_ENV'):
+            if key in (
+                'AMENT_PREFIX_PATH',
+                'CMAKE_PREFIX_PATH',
+                'PYTHONPATH',
+                'PATH',
+                'LD_LIBRARY_PATH',
+                'COLCON_PREFIX_PATH',
+                'ROS_DISTRO',
+                'ROS_VERSION',
+                'ROS_PYTHON_VERSION',
+                'VIRTUAL_ENV',
+            ):
                 os.environ[key] = value
         for p in reversed(os.environ.get('PYTHONPATH', '').split(os.pathsep)):
             if p and p not in sys.path:
@@ -119,8 +131,10 @@ def pytest_configure(config):
 
 
 def pytest_report_header(config):
-    return (f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID')} "
-            f"(LOCALHOST), install: {'yes' if EXE_DIR.is_dir() else 'missing'}")
+    return (
+        f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID')} "
+        f"(LOCALHOST), install: {'yes' if EXE_DIR.is_dir() else 'missing'}"
+    )
 
 
 def pytest_unconfigure(config):
@@ -141,8 +155,13 @@ def clean_fastdds_shm() -> None:
 
 
 # --------------------------------------------------------------------------- waiting
-def wait_for(predicate: Callable[[], object], timeout: float = 20.0, interval: float = 0.02,
-             what: str = 'condition', proc: Optional['RosProcess'] = None):
+def wait_for(
+    predicate: Callable[[], object],
+    timeout: float = 20.0,
+    interval: float = 0.02,
+    what: str = 'condition',
+    proc: Optional['RosProcess'] = None,
+):
     """Poll ``predicate`` until it returns a true value (returned) or fail after ``timeout`` s.
 
     With ``proc``, fail at once (with its output) if that process exits meanwhile.
@@ -153,8 +172,7 @@ def wait_for(predicate: Callable[[], object], timeout: float = 20.0, interval: f
         if value:
             return value
         if proc is not None and proc.poll() is not None:
-            pytest.fail(f'{proc.name} exited with {proc.returncode} while waiting for {what}:\n'
-                        f'{proc.output()[-4000:]}')
+            pytest.fail(f'{proc.name} exited with {proc.returncode} while waiting for {what}:\n{proc.output()[-4000:]}')
         if time.monotonic() > deadline:
             extra = f'\n{proc.name} output:\n{proc.output()[-4000:]}' if proc is not None else ''
             pytest.fail(f'timed out after {timeout} s waiting for {what}{extra}')
@@ -165,15 +183,22 @@ def wait_for(predicate: Callable[[], object], timeout: float = 20.0, interval: f
 class RosProcess:
     """One installed executable running in its own session (process group)."""
 
-    def __init__(self, name: str, argv: List[str], env: Mapping[str, str], log_path: Path,
-                 cwd: Optional[Union[str, Path]] = None):
+    def __init__(
+        self, name: str, argv: List[str], env: Mapping[str, str], log_path: Path, cwd: Optional[Union[str, Path]] = None
+    ):
         self.name = name
         self.argv = argv
         self.log_path = log_path
         self._log = open(log_path, 'wb')
-        self.proc = subprocess.Popen(argv, env=dict(env), cwd=str(cwd or REPO),
-                                     stdin=subprocess.DEVNULL, stdout=self._log,
-                                     stderr=subprocess.STDOUT, start_new_session=True)
+        self.proc = subprocess.Popen(
+            argv,
+            env=dict(env),
+            cwd=str(cwd or REPO),
+            stdin=subprocess.DEVNULL,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
         self.pid = self.proc.pid
 
     @property
@@ -230,8 +255,12 @@ class RosProcess:
         return self.proc.returncode
 
 
-def _ros_args(params: Optional[Mapping[str, object]], params_file: Optional[Union[str, Path]],
-              remaps: Optional[Mapping[str, str]], node_args: Sequence[str]) -> List[str]:
+def _ros_args(
+    params: Optional[Mapping[str, object]],
+    params_file: Optional[Union[str, Path]],
+    remaps: Optional[Mapping[str, str]],
+    node_args: Sequence[str],
+) -> List[str]:
     args = list(node_args)
     ros = []
     if params_file is not None:
@@ -283,19 +312,22 @@ def ros_process(ros_env, tmp_path):
     env=None, cwd=None) -> RosProcess``; all stopped at teardown."""
     started: List[RosProcess] = []
 
-    def start(exe: str, *node_args: str, params: Optional[Mapping[str, object]] = None,
-              params_file: Optional[Union[str, Path]] = None,
-              remaps: Optional[Mapping[str, str]] = None,
-              env: Optional[Mapping[str, str]] = None,
-              cwd: Optional[Union[str, Path]] = None) -> RosProcess:
+    def start(
+        exe: str,
+        *node_args: str,
+        params: Optional[Mapping[str, object]] = None,
+        params_file: Optional[Union[str, Path]] = None,
+        remaps: Optional[Mapping[str, str]] = None,
+        env: Optional[Mapping[str, str]] = None,
+        cwd: Optional[Union[str, Path]] = None,
+    ) -> RosProcess:
         path = EXE_DIR / exe
         if not os.access(path, os.X_OK):
             pytest.fail(f'{path} is not an installed executable (run scripts/setup.sh)')
         full_env = dict(ros_env)
         full_env.update(env or {})
         log = tmp_path / f'{exe}-{len(started)}.log'
-        p = RosProcess(exe, [str(path)] + _ros_args(params, params_file, remaps, node_args),
-                       full_env, log, cwd=cwd)
+        p = RosProcess(exe, [str(path)] + _ros_args(params, params_file, remaps, node_args), full_env, log, cwd=cwd)
         started.append(p)
         return p
 

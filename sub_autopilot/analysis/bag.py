@@ -32,6 +32,7 @@ Damaged files (errors: the :class:`~sub_autopilot.bagio.BagError` family of bagi
   raises :class:`BagCorrupt`.
 * Expected topics without messages raise :class:`BagMissingTopics` naming them.
 """
+
 from __future__ import annotations
 
 import math
@@ -43,8 +44,16 @@ from .. import bagio
 from ..bagio import BagContents, BagCorrupt, BagError, BagMissingTopics, BagTruncated  # noqa: F401
 from .run import OrderEvent, Run
 
-__all__ = ["BagError", "BagCorrupt", "BagTruncated", "BagMissingTopics", "read_bag", "scan_bag",
-           "TOPICS", "RUN_METADATA_NAME"]
+__all__ = [
+    "BagError",
+    "BagCorrupt",
+    "BagTruncated",
+    "BagMissingTopics",
+    "read_bag",
+    "scan_bag",
+    "TOPICS",
+    "RUN_METADATA_NAME",
+]
 
 #: Topic -> expected ROS type.
 TOPICS = {
@@ -77,6 +86,7 @@ def scan_bag(path, topics=None):
 
 
 # --------------------------------------------------------------------------- conversion
+
 
 def _stamp(msg):
     s = msg.header.stamp
@@ -148,8 +158,10 @@ def read_bag(path):
         missing.append("/sub/orders/heading or /sub/orders/depth")
     if missing:
         if bc.truncated:
-            raise BagTruncated(f"{p}: truncated, and no messages on {', '.join(missing)} "
-                               "before the cut (nothing to analyse); " + " ".join(bc.warnings))
+            raise BagTruncated(
+                f"{p}: truncated, and no messages on {', '.join(missing)} "
+                "before the cut (nothing to analyse); " + " ".join(bc.warnings)
+            )
         raise BagMissingTopics(p, missing, present)
     for topic, want in TOPICS.items():
         got = bc.types.get(topic)
@@ -157,15 +169,20 @@ def read_bag(path):
             raise BagCorrupt(f"{p}: topic {topic} has type {got}, expected {want}")
 
     warnings = list(bc.warnings)
-    meta = {"source": p, "truncated": bc.truncated, "warnings": warnings,
-            "topics": dict(sorted(bc.counts.items())),
-            "ignored_topics": sorted(t for t in bc.counts
-                                     if t not in TOPICS and t != bagio.RUN_INFO_TOPIC)}
+    meta = {
+        "source": p,
+        "truncated": bc.truncated,
+        "warnings": warnings,
+        "topics": dict(sorted(bc.counts.items())),
+        "ignored_topics": sorted(t for t in bc.counts if t not in TOPICS and t != bagio.RUN_INFO_TOPIC),
+    }
     if RUN_METADATA_NAME in bc.metadata:
         meta.update(_parse_run_metadata(bc.metadata[RUN_METADATA_NAME], warnings))
     else:
-        warnings.append(f"no run description (no {bagio.RUN_INFO_TOPIC} message, no "
-                        f"'{RUN_METADATA_NAME}' metadata record): scenario, speed, parameters unknown")
+        warnings.append(
+            f"no run description (no {bagio.RUN_INFO_TOPIC} message, no "
+            f"'{RUN_METADATA_NAME}' metadata record): scenario, speed, parameters unknown"
+        )
     if "rosbag2" in bc.metadata:
         meta["rosbag2_metadata"] = True
 
@@ -176,14 +193,15 @@ def read_bag(path):
         t, v = _series(items, ["heading", "heading_unwrapped", "depth", "u"])
         heading = v[:, 1]
         from sub_sim.units import wrap_angle
+
         if np.max(np.abs(wrap_angle(heading - v[:, 0]))) > 1e-6:
-            warnings.append("/sub/state heading_unwrapped disagrees with heading; "
-                            "heading unwrapped from the wrapped values instead")
+            warnings.append(
+                "/sub/state heading_unwrapped disagrees with heading; heading unwrapped from the wrapped values instead"
+            )
             heading = np.unwrap(v[:, 0])
         depth, speed = v[:, 2], v[:, 3]
         # Pitch (theta, rad), when the recorded VehicleState definition has the field.
-        pitch = (_series(items, ["pitch"])[1][:, 0] if hasattr(items[0][1], "pitch")
-                 else np.zeros(0))
+        pitch = _series(items, ["pitch"])[1][:, 0] if hasattr(items[0][1], "pitch") else np.zeros(0)
     else:
         meta["truth_topic"] = "/sub/measurement"
         warnings.append("no /sub/state: truth taken from /sub/measurement (sensor noise included)")
@@ -197,8 +215,7 @@ def read_bag(path):
     tm, vm = _series(bc.messages.get("/sub/measurement", []), ["heading", "depth", "speed"])
     ta, va = _series(bc.messages["/sub/surfaces/actual"], ["sternplane", "fairwater", "rudder"])
     surfaces = _zoh(ta, va, t)
-    tc, vc = _series(bc.messages.get("/sub/surfaces/command", []),
-                     ["sternplane", "fairwater", "rudder"])
+    tc, vc = _series(bc.messages.get("/sub/surfaces/command", []), ["sternplane", "fairwater", "rudder"])
 
     # Controller status: references, modes, faults.
     st_items = bc.messages.get("/sub/controller/status", [])
@@ -219,8 +236,7 @@ def read_bag(path):
     # Orders.
     orders, rejected = [], []
     seen = set()
-    for topic, kind, fld in (("/sub/orders/heading", "heading", "heading"),
-                             ("/sub/orders/depth", "depth", "depth")):
+    for topic, kind, fld in (("/sub/orders/heading", "heading", "heading"), ("/sub/orders/depth", "depth", "depth")):
         for lt, m in bc.messages.get(topic, []):
             ts_o = _stamp(m)
             if ts_o == 0.0:
@@ -228,28 +244,38 @@ def read_bag(path):
                 # the order's reception (the controller's next step).
                 k = int(np.searchsorted(truth_log, lt, side="left"))
                 ts_o = float(t[max(0, min(k, len(t) - 1))]) + origin
-            ev = OrderEvent(t=ts_o - origin, kind=kind, value=float(getattr(m, fld)),
-                            ramp=bool(m.ramp), rate=float(m.rate))
+            ev = OrderEvent(
+                t=ts_o - origin, kind=kind, value=float(getattr(m, fld)), ramp=bool(m.ramp), rate=float(m.rate)
+            )
             key = (round(ev.t, 9), kind, ev.value, ev.ramp, ev.rate)
             if key in seen:
-                continue           # transient-local re-delivery of the same order
+                continue  # transient-local re-delivery of the same order
             seen.add(key)
-            if not math.isfinite(ev.value) or (ev.ramp and not (math.isfinite(ev.rate)
-                                                                 and ev.rate > 0)):
+            if not math.isfinite(ev.value) or (ev.ramp and not (math.isfinite(ev.rate) and ev.rate > 0)):
                 rejected.append(ev.__dict__)
                 continue
             orders.append(ev)
     orders.sort(key=lambda o: o.t)
     meta["rejected_orders"] = rejected
     if rejected:
-        warnings.append(f"{len(rejected)} invalid order(s) ignored (non-finite value or ramp "
-                        "rate <= 0)")
+        warnings.append(f"{len(rejected)} invalid order(s) ignored (non-finite value or ramp rate <= 0)")
 
-    return Run(t=t - origin, heading=heading, depth=depth, speed=speed, surfaces=surfaces,
-               commands_t=tc - origin, commands=vc,
-               heading_reference=vs[:, 0] if vs.size else np.zeros(0),
-               depth_reference=vs[:, 1] if vs.size else np.zeros(0),
-               reference_t=ts - origin if ts.size else np.zeros(0),
-               orders=orders, meta=meta,
-               measurements_t=tm - origin, measurements=vm,
-               surfaces_actual_t=ta - origin, surfaces_actual=va, pitch=pitch)
+    return Run(
+        t=t - origin,
+        heading=heading,
+        depth=depth,
+        speed=speed,
+        surfaces=surfaces,
+        commands_t=tc - origin,
+        commands=vc,
+        heading_reference=vs[:, 0] if vs.size else np.zeros(0),
+        depth_reference=vs[:, 1] if vs.size else np.zeros(0),
+        reference_t=ts - origin if ts.size else np.zeros(0),
+        orders=orders,
+        meta=meta,
+        measurements_t=tm - origin,
+        measurements=vm,
+        surfaces_actual_t=ta - origin,
+        surfaces_actual=va,
+        pitch=pitch,
+    )

@@ -17,6 +17,7 @@ Exit codes
 A truncated bag (recorder killed) is analysed up to its last complete record;
 the report says it was truncated, and the exit code is that of the criteria.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -48,8 +49,7 @@ def analyze(bag, criteria_path=None, out_dir=None, plot=True):
     results = check(metrics, crit)
     paths = {}
     if out_dir is not None:
-        paths = write_report(run, metrics, results, out_dir, stem=Path(bag).stem,
-                             criteria_name=crit.path, plot=plot)
+        paths = write_report(run, metrics, results, out_dir, stem=Path(bag).stem, criteria_name=crit.path, plot=plot)
     return run, metrics, results, paths
 
 
@@ -62,12 +62,15 @@ def _main_analyze(argv):
     ap = argparse.ArgumentParser(
         prog="sub-analyze",
         description="Check a recorded run (a rosbag2 bag: directory, .mcap or .db3) against a criteria file (default: the "
-                    "thesis's chapter 3 specifications) and write a Markdown/JSON/PNG report. "
-                    "`sub-analyze replay BAG` re-runs the controller on the bag.",
-        epilog="exit codes: 0 pass, 1 criterion failed, 2 usage/criteria error, 3 unreadable "
-               "bag, 4 missing topics")
-    ap.add_argument("bag", help="the recorded run: a rosbag2 bag directory (metadata.yaml + "
-                    "storage files), an .mcap file or a sqlite3 .db3 file")
+        "thesis's chapter 3 specifications) and write a Markdown/JSON/PNG report. "
+        "`sub-analyze replay BAG` re-runs the controller on the bag.",
+        epilog="exit codes: 0 pass, 1 criterion failed, 2 usage/criteria error, 3 unreadable bag, 4 missing topics",
+    )
+    ap.add_argument(
+        "bag",
+        help="the recorded run: a rosbag2 bag directory (metadata.yaml + "
+        "storage files), an .mcap file or a sqlite3 .db3 file",
+    )
     ap.add_argument("--criteria", help="criteria YAML (default config/criteria/thesis.yaml)")
     ap.add_argument("--out", help="report directory (default: <bag>_report next to the bag)")
     ap.add_argument("--json", action="store_true", help="print the JSON report on stdout")
@@ -76,6 +79,7 @@ def _main_analyze(argv):
     from .bag import BagError
     from .criteria import CriteriaError
     from .report import json_report, markdown_report, verdict
+
     out = Path(a.out) if a.out else _default_out(a.bag)
     try:
         run, metrics, results, paths = analyze(a.bag, a.criteria, out, plot=not a.no_plot)
@@ -103,22 +107,35 @@ def _main_replay(argv):
     ap = argparse.ArgumentParser(
         prog="sub-analyze replay",
         description="Run the controller core (sub_autopilot.autopilot.Autopilot, built from the "
-                    "parameters in the bag's metadata) on the bag's recorded measurements, actual "
-                    "deflections and orders, and compare its commands with the recorded ones.",
+        "parameters in the bag's metadata) on the bag's recorded measurements, actual "
+        "deflections and orders, and compare its commands with the recorded ones.",
         epilog="exit codes: 0 within tolerance, 3 unreadable bag, 4 missing topics, "
-               "5 difference above tolerance, 6 bag not replayable")
+        "5 difference above tolerance, 6 bag not replayable",
+    )
     ap.add_argument("bag", help="the recorded run: a rosbag2 bag directory, an .mcap or a .db3 file")
-    ap.add_argument("--tolerance-deg", type=float, default=1e-6,
-                    help="largest acceptable command difference, deg (default 1e-6)")
-    ap.add_argument("--schedule", nargs="+", metavar="FILE",
-                    help="replay with these gains instead (design records or one schedule file)")
-    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                    help="override a recorded controller parameter (YAML value), e.g. "
-                         "estimator_input=commanded")
-    ap.add_argument("--params", metavar="FILE",
-                    help="the nodes' parameters (YAML {node: {name: value}} or a ROS 2 params "
-                         "file such as config/params/controller.yaml) instead of the recorded "
-                         "ones; needed for a bag without run description")
+    ap.add_argument(
+        "--tolerance-deg", type=float, default=1e-6, help="largest acceptable command difference, deg (default 1e-6)"
+    )
+    ap.add_argument(
+        "--schedule",
+        nargs="+",
+        metavar="FILE",
+        help="replay with these gains instead (design records or one schedule file)",
+    )
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override a recorded controller parameter (YAML value), e.g. estimator_input=commanded",
+    )
+    ap.add_argument(
+        "--params",
+        metavar="FILE",
+        help="the nodes' parameters (YAML {node: {name: value}} or a ROS 2 params "
+        "file such as config/params/controller.yaml) instead of the recorded "
+        "ones; needed for a bag without run description",
+    )
     ap.add_argument("--json", action="store_true", help="print the result as JSON")
     a = ap.parse_args(argv)
     import yaml
@@ -126,6 +143,7 @@ def _main_replay(argv):
     from .bag import BagError, read_bag
     from .replay import ReplayError, replay_run
     from .report import to_jsonable
+
     overrides = {}
     for item in a.set:
         if "=" not in item:
@@ -137,11 +155,11 @@ def _main_replay(argv):
         schedule = None
         if a.schedule:
             from .replay import load_schedule
+
             try:
                 schedule = load_schedule(a.schedule)
             except (OSError, ValueError, KeyError) as e:
-                print(f"sub-analyze replay: cannot load --schedule {a.schedule}: {e}",
-                      file=sys.stderr)
+                print(f"sub-analyze replay: cannot load --schedule {a.schedule}: {e}", file=sys.stderr)
                 return EXIT_USAGE
         params = None
         if a.params:
@@ -164,8 +182,11 @@ def _main_replay(argv):
         print(f"sub-analyze replay: warning: {w}", file=sys.stderr)
     ok = res.max_diff_deg <= a.tolerance_deg
     if a.json:
-        print(json.dumps(to_jsonable(res.summary() | {"tolerance_deg": a.tolerance_deg,
-                                                       "within_tolerance": ok}), indent=2))
+        print(
+            json.dumps(
+                to_jsonable(res.summary() | {"tolerance_deg": a.tolerance_deg, "within_tolerance": ok}), indent=2
+            )
+        )
     else:
         print(res.text())
         print(f"tolerance {a.tolerance_deg:g} deg: {'OK' if ok else 'EXCEEDED'}")

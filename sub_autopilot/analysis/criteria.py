@@ -34,6 +34,7 @@ missing value means the run did not do it, e.g. never settled, never reached
 why; ``skip`` is for a criterion that does not apply (e.g. the depth excursion
 "during a course change" when a depth change was ordered too).
 """
+
 from __future__ import annotations
 
 import math
@@ -45,9 +46,19 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-__all__ = ["Criteria", "CriteriaError", "CheckResult", "load_criteria", "default_criteria_path",
-           "criteria_path", "thesis_settle_time_s", "thesis_depth_excursion_ft",
-           "large_order_min_rate", "MIN_RATE_TABLES", "check"]
+__all__ = [
+    "Criteria",
+    "CriteriaError",
+    "CheckResult",
+    "load_criteria",
+    "default_criteria_path",
+    "criteria_path",
+    "thesis_settle_time_s",
+    "thesis_depth_excursion_ft",
+    "large_order_min_rate",
+    "MIN_RATE_TABLES",
+    "check",
+]
 
 FORMAT = "sub_autopilot.criteria/1"
 
@@ -58,7 +69,8 @@ class CriteriaError(ValueError):
 
 def _config_candidates(rel):
     """``<root>/<rel>`` for each root of the project's one data lookup (sub_sim.config_data)."""
-    from sub_sim.config_data import config_candidates   # noqa: PLC0415
+    from sub_sim.config_data import config_candidates  # noqa: PLC0415
+
     for root in config_candidates():
         yield root / rel
 
@@ -69,8 +81,10 @@ def criteria_path(name):
     for p in _config_candidates(f"criteria/{name}"):
         if p.is_file():
             return p
-    raise CriteriaError(f"config/criteria/{name} not found in the source tree, "
-                        f"{sys.prefix}/share/sub_autopilot/config or AMENT_PREFIX_PATH")
+    raise CriteriaError(
+        f"config/criteria/{name} not found in the source tree, "
+        f"{sys.prefix}/share/sub_autopilot/config or AMENT_PREFIX_PATH"
+    )
 
 
 def default_criteria_path():
@@ -107,8 +121,7 @@ class Table:
 
     def clamped(self, speed_kt):
         """True when ``speed_kt`` lies outside a linear table's speed range."""
-        return self.interpolation == "linear" and not (
-            min(self.speed_kt) <= speed_kt <= max(self.speed_kt))
+        return self.interpolation == "linear" and not (min(self.speed_kt) <= speed_kt <= max(self.speed_kt))
 
 
 @dataclass
@@ -153,10 +166,8 @@ def _parse_table(name, d, path):
     if interp == "linear":
         s, v = d.get("speed_kt"), d.get("value")
         if not s or not v or len(s) != len(v) or list(s) != sorted(s):
-            raise CriteriaError(f"{path}: table {name!r} needs increasing speed_kt and value "
-                                "lists of the same length")
-        return Table(name, interp, [float(x) for x in s], [float(x) for x in v],
-                     source=d.get("source", ""))
+            raise CriteriaError(f"{path}: table {name!r} needs increasing speed_kt and value lists of the same length")
+        return Table(name, interp, [float(x) for x in s], [float(x) for x in v], source=d.get("source", ""))
     if interp == "bands":
         bands = d.get("bands")
         if not bands or any("value" not in b for b in bands):
@@ -186,8 +197,9 @@ def _load_tables(p, doc, chain):
     for name in inc:
         q = (p.parent / name).resolve()
         if q in chain:
-            raise CriteriaError(f"{p}: include_tables {name!r} includes itself "
-                                f"({' -> '.join(str(c) for c in chain + [q])})")
+            raise CriteriaError(
+                f"{p}: include_tables {name!r} includes itself ({' -> '.join(str(c) for c in chain + [q])})"
+            )
         for k, tab in _load_tables(q, _read_doc(q), chain + [q]).items():
             if k in tables:
                 raise CriteriaError(f"{p}: table {k!r} is defined in two included files")
@@ -197,8 +209,10 @@ def _load_tables(p, doc, chain):
         raise CriteriaError(f"{p}: tables must be a mapping")
     for k, v in own.items():
         if k in tables:
-            raise CriteriaError(f"{p}: table {k!r} is also defined in an included file "
-                                f"({tables[k].source or 'no source'}); define it once")
+            raise CriteriaError(
+                f"{p}: table {k!r} is also defined in an included file "
+                f"({tables[k].source or 'no source'}); define it once"
+            )
         tables[k] = _parse_table(k, v, p)
     return tables
 
@@ -227,8 +241,7 @@ def load_criteria(path=None):
             raise CriteriaError(f"{p}: criterion {cr.id!r} has no max, min or max_abs")
         for spec in (cr.max, cr.min, cr.max_abs):
             if isinstance(spec, dict) and spec.get("table") not in tables:
-                raise CriteriaError(f"{p}: criterion {cr.id!r} refers to unknown table "
-                                    f"{spec.get('table')!r}")
+                raise CriteriaError(f"{p}: criterion {cr.id!r} refers to unknown table {spec.get('table')!r}")
         if cr.order is not None and not isinstance(cr.order, dict):
             raise CriteriaError(f"{p}: criterion {cr.id!r}: order must be a mapping")
         if cr.if_missing not in ("fail", "skip"):
@@ -279,7 +292,7 @@ class CheckResult:
     metric: str
     value: object
     limit: str
-    status: str                 # "pass", "fail", "warn" (failed, severity warn), "skip"
+    status: str  # "pass", "fail", "warn" (failed, severity warn), "skip"
     order_index: int | None = None
     kind: str | None = None
     speed_kt: float | None = None
@@ -306,16 +319,14 @@ _MISSING_NOTES = {
 
 def _matches(sel, rec):
     """``rec`` has every value of the selector ``sel`` (a list value: any of its items)."""
-    return all((rec.get(k) in v) if isinstance(v, list) else (rec.get(k) == v)
-               for k, v in (sel or {}).items())
+    return all((rec.get(k) in v) if isinstance(v, list) else (rec.get(k) == v) for k, v in (sel or {}).items())
 
 
 def _check_one(cr, crit, value, speed_kt, **where):
     lims = []
     ok = True
     notes = []
-    for name, spec, op in (("max", cr.max, "<="), ("min", cr.min, ">="),
-                           ("max_abs", cr.max_abs, "abs <=")):
+    for name, spec, op in (("max", cr.max, "<="), ("min", cr.min, ">="), ("max_abs", cr.max_abs, "abs <=")):
         if spec is None:
             continue
         if isinstance(spec, dict) and speed_kt is None:
@@ -323,9 +334,17 @@ def _check_one(cr, crit, value, speed_kt, **where):
             status = "fail" if cr.if_missing == "fail" else "skip"
             if status == "fail" and cr.severity == "warn":
                 status = "warn"
-            return CheckResult(cr.id, cr.description, cr.metric, value, "speed unknown", status,
-                               source=cr.source, note="undecided: no speed for a speed table",
-                               **where)
+            return CheckResult(
+                cr.id,
+                cr.description,
+                cr.metric,
+                value,
+                "speed unknown",
+                status,
+                source=cr.source,
+                note="undecided: no speed for a speed table",
+                **where,
+            )
         lim = crit.limit(spec, speed_kt)
         if isinstance(spec, dict):
             tab = crit.tables[spec["table"]]
@@ -351,8 +370,18 @@ def _check_one(cr, crit, value, speed_kt, **where):
         status = "pass" if ok else "fail"
     if status == "fail" and cr.severity == "warn":
         status = "warn"
-    return CheckResult(cr.id, cr.description, cr.metric, value, limit, status,
-                       speed_kt=speed_kt, source=cr.source, note="; ".join(notes), **where)
+    return CheckResult(
+        cr.id,
+        cr.description,
+        cr.metric,
+        value,
+        limit,
+        status,
+        speed_kt=speed_kt,
+        source=cr.source,
+        note="; ".join(notes),
+        **where,
+    )
 
 
 def check(metrics, criteria=None):
@@ -375,21 +404,22 @@ def check(metrics, criteria=None):
     out = []
     for cr in crit.criteria:
         if cr.order is not None:
-            matched = [(i, r) for i, r in enumerate(metrics.get("orders", []))
-                       if _matches(cr.order, r)]
+            matched = [(i, r) for i, r in enumerate(metrics.get("orders", [])) if _matches(cr.order, r)]
             if not matched:
-                out.append(CheckResult(cr.id, cr.description, cr.metric, None, "", "skip",
-                                       source=cr.source, note="no matching order"))
+                out.append(
+                    CheckResult(
+                        cr.id, cr.description, cr.metric, None, "", "skip", source=cr.source, note="no matching order"
+                    )
+                )
             for i, r in matched:
                 if cr.metric not in r:
-                    raise CriteriaError(f"{crit.path}: criterion {cr.id!r}: per-order metric "
-                                        f"{cr.metric!r} unknown (known: {sorted(r)})")
+                    raise CriteriaError(
+                        f"{crit.path}: criterion {cr.id!r}: per-order metric {cr.metric!r} unknown (known: {sorted(r)})"
+                    )
                 sp = r.get("speed_kt", metrics.get("speed_kt"))
-                out.append(_check_one(cr, crit, r[cr.metric], sp, order_index=i,
-                                      kind=r.get("kind")))
+                out.append(_check_one(cr, crit, r[cr.metric], sp, order_index=i, kind=r.get("kind")))
         else:
             if cr.metric not in metrics:
-                raise CriteriaError(f"{crit.path}: criterion {cr.id!r}: run metric "
-                                    f"{cr.metric!r} unknown")
+                raise CriteriaError(f"{crit.path}: criterion {cr.id!r}: run metric {cr.metric!r} unknown")
             out.append(_check_one(cr, crit, metrics[cr.metric], metrics.get("speed_kt")))
     return out

@@ -79,6 +79,7 @@ surfaces
     trim), largest rate (finite differences of the actual deflections),
     time spent at the travel limit and at the rate limit.
 """
+
 from __future__ import annotations
 
 import math
@@ -91,9 +92,23 @@ from sub_sim.units import m_to_ft, mps_to_kt, wrap_angle
 from .run import OrderEvent
 
 __all__ = [
-    "SurfaceLimits", "settling_time", "overshoot", "error_pct", "iae", "order_windows",
-    "order_metrics", "surface_metrics", "run_metrics", "run_speed_kt", "speed_at_kt", "reference_series",
-    "SURFACES", "RUN_METRIC_KEYS", "channel_series", "mean_rate_10_90", "max_abs_rate",
+    "SurfaceLimits",
+    "settling_time",
+    "overshoot",
+    "error_pct",
+    "iae",
+    "order_windows",
+    "order_metrics",
+    "surface_metrics",
+    "run_metrics",
+    "run_speed_kt",
+    "speed_at_kt",
+    "reference_series",
+    "SURFACES",
+    "RUN_METRIC_KEYS",
+    "channel_series",
+    "mean_rate_10_90",
+    "max_abs_rate",
     "pitch_deg",
 ]
 
@@ -102,9 +117,16 @@ SURFACES = ("sternplane", "fairwater", "rudder")
 
 #: Keys that ``run_metrics`` always returns (``sub-sil run --json`` prints them).
 RUN_METRIC_KEYS = (
-    "heading_settle_s", "depth_settle_s", "heading_error_pct_end", "depth_error_pct_end",
-    "max_rudder_deg", "max_sternplane_deg", "max_depth_excursion_ft",
-    "max_heading_deviation_deg", "max_pitch_deg", "max_depth_rate_ft_s",
+    "heading_settle_s",
+    "depth_settle_s",
+    "heading_error_pct_end",
+    "depth_error_pct_end",
+    "max_rudder_deg",
+    "max_sternplane_deg",
+    "max_depth_excursion_ft",
+    "max_heading_deviation_deg",
+    "max_pitch_deg",
+    "max_depth_rate_ft_s",
 )
 
 #: Simultaneous orders closer than this (s) count as given together.
@@ -168,6 +190,7 @@ class SurfaceLimits:
                         walk(v)
                     else:
                         flat.setdefault(str(k), v)
+
         walk(params)
         try:
             if "rate_limit_deg_s" in flat:
@@ -186,11 +209,12 @@ class SurfaceLimits:
                     tr[i] = math.degrees(float(flat[f"travel_{name}_rad"]))
             lim.travel_deg = tuple(tr)
         except (TypeError, ValueError):
-            pass   # malformed parameters: keep the defaults (reported limits are in the output)
+            pass  # malformed parameters: keep the defaults (reported limits are in the output)
         return lim
 
 
 # --------------------------------------------------------------------------- signal metrics
+
 
 def settling_time(t, y, target, change, band=0.1, t0=None):
     """Time to reach and stay within ``band * |change|`` of ``target`` (Table 3.2 definition).
@@ -228,7 +252,7 @@ def settling_time(t, y, target, change, band=0.1, t0=None):
         return None
     if not outside.any():
         return max(0.0, float(t[0]) - t0)
-    k = int(np.nonzero(outside)[0][-1])          # last sample outside the band
+    k = int(np.nonzero(outside)[0][-1])  # last sample outside the band
     e0, e1 = err[k], err[k + 1]
     frac = (e0 - tol) / (e0 - e1) if e0 != e1 else 1.0
     return float(t[k] + frac * (t[k + 1] - t[k]) - t0)
@@ -281,6 +305,7 @@ def mean_rate_10_90(t, y, y0, change):
             return float(t[0])
         f0, f1 = frac[k - 1], frac[k]
         return float(t[k - 1] + (level - f0) / (f1 - f0) * (t[k] - t[k - 1]))
+
     t10, t90 = first(0.1), first(0.9)
     if t10 is None or t90 is None or not t90 > t10:
         return None
@@ -299,6 +324,7 @@ def max_abs_rate(t, y):
 
 
 # --------------------------------------------------------------------------- run helpers
+
 
 def run_speed_kt(run):
     """Speed of the run, kt: ``meta['speed_kt']`` if given, else the median recorded speed."""
@@ -404,7 +430,7 @@ def _heading_target(v, start, t0, t_end, last, rec, t, y):
         tc, r = rec
         idx = np.nonzero(_window_mask(tc, t0, t_end, last))[0]
         if idx.size:
-            seg = r[max(int(idx[0]) - 1, 0):int(idx[-1]) + 1]     # from the sample before
+            seg = r[max(int(idx[0]) - 1, 0) : int(idx[-1]) + 1]  # from the sample before
             jump = float(np.max(np.abs(np.diff(seg)))) if seg.size > 1 else 0.0
             r_end = float(r[idx[-1]])
             cand = v + 360.0 * round((r_end - v) / 360.0)
@@ -457,12 +483,11 @@ def order_windows(run):
     if t.size == 0:
         return []
     orders = sorted(run.orders, key=lambda o: o.t)
-    recs = {k: _recorded_reference(run, k) for k in ("heading", "depth")
-            if any(o.kind == k for o in orders)}
+    recs = {k: _recorded_reference(run, k) for k in ("heading", "depth") if any(o.kind == k for o in orders)}
     out = []
     last_target = {}
     for i, o in enumerate(orders):
-        later = [p.t for p in orders[i + 1:] if p.kind == o.kind and p.t > o.t + _SIMULTANEOUS_S]
+        later = [p.t for p in orders[i + 1 :] if p.kind == o.kind and p.t > o.t + _SIMULTANEOUS_S]
         last = not later
         t_end = min(later) if later else float(t[-1])
         y = _series(run, o.kind)
@@ -491,9 +516,21 @@ def order_windows(run):
             ref_from = "recorded"
         else:
             ref_time, ref_from = float(ramp_end - o.t), "order"
-        out.append(dict(order=o, t0=float(o.t), t_end=float(t_end), start=start, y0=y0,
-                        target=target, target_from=target_from, ramp_end=float(ramp_end),
-                        reference_time=ref_time, reference_from=ref_from, hold=hold))
+        out.append(
+            dict(
+                order=o,
+                t0=float(o.t),
+                t_end=float(t_end),
+                start=start,
+                y0=y0,
+                target=target,
+                target_from=target_from,
+                ramp_end=float(ramp_end),
+                reference_time=ref_time,
+                reference_from=ref_from,
+                hold=hold,
+            )
+        )
     return out
 
 
@@ -525,6 +562,7 @@ def reference_series(run, kind, t_eval=None):
 
 # --------------------------------------------------------------------------- per order
 
+
 def order_metrics(run, spec_time_s=None, min_rate=None):
     """Metrics of every order of ``run`` (see the module docstring for the definitions).
 
@@ -548,6 +586,7 @@ def order_metrics(run, spec_time_s=None, min_rate=None):
         One per order; units in the ``unit`` field (``deg`` or ``ft``) and in the key names.
     """
     from .criteria import large_order_min_rate, thesis_settle_time_s
+
     min_rate = min_rate or large_order_min_rate
     t = np.asarray(run.t, float)
     theta = pitch_deg(run)
@@ -567,64 +606,84 @@ def order_metrics(run, spec_time_s=None, min_rate=None):
         tw, yw = t[m], y[m]
         hold = w["hold"]
         change = 0.0 if hold else w["target"] - w["y0"]
-        rec = dict(kind=o.kind, shape="hold" if hold else ("ramp" if o.ramp else "step"),
-                   unit=unit, t_s=w["t0"], end_s=w["t_end"], start=w["y0"], target=w["target"],
-                   target_from=w["target_from"], change=change, ramp_end_s=w["ramp_end"],
-                   rate=(_rate(o) if o.ramp else None), speed_kt=sp, spec_time_s=spec_s)
-        none = dict(settle_s=None, settled=False, settle_after_ramp_s=None,
-                    reference_time_s=None, reference_from=w["reference_from"],
-                    settle_after_reference_s=None, overshoot=None, overshoot_pct=None,
-                    error_pct_spec=None, error_pct_end=None, mean_rate_10_90=None,
-                    deadline_rate=None, settle_deadline_s=None, settle_margin_s=None)
+        rec = dict(
+            kind=o.kind,
+            shape="hold" if hold else ("ramp" if o.ramp else "step"),
+            unit=unit,
+            t_s=w["t0"],
+            end_s=w["t_end"],
+            start=w["y0"],
+            target=w["target"],
+            target_from=w["target_from"],
+            change=change,
+            ramp_end_s=w["ramp_end"],
+            rate=(_rate(o) if o.ramp else None),
+            speed_kt=sp,
+            spec_time_s=spec_s,
+        )
+        none = dict(
+            settle_s=None,
+            settled=False,
+            settle_after_ramp_s=None,
+            reference_time_s=None,
+            reference_from=w["reference_from"],
+            settle_after_reference_s=None,
+            overshoot=None,
+            overshoot_pct=None,
+            error_pct_spec=None,
+            error_pct_end=None,
+            mean_rate_10_90=None,
+            deadline_rate=None,
+            settle_deadline_s=None,
+            settle_margin_s=None,
+        )
         rec.update(none)
         if not hold and tw.size:
             st = settling_time(tw, yw, w["target"], change, t0=w["t0"])
             rec["settle_s"] = st
             rec["settled"] = st is not None
-            rec["settle_after_ramp_s"] = (None if st is None or not o.ramp
-                                          else max(0.0, st - (w["ramp_end"] - w["t0"])))
+            rec["settle_after_ramp_s"] = None if st is None or not o.ramp else max(0.0, st - (w["ramp_end"] - w["t0"]))
             rt = w["reference_time"]
             rec["reference_time_s"] = rt
-            rec["settle_after_reference_s"] = (None if st is None or rt is None
-                                               else max(0.0, st - rt))
+            rec["settle_after_reference_s"] = None if st is None or rt is None else max(0.0, st - rt)
             rec["overshoot"] = overshoot(yw, w["target"], change)
-            rec["overshoot_pct"] = (rec["overshoot"] / abs(change) * 100.0 if change
-                                    else None)    # the truth already sat on the target
+            rec["overshoot_pct"] = (
+                rec["overshoot"] / abs(change) * 100.0 if change else None
+            )  # the truth already sat on the target
             if spec_s is not None and w["t0"] + spec_s <= w["t_end"] + 1e-9:
-                rec["error_pct_spec"] = error_pct(float(np.interp(w["t0"] + spec_s, tw, yw)),
-                                                  w["target"], change)
+                rec["error_pct_spec"] = error_pct(float(np.interp(w["t0"] + spec_s, tw, yw)), w["target"], change)
             else:
-                rec["error_pct_spec"] = None      # window shorter than the spec time
+                rec["error_pct_spec"] = None  # window shorter than the spec time
             rec["error_pct_end"] = error_pct(float(yw[-1]), w["target"], change)
             rec["mean_rate_10_90"] = mean_rate_10_90(tw, yw, w["y0"], change)
             if sp is not None and spec_s is not None:
                 r_min = float(min_rate(o.kind, sp))
                 if o.ramp and o.rate > 0:
-                    r_min = min(r_min, abs(_rate(o)))   # a slower ramp was ordered
+                    r_min = min(r_min, abs(_rate(o)))  # a slower ramp was ordered
                 rec["deadline_rate"] = r_min
                 rec["settle_deadline_s"] = abs(change) / r_min + spec_s
                 if st is not None:
                     rec["settle_margin_s"] = rec["settle_deadline_s"] - st
         rec["error_end"] = float(w["target"] - yw[-1]) if tw.size else None
-        rec["max_deviation"] = float(np.max(np.abs(w["target"] - yw))) if (hold and tw.size) \
-            else None
+        rec["max_deviation"] = float(np.max(np.abs(w["target"] - yw))) if (hold and tw.size) else None
         ref = reference_series(run, o.kind, tw) if tw.size else tw
         rec["iae"] = iae(tw, ref - yw)
-        rec["max_pitch_deg"] = (float(np.max(np.abs(theta[m]))) if theta is not None and tw.size
-                                else None)
+        rec["max_pitch_deg"] = float(np.max(np.abs(theta[m]))) if theta is not None and tw.size else None
         rec["max_depth_rate_ft_s"] = max_abs_rate(tw, z_ft[m])
         # Cross-coupling: depth excursion during a course change, and vice versa.
         other = "depth" if o.kind == "heading" else "heading"
         key = "depth_excursion_ft" if o.kind == "heading" else "heading_deviation_deg"
         key_end = key.replace("_ft", "_end_ft").replace("_deg", "_end_deg")
-        clash = [v for v in windows if v["order"].kind == other and not v["hold"]
-                 and w["t0"] - _SIMULTANEOUS_S <= v["t0"] <= w["t_end"]]
+        clash = [
+            v
+            for v in windows
+            if v["order"].kind == other and not v["hold"] and w["t0"] - _SIMULTANEOUS_S <= v["t0"] <= w["t_end"]
+        ]
         if hold or clash or not tw.size:
-            rec[key] = None           # no change ordered, or the other channel changed too
+            rec[key] = None  # no change ordered, or the other channel changed too
             rec[key_end] = None
         else:
-            held = [v for v in windows if v["order"].kind == other
-                    and v["t0"] <= w["t0"] + _SIMULTANEOUS_S]
+            held = [v for v in windows if v["order"].kind == other and v["t0"] <= w["t0"] + _SIMULTANEOUS_S]
             yo = _series(run, other)
             hold_value = held[-1]["target"] if held else float(np.interp(w["t0"], t, yo))
             dev = yo[m] - hold_value
@@ -635,6 +694,7 @@ def order_metrics(run, spec_time_s=None, min_rate=None):
 
 
 # --------------------------------------------------------------------------- surfaces
+
 
 def surface_metrics(run, limits=None):
     """Deflection metrics of the actual surfaces (and the commands when recorded).
@@ -655,8 +715,14 @@ def surface_metrics(run, limits=None):
     cmd = np.degrees(np.asarray(run.commands, float).reshape(-1, 3))
     for i, s in enumerate(SURFACES):
         if d.shape[0] == 0:
-            for k in ("max_%s_deg", "max_%s_t_s", "max_%s_change_deg", "max_%s_rate_deg_s",
-                      "%s_at_travel_limit_s", "%s_at_rate_limit_s"):
+            for k in (
+                "max_%s_deg",
+                "max_%s_t_s",
+                "max_%s_change_deg",
+                "max_%s_rate_deg_s",
+                "%s_at_travel_limit_s",
+                "%s_at_rate_limit_s",
+            ):
                 out[k % s] = None
             out[f"max_{s}_command_deg"] = None
             continue
@@ -682,6 +748,7 @@ def surface_metrics(run, limits=None):
 
 
 # --------------------------------------------------------------------------- the run
+
 
 def _worst(values, key=max):
     vals = [v for v in values if v is not None]
@@ -725,10 +792,11 @@ def run_metrics(run, spec_time_s=None, limits=None, min_rate=None):
     ``min_rate`` is passed to :func:`order_metrics`.
     """
     per = order_metrics(run, spec_time_s=spec_time_s, min_rate=min_rate)
-    out = {"speed_kt": run_speed_kt(run),
-           "spec_time_s": (spec_time_s if spec_time_s is not None
-                           else _worst(r["spec_time_s"] for r in per)),
-           "duration_s": float(run.t[-1] - run.t[0]) if np.size(run.t) > 1 else 0.0}
+    out = {
+        "speed_kt": run_speed_kt(run),
+        "spec_time_s": (spec_time_s if spec_time_s is not None else _worst(r["spec_time_s"] for r in per)),
+        "duration_s": float(run.t[-1] - run.t[0]) if np.size(run.t) > 1 else 0.0,
+    }
     for kind, unit in (("heading", "deg"), ("depth", "ft")):
         rs = [r for r in per if r["kind"] == kind and r["shape"] != "hold"]
         holds = [r for r in per if r["kind"] == kind and r["shape"] == "hold"]

@@ -19,6 +19,7 @@ difference in the parameters.  A controller restarted in the middle of the run
 Units: commands compared in degrees; inputs converted from SI (m, m/s) to the
 core's ft and kt with :mod:`sub_sim.units`.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -32,11 +33,9 @@ from sub_sim.units import m_to_ft, mps_to_kt
 from ..errors import ReplayError
 from .metrics import SURFACES
 
-__all__ = ["ReplayError", "ReplayResult", "autopilot_from_parameters", "replay_run",
-           "load_schedule"]
+__all__ = ["ReplayError", "ReplayResult", "autopilot_from_parameters", "replay_run", "load_schedule"]
 
 _EPS_S = 1e-9
-
 
 
 @dataclass
@@ -69,17 +68,24 @@ class ReplayResult:
 
     def summary(self):
         """Plain dict (no arrays) for JSON."""
-        return {"n_steps": int(self.t.size), "max_diff_deg": self.max_diff_deg,
-                "max_diff_by_surface_deg": self.max_diff_by_surface_deg,
-                "t_max_diff_s": self.t_max_diff_s, "parameters": self.parameters,
-                "modes_s": self.modes, "warnings": self.warnings}
+        return {
+            "n_steps": int(self.t.size),
+            "max_diff_deg": self.max_diff_deg,
+            "max_diff_by_surface_deg": self.max_diff_by_surface_deg,
+            "t_max_diff_s": self.t_max_diff_s,
+            "parameters": self.parameters,
+            "modes_s": self.modes,
+            "warnings": self.warnings,
+        }
 
     def text(self):
         """Human-readable summary."""
-        lines = [f"replayed {self.t.size} controller steps "
-                 f"({self.t[0]:.2f} .. {self.t[-1]:.2f} s)" if self.t.size else "no steps",
-                 f"largest command difference: {self.max_diff_deg:.3g} deg at "
-                 f"{self.t_max_diff_s:.2f} s"]
+        lines = [
+            f"replayed {self.t.size} controller steps ({self.t[0]:.2f} .. {self.t[-1]:.2f} s)"
+            if self.t.size
+            else "no steps",
+            f"largest command difference: {self.max_diff_deg:.3g} deg at {self.t_max_diff_s:.2f} s",
+        ]
         for s, v in self.max_diff_by_surface_deg.items():
             lines.append(f"  {s}: {v:.3g} deg")
         lines.append("parameters: " + ", ".join(f"{k}={v}" for k, v in self.parameters.items()))
@@ -161,26 +167,42 @@ def autopilot_from_parameters(meta, schedule=None, overrides=None):
     for k in ("safe_state", "estimator_input"):
         if k in p:
             kw[k] = used[k] = str(p[k])
-    lim_keys = ("error_limit_speed_kt", "error_limit_heading_high_rad", "error_limit_depth_high_m",
-                "error_limit_heading_low_rad", "error_limit_depth_low_m")
+    lim_keys = (
+        "error_limit_speed_kt",
+        "error_limit_heading_high_rad",
+        "error_limit_depth_high_m",
+        "error_limit_heading_low_rad",
+        "error_limit_depth_low_m",
+    )
     if any(k in p for k in lim_keys) and kw["order_mode"] == "thesis":
         s_kt = float(p.get("error_limit_speed_kt", 15.0))
-        hi = (float(p.get("error_limit_heading_high_rad", math.radians(10.0))),
-              float(_m2ft(float(p.get("error_limit_depth_high_m", 10.0 * 0.3048)))))
-        lo = (float(p.get("error_limit_heading_low_rad", math.radians(5.0))),
-              float(_m2ft(float(p.get("error_limit_depth_low_m", 4.0 * 0.3048)))))
+        hi = (
+            float(p.get("error_limit_heading_high_rad", math.radians(10.0))),
+            float(_m2ft(float(p.get("error_limit_depth_high_m", 10.0 * 0.3048)))),
+        )
+        lo = (
+            float(p.get("error_limit_heading_low_rad", math.radians(5.0))),
+            float(_m2ft(float(p.get("error_limit_depth_low_m", 4.0 * 0.3048)))),
+        )
 
         def limits(speed_kt, _s=s_kt, _hi=hi, _lo=lo):
             return _hi if speed_kt >= _s else _lo
+
         kw["error_limits"] = limits
-        used["error_limits"] = {"switch_kt": s_kt, "high_deg_ft": (math.degrees(hi[0]), hi[1]),
-                                "low_deg_ft": (math.degrees(lo[0]), lo[1])}
+        used["error_limits"] = {
+            "switch_kt": s_kt,
+            "high_deg_ft": (math.degrees(hi[0]), hi[1]),
+            "low_deg_ft": (math.degrees(lo[0]), lo[1]),
+        }
     if "min_depth_m" in p or "max_depth_m" in p:
-        kw["envelope"] = Envelope(min_depth_ft=float(_m2ft(float(p.get("min_depth_m", 0.0)))),
-                                  max_depth_ft=float(_m2ft(float(p.get("max_depth_m", 304.8)))))
+        kw["envelope"] = Envelope(
+            min_depth_ft=float(_m2ft(float(p.get("min_depth_m", 0.0)))),
+            max_depth_ft=float(_m2ft(float(p.get("max_depth_m", 304.8)))),
+        )
         used["envelope_ft"] = (kw["envelope"].min_depth_ft, kw["envelope"].max_depth_ft)
     if schedule is None:
         from ..schedule import load_schedule as load_named
+
         if legacy:
             files = p.get("schedule_files") or []
             if isinstance(files, str):
@@ -189,8 +211,7 @@ def autopilot_from_parameters(meta, schedule=None, overrides=None):
             try:
                 schedule = load_schedule(files) if files else load_named("plant-noint")
             except (OSError, ValueError, KeyError) as e:
-                raise ReplayError(f"cannot load the recorded gain schedule {files or 'plant-noint'}: "
-                                  f"{e}") from e
+                raise ReplayError(f"cannot load the recorded gain schedule {files or 'plant-noint'}: {e}") from e
             used["schedule"] = files or "plant-noint"
         else:
             name = str(p.get("schedule") or "plant")
@@ -212,6 +233,7 @@ def load_schedule(files):
     """A GainSchedule from design record files, or from one schedule file (``records: [...]``)."""
     from ..design.records import resolve_design_path
     from ..schedule import GainSchedule
+
     # Names as the controller node reads them: a path, else a file of config/designs.
     files = [resolve_design_path(str(f)) for f in files]
     return GainSchedule.from_records(files)
@@ -225,6 +247,7 @@ def _recorded_faults(meta, period_s):
     if not text or not isinstance(text, str):
         return None
     from ..sil.faults import FaultInjector, faults_from_yaml
+
     try:
         faults = faults_from_yaml(text)
     except ValueError as e:
@@ -244,6 +267,7 @@ def _core_time(t, period_s):
 def _orders_for_replay(run):
     """All orders seen on the topics (valid and rejected), as the core's order objects."""
     from ..orders import DepthOrder, HeadingOrder
+
     raw = [(o.t, o.kind, o.value, o.ramp, o.rate) for o in run.orders]
     for d in (run.meta or {}).get("rejected_orders", []):
         raw.append((d["t"], d["kind"], d["value"], d["ramp"], d["rate"]))
@@ -293,7 +317,8 @@ def replay_run(run, schedule=None, overrides=None, parameters=None):
             "'sub_autopilot_run' record, e.g. dropped by a conversion): the controller's "
             "parameters are unknown, so a replay could not tell a regression from other "
             "settings. Give them: sub-analyze replay BAG --params FILE (YAML {node: {name: "
-            "value}}, e.g. config/params/controller.yaml)")
+            "value}}, e.g. config/params/controller.yaml)"
+        )
 
     warnings = []
     tc = np.asarray(run.commands_t, float)
@@ -302,26 +327,29 @@ def replay_run(run, schedule=None, overrides=None, parameters=None):
         raise ReplayError("the run has no recorded commands (/sub/surfaces/command) to compare with")
     ok = np.all(np.isfinite(rec), axis=1)
     if not ok.all():
-        warnings.append(f"{int((~ok).sum())} recorded commands are not finite (dead controller or "
-                        "injected fault); they are not compared")
+        warnings.append(
+            f"{int((~ok).sum())} recorded commands are not finite (dead controller or "
+            "injected fault); they are not compared"
+        )
     tm = np.asarray(run.measurements_t, float)
     ym = np.asarray(run.measurements, float).reshape(-1, 3)
     if tm.size == 0:
         if np.size(run.t) == 0:
             raise ReplayError("the run has no measurements and no truth to replay")
-        warnings.append("no recorded measurements (/sub/measurement): the truth is used, exact "
-                        "only without sensor noise")
+        warnings.append(
+            "no recorded measurements (/sub/measurement): the truth is used, exact only without sensor noise"
+        )
         tm = np.asarray(run.t, float)
-        ym = np.column_stack([np.asarray(run.heading, float), np.asarray(run.depth, float),
-                              np.asarray(run.speed, float)])
+        ym = np.column_stack(
+            [np.asarray(run.heading, float), np.asarray(run.depth, float), np.asarray(run.speed, float)]
+        )
     ta = np.asarray(run.surfaces_actual_t, float)
     ya = np.asarray(run.surfaces_actual, float).reshape(-1, 3)
     if ta.size == 0:
         ta = np.asarray(run.t, float)
         ya = np.asarray(run.surfaces, float).reshape(-1, 3)
     faults = [f for f in (run.meta or {}).get("faults", []) or []]
-    if any("restart" in str(f).lower() for f in faults) or "kill" in str(
-            (run.meta or {}).get("scenario", "")):
+    if any("restart" in str(f).lower() for f in faults) or "kill" in str((run.meta or {}).get("scenario", "")):
         warnings.append("the run had a controller restart; the replay does not reproduce it")
 
     ap, used = autopilot_from_parameters(meta, schedule, overrides)
@@ -344,8 +372,12 @@ def replay_run(run, schedule=None, overrides=None, parameters=None):
         j = int(np.searchsorted(tm, t + _EPS_S, side="right")) - 1
         m = None
         if j >= 0:
-            m = Measurement(t=_core_time(float(tm[j]), ps), heading_rad=float(ym[j, 0]),
-                            depth_ft=float(m_to_ft(ym[j, 1])), speed_kt=float(mps_to_kt(ym[j, 2])))
+            m = Measurement(
+                t=_core_time(float(tm[j]), ps),
+                heading_rad=float(ym[j, 0]),
+                depth_ft=float(m_to_ft(ym[j, 1])),
+                speed_kt=float(mps_to_kt(ym[j, 2])),
+            )
         i = int(np.searchsorted(ta, t + _EPS_S, side="right")) - 1
         d = ya[i] if i >= 0 else None
         tk = _core_time(float(t), ps)
@@ -362,7 +394,14 @@ def replay_run(run, schedule=None, overrides=None, parameters=None):
     diff[~ok] = 0.0
     by = {s: float(np.max(diff[:, i])) for i, s in enumerate(SURFACES)}
     kmax = int(np.unravel_index(np.argmax(diff), diff.shape)[0])
-    return ReplayResult(t=tc, recorded=rec, replayed=out, max_diff_deg=float(diff.max()),
-                        max_diff_by_surface_deg=by, t_max_diff_s=float(tc[kmax]),
-                        parameters=used, warnings=warnings,
-                        modes={k: v * used["period_s"] for k, v in modes.items()})
+    return ReplayResult(
+        t=tc,
+        recorded=rec,
+        replayed=out,
+        max_diff_deg=float(diff.max()),
+        max_diff_by_surface_deg=by,
+        t_max_diff_s=float(tc[kmax]),
+        parameters=used,
+        warnings=warnings,
+        modes={k: v * used["period_s"] for k, v in modes.items()},
+    )

@@ -6,6 +6,7 @@ on an axis of their own, the +-10 % settle bands, specification and settling
 times, and the thesis's values on the thesis's cases (:func:`run_figure`).
 matplotlib runs with the Agg backend (no display needed).
 """
+
 from __future__ import annotations
 
 import json
@@ -70,6 +71,7 @@ def _thesis_marks(run):
     a settling time at the target, a value at its time, an error at a time as a bar of
     +- that error around the target (the thesis gives no sign), a deflection change."""
     from .thesis_figures import _first_window, load_thesis_figures
+
     meta = run.meta or {}
     scen, speed = meta.get("scenario"), meta.get("speed_kt")
     if not scen or speed is None:
@@ -81,8 +83,11 @@ def _thesis_marks(run):
     t = np.asarray(run.t, float)
     marks = []
     for e in entries:
-        if (e.get("scenario") != scen or e.get("model", "nonlinear") == "linear"
-                or not math.isclose(float(e.get("speed_kt", -1)), float(speed), abs_tol=0.01)):
+        if (
+            e.get("scenario") != scen
+            or e.get("model", "nonlinear") == "linear"
+            or not math.isclose(float(e.get("speed_kt", -1)), float(speed), abs_tol=0.01)
+        ):
             continue
         label = f"thesis {e.get('section', '')}, {e.get('gains', '')} gains"
         for f in e.get("figures", []):
@@ -112,8 +117,10 @@ def _thesis_marks(run):
 def plot_run(run, path, title=None, metrics=None):
     """Write :func:`run_figure` as a PNG; returns the path."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     fig = run_figure(run, title=title, metrics=metrics)
     fig.savefig(path, dpi=90)
     plt.close(fig)
@@ -136,6 +143,7 @@ def run_figure(run, title=None, metrics=None):
     when not given).
     """
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -164,25 +172,46 @@ def run_figure(run, title=None, metrics=None):
             return None
         labelled.add(name)
         return name
+
     for rec in metrics.get("orders") or []:
         a = panels.get(rec.get("kind"))
         change = rec.get("change") or 0.0
         if a is None or rec.get("shape") not in ("step", "ramp") or not change:
             continue
         t0, target, band = float(rec["t_s"]), float(rec["target"]), 0.1 * abs(float(change))
-        a.fill_between([float(rec.get("ramp_end_s", t0)), float(rec.get("end_s", t[-1]))],
-                       target - band, target + band, color="tab:green", alpha=0.12, linewidth=0,
-                       label=once("+-10 % settle band"))
+        a.fill_between(
+            [float(rec.get("ramp_end_s", t0)), float(rec.get("end_s", t[-1]))],
+            target - band,
+            target + band,
+            color="tab:green",
+            alpha=0.12,
+            linewidth=0,
+            label=once("+-10 % settle band"),
+        )
         if rec.get("spec_time_s") is not None:
-            a.axvline(t0 + float(rec["spec_time_s"]), color="tab:red", linestyle="-.", linewidth=1.0,
-                      label=once("spec time (Table 3.2)"))
+            a.axvline(
+                t0 + float(rec["spec_time_s"]),
+                color="tab:red",
+                linestyle="-.",
+                linewidth=1.0,
+                label=once("spec time (Table 3.2)"),
+            )
         if rec.get("settle_s") is not None:
-            a.axvline(t0 + float(rec["settle_s"]), color="tab:green", linestyle=":", linewidth=1.2,
-                      label=once("settled"))
+            a.axvline(
+                t0 + float(rec["settle_s"]), color="tab:green", linestyle=":", linewidth=1.2, label=once("settled")
+            )
     panels["surfaces"] = ax[4]
     for kind, tm, ym, err, label in _thesis_marks(run):
-        panels[kind].errorbar([tm], [ym], yerr=[err] if err else None, fmt="kx", markersize=8,
-                              markeredgewidth=2, capsize=4, label=once(label))
+        panels[kind].errorbar(
+            [tm],
+            [ym],
+            yerr=[err] if err else None,
+            fmt="kx",
+            markersize=8,
+            markeredgewidth=2,
+            capsize=4,
+            label=once(label),
+        )
     ax[1].invert_yaxis()
     psi_ref, z_ref = reference_series(run, "heading"), reference_series(run, "depth")
     ax[2].plot(t, psi_ref - psi)
@@ -191,10 +220,15 @@ def run_figure(run, title=None, metrics=None):
     ax[3].set_ylabel("depth error (ft)")
     for i, s in enumerate(SURFACES):
         if d.shape[0] and (s != "fairwater" or np.any(d[:, i] != 0)):
-            line, = ax[4].plot(t, d[:, i], label=s)
+            (line,) = ax[4].plot(t, d[:, i], label=s)
             if has_cmd:
-                ax[5].plot(np.asarray(run.commands_t, float), cmd[:, i], color=line.get_color(),
-                           linewidth=0.9, label=f"{s} command")
+                ax[5].plot(
+                    np.asarray(run.commands_t, float),
+                    cmd[:, i],
+                    color=line.get_color(),
+                    linewidth=0.9,
+                    label=f"{s} command",
+                )
     ax[4].set_ylabel("deflection, actual (deg)")
     if has_cmd:
         ax[5].set_ylabel("command = lag input (deg)")
@@ -206,80 +240,119 @@ def run_figure(run, title=None, metrics=None):
     ax[1].legend(loc="best", fontsize=7)
     ax[4].legend(loc="best", fontsize=8)
     meta = run.meta or {}
-    fig.suptitle(title or f"{meta.get('scenario', 'run')} at "
-                 f"{_fmt(meta.get('speed_kt'), 1)} kt ({Path(str(meta.get('source', ''))).name})")
+    fig.suptitle(
+        title
+        or f"{meta.get('scenario', 'run')} at "
+        f"{_fmt(meta.get('speed_kt'), 1)} kt ({Path(str(meta.get('source', ''))).name})"
+    )
     fig.tight_layout()
     return fig
 
 
-_ORDER_COLS = [("kind", "order"), ("shape", "shape"), ("t_s", "t (s)"), ("change", "change"),
-               ("unit", "unit"), ("speed_kt", "speed (kt)"), ("settle_s", "settle (s)"),
-               ("spec_time_s", "spec (s)"), ("settle_after_ramp_s", "after ramp (s)"),
-               ("overshoot", "overshoot"), ("error_pct_spec", "err @spec (%)"),
-               ("error_pct_end", "err end (%)"), ("iae", "IAE"),
-               ("depth_excursion_ft", "depth exc. (ft)"),
-               ("heading_deviation_deg", "hdg dev. (deg)")]
+_ORDER_COLS = [
+    ("kind", "order"),
+    ("shape", "shape"),
+    ("t_s", "t (s)"),
+    ("change", "change"),
+    ("unit", "unit"),
+    ("speed_kt", "speed (kt)"),
+    ("settle_s", "settle (s)"),
+    ("spec_time_s", "spec (s)"),
+    ("settle_after_ramp_s", "after ramp (s)"),
+    ("overshoot", "overshoot"),
+    ("error_pct_spec", "err @spec (%)"),
+    ("error_pct_end", "err end (%)"),
+    ("iae", "IAE"),
+    ("depth_excursion_ft", "depth exc. (ft)"),
+    ("heading_deviation_deg", "hdg dev. (deg)"),
+]
 
 #: Second order table: the large-order figures (issue 10).
-_ORDER_COLS_2 = [("kind", "order"), ("target", "target"), ("target_from", "direction from"),
-                 ("error_end", "end error"), ("mean_rate_10_90", "mean rate 10-90 (/s)"),
-                 ("reference_time_s", "ref. reached (s)"),
-                 ("settle_after_reference_s", "settle after ref. (s)"),
-                 ("settle_deadline_s", "deadline (s)"), ("settle_margin_s", "margin (s)"),
-                 ("max_pitch_deg", "max pitch (deg)"),
-                 ("max_depth_rate_ft_s", "max depth rate (ft/s)")]
+_ORDER_COLS_2 = [
+    ("kind", "order"),
+    ("target", "target"),
+    ("target_from", "direction from"),
+    ("error_end", "end error"),
+    ("mean_rate_10_90", "mean rate 10-90 (/s)"),
+    ("reference_time_s", "ref. reached (s)"),
+    ("settle_after_reference_s", "settle after ref. (s)"),
+    ("settle_deadline_s", "deadline (s)"),
+    ("settle_margin_s", "margin (s)"),
+    ("max_pitch_deg", "max pitch (deg)"),
+    ("max_depth_rate_ft_s", "max depth rate (ft/s)"),
+]
 
 
 def markdown_report(run, metrics, results, criteria_name=""):
     """Markdown text: run, verdict, criteria, orders, surfaces, warnings."""
     meta = run.meta or {}
     lines = [f"# Run analysis: {Path(str(meta.get('source', 'run'))).name}", ""]
-    lines += [f"- scenario: {meta.get('scenario', '-')}", f"- speed: {_fmt(metrics.get('speed_kt'), 2)} kt",
-              f"- git revision: {meta.get('git_revision', '-')}",
-              f"- duration: {_fmt(metrics.get('duration_s'), 1)} s",
-              f"- truth from: {meta.get('truth_topic', '-')}",
-              f"- criteria: {criteria_name or '-'}",
-              f"- **verdict: {verdict(results)}** "
-              f"({sum(r.status == 'pass' for r in results)} pass, "
-              f"{sum(r.status == 'fail' for r in results)} fail, "
-              f"{sum(r.status == 'warn' for r in results)} warn, "
-              f"{sum(r.status == 'skip' for r in results)} skipped)", ""]
+    lines += [
+        f"- scenario: {meta.get('scenario', '-')}",
+        f"- speed: {_fmt(metrics.get('speed_kt'), 2)} kt",
+        f"- git revision: {meta.get('git_revision', '-')}",
+        f"- duration: {_fmt(metrics.get('duration_s'), 1)} s",
+        f"- truth from: {meta.get('truth_topic', '-')}",
+        f"- criteria: {criteria_name or '-'}",
+        f"- **verdict: {verdict(results)}** "
+        f"({sum(r.status == 'pass' for r in results)} pass, "
+        f"{sum(r.status == 'fail' for r in results)} fail, "
+        f"{sum(r.status == 'warn' for r in results)} warn, "
+        f"{sum(r.status == 'skip' for r in results)} skipped)",
+        "",
+    ]
     warns = list(meta.get("warnings", []))
     if warns:
         lines += ["## Warnings", ""] + [f"- {w}" for w in warns] + [""]
-    lines += ["## Criteria", "", "| criterion | order | value | limit | result | source | note |",
-              "|---|---|---|---|---|---|---|"]
+    lines += [
+        "## Criteria",
+        "",
+        "| criterion | order | value | limit | result | source | note |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for r in results:
         who = "run" if r.order_index is None else f"#{r.order_index + 1} {r.kind}"
-        lines.append(f"| {r.id} | {who} | {_fmt(r.value)} | {r.limit} | {r.status.upper()} | "
-                     f"{r.source} | {r.note} |")
-    lines += ["", "## Orders", "", "| # | " + " | ".join(c for _, c in _ORDER_COLS) + " |",
-              "|" + "---|" * (len(_ORDER_COLS) + 1)]
+        lines.append(f"| {r.id} | {who} | {_fmt(r.value)} | {r.limit} | {r.status.upper()} | {r.source} | {r.note} |")
+    lines += [
+        "",
+        "## Orders",
+        "",
+        "| # | " + " | ".join(c for _, c in _ORDER_COLS) + " |",
+        "|" + "---|" * (len(_ORDER_COLS) + 1),
+    ]
     for i, o in enumerate(metrics.get("orders", [])):
         lines.append(f"| {i + 1} | " + " | ".join(_fmt(o.get(k)) for k, _ in _ORDER_COLS) + " |")
-    lines += ["", "| # | " + " | ".join(c for _, c in _ORDER_COLS_2) + " |",
-              "|" + "---|" * (len(_ORDER_COLS_2) + 1)]
+    lines += ["", "| # | " + " | ".join(c for _, c in _ORDER_COLS_2) + " |", "|" + "---|" * (len(_ORDER_COLS_2) + 1)]
     for i, o in enumerate(metrics.get("orders", [])):
-        lines.append(f"| {i + 1} | " + " | ".join(_fmt(o.get(k)) for k, _ in _ORDER_COLS_2)
-                     + " |")
-    lines += ["", "## Surfaces", "", "| surface | max (deg) | at (s) | max change from trim (deg) | "
-              "max rate (deg/s) | at travel limit (s) | at rate limit (s) | max command (deg) |",
-              "|---|---|---|---|---|---|---|---|"]
+        lines.append(f"| {i + 1} | " + " | ".join(_fmt(o.get(k)) for k, _ in _ORDER_COLS_2) + " |")
+    lines += [
+        "",
+        "## Surfaces",
+        "",
+        "| surface | max (deg) | at (s) | max change from trim (deg) | "
+        "max rate (deg/s) | at travel limit (s) | at rate limit (s) | max command (deg) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for s in SURFACES:
-        lines.append(f"| {s} | {_fmt(metrics.get(f'max_{s}_deg'))} | "
-                     f"{_fmt(metrics.get(f'max_{s}_t_s'), 1)} | "
-                     f"{_fmt(metrics.get(f'max_{s}_change_deg'))} | "
-                     f"{_fmt(metrics.get(f'max_{s}_rate_deg_s'))} | "
-                     f"{_fmt(metrics.get(f'{s}_at_travel_limit_s'), 1)} | "
-                     f"{_fmt(metrics.get(f'{s}_at_rate_limit_s'), 1)} | "
-                     f"{_fmt(metrics.get(f'max_{s}_command_deg'))} |")
+        lines.append(
+            f"| {s} | {_fmt(metrics.get(f'max_{s}_deg'))} | "
+            f"{_fmt(metrics.get(f'max_{s}_t_s'), 1)} | "
+            f"{_fmt(metrics.get(f'max_{s}_change_deg'))} | "
+            f"{_fmt(metrics.get(f'max_{s}_rate_deg_s'))} | "
+            f"{_fmt(metrics.get(f'{s}_at_travel_limit_s'), 1)} | "
+            f"{_fmt(metrics.get(f'{s}_at_rate_limit_s'), 1)} | "
+            f"{_fmt(metrics.get(f'max_{s}_command_deg'))} |"
+        )
     lim = metrics.get("limits", {})
-    lines += ["", f"Limits used: rate {_fmt(lim.get('rate_deg_s'), 1)} deg/s, travel "
-              f"{lim.get('travel_deg')} deg (sternplane, fairwater, rudder).", ""]
+    lines += [
+        "",
+        f"Limits used: rate {_fmt(lim.get('rate_deg_s'), 1)} deg/s, travel "
+        f"{lim.get('travel_deg')} deg (sternplane, fairwater, rudder).",
+        "",
+    ]
     modes = meta.get("status_modes_s") or {}
     if modes:
-        lines += ["## Controller", "", "Time per mode: " +
-                  ", ".join(f"{k} {v:.1f} s" for k, v in modes.items()), ""]
+        lines += ["## Controller", "", "Time per mode: " + ", ".join(f"{k} {v:.1f} s" for k, v in modes.items()), ""]
         if meta.get("faults"):
             lines += ["Faults reported: " + "; ".join(meta["faults"]), ""]
     if meta.get("rejected_orders"):
@@ -295,9 +368,16 @@ def markdown_report(run, metrics, results, criteria_name=""):
 def json_report(run, metrics, results, criteria_name=""):
     """Dict for the JSON report (``verdict``, ``metrics``, ``criteria``, ``meta``)."""
     meta = {k: v for k, v in (run.meta or {}).items()}
-    return to_jsonable({"bag": meta.get("source"), "verdict": verdict(results),
-                        "criteria_file": criteria_name, "metrics": metrics,
-                        "criteria": [r.as_dict() for r in results], "meta": meta})
+    return to_jsonable(
+        {
+            "bag": meta.get("source"),
+            "verdict": verdict(results),
+            "criteria_file": criteria_name,
+            "metrics": metrics,
+            "criteria": [r.as_dict() for r in results],
+            "meta": meta,
+        }
+    )
 
 
 def write_report(run, metrics, results, out_dir, stem=None, criteria_name="", plot=True):
@@ -309,10 +389,8 @@ def write_report(run, metrics, results, out_dir, stem=None, criteria_name="", pl
     out.mkdir(parents=True, exist_ok=True)
     stem = stem or Path(str((run.meta or {}).get("source", "run"))).stem or "run"
     paths = {"markdown": out / f"{stem}.md", "json": out / f"{stem}.json"}
-    paths["markdown"].write_text(markdown_report(run, metrics, results, criteria_name),
-                                 encoding="utf-8")
-    paths["json"].write_text(json.dumps(json_report(run, metrics, results, criteria_name),
-                                        indent=2), encoding="utf-8")
+    paths["markdown"].write_text(markdown_report(run, metrics, results, criteria_name), encoding="utf-8")
+    paths["json"].write_text(json.dumps(json_report(run, metrics, results, criteria_name), indent=2), encoding="utf-8")
     if plot:
         paths["plot"] = plot_run(run, out / f"{stem}.png", metrics=metrics)
     return paths

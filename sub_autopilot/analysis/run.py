@@ -3,6 +3,7 @@
 All arrays are SI (s, m, rad) so that a bag read back and a batch run in
 memory are the same object; reports convert to degrees and feet at the edge.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field

@@ -10,6 +10,7 @@ computes the same quantity from a :class:`~sub_autopilot.analysis.run.Run`, and
 Units: s for times, deg for heading and deflections, ft for depth, % of the
 ordered change for ``*_pct`` quantities.  Times ``at_s`` count from the order.
 """
+
 from __future__ import annotations
 
 import math
@@ -22,17 +23,31 @@ import yaml
 from .criteria import _config_candidates
 from .metrics import SURFACES, channel_series, order_metrics, order_windows
 
-__all__ = ["load_thesis_figures", "our_value", "side_by_side", "side_by_side_markdown",
-           "thesis_gains_cases", "QUANTITY_UNITS"]
+__all__ = [
+    "load_thesis_figures",
+    "our_value",
+    "side_by_side",
+    "side_by_side_markdown",
+    "thesis_gains_cases",
+    "QUANTITY_UNITS",
+]
 
 FORMAT = "sub_autopilot.thesis_figures/1"
 
 #: Unit of each quantity (``None``: deg for heading, ft for depth).
 QUANTITY_UNITS = {
-    "settle_s": "s", "error_pct_at": "%", "error_at": None, "value_at": None,
-    "max_deflection": "deg", "overshoot": None, "overshoot_pct": "%",
-    "within_after_ramp_s": "s", "reached_after_ramp_s": "s", "max_depth_excursion": "ft",
-    "depth_excursion_at": "ft", "max_heading_deviation": "deg",
+    "settle_s": "s",
+    "error_pct_at": "%",
+    "error_at": None,
+    "value_at": None,
+    "max_deflection": "deg",
+    "overshoot": None,
+    "overshoot_pct": "%",
+    "within_after_ramp_s": "s",
+    "reached_after_ramp_s": "s",
+    "max_depth_excursion": "ft",
+    "depth_excursion_at": "ft",
+    "max_heading_deviation": "deg",
 }
 
 
@@ -52,8 +67,7 @@ def _load(path):
     for e in doc.get("entries", []):
         for f in e.get("figures", []):
             if f.get("quantity") not in QUANTITY_UNITS:
-                raise ValueError(f"{path}: entry {e.get('id')}: unknown quantity "
-                                 f"{f.get('quantity')!r}")
+                raise ValueError(f"{path}: entry {e.get('id')}: unknown quantity {f.get('quantity')!r}")
     return doc
 
 
@@ -103,12 +117,11 @@ def our_value(run, fig):
     if "at_s" in fig and q not in ("max_deflection",):
         ta = w["t0"] + float(fig["at_s"])
         if tw.size == 0 or ta > tw[-1] + 1e-6:
-            return None                    # the run is shorter than the thesis's
+            return None  # the run is shorter than the thesis's
         ya = float(np.interp(ta, tw, yw))
     if q in ("settle_s", "overshoot", "overshoot_pct"):
         rec = [r for r in order_metrics(run) if r["kind"] == kind][0]
-        return rec[{"settle_s": "settle_s", "overshoot": "overshoot",
-                    "overshoot_pct": "overshoot_pct"}[q]]
+        return rec[{"settle_s": "settle_s", "overshoot": "overshoot", "overshoot_pct": "overshoot_pct"}[q]]
     if q == "error_pct_at":
         return abs(w["target"] - ya) / abs(change) * 100.0 if change else None
     if q == "error_at":
@@ -185,19 +198,30 @@ def side_by_side(runs, path=None, models=("nonlinear",), thesis_gain_runs=None):
                 run = r
         run_tg = None
         for (sc, sp, g), r in (thesis_gain_runs or {}).items():
-            if (sc == e["scenario"] and abs(float(sp) - float(e["speed_kt"])) < 0.01
-                    and g == e["gains"]):
+            if sc == e["scenario"] and abs(float(sp) - float(e["speed_kt"])) < 0.01 and g == e["gains"]:
                 run_tg = r
         for f in e["figures"]:
             ours = our_value(run, f) if run is not None else None
             ours_tg = our_value(run_tg, f) if run_tg is not None else None
-            rows.append(dict(id=e["id"], section=e["section"], figure=e.get("figure", ""),
-                             speed_kt=e["speed_kt"], scenario=e["scenario"], gains=e["gains"],
-                             model=e.get("model", "nonlinear"), quantity=f["quantity"],
-                             what=f.get("kind") or f.get("surface"), at_s=f.get("at_s"),
-                             unit=_unit(f), thesis=f["value"], ours=ours,
-                             ours_thesis_gains=ours_tg,
-                             note=_note(f, run, ours)))
+            rows.append(
+                dict(
+                    id=e["id"],
+                    section=e["section"],
+                    figure=e.get("figure", ""),
+                    speed_kt=e["speed_kt"],
+                    scenario=e["scenario"],
+                    gains=e["gains"],
+                    model=e.get("model", "nonlinear"),
+                    quantity=f["quantity"],
+                    what=f.get("kind") or f.get("surface"),
+                    at_s=f.get("at_s"),
+                    unit=_unit(f),
+                    thesis=f["value"],
+                    ours=ours,
+                    ours_thesis_gains=ours_tg,
+                    note=_note(f, run, ours),
+                )
+            )
     return rows
 
 
@@ -219,13 +243,18 @@ def _f(v):
 def side_by_side_markdown(rows):
     """Markdown table of :func:`side_by_side` rows."""
     tg = any(r.get("ours_thesis_gains") is not None for r in rows)
-    out = ["| section | fig. | speed (kt) | scenario | thesis gains | quantity | of | at (s) | "
-           "unit | thesis | ours |" + (" ours, thesis gains |" if tg else "") + " note |",
-           "|---|---|---|---|---|---|---|---|---|---|---|" + ("---|" if tg else "") + "---|"]
+    out = [
+        "| section | fig. | speed (kt) | scenario | thesis gains | quantity | of | at (s) | "
+        "unit | thesis | ours |" + (" ours, thesis gains |" if tg else "") + " note |",
+        "|---|---|---|---|---|---|---|---|---|---|---|" + ("---|" if tg else "") + "---|",
+    ]
     for r in rows:
-        out.append(f"| {r['section']} | {r['figure']} | {r['speed_kt']} | {r['scenario']} | "
-                   f"{r['gains']} | {r['quantity']} | {r['what'] or ''} | "
-                   f"{'' if r['at_s'] is None else r['at_s']} | {r['unit']} | "
-                   f"{_f(r['thesis'])} | {_f(r['ours'])} |"
-                   + (f" {_f(r.get('ours_thesis_gains'))} |" if tg else "") + f" {r['note']} |")
+        out.append(
+            f"| {r['section']} | {r['figure']} | {r['speed_kt']} | {r['scenario']} | "
+            f"{r['gains']} | {r['quantity']} | {r['what'] or ''} | "
+            f"{'' if r['at_s'] is None else r['at_s']} | {r['unit']} | "
+            f"{_f(r['thesis'])} | {_f(r['ours'])} |"
+            + (f" {_f(r.get('ours_thesis_gains'))} |" if tg else "")
+            + f" {r['note']} |"
+        )
     return "\n".join(out) + "\n"

@@ -10,6 +10,7 @@ The loop transfer matrix is broken at the plant output (the error), as in the
 thesis (eq. 4.27): ``T(s) = G(s) K_LQG(s)`` where ``G(s)`` is the augmented
 plant, so ``T`` is the loop of Figure 4.5.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -18,10 +19,26 @@ from scipy.optimize import brentq, minimize_scalar
 
 from .ltr import compensator
 
-__all__ = ["DEFAULT_OMEGA", "frequency_response", "singular_values", "plant_ss", "loop_ss", "fol_ss",
-           "kf_ss", "return_difference_sv", "inverse_return_difference_sv", "additive_margins",
-           "multiplicative_margins", "mimo_margins", "loop_margins", "crossovers", "transmission_zeros", "ranks",
-           "closed_loop_poles", "design_summary"]
+__all__ = [
+    "DEFAULT_OMEGA",
+    "frequency_response",
+    "singular_values",
+    "plant_ss",
+    "loop_ss",
+    "fol_ss",
+    "kf_ss",
+    "return_difference_sv",
+    "inverse_return_difference_sv",
+    "additive_margins",
+    "multiplicative_margins",
+    "mimo_margins",
+    "loop_margins",
+    "crossovers",
+    "transmission_zeros",
+    "ranks",
+    "closed_loop_poles",
+    "design_summary",
+]
 
 #: Default frequency grid, rad/s: 1e-5 .. 1e2, 200 points per decade.
 DEFAULT_OMEGA = np.logspace(-5, 2, 1401)
@@ -31,7 +48,7 @@ def frequency_response(sys, omega) -> np.ndarray:
     """Complex frequency response of ``sys`` at ``omega`` (rad/s), shape (n_omega, p, m)."""
     omega = np.atleast_1d(np.asarray(omega, dtype=float))
     resp = np.asarray(sys(1j * omega), dtype=complex)
-    if resp.ndim == 1:          # SISO system returns (n_omega,)
+    if resp.ndim == 1:  # SISO system returns (n_omega,)
         resp = resp.reshape(1, 1, -1)
     return np.moveaxis(resp, -1, 0)
 
@@ -82,6 +99,7 @@ def _sigma_min_fun(loop, inverse):
         T = frequency_response(loop, [w])[0]
         M = np.eye(T.shape[0]) + (np.linalg.inv(T) if inverse else T)
         return float(np.linalg.svd(M, compute_uv=False)[-1])
+
     return fun
 
 
@@ -141,9 +159,16 @@ def loop_margins(loop, omega=None) -> dict:
     beta, w_b = _refine(loop, omega, ird, inverse=True)
     add = additive_margins(alpha)
     mul = multiplicative_margins(beta)
-    return {"additive_gm_db": add["gm_db"], "additive_pm_deg": add["pm_deg"],
-            "multiplicative_gm_db": mul["gm_db"], "multiplicative_pm_deg": mul["pm_deg"],
-            "alpha": alpha, "alpha_rad_s": w_a, "beta": beta, "beta_rad_s": w_b}
+    return {
+        "additive_gm_db": add["gm_db"],
+        "additive_pm_deg": add["pm_deg"],
+        "multiplicative_gm_db": mul["gm_db"],
+        "multiplicative_pm_deg": mul["pm_deg"],
+        "alpha": alpha,
+        "alpha_rad_s": w_a,
+        "beta": beta,
+        "beta_rad_s": w_b,
+    }
 
 
 def _refine(loop, omega, values, inverse):
@@ -151,11 +176,14 @@ def _refine(loop, omega, values, inverse):
     best, w_best = float(values[k]), float(omega[k])
     if 0 < k < len(omega) - 1:
         fun = _sigma_min_fun(loop, inverse)
-        res = minimize_scalar(lambda lw: fun(10.0 ** lw), method="bounded",
-                              bounds=(np.log10(omega[k - 1]), np.log10(omega[k + 1])),
-                              options={"xatol": 1e-8})
+        res = minimize_scalar(
+            lambda lw: fun(10.0**lw),
+            method="bounded",
+            bounds=(np.log10(omega[k - 1]), np.log10(omega[k + 1])),
+            options={"xatol": 1e-8},
+        )
         if res.fun < best:
-            best, w_best = float(res.fun), float(10.0 ** res.x)
+            best, w_best = float(res.fun), float(10.0**res.x)
     return best, w_best
 
 
@@ -178,7 +206,8 @@ def crossovers(sys, omega=None) -> list:
         k = int(idx[-1])
 
         def f(lw, i=i):
-            return float(np.log(singular_values(sys, [10.0 ** lw])[0, i]))
+            return float(np.log(singular_values(sys, [10.0**lw])[0, i]))
+
         out.append(float(10.0 ** brentq(f, np.log10(omega[k]), np.log10(omega[k + 1]), xtol=1e-10)))
     return out
 
@@ -192,16 +221,19 @@ def transmission_zeros(A, B, C) -> np.ndarray:
 def ranks(A, B, C) -> dict:
     """Ranks of the controllability and observability matrices (eqs. 2.7, 2.8) and the order n."""
     A = np.asarray(A, float)
-    return {"n": int(A.shape[0]),
-            "controllability": int(np.linalg.matrix_rank(ct.ctrb(A, np.asarray(B, float)))),
-            "observability": int(np.linalg.matrix_rank(ct.obsv(A, np.asarray(C, float))))}
+    return {
+        "n": int(A.shape[0]),
+        "controllability": int(np.linalg.matrix_rank(ct.ctrb(A, np.asarray(B, float)))),
+        "observability": int(np.linalg.matrix_rank(ct.obsv(A, np.asarray(C, float)))),
+    }
 
 
 def closed_loop_poles(A, B, C, G, H) -> np.ndarray:
     """Poles of the compensated loop (eq. 4.8): eigenvalues of ``A - BG`` and ``A - HC``, rad/s."""
     A = np.asarray(A, float)
-    ev = np.concatenate([np.linalg.eigvals(A - np.asarray(B) @ np.asarray(G)),
-                         np.linalg.eigvals(A - np.asarray(H) @ np.asarray(C))])
+    ev = np.concatenate(
+        [np.linalg.eigvals(A - np.asarray(B) @ np.asarray(G)), np.linalg.eigvals(A - np.asarray(H) @ np.asarray(C))]
+    )
     return ev[np.lexsort((ev.imag, ev.real))]
 
 
@@ -223,11 +255,12 @@ def design_summary(design, omega=None) -> dict:
     omega = DEFAULT_OMEGA if omega is None else omega
     A, B, C, G, H = design.A, design.B, design.C, design.G, design.H
     n = A.shape[0]
-    m = 10 if n == 14 else n - 2        # the vehicle's states (with integral action: not xi)
-    Ap, Bp, Cp = A[:m, :m], A[:m, n - 2:], C[:, :m]
+    m = 10 if n == 14 else n - 2  # the vehicle's states (with integral action: not xi)
+    Ap, Bp, Cp = A[:m, :m], A[:m, n - 2 :], C[:, :m]
 
     def pairs(z):
         return [[float(np.real(v)), float(np.imag(v))] for v in z]
+
     margins = design.margins or mimo_margins(A, B, C, G, H, omega)
     return {
         "poles": pairs(_sorted_eig(A)),

@@ -11,6 +11,7 @@ Commands::
 
 No ROS import.  Units: kt, rad/s, dB, deg, s.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -62,8 +63,9 @@ def _sanitize(x):
 
 def load_model_file(path):
     """A :class:`sub_sim.linear_model.LinearModel` from YAML/JSON in the ``LinearModel.to_dict`` layout."""
-    import yaml   # noqa: PLC0415
-    from sub_sim.linear_model import LinearModel   # noqa: PLC0415
+    import yaml  # noqa: PLC0415
+    from sub_sim.linear_model import LinearModel  # noqa: PLC0415
+
     with open(path, "r", encoding="utf-8") as fh:
         data = yaml.safe_load(fh)
     if isinstance(data, dict) and "model" in data and isinstance(data["model"], dict):
@@ -87,25 +89,37 @@ def _print_reproduce(rep, out=None):
     for s in ("20", "10", "5"):
         m = rep["designs"][s]["margins"]
         t = th["margins"][s]
-        w(f"  {s:>2} kt additive GM dB (sec {t['section']:>5})  {_fmt(t['additive_gm_db'], 3):<20} "
-          f"{_fmt(m['additive_gm_db'], 3)}\n")
-        w(f"        additive PM deg            {_fmt(t['additive_pm_deg'], 3):<20} {_fmt(m['additive_pm_deg'], 3)}"
-          f"{'   (' + t['note'] + ')' if 'note' in t else ''}\n")
-        w(f"        multiplicative GM / PM     [-inf, 6.000] / 60.0     "
-          f"{_fmt(m['multiplicative_gm_db'], 3)} / {_fmt(m['multiplicative_pm_deg'], 3)}\n")
-    w("\nThe shipped plant designs (config/designs/default_schedule.yaml: integral action, PI corner wi),\n"
-      "loop broken at the plant output, next to the thesis's design (its speed; above 20 kt its 20 kt\n"
-      "design) and the first release's designs without integral action (plant-noint)\n")
-    w("  speed  wi rad/s  additive GM dB / PM deg        mult. PM   thesis GM / PM              "
-      "before (no integral)         floors target\n")
+        w(
+            f"  {s:>2} kt additive GM dB (sec {t['section']:>5})  {_fmt(t['additive_gm_db'], 3):<20} "
+            f"{_fmt(m['additive_gm_db'], 3)}\n"
+        )
+        w(
+            f"        additive PM deg            {_fmt(t['additive_pm_deg'], 3):<20} {_fmt(m['additive_pm_deg'], 3)}"
+            f"{'   (' + t['note'] + ')' if 'note' in t else ''}\n"
+        )
+        w(
+            f"        multiplicative GM / PM     [-inf, 6.000] / 60.0     "
+            f"{_fmt(m['multiplicative_gm_db'], 3)} / {_fmt(m['multiplicative_pm_deg'], 3)}\n"
+        )
+    w(
+        "\nThe shipped plant designs (config/designs/default_schedule.yaml: integral action, PI corner wi),\n"
+        "loop broken at the plant output, next to the thesis's design (its speed; above 20 kt its 20 kt\n"
+        "design) and the first release's designs without integral action (plant-noint)\n"
+    )
+    w(
+        "  speed  wi rad/s  additive GM dB / PM deg        mult. PM   thesis GM / PM              "
+        "before (no integral)         floors target\n"
+    )
     for r in rep["plant_designs"]:
         m, t, b = r["margins"], r["thesis"], r["before"]
         tt = f"{_fmt(t['additive_gm_db'], 3)} / {t['additive_pm_deg']:.1f}" if t else "-"
         be = f"{_fmt(b['additive_gm_db'], 3)} / {b['additive_pm_deg']:.1f}" if b else "-"
         tgt = "-" if r["target_ok"] is None else ("ok" if r["target_ok"] else "MISSED")
-        w(f"  {r['speed_kt']:>5g}  {r['integrator_rad_s']:<8g}  {_fmt(m['additive_gm_db'], 3):<18} / "
-          f"{m['additive_pm_deg']:5.1f}   {m['multiplicative_pm_deg']:5.1f}    {tt:<27} {be:<28} "
-          f"{'ok' if r['floors_ok'] else 'MISSED':<6} {tgt}\n")
+        w(
+            f"  {r['speed_kt']:>5g}  {r['integrator_rad_s']:<8g}  {_fmt(m['additive_gm_db'], 3):<18} / "
+            f"{m['additive_pm_deg']:5.1f}   {m['multiplicative_pm_deg']:5.1f}    {tt:<27} {be:<28} "
+            f"{'ok' if r['floors_ok'] else 'MISSED':<6} {tgt}\n"
+        )
     for s in ("7", "15"):
         m = rep["interpolated"][s]
         t = th["margins"][s]
@@ -117,20 +131,28 @@ def _print_reproduce(rep, out=None):
         t = th["crossover_rad_s"][s]
         for key in ("plant", "augmented", "loop"):
             w(f"  {s:>2} kt {key:<26} {_fmt(t.get(key), 3):<20} {_fmt(c[key], 3)}\n")
-    w(f"  20 kt loop DC gain at 1e-4 rad/s  55 dB                  "
-      f"{_fmt(rep['designs']['20']['loop_dc_db_at_1e-4'], 3)} dB\n")
+    w(
+        f"  20 kt loop DC gain at 1e-4 rad/s  55 dB                  "
+        f"{_fmt(rep['designs']['20']['loop_dc_db_at_1e-4'], 3)} dB\n"
+    )
     w("\nControl gains G (large legible entries; misreads as OCR-CORRECTIONS.md reads them)\n")
     for s in ("20", "10", "5"):
         d = rep["designs"][s]
         w(f"  {s:>2} kt Table {d['table']}\n")
         for g in d["gain_check"]:
             note = f"  ({g['note']})" if g["note"] else ""
-            w(f"      {g['entry']:<8} thesis {_fmt(g['thesis'], 4):>10}  computed {_fmt(g['computed'], 4):>10}  "
-              f"{g['rel_err_pct']:5.2f} %{note}\n")
+            w(
+                f"      {g['entry']:<8} thesis {_fmt(g['thesis'], 4):>10}  computed {_fmt(g['computed'], 4):>10}  "
+                f"{g['rel_err_pct']:5.2f} %{note}\n"
+            )
         w(f"      max |H - 0.1 C'| = {d['H_minus_0p1_Ct_max_abs']:.2e}\n")
-    from sub_sim import thesis_tables as T   # noqa: PLC0415
-    thesis_pz = {"20": (list(T.POLES20) + [-0.1, -0.1], T.ZEROS20, "2.2 / 2.3 (+ lag poles)"),
-                 "10": (T.POLES10, T.ZEROS10, "D.2"), "5": (T.POLES5, T.ZEROS5, "E.2")}
+    from sub_sim import thesis_tables as T  # noqa: PLC0415
+
+    thesis_pz = {
+        "20": (list(T.POLES20) + [-0.1, -0.1], T.ZEROS20, "2.2 / 2.3 (+ lag poles)"),
+        "10": (T.POLES10, T.ZEROS10, "D.2"),
+        "5": (T.POLES5, T.ZEROS5, "E.2"),
+    }
     w("\nPoles and transmission zeros (augmented plant), rad/s\n")
     for s in ("20", "10", "5"):
         d = rep["designs"][s]
@@ -142,13 +164,20 @@ def _print_reproduce(rep, out=None):
     st = rep["step_20kt"]
     ts = th["step_20kt"]
     w("\n20 kt linear step, 10 deg / 30 ft, error limits 10 deg / 10 ft (section 4.7.4)\n")
-    for key, label in (("heading_settle_s", "heading settle (10 %), s"), ("depth_settle_s", "depth settle (10 %), s"),
-                       ("max_sternplane_deg", "max sternplane, deg"), ("t_max_sternplane_s", "  at t, s"),
-                       ("max_rudder_deg", "max rudder, deg"), ("t_max_rudder_s", "  at t, s")):
+    for key, label in (
+        ("heading_settle_s", "heading settle (10 %), s"),
+        ("depth_settle_s", "depth settle (10 %), s"),
+        ("max_sternplane_deg", "max sternplane, deg"),
+        ("t_max_sternplane_s", "  at t, s"),
+        ("max_rudder_deg", "max rudder, deg"),
+        ("t_max_rudder_s", "  at t, s"),
+    ):
         w(f"  {label:<30} {ts[key]:>8.1f}   {st[key]:>8.2f}\n")
     dv = rep["discrete_vs_continuous"]
-    w(f"\nDiscrete (ZOH, Ts = {dv['period_s']} s) vs continuous at 20 kt: max difference psi "
-      f"{dv['psi_max_diff_pct']:.3f} %, z {dv['z_max_diff_pct']:.3f} % of the step\n")
+    w(
+        f"\nDiscrete (ZOH, Ts = {dv['period_s']} s) vs continuous at 20 kt: max difference psi "
+        f"{dv['psi_max_diff_pct']:.3f} %, z {dv['z_max_diff_pct']:.3f} % of the step\n"
+    )
     if "grid" in rep:
         _print_grid(rep["grid"], out, "Scheduled compensator on the scheduled model every 0.5 kt")
 
@@ -158,10 +187,12 @@ def _print_grid(rows, out, title):
     w(f"\n{title}\n")
     w("  speed  used   stable  max Re(pole)  add GM dB          add PM   mult GM dB       mult PM  loop xover\n")
     for r in rows:
-        w(f"  {r['speed_kt']:5.1f}  {r['scheduled_kt']:5.1f}  {str(r['stable']):<6}  {r['max_real_pole']:+.2e}"
-          f"  {_fmt(r['additive_gm_db'], 3):<18} {r['additive_pm_deg']:6.2f}   "
-          f"{_fmt(r['multiplicative_gm_db'], 3):<16} {r['multiplicative_pm_deg']:6.2f}  "
-          f"{_fmt(r['loop_crossover_rad_s'], 3)}\n")
+        w(
+            f"  {r['speed_kt']:5.1f}  {r['scheduled_kt']:5.1f}  {str(r['stable']):<6}  {r['max_real_pole']:+.2e}"
+            f"  {_fmt(r['additive_gm_db'], 3):<18} {r['additive_pm_deg']:6.2f}   "
+            f"{_fmt(r['multiplicative_gm_db'], 3):<16} {r['multiplicative_pm_deg']:6.2f}  "
+            f"{_fmt(r['loop_crossover_rad_s'], 3)}\n"
+        )
 
 
 def _srt(values):
@@ -175,7 +206,8 @@ def _cpx(p):
 
 
 def _cmd_reproduce(args):
-    from .pipeline import reproduce   # noqa: PLC0415
+    from .pipeline import reproduce  # noqa: PLC0415
+
     rep = reproduce(grid=not args.no_grid)
     if args.json:
         json.dump(_sanitize(rep), sys.stdout, default=_json_default, indent=1)
@@ -186,12 +218,14 @@ def _cmd_reproduce(args):
 
 
 def _cmd_schedule(args):
-    from .pipeline import design_schedule, q_for_speed   # noqa: PLC0415
-    from .records import config_dir   # noqa: PLC0415
+    from .pipeline import design_schedule, q_for_speed  # noqa: PLC0415
+    from .records import config_dir  # noqa: PLC0415
+
     out = args.out or config_dir()
     if args.source == "thesis":
-        from sub_sim.thesis_models import thesis_model   # noqa: PLC0415
-        from .ltr import DEFAULT_Q_BY_SPEED   # noqa: PLC0415
+        from sub_sim.thesis_models import thesis_model  # noqa: PLC0415
+        from .ltr import DEFAULT_Q_BY_SPEED  # noqa: PLC0415
+
         speeds = args.speeds or [5.0, 10.0, 20.0]
         bad = [s for s in speeds if s not in DEFAULT_Q_BY_SPEED]
         if bad:
@@ -201,12 +235,13 @@ def _cmd_schedule(args):
         prefix = args.prefix or "thesis"
         desc = "Milliken (1984) designs from the corrected thesis models"
     elif args.source == "plant":
-        from sub_sim.linearize import linearize   # noqa: PLC0415
-        from sub_sim.plant import NonlinearPlant   # noqa: PLC0415
-        from .pipeline import integrator_for_speed   # noqa: PLC0415
+        from sub_sim.linearize import linearize  # noqa: PLC0415
+        from sub_sim.plant import NonlinearPlant  # noqa: PLC0415
+        from .pipeline import integrator_for_speed  # noqa: PLC0415
+
         plant = NonlinearPlant()
         speeds = args.speeds or [5.0, 6.0, 7.0, 7.5, 8.0, 9.0, 10.0, 12.5, 15.0, 17.5, 20.0, 25.0, 30.0]
-        model_at = lambda s: linearize(plant, s)   # noqa: E731
+        model_at = lambda s: linearize(plant, s)  # noqa: E731
         q = args.q if args.q is not None else q_for_speed
         prefix = args.prefix or "plant"
         if args.no_integral:
@@ -215,9 +250,11 @@ def _cmd_schedule(args):
         else:
             integrator = args.integrator if args.integrator is not None else integrator_for_speed
             ff_plant = plant
-            desc = ("LQG/LTR designs from linearizations of sub_sim.plant.NonlinearPlant, with integral action "
-                    "(PI corner per design, sub_autopilot.design.pipeline.INTEGRATOR_SCHEDULE) and the turn "
-                    "feedforward measured on the same plant")
+            desc = (
+                "LQG/LTR designs from linearizations of sub_sim.plant.NonlinearPlant, with integral action "
+                "(PI corner per design, sub_autopilot.design.pipeline.INTEGRATOR_SCHEDULE) and the turn "
+                "feedforward measured on the same plant"
+            )
     else:
         if not args.model:
             raise SystemExit("sub-design schedule --from model needs --model FILE [FILE ...]")
@@ -235,8 +272,18 @@ def _cmd_schedule(args):
             raise SystemExit("sub-design: --integrator applies to --from plant or model designs")
         integrator = args.integrator
         ff_plant = None
-    paths = design_schedule(model_at, speeds, out, prefix, mu=args.mu, q=q, schedule_file=args.schedule_file,
-                            description=desc, integrator=integrator, feedforward_plant=ff_plant)
+    paths = design_schedule(
+        model_at,
+        speeds,
+        out,
+        prefix,
+        mu=args.mu,
+        q=q,
+        schedule_file=args.schedule_file,
+        description=desc,
+        integrator=integrator,
+        feedforward_plant=ff_plant,
+    )
     for p in paths:
         print(p)
     if args.schedule_file:
@@ -245,41 +292,49 @@ def _cmd_schedule(args):
 
 
 def _cmd_tradeoff(args):
-    from .pipeline import trade_off   # noqa: PLC0415
+    from .pipeline import trade_off  # noqa: PLC0415
+
     rows = trade_off(corners=args.corners, speed_kt=args.speed_kt, scenario=args.scenario)
     if args.json:
         print(json.dumps(_sanitize(rows), indent=1, default=_json_default))
         return 0
-    print(f"Integral action: margin against the {args.scenario} depth excursion at {args.speed_kt:g} kt "
-          "(one design, shaped orders, batch core)")
+    print(
+        f"Integral action: margin against the {args.scenario} depth excursion at {args.speed_kt:g} kt "
+        "(one design, shaped orders, batch core)"
+    )
     print("  wi rad/s  feedforward  additive GM dB        PM deg  mult. PM  depth exc. ft  hdg over deg  turn deg/s")
     for r in rows:
-        print(f"  {r['integrator_rad_s']:<8g}  {'yes' if r['feedforward'] else 'no':<11}  "
-              f"{_fmt(r['additive_gm_db'], 3):<20}  {r['additive_pm_deg']:6.1f}  {r['multiplicative_pm_deg']:8.1f}  "
-              f"{r['depth_excursion_ft']:13.2f}  {r['heading_overshoot_deg']:12.2f}  {_fmt(r['turn_rate_deg_s'], 3)}")
+        print(
+            f"  {r['integrator_rad_s']:<8g}  {'yes' if r['feedforward'] else 'no':<11}  "
+            f"{_fmt(r['additive_gm_db'], 3):<20}  {r['additive_pm_deg']:6.1f}  {r['multiplicative_pm_deg']:8.1f}  "
+            f"{r['depth_excursion_ft']:13.2f}  {r['heading_overshoot_deg']:12.2f}  {_fmt(r['turn_rate_deg_s'], 3)}"
+        )
     return 0
 
 
 def _cmd_plots(args):
-    from .plots import write_all   # noqa: PLC0415
+    from .plots import write_all  # noqa: PLC0415
+
     for p in write_all(args.out, schedules=not args.no_schedule):
         print(p)
     return 0
 
 
 def _cmd_grid(args):
-    from ..schedule import GainSchedule   # noqa: PLC0415
-    from .pipeline import grid_table   # noqa: PLC0415
-    from .records import default_schedule_path   # noqa: PLC0415
+    from ..schedule import GainSchedule  # noqa: PLC0415
+    from .pipeline import grid_table  # noqa: PLC0415
+    from .records import default_schedule_path  # noqa: PLC0415
+
     src = args.records or [default_schedule_path()]
     sched = GainSchedule.from_records(src[0] if len(src) == 1 and src[0].endswith("schedule.yaml") else src)
     plant_at = None
     if args.against == "plant":
-        from sub_sim.linearize import linearize   # noqa: PLC0415
-        from sub_sim.plant import NonlinearPlant   # noqa: PLC0415
-        from .ltr import augment   # noqa: PLC0415
+        from sub_sim.linearize import linearize  # noqa: PLC0415
+        from sub_sim.plant import NonlinearPlant  # noqa: PLC0415
+        from .ltr import augment  # noqa: PLC0415
+
         plant = NonlinearPlant()
-        plant_at = lambda s: augment(linearize(plant, s))   # noqa: E731
+        plant_at = lambda s: augment(linearize(plant, s))  # noqa: E731
     rows = grid_table(sched, lo=args.lo, hi=args.hi, step=args.step, plant_at=plant_at)
     if args.json:
         json.dump(_sanitize(rows), sys.stdout, default=_json_default, indent=1)
@@ -291,9 +346,10 @@ def _cmd_grid(args):
 
 
 def _cmd_verify(args):
-    from ..schedule import GainSchedule   # noqa: PLC0415
-    from .pipeline import nonlinear_table   # noqa: PLC0415
-    from .records import default_schedule_path   # noqa: PLC0415
+    from ..schedule import GainSchedule  # noqa: PLC0415
+    from .pipeline import nonlinear_table  # noqa: PLC0415
+    from .records import default_schedule_path  # noqa: PLC0415
+
     src = args.records or [default_schedule_path()]
     sched = GainSchedule.from_records(src[0] if len(src) == 1 and src[0].endswith("schedule.yaml") else src)
     rows = nonlinear_table(sched, args.speeds, ramps=not args.no_ramps, rate_limit_deg_s=args.rate_limit_deg_s)
@@ -301,22 +357,28 @@ def _cmd_verify(args):
         json.dump(_sanitize(rows), sys.stdout, default=_json_default, indent=1)
         sys.stdout.write("\n")
         return 0
-    print(f"Nonlinear plant, thesis error limits, 0.1 rad/s lag, {args.rate_limit_deg_s:g} deg/s rate limit, "
-          f"+-40 deg travel; "
-          f"schedule {sched.speeds_kt} kt")
+    print(
+        f"Nonlinear plant, thesis error limits, 0.1 rad/s lag, {args.rate_limit_deg_s:g} deg/s rate limit, "
+        f"+-40 deg travel; "
+        f"schedule {sched.speeds_kt} kt"
+    )
     print("Simultaneous 10 deg / 30 ft steps (settle = reach and stay within 10 %):")
     print("  speed  t_end  psi settle  z settle  max stern  max rudder  z overshoot  psi err end  z err end")
     for r in rows:
-        print(f"  {r['speed_kt']:5.1f}  {r['t_end_s']:5.0f}  {r['heading_settle_s']:8.1f} s  {r['depth_settle_s']:6.1f} s"
-              f"  {r['max_sternplane_deg']:5.1f} deg  {r['max_rudder_deg']:6.1f} deg  {r['depth_overshoot_ft']:8.2f} ft"
-              f"  {r['heading_error_pct_end']:8.2f} %  {r['depth_error_pct_end']:7.2f} %")
+        print(
+            f"  {r['speed_kt']:5.1f}  {r['t_end_s']:5.0f}  {r['heading_settle_s']:8.1f} s  {r['depth_settle_s']:6.1f} s"
+            f"  {r['max_sternplane_deg']:5.1f} deg  {r['max_rudder_deg']:6.1f} deg  {r['depth_overshoot_ft']:8.2f} ft"
+            f"  {r['heading_error_pct_end']:8.2f} %  {r['depth_error_pct_end']:7.2f} %"
+        )
     if not args.no_ramps:
         print("30 deg turn and 50 ft dive, each ramped over 100 s:")
         print("  speed  turn: max depth excursion  psi err end   dive: max heading dev  z overshoot  z err end")
         for r in rows:
-            print(f"  {r['speed_kt']:5.1f}  {r['turn_max_depth_excursion_ft']:20.2f} ft  {r['turn_heading_error_pct_end']:9.2f} %"
-                  f"  {r['dive_max_heading_deviation_deg']:18.3f} deg  {r['dive_depth_overshoot_ft']:8.2f} ft"
-                  f"  {r['dive_depth_error_pct_end']:7.2f} %")
+            print(
+                f"  {r['speed_kt']:5.1f}  {r['turn_max_depth_excursion_ft']:20.2f} ft  {r['turn_heading_error_pct_end']:9.2f} %"
+                f"  {r['dive_max_heading_deviation_deg']:18.3f} deg  {r['dive_depth_overshoot_ft']:8.2f} ft"
+                f"  {r['dive_depth_error_pct_end']:7.2f} %"
+            )
     return 0
 
 
@@ -336,15 +398,27 @@ def _parser():
     s.add_argument("--out", help="output directory (default config/designs)")
     s.add_argument("--prefix", help="record file prefix")
     s.add_argument("--schedule-file", help="also write a schedule file listing the records")
-    s.add_argument("--integrator", type=float, default=None,
-                   help="PI corner wi of the integral action, rad/s (default for --from plant: the "
-                        "speed schedule of sub_autopilot.design.pipeline.INTEGRATOR_SCHEDULE)")
-    s.add_argument("--no-integral", action="store_true",
-                   help="--from plant: no integral action and no feedforward (the wave-1 designs)")
+    s.add_argument(
+        "--integrator",
+        type=float,
+        default=None,
+        help="PI corner wi of the integral action, rad/s (default for --from plant: the "
+        "speed schedule of sub_autopilot.design.pipeline.INTEGRATOR_SCHEDULE)",
+    )
+    s.add_argument(
+        "--no-integral",
+        action="store_true",
+        help="--from plant: no integral action and no feedforward (the wave-1 designs)",
+    )
     s.set_defaults(func=_cmd_schedule)
     t = sub.add_parser("tradeoff", help="integral action: margins against a large turn's depth excursion")
-    t.add_argument("--corners", nargs="+", type=float, default=[0.0, 0.005, 0.0075, 0.01, 0.02],
-                   help="PI corners wi to design with, rad/s (0: no integral action)")
+    t.add_argument(
+        "--corners",
+        nargs="+",
+        type=float,
+        default=[0.0, 0.005, 0.0075, 0.01, 0.02],
+        help="PI corners wi to design with, rad/s (0: no integral action)",
+    )
     t.add_argument("--speed-kt", type=float, default=30.0, help="design and run speed, kt (default 30)")
     t.add_argument("--scenario", default="turn_90", help="scenario flown (default turn_90)")
     t.add_argument("--json", action="store_true", help="machine-readable output")
@@ -358,16 +432,24 @@ def _parser():
     g.add_argument("--lo", type=float, default=5.0)
     g.add_argument("--hi", type=float, default=30.0)
     g.add_argument("--step", type=float, default=0.5)
-    g.add_argument("--against", choices=("scheduled", "plant"), default="scheduled",
-                   help="close the loop on the scheduled model or on the plant's linearization at each speed")
+    g.add_argument(
+        "--against",
+        choices=("scheduled", "plant"),
+        default="scheduled",
+        help="close the loop on the scheduled model or on the plant's linearization at each speed",
+    )
     g.add_argument("--json", action="store_true")
     g.set_defaults(func=_cmd_grid)
     v = sub.add_parser("verify", help="thesis step on the nonlinear plant at several speeds")
     v.add_argument("--records", nargs="+", help="record files or one schedule file (default: default schedule)")
     v.add_argument("--speeds", nargs="+", type=float, default=[5, 7, 7.5, 10, 12.5, 15, 17.5, 20, 25, 30])
     v.add_argument("--no-ramps", action="store_true", help="steps only")
-    v.add_argument("--rate-limit-deg-s", type=float, default=12.0,
-                   help="surface rate limit, deg/s (inf: none, as in the thesis's simulations)")
+    v.add_argument(
+        "--rate-limit-deg-s",
+        type=float,
+        default=12.0,
+        help="surface rate limit, deg/s (inf: none, as in the thesis's simulations)",
+    )
     v.add_argument("--json", action="store_true")
     v.set_defaults(func=_cmd_verify)
     return p

@@ -11,6 +11,7 @@ transition of the plant.
 
 Units: time s, psi rad, z ft, deflections rad (results also in degrees where named).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -76,8 +77,9 @@ def _clip(e, limits):
     return np.clip(e, -np.asarray(limits, float), np.asarray(limits, float))
 
 
-def continuous_step(A, B, C, G, H, psi_step_rad=np.radians(10.0), z_step_ft=30.0, limits=None,
-                    t_end=300.0, dt=0.05) -> StepResult:
+def continuous_step(
+    A, B, C, G, H, psi_step_rad=np.radians(10.0), z_step_ft=30.0, limits=None, t_end=300.0, dt=0.05
+) -> StepResult:
     """Continuous compensated linear loop, simultaneous heading and depth steps at t = 0.
 
     Parameters
@@ -107,19 +109,35 @@ def continuous_step(A, B, C, G, H, psi_step_rad=np.radians(10.0), z_step_ft=30.0
         return np.concatenate([A @ x + B @ u, Ak @ z - H @ e])
 
     t = np.arange(0.0, t_end + 0.5 * dt, dt)
-    sol = solve_ivp(f, (0.0, t[-1]), np.zeros(2 * n), t_eval=t, method="RK45", rtol=1e-9, atol=1e-11,
-                    max_step=0.05)
+    sol = solve_ivp(f, (0.0, t[-1]), np.zeros(2 * n), t_eval=t, method="RK45", rtol=1e-9, atol=1e-11, max_step=0.05)
     if not sol.success:
         raise RuntimeError(f"closed-loop integration failed: {sol.message}")
     X = sol.y.T
     x, z = X[:, :n], X[:, n:]
     y = x @ C.T
-    return StepResult(t=sol.t, psi_rad=y[:, 0], z_ft=y[:, 1], sternplane_rad=x[:, n - 2], rudder_rad=x[:, n - 1],
-                      command_rad=-(z @ G.T), psi_step_rad=float(psi_step_rad), z_step_ft=float(z_step_ft))
+    return StepResult(
+        t=sol.t,
+        psi_rad=y[:, 0],
+        z_ft=y[:, 1],
+        sternplane_rad=x[:, n - 2],
+        rudder_rad=x[:, n - 1],
+        command_rad=-(z @ G.T),
+        psi_step_rad=float(psi_step_rad),
+        z_step_ft=float(z_step_ft),
+    )
 
 
-def discrete_step(schedule, speed_kt, psi_step_rad=np.radians(10.0), z_step_ft=30.0, limits=None,
-                  t_end=300.0, period_s=0.1, substeps=5, mbc=None) -> StepResult:
+def discrete_step(
+    schedule,
+    speed_kt,
+    psi_step_rad=np.radians(10.0),
+    z_step_ft=30.0,
+    limits=None,
+    t_end=300.0,
+    period_s=0.1,
+    substeps=5,
+    mbc=None,
+) -> StepResult:
     """The discrete scheduled compensator on the continuous linear plant at ``speed_kt``.
 
     The plant is the scheduled augmented model ``(A(speed), B)``, integrated exactly
@@ -127,7 +145,8 @@ def discrete_step(schedule, speed_kt, psi_step_rad=np.radians(10.0), z_step_ft=3
     compensator (:class:`sub_autopilot.mbc.DiscreteMBC`) is updated once per
     period with the clipped sampled errors and the actual deflections (lag outputs).
     """
-    from ..mbc import DiscreteMBC   # noqa: PLC0415
+    from ..mbc import DiscreteMBC  # noqa: PLC0415
+
     A, _G, _H = schedule.at(speed_kt)
     B, C = schedule.B, schedule.C
     n = A.shape[0]
@@ -139,23 +158,30 @@ def discrete_step(schedule, speed_kt, psi_step_rad=np.radians(10.0), z_step_ft=3
     r = np.array([psi_step_rad, z_step_ft], float)
     steps = int(round(t_end / period_s))
     x = np.zeros(n)
-    ts, ys, ds, us = [0.0], [C @ x], [x[n - 2:].copy()], []
+    ts, ys, ds, us = [0.0], [C @ x], [x[n - 2 :].copy()], []
     u = np.zeros(2)
     for k in range(steps):
         e = _clip(r - C @ x, limits)
-        u = mbc.update(e[0], e[1], x[n - 2:], speed_kt)
+        u = mbc.update(e[0], e[1], x[n - 2 :], speed_kt)
         for j in range(substeps):
             x = phi @ x + gam @ u
             ts.append((k * substeps + j + 1) * h)
             ys.append(C @ x)
-            ds.append(x[n - 2:].copy())
+            ds.append(x[n - 2 :].copy())
             us.append(u.copy())
     us.append(u.copy())
     ys = np.array(ys)
     ds = np.array(ds)
-    return StepResult(t=np.array(ts), psi_rad=ys[:, 0], z_ft=ys[:, 1], sternplane_rad=ds[:, 0],
-                      rudder_rad=ds[:, 1], command_rad=np.array(us), psi_step_rad=float(psi_step_rad),
-                      z_step_ft=float(z_step_ft))
+    return StepResult(
+        t=np.array(ts),
+        psi_rad=ys[:, 0],
+        z_ft=ys[:, 1],
+        sternplane_rad=ds[:, 0],
+        rudder_rad=ds[:, 1],
+        command_rad=np.array(us),
+        psi_step_rad=float(psi_step_rad),
+        z_step_ft=float(z_step_ft),
+    )
 
 
 def step_metrics(res: StepResult) -> dict:
@@ -191,8 +217,19 @@ def ramp(total, duration_s):
     return lambda t: total * min(max(t, 0.0) / duration_s, 1.0)
 
 
-def nonlinear_step(plant, schedule, speed_kt, psi_step_rad=np.radians(10.0), z_step_ft=30.0, t_end=300.0,
-                   period_s=0.1, substeps=2, actuator=None, limits="thesis", schedule_on="measured") -> StepResult:
+def nonlinear_step(
+    plant,
+    schedule,
+    speed_kt,
+    psi_step_rad=np.radians(10.0),
+    z_step_ft=30.0,
+    t_end=300.0,
+    period_s=0.1,
+    substeps=2,
+    actuator=None,
+    limits="thesis",
+    schedule_on="measured",
+) -> StepResult:
     """The discrete scheduled compensator on a (nonlinear) plant, for design verification.
 
     Parameters
@@ -222,11 +259,11 @@ def nonlinear_step(plant, schedule, speed_kt, psi_step_rad=np.radians(10.0), z_s
     StepResult
         Deviations from the trim; deflections are the actual surfaces minus trim.
     """
-    from sub_sim.integrate import rk4_step   # noqa: PLC0415
-    from sub_sim.units import fps_to_kt, wrap_angle   # noqa: PLC0415
-    from ..actuator import ActuatorModel   # noqa: PLC0415
-    from ..mbc import DiscreteMBC   # noqa: PLC0415
-    from ..schedule import error_limits   # noqa: PLC0415
+    from sub_sim.integrate import rk4_step  # noqa: PLC0415
+    from sub_sim.units import fps_to_kt, wrap_angle  # noqa: PLC0415
+    from ..actuator import ActuatorModel  # noqa: PLC0415
+    from ..mbc import DiscreteMBC  # noqa: PLC0415
+    from ..schedule import error_limits  # noqa: PLC0415
 
     tr = plant.trim(speed_kt)
     x = tr.x.copy()
@@ -262,6 +299,13 @@ def nonlinear_step(plant, schedule, speed_kt, psi_step_rad=np.radians(10.0), z_s
     us.append(u.copy())
     ys = np.array(ys)
     ds = np.array(ds)
-    return StepResult(t=np.array(ts), psi_rad=ys[:, 0], z_ft=ys[:, 1], sternplane_rad=ds[:, 0],
-                      rudder_rad=ds[:, 1], command_rad=np.array(us), psi_step_rad=float(psi_fn(t_end)),
-                      z_step_ft=float(z_fn(t_end)))
+    return StepResult(
+        t=np.array(ts),
+        psi_rad=ys[:, 0],
+        z_ft=ys[:, 1],
+        sternplane_rad=ds[:, 0],
+        rudder_rad=ds[:, 1],
+        command_rad=np.array(us),
+        psi_step_rad=float(psi_fn(t_end)),
+        z_step_ft=float(z_fn(t_end)),
+    )

@@ -29,6 +29,7 @@ so the feedback works on what the feedforward did not do.
 
 Units: rad, rad/s, ft/s, s.
 """
+
 from __future__ import annotations
 
 import math
@@ -55,7 +56,8 @@ def depth_rate_per_sternplane(model) -> float:
 
 
 def _fly(plant, x0, delta, t_s, dt=0.5):
-    from sub_sim.integrate import rk4_step   # noqa: PLC0415
+    from sub_sim.integrate import rk4_step  # noqa: PLC0415
+
     x = np.array(x0, dtype=float)
     f = plant.derivatives
     n = int(round(t_s / dt))
@@ -91,7 +93,8 @@ def steady_turn_table(plant, speed_kt, model=None, rudders_deg=RUDDERS_DEG, t_s=
         turns at that rate, so negative for a positive rate), ``sternplane_rad`` (deviation from
         trim that holds depth), ``depth_rate_per_sternplane_ft_s_rad``, ``source``.
     """
-    from sub_sim.linearize import linearize   # noqa: PLC0415
+    from sub_sim.linearize import linearize  # noqa: PLC0415
+
     m = model if model is not None else linearize(plant, speed_kt)
     kz = depth_rate_per_sternplane(m)
     tr = plant.trim(speed_kt)
@@ -109,12 +112,14 @@ def steady_turn_table(plant, speed_kt, model=None, rudders_deg=RUDDERS_DEG, t_s=
         rudders.append(-math.radians(rd))
         sterns.append(ds)
     order = np.argsort(rates)
-    table = {"turn_rate_rad_s": [float(rates[i]) for i in order],
-             "rudder_rad": [float(rudders[i]) for i in order],
-             "sternplane_rad": [float(sterns[i]) for i in order],
-             "depth_rate_per_sternplane_ft_s_rad": kz,
-             "source": f"steady turns of {plant!r} at {float(speed_kt):g} kt, surfaces fixed for {t_s:g} s "
-                       f"(sub_autopilot.design.feedforward.steady_turn_table)"}
+    table = {
+        "turn_rate_rad_s": [float(rates[i]) for i in order],
+        "rudder_rad": [float(rudders[i]) for i in order],
+        "sternplane_rad": [float(sterns[i]) for i in order],
+        "depth_rate_per_sternplane_ft_s_rad": kz,
+        "source": f"steady turns of {plant!r} at {float(speed_kt):g} kt, surfaces fixed for {t_s:g} s "
+        f"(sub_autopilot.design.feedforward.steady_turn_table)",
+    }
     check_table(table, f"feedforward table at {speed_kt} kt")
     return table
 

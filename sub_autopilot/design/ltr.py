@@ -41,6 +41,7 @@ are those of the 14-state design.
 The Riccati equations are solved by :func:`control.lqe` and
 :func:`control.lqr`.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -48,8 +49,19 @@ from dataclasses import dataclass, field
 import numpy as np
 import control as ct
 
-__all__ = ["INPUT_COLUMNS", "AUG_STATES", "INT_STATES", "Design", "augment", "augment_integrators", "design_ltr",
-           "design_from_matrices", "compensator", "integral_compensator", "DEFAULT_Q_BY_SPEED"]
+__all__ = [
+    "INPUT_COLUMNS",
+    "AUG_STATES",
+    "INT_STATES",
+    "Design",
+    "augment",
+    "augment_integrators",
+    "design_ltr",
+    "design_from_matrices",
+    "compensator",
+    "integral_compensator",
+    "DEFAULT_Q_BY_SPEED",
+]
 
 #: Columns of the 10x3 model input matrix kept by the augmentation (sternplane, rudder).
 INPUT_COLUMNS = (0, 2)
@@ -116,8 +128,13 @@ class Design:
         self.G = np.asarray(self.G, dtype=float)
         self.H = np.asarray(self.H, dtype=float)
         n = self.A.shape[0]
-        shapes = {"A": (self.A.shape, (n, n)), "B": (self.B.shape, (n, 2)), "C": (self.C.shape, (2, n)),
-                  "G": (self.G.shape, (2, n)), "H": (self.H.shape, (n, 2))}
+        shapes = {
+            "A": (self.A.shape, (n, n)),
+            "B": (self.B.shape, (n, 2)),
+            "C": (self.C.shape, (2, n)),
+            "G": (self.G.shape, (2, n)),
+            "H": (self.H.shape, (n, 2)),
+        }
         for name, (seen, want) in shapes.items():
             if seen != want:
                 raise ValueError(f"Design.{name} must be {want}, got {seen}")
@@ -206,15 +223,15 @@ def augment_integrators(A, B, C, integrator_rad_s: float):
     B = np.asarray(B, dtype=float)
     C = np.asarray(C, dtype=float)
     n = A.shape[0]
-    keep = list(range(n - 2)) + [n, n + 1]          # old states in the new numbering
+    keep = list(range(n - 2)) + [n, n + 1]  # old states in the new numbering
     Ad = np.zeros((n + 2, n + 2))
     Ad[np.ix_(keep, keep)] = A
-    Ad[n - 2:n, keep] = wi * C
+    Ad[n - 2 : n, keep] = wi * C
     Bd = np.zeros((n + 2, 2))
     Bd[keep, :] = B
     Cd = np.zeros((2, n + 2))
     Cd[:, keep] = C
-    Cd[:, n - 2:n] = np.eye(2)
+    Cd[:, n - 2 : n] = np.eye(2)
     return Ad, Bd, Cd
 
 
@@ -231,8 +248,21 @@ def _square(name, value, default):
     return m
 
 
-def design_from_matrices(A, B, C, speed_kt, mu=0.01, q=100.0, theta=None, R=None, lag_rad_s=0.1,
-                         source="", trim=None, with_margins=True, integrator_rad_s=None) -> Design:
+def design_from_matrices(
+    A,
+    B,
+    C,
+    speed_kt,
+    mu=0.01,
+    q=100.0,
+    theta=None,
+    R=None,
+    lag_rad_s=0.1,
+    source="",
+    trim=None,
+    with_margins=True,
+    integrator_rad_s=None,
+) -> Design:
     """LQG/LTR design from already augmented matrices (see :func:`design_ltr`).
 
     Parameters
@@ -273,17 +303,27 @@ def design_from_matrices(A, B, C, speed_kt, mu=0.01, q=100.0, theta=None, R=None
         # L = sqrt(mu) C_d' of the design model written with the unscaled integrator (xi' = y,
         # y_d = y + wi xi); in the scaled states used here (xi_s = wi xi) its rows are wi^2.
         n = A.shape[0]
-        L[n - 4:n - 2, :] *= wi * wi
+        L[n - 4 : n - 2, :] *= wi * wi
     H, _F, _ = ct.lqe(A, L, C, np.eye(L.shape[1]), theta_m)
     # CARE 4.38 with Q = q C'C (eq. 4.39).
     G, _P, _ = ct.lqr(A, B, q * C.T @ C, R_m)
     params = {"mu": mu, "q": q, "theta": theta_m.tolist(), "R": R_m.tolist(), "lag_rad_s": float(lag_rad_s)}
     if wi:
         params["integrator_rad_s"] = wi
-    design = Design(speed_kt=float(speed_kt), A=A, B=B, C=C, G=np.asarray(G), H=np.asarray(H),
-                    params=params, source=source, trim=dict(trim or {}))
+    design = Design(
+        speed_kt=float(speed_kt),
+        A=A,
+        B=B,
+        C=C,
+        G=np.asarray(G),
+        H=np.asarray(H),
+        params=params,
+        source=source,
+        trim=dict(trim or {}),
+    )
     if with_margins:
-        from .analysis import mimo_margins   # local import: analysis imports this module
+        from .analysis import mimo_margins  # local import: analysis imports this module
+
         design.margins = mimo_margins(design.A, design.B, design.C, design.G, design.H)
     return design
 
@@ -315,9 +355,20 @@ def design_ltr(model, mu=0.01, q=100.0, theta=None, R=None, lag_rad_s=0.1, integ
     """
     A, B, C = augment(model, lag_rad_s)
     trim = {"x0": np.asarray(model.x0, float).tolist(), "u0": np.asarray(model.u0, float).tolist()}
-    return design_from_matrices(A, B, C, model.speed_kt, mu=mu, q=q, theta=theta, R=R,
-                                lag_rad_s=lag_rad_s, source=getattr(model, "source", ""), trim=trim,
-                                integrator_rad_s=integrator_rad_s)
+    return design_from_matrices(
+        A,
+        B,
+        C,
+        model.speed_kt,
+        mu=mu,
+        q=q,
+        theta=theta,
+        R=R,
+        lag_rad_s=lag_rad_s,
+        source=getattr(model, "source", ""),
+        trim=trim,
+        integrator_rad_s=integrator_rad_s,
+    )
 
 
 def compensator(A, B, C, G, H) -> ct.StateSpace:

@@ -12,6 +12,7 @@
 
 Units: speeds kt, frequencies rad/s, margins dB / deg, times s, deflections deg.
 """
+
 from __future__ import annotations
 
 import math
@@ -25,54 +26,139 @@ from .ltr import DEFAULT_Q_BY_SPEED, Design, design_ltr
 from .records import save_record, save_schedule_file
 from ..schedule import GainSchedule, error_limits
 
-__all__ = ["THESIS", "THESIS_GAINS", "thesis_designs", "thesis_schedule", "attach_analysis", "design_schedule",
-           "discrete_loop_radius", "integrator_for_speed", "INTEGRATOR_SCHEDULE",
-           "grid_table", "scheduled_margins", "step_20kt", "discrete_vs_continuous", "reproduce",
-           "q_for_speed", "Q_SCHEDULE", "nonlinear_table"]
+__all__ = [
+    "THESIS",
+    "THESIS_GAINS",
+    "thesis_designs",
+    "thesis_schedule",
+    "attach_analysis",
+    "design_schedule",
+    "discrete_loop_radius",
+    "integrator_for_speed",
+    "INTEGRATOR_SCHEDULE",
+    "grid_table",
+    "scheduled_margins",
+    "step_20kt",
+    "discrete_vs_continuous",
+    "reproduce",
+    "q_for_speed",
+    "Q_SCHEDULE",
+    "nonlinear_table",
+]
 
 #: Figures the thesis reports (section numbers next to each).
 THESIS = {
-    "margins": {   # sections 4.6, 5.3, 5.4 (designs) and 5.5.1 (interpolated)
-        20.0: {"additive_gm_db": [-4.73, 11.2], "additive_pm_deg": 41.5, "section": "4.6",
-               "note": "41.5 deg is inconsistent with GM [-4.73, 11.2] dB, which implies 42.4 deg"},
+    "margins": {  # sections 4.6, 5.3, 5.4 (designs) and 5.5.1 (interpolated)
+        20.0: {
+            "additive_gm_db": [-4.73, 11.2],
+            "additive_pm_deg": 41.5,
+            "section": "4.6",
+            "note": "41.5 deg is inconsistent with GM [-4.73, 11.2] dB, which implies 42.4 deg",
+        },
         10.0: {"additive_gm_db": [-4.48, 9.75], "additive_pm_deg": 39.4, "section": "5.3"},
-        5.0: {"additive_gm_db": [-4.0, 7.95], "additive_pm_deg": 34.9, "section": "5.4",
-              "note": "-4 dB printed rounded"},
+        5.0: {
+            "additive_gm_db": [-4.0, 7.95],
+            "additive_pm_deg": 34.9,
+            "section": "5.4",
+            "note": "-4 dB printed rounded",
+        },
         7.0: {"additive_gm_db": [-4.26, 8.69], "additive_pm_deg": 36.9, "section": "5.5.1"},
         15.0: {"additive_gm_db": [-4.64, 10.64], "additive_pm_deg": 41.4, "section": "5.5.1"},
     },
     "multiplicative": {"gm_db": [float("-inf"), 6.0], "pm_deg": 60.0, "section": "4.6, 5.3, 5.4, 5.5.1"},
-    "crossover_rad_s": {   # loop T (sections 4.6, 5.3, 5.4), plant and augmented plant (2.4.6, 4.4.3, 5.3, 5.4)
-        20.0: {"loop": 0.065, "plant": [1.0, 0.13], "augmented": [0.48, 0.1], "kf": 0.1,
-               "loop_dc_db_at_1e-4": 55.0, "section": "2.4.6, 4.4.3, 4.6"},
+    "crossover_rad_s": {  # loop T (sections 4.6, 5.3, 5.4), plant and augmented plant (2.4.6, 4.4.3, 5.3, 5.4)
+        20.0: {
+            "loop": 0.065,
+            "plant": [1.0, 0.13],
+            "augmented": [0.48, 0.1],
+            "kf": 0.1,
+            "loop_dc_db_at_1e-4": 55.0,
+            "section": "2.4.6, 4.4.3, 4.6",
+        },
         10.0: {"loop": 0.052, "plant": [0.51, 0.063], "augmented": [0.295, 0.059], "section": "5.3"},
         5.0: {"loop": [0.036, 0.032], "plant": [0.26, 0.032], "augmented": [0.19, 0.032], "section": "5.4"},
     },
-    "step_20kt": {"heading_settle_s": 28.0, "depth_settle_s": 54.0, "max_sternplane_deg": 16.2,
-                  "t_max_sternplane_s": 2.0, "max_rudder_deg": 4.5, "t_max_rudder_s": 7.0, "section": "4.7.4"},
+    "step_20kt": {
+        "heading_settle_s": 28.0,
+        "depth_settle_s": 54.0,
+        "max_sternplane_deg": 16.2,
+        "t_max_sternplane_s": 2.0,
+        "max_rudder_deg": 4.5,
+        "t_max_rudder_s": 7.0,
+        "section": "4.7.4",
+    },
 }
 
 #: Large legible gain entries of Tables C.4, D.3, E.3: (row, col) 1-based -> value.  Entries the
 #: corrections file flags as OCR misreads carry the probable reading (``OCR-CORRECTIONS.md``);
 #: ``unresolved`` lists entries that differ for reasons the corrected model cannot settle.
 THESIS_GAINS = {
-    20.0: {"table": "C.4", "G": {(1, 3): 45.1, (1, 5): -2970.0, (1, 6): 0.301, (1, 8): -2020.0, (1, 10): 10.0,
-                                 (1, 11): 21.1, (2, 2): 0.222, (2, 5): 0.708, (2, 6): -37.7, (2, 8): 0.522,
-                                 (2, 9): -10.0, (2, 12): 4.13},
-           "misread": {(1, 3): "printed 0.481E+02", (1, 8): "printed -.292E+04"}, "unresolved": {}},
-    10.0: {"table": "D.3", "G": {(1, 3): 140.0, (1, 5): -8310.0, (1, 6): -2.39, (1, 8): -3110.0, (1, 10): 17.3,
-                                 (1, 11): 10.2, (2, 2): 0.399, (2, 5): -7.17, (2, 6): -99.0, (2, 8): -2.94,
-                                 (2, 9): -17.3, (2, 12): 3.10},
-           "misread": {(1, 5): "printed -0.031E+04", (1, 8): "printed -0.311E+00",
-                       (1, 10): "printed 0.170E+02", (2, 9): "printed -0.170E+02"},
-           "unresolved": {(1, 11): "printed 0.102E+02; computed 15.1 for every plausible model edit, "
-                                   "probably 0.152E+02 (5 read as 0)",
-                          (2, 5): "rudder gain on q, ~19 % high in D.3 (OCR-CORRECTIONS.md: sin phi0)",
-                          (2, 8): "rudder gain on theta, ~19 % high in D.3 (OCR-CORRECTIONS.md: sin phi0)"}},
-    5.0: {"table": "E.3", "G": {(1, 3): 166.0, (1, 5): -9200.0, (1, 6): -1.67, (1, 8): -1730.0, (1, 10): 10.0,
-                                (1, 11): 7.53, (2, 5): -5.01, (2, 6): -110.0, (2, 8): -1.04, (2, 9): -10.0,
-                                (2, 12): 1.42},
-          "misread": {}, "unresolved": {}},
+    20.0: {
+        "table": "C.4",
+        "G": {
+            (1, 3): 45.1,
+            (1, 5): -2970.0,
+            (1, 6): 0.301,
+            (1, 8): -2020.0,
+            (1, 10): 10.0,
+            (1, 11): 21.1,
+            (2, 2): 0.222,
+            (2, 5): 0.708,
+            (2, 6): -37.7,
+            (2, 8): 0.522,
+            (2, 9): -10.0,
+            (2, 12): 4.13,
+        },
+        "misread": {(1, 3): "printed 0.481E+02", (1, 8): "printed -.292E+04"},
+        "unresolved": {},
+    },
+    10.0: {
+        "table": "D.3",
+        "G": {
+            (1, 3): 140.0,
+            (1, 5): -8310.0,
+            (1, 6): -2.39,
+            (1, 8): -3110.0,
+            (1, 10): 17.3,
+            (1, 11): 10.2,
+            (2, 2): 0.399,
+            (2, 5): -7.17,
+            (2, 6): -99.0,
+            (2, 8): -2.94,
+            (2, 9): -17.3,
+            (2, 12): 3.10,
+        },
+        "misread": {
+            (1, 5): "printed -0.031E+04",
+            (1, 8): "printed -0.311E+00",
+            (1, 10): "printed 0.170E+02",
+            (2, 9): "printed -0.170E+02",
+        },
+        "unresolved": {
+            (1, 11): "printed 0.102E+02; computed 15.1 for every plausible model edit, "
+            "probably 0.152E+02 (5 read as 0)",
+            (2, 5): "rudder gain on q, ~19 % high in D.3 (OCR-CORRECTIONS.md: sin phi0)",
+            (2, 8): "rudder gain on theta, ~19 % high in D.3 (OCR-CORRECTIONS.md: sin phi0)",
+        },
+    },
+    5.0: {
+        "table": "E.3",
+        "G": {
+            (1, 3): 166.0,
+            (1, 5): -9200.0,
+            (1, 6): -1.67,
+            (1, 8): -1730.0,
+            (1, 10): 10.0,
+            (1, 11): 7.53,
+            (2, 5): -5.01,
+            (2, 6): -110.0,
+            (2, 8): -1.04,
+            (2, 9): -10.0,
+            (2, 12): 1.42,
+        },
+        "misread": {},
+        "unresolved": {},
+    },
 }
 
 
@@ -113,14 +199,16 @@ def q_for_speed(speed_kt: float) -> float:
 def attach_analysis(design: Design) -> Design:
     """Store poles, zeros, ranks and crossovers in ``design.extra`` (for the record)."""
     summary = an.design_summary(design)
-    design.extra = {k: summary[k] for k in ("poles", "zeros", "ranks", "closed_loop_poles",
-                                            "compensator_poles", "crossover_rad_s")}
+    design.extra = {
+        k: summary[k] for k in ("poles", "zeros", "ranks", "closed_loop_poles", "compensator_poles", "crossover_rad_s")
+    }
     return design
 
 
 def thesis_designs(analysis: bool = True) -> dict:
     """The thesis's three designs from its corrected models, keyed by speed (kt)."""
-    from sub_sim.thesis_models import thesis_model   # noqa: PLC0415
+    from sub_sim.thesis_models import thesis_model  # noqa: PLC0415
+
     out = {}
     for s in (5.0, 10.0, 20.0):
         d = design_ltr(thesis_model(s), mu=0.01, q=DEFAULT_Q_BY_SPEED[s])
@@ -133,8 +221,19 @@ def thesis_schedule() -> GainSchedule:
     return GainSchedule(thesis_designs(analysis=False).values())
 
 
-def design_schedule(model_at, speeds_kt, out_dir, prefix, mu=0.01, q=None, schedule_file=None,
-                    description="", lag_rad_s=0.1, integrator=None, feedforward_plant=None) -> list:
+def design_schedule(
+    model_at,
+    speeds_kt,
+    out_dir,
+    prefix,
+    mu=0.01,
+    q=None,
+    schedule_file=None,
+    description="",
+    lag_rad_s=0.1,
+    integrator=None,
+    feedforward_plant=None,
+) -> list:
     """Design one record per speed from ``model_at(speed_kt)`` and write them.
 
     Parameters
@@ -175,7 +274,8 @@ def design_schedule(model_at, speeds_kt, out_dir, prefix, mu=0.01, q=None, sched
         d = design_ltr(model, mu=mu, q=qf(float(s)), lag_rad_s=lag_rad_s, integrator_rad_s=wf(float(s)))
         d.speed_kt = float(s)
         if feedforward_plant is not None:
-            from .feedforward import steady_turn_table   # noqa: PLC0415
+            from .feedforward import steady_turn_table  # noqa: PLC0415
+
             d.feedforward = steady_turn_table(feedforward_plant, float(s), model=model)
         attach_analysis(d)
         name = f"{prefix}_{_speed_tag(s)}kt.yaml"
@@ -213,8 +313,9 @@ def _loop_margins(Ap, Bp, Cp, A, B, C, G, H, integrator_rad_s=0.0) -> dict:
     With ``integrator_rad_s`` the compensator is ``K_LQG (1 + wi/s)``
     (:func:`sub_autopilot.design.ltr.integral_compensator`) and the plant the vehicle's 12 states.
     """
-    import control as ct   # noqa: PLC0415
-    from .ltr import compensator, integral_compensator   # noqa: PLC0415
+    import control as ct  # noqa: PLC0415
+    from .ltr import compensator, integral_compensator  # noqa: PLC0415
+
     if integrator_rad_s:
         K = integral_compensator(A, B, C, G, H, integrator_rad_s)
     else:
@@ -229,8 +330,7 @@ def _loop_margins(Ap, Bp, Cp, A, B, C, G, H, integrator_rad_s=0.0) -> dict:
     return out
 
 
-def discrete_loop_radius(schedule: GainSchedule, speed_kt: float, plant=None, period_s: float = 0.1,
-                         mbc=None) -> float:
+def discrete_loop_radius(schedule: GainSchedule, speed_kt: float, plant=None, period_s: float = 0.1, mbc=None) -> float:
     """Largest |eigenvalue| of the discrete closed loop at ``speed_kt`` (< 1: stable).
 
     The flown compensator -- :class:`sub_autopilot.mbc.DiscreteMBC`'s update matrix at that
@@ -238,8 +338,9 @@ def discrete_loop_radius(schedule: GainSchedule, speed_kt: float, plant=None, pe
     12-state ``(A, B, C)``; default the schedule's own design model at that speed, its vehicle
     and lag states).  State ``[x (12), z (n), xi (2)]``, regulation (``e = -C x``).
     """
-    from scipy.linalg import expm   # noqa: PLC0415
-    from ..mbc import DiscreteMBC   # noqa: PLC0415
+    from scipy.linalg import expm  # noqa: PLC0415
+    from ..mbc import DiscreteMBC  # noqa: PLC0415
+
     m = mbc if mbc is not None else DiscreteMBC(schedule, period_s=period_s)
     Ts = m.period_s
     n = schedule.n_states
@@ -271,7 +372,7 @@ def discrete_loop_radius(schedule: GainSchedule, speed_kt: float, plant=None, pe
     F[iz, ii] = Kze if schedule.integral else 0.0
     F[ii, ii] = np.eye(2)
     F[ii, ix] = -Ts * wi * Cp
-    if not schedule.integral:       # no integrator states: drop them (they would sit at 1)
+    if not schedule.integral:  # no integrator states: drop them (they would sit at 1)
         keep = list(range(npl + n))
         F = F[np.ix_(keep, keep)]
     return float(np.max(np.abs(np.linalg.eigvals(F))))
@@ -298,8 +399,7 @@ def grid_table(schedule: GainSchedule, lo=5.0, hi=30.0, step=0.5, plant_at=None)
 
 def step_20kt(design: Design) -> dict:
     """Section 4.7.4: continuous linear loop at 20 kt, 10 deg / 30 ft steps, 10 deg / 10 ft error limits."""
-    res = cl.continuous_step(design.A, design.B, design.C, design.G, design.H, limits=error_limits(20.0),
-                             t_end=300.0)
+    res = cl.continuous_step(design.A, design.B, design.C, design.G, design.H, limits=error_limits(20.0), t_end=300.0)
     return cl.step_metrics(res)
 
 
@@ -315,10 +415,14 @@ def discrete_vs_continuous(schedule: GainSchedule, speed_kt: float, period_s=0.1
     n = min(len(c.t), len(d.t))
     if not np.allclose(c.t[:n], d.t[:n], atol=1e-9):
         raise RuntimeError("continuous and discrete time bases differ")
-    return {"speed_kt": float(speed_kt), "period_s": float(period_s),
-            "psi_max_diff_pct": float(100.0 * np.max(np.abs(c.psi_rad[:n] - d.psi_rad[:n])) / abs(c.psi_step_rad)),
-            "z_max_diff_pct": float(100.0 * np.max(np.abs(c.z_ft[:n] - d.z_ft[:n])) / abs(c.z_step_ft)),
-            "continuous": cl.step_metrics(c), "discrete": cl.step_metrics(d)}
+    return {
+        "speed_kt": float(speed_kt),
+        "period_s": float(period_s),
+        "psi_max_diff_pct": float(100.0 * np.max(np.abs(c.psi_rad[:n] - d.psi_rad[:n])) / abs(c.psi_step_rad)),
+        "z_max_diff_pct": float(100.0 * np.max(np.abs(c.z_ft[:n] - d.z_ft[:n])) / abs(c.z_step_ft)),
+        "continuous": cl.step_metrics(c),
+        "discrete": cl.step_metrics(d),
+    }
 
 
 def nonlinear_table(schedule, speeds_kt, plant=None, t_end=None, ramps=True, rate_limit_deg_s=12.0) -> list:
@@ -340,13 +444,16 @@ def nonlinear_table(schedule, speeds_kt, plant=None, t_end=None, ramps=True, rat
         ``dive_max_heading_deviation_deg``, ``dive_depth_overshoot_ft``, ``dive_depth_error_pct_end``.
     """
     if plant is None:
-        from sub_sim.plant import NonlinearPlant   # noqa: PLC0415
+        from sub_sim.plant import NonlinearPlant  # noqa: PLC0415
+
         plant = NonlinearPlant()
-    from ..actuator import ActuatorModel   # noqa: PLC0415
+    from ..actuator import ActuatorModel  # noqa: PLC0415
+
     rate = float(np.radians(rate_limit_deg_s)) if np.isfinite(rate_limit_deg_s) else float("inf")
 
     def act():
         return ActuatorModel(rate_limit_rad_s=rate)
+
     rows = []
     for s in speeds_kt:
         te = t_end if t_end is not None else (600.0 if s < 10.0 else 300.0)
@@ -356,13 +463,22 @@ def nonlinear_table(schedule, speeds_kt, plant=None, t_end=None, ramps=True, rat
         row["depth_overshoot_ft"] = float(max(0.0, np.max(r.z_ft) - r.z_step_ft))
         row["heading_overshoot_deg"] = float(max(0.0, np.degrees(np.max(r.psi_rad) - r.psi_step_rad)))
         if ramps:
-            turn = cl.nonlinear_step(plant, schedule, float(s), psi_step_rad=cl.ramp(np.radians(30.0), 100.0),
-                                     z_step_ft=0.0, t_end=te, actuator=act())
+            turn = cl.nonlinear_step(
+                plant,
+                schedule,
+                float(s),
+                psi_step_rad=cl.ramp(np.radians(30.0), 100.0),
+                z_step_ft=0.0,
+                t_end=te,
+                actuator=act(),
+            )
             row["turn_max_depth_excursion_ft"] = float(np.max(np.abs(turn.z_ft)))
-            row["turn_heading_error_pct_end"] = float(100.0 * abs(turn.psi_rad[-1] - turn.psi_step_rad)
-                                                      / turn.psi_step_rad)
-            dive = cl.nonlinear_step(plant, schedule, float(s), psi_step_rad=0.0, z_step_ft=cl.ramp(50.0, 100.0),
-                                     t_end=te, actuator=act())
+            row["turn_heading_error_pct_end"] = float(
+                100.0 * abs(turn.psi_rad[-1] - turn.psi_step_rad) / turn.psi_step_rad
+            )
+            dive = cl.nonlinear_step(
+                plant, schedule, float(s), psi_step_rad=0.0, z_step_ft=cl.ramp(50.0, 100.0), t_end=te, actuator=act()
+            )
             row["dive_max_heading_deviation_deg"] = float(np.degrees(np.max(np.abs(dive.psi_rad))))
             row["dive_depth_overshoot_ft"] = float(max(0.0, np.max(dive.z_ft) - 50.0))
             row["dive_depth_error_pct_end"] = float(100.0 * abs(dive.z_ft[-1] - 50.0) / 50.0)
@@ -392,14 +508,26 @@ def reproduce(grid: bool = True) -> dict:
         gains = []
         for (i, j), ref in THESIS_GAINS[s]["G"].items():
             got = float(d.G[i - 1, j - 1])
-            gains.append({"entry": f"G({i},{j})", "thesis": ref, "computed": got,
-                          "rel_err_pct": 100.0 * abs(got - ref) / abs(ref),
-                          "note": THESIS_GAINS[s]["misread"].get((i, j), "")
-                          or THESIS_GAINS[s]["unresolved"].get((i, j), "")})
+            gains.append(
+                {
+                    "entry": f"G({i},{j})",
+                    "thesis": ref,
+                    "computed": got,
+                    "rel_err_pct": 100.0 * abs(got - ref) / abs(ref),
+                    "note": THESIS_GAINS[s]["misread"].get((i, j), "") or THESIS_GAINS[s]["unresolved"].get((i, j), ""),
+                }
+            )
         out["designs"][f"{s:g}"] = {
-            "G": d.G.tolist(), "H": d.H.tolist(), "margins": d.margins, "poles": d.extra["poles"],
-            "zeros": d.extra["zeros"], "ranks": d.extra["ranks"], "crossover_rad_s": d.extra["crossover_rad_s"],
-            "loop_dc_db_at_1e-4": dc.tolist(), "gain_check": gains, "table": THESIS_GAINS[s]["table"],
+            "G": d.G.tolist(),
+            "H": d.H.tolist(),
+            "margins": d.margins,
+            "poles": d.extra["poles"],
+            "zeros": d.extra["zeros"],
+            "ranks": d.extra["ranks"],
+            "crossover_rad_s": d.extra["crossover_rad_s"],
+            "loop_dc_db_at_1e-4": dc.tolist(),
+            "gain_check": gains,
+            "table": THESIS_GAINS[s]["table"],
             "H_minus_0p1_Ct_max_abs": float(np.max(np.abs(d.H - 0.1 * d.C.T))),
         }
     sched = GainSchedule(designs.values())
@@ -429,7 +557,8 @@ def plant_design_margins(schedule=None, before=None) -> list:
     ``plant-noint`` design at that speed), ``floors_ok`` (additive PM >= 30 deg, multiplicative
     PM >= 45 deg), ``target_ok`` (within 1 dB and 5 deg of the thesis's; None where no thesis design).
     """
-    from ..schedule import load_schedule   # noqa: PLC0415
+    from ..schedule import load_schedule  # noqa: PLC0415
+
     sch = schedule or load_schedule("plant")
     bef = before or load_schedule("plant-noint")
     old = {d.speed_kt: d.margins for d in bef.designs}
@@ -441,17 +570,29 @@ def plant_design_margins(schedule=None, before=None) -> list:
         target = None
         if t is not None:
             lo, hi = t["additive_gm_db"]
-            target = bool(m["additive_gm_db"][1] >= hi - 1.0 and m["additive_gm_db"][0] <= lo + 1.0
-                          and m["additive_pm_deg"] >= t["additive_pm_deg"] - 5.0)
-        rows.append({"speed_kt": d.speed_kt, "integrator_rad_s": d.integrator_rad_s, "margins": m,
-                     "thesis_speed_kt": ts, "thesis": t, "before": old.get(d.speed_kt),
-                     "floors_ok": bool(m["additive_pm_deg"] >= 30.0 and m["multiplicative_pm_deg"] >= 45.0),
-                     "target_ok": target})
+            target = bool(
+                m["additive_gm_db"][1] >= hi - 1.0
+                and m["additive_gm_db"][0] <= lo + 1.0
+                and m["additive_pm_deg"] >= t["additive_pm_deg"] - 5.0
+            )
+        rows.append(
+            {
+                "speed_kt": d.speed_kt,
+                "integrator_rad_s": d.integrator_rad_s,
+                "margins": m,
+                "thesis_speed_kt": ts,
+                "thesis": t,
+                "before": old.get(d.speed_kt),
+                "floors_ok": bool(m["additive_pm_deg"] >= 30.0 and m["multiplicative_pm_deg"] >= 45.0),
+                "target_ok": target,
+            }
+        )
     return rows
 
 
-def trade_off(corners=(0.0, 0.005, 0.0075, 0.01, 0.02), speed_kt=30.0, feedforward=(True, False),
-              scenario="turn_90") -> list:
+def trade_off(
+    corners=(0.0, 0.005, 0.0075, 0.01, 0.02), speed_kt=30.0, feedforward=(True, False), scenario="turn_90"
+) -> list:
     """Margin against the large turn's depth excursion, one design at ``speed_kt`` per corner.
 
     For each PI corner ``wi`` (0: no integral action) the plant design at ``speed_kt`` (q of
@@ -460,10 +601,11 @@ def trade_off(corners=(0.0, 0.005, 0.0075, 0.01, 0.02), speed_kt=30.0, feedforwa
     ``feedforward``, additive GM/PM, multiplicative PM, ``depth_excursion_ft``,
     ``heading_overshoot_deg``, ``turn_rate_deg_s`` (mean over 10-90 %).
     """
-    from sub_sim.linearize import linearize   # noqa: PLC0415
-    from sub_sim.plant import NonlinearPlant   # noqa: PLC0415
-    from ..sil import batch   # noqa: PLC0415
-    from .feedforward import steady_turn_table   # noqa: PLC0415
+    from sub_sim.linearize import linearize  # noqa: PLC0415
+    from sub_sim.plant import NonlinearPlant  # noqa: PLC0415
+    from ..sil import batch  # noqa: PLC0415
+    from .feedforward import steady_turn_table  # noqa: PLC0415
+
     plant = NonlinearPlant()
     model = linearize(plant, speed_kt)
     table = steady_turn_table(plant, speed_kt, model=model)
@@ -472,21 +614,26 @@ def trade_off(corners=(0.0, 0.005, 0.0075, 0.01, 0.02), speed_kt=30.0, feedforwa
         d = design_ltr(model, q=q_for_speed(speed_kt), integrator_rad_s=wi or None)
         d.feedforward = table if wi else {}
         sch = GainSchedule([d])
-        for ff in (feedforward if wi else (False,)):
+        for ff in feedforward if wi else (False,):
             r = batch.run(scenario, speed_kt=speed_kt, schedule=sch, autopilot_options={"feedforward": ff})
             z = r.depth / 0.3048
             h = np.degrees(r.heading)
-            target = np.degrees(r.orders[0].value) if r.orders[0].kind == "heading" else \
-                np.degrees(r.orders[1].value)
+            target = np.degrees(r.orders[0].value) if r.orders[0].kind == "heading" else np.degrees(r.orders[1].value)
             prog = h - h[0]
             ch = target - h[0]
             i10, i90 = np.argmax(prog >= 0.1 * ch), np.argmax(prog >= 0.9 * ch)
-            rows.append({"integrator_rad_s": float(wi), "feedforward": bool(ff),
-                         "additive_gm_db": d.margins["additive_gm_db"], "additive_pm_deg": d.margins["additive_pm_deg"],
-                         "multiplicative_pm_deg": d.margins["multiplicative_pm_deg"],
-                         "depth_excursion_ft": float(np.max(np.abs(z - z[0]))),
-                         "heading_overshoot_deg": float(np.max(prog) - ch),
-                         "turn_rate_deg_s": float(0.8 * ch / (r.t[i90] - r.t[i10])) if i90 > i10 else None})
+            rows.append(
+                {
+                    "integrator_rad_s": float(wi),
+                    "feedforward": bool(ff),
+                    "additive_gm_db": d.margins["additive_gm_db"],
+                    "additive_pm_deg": d.margins["additive_pm_deg"],
+                    "multiplicative_pm_deg": d.margins["multiplicative_pm_deg"],
+                    "depth_excursion_ft": float(np.max(np.abs(z - z[0]))),
+                    "heading_overshoot_deg": float(np.max(prog) - ch),
+                    "turn_rate_deg_s": float(0.8 * ch / (r.t[i90] - r.t[i10])) if i90 > i10 else None,
+                }
+            )
     return rows
 
 
@@ -497,4 +644,5 @@ def _jsonable_thesis():
         if isinstance(x, list):
             return [conv(v) for v in x]
         return x
+
     return conv(THESIS)

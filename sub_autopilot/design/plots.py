@@ -6,6 +6,7 @@ corrected thesis models and the reproduced designs.  A step-response figure of
 the 20 kt linear loop (section 4.7.4) is written as well.  Uses matplotlib's
 Agg backend (no display needed).
 """
+
 from __future__ import annotations
 
 import os
@@ -38,7 +39,7 @@ def _system(design, what):
     A, B, C, G, H = design.A, design.B, design.C, design.G, design.H
     n = A.shape[0]
     if what == "plant":
-        return an.plant_ss(A[:n - 2, :n - 2], A[:n - 2, n - 2:], C[:, :n - 2])
+        return an.plant_ss(A[: n - 2, : n - 2], A[: n - 2, n - 2 :], C[:, : n - 2])
     if what == "augmented":
         return an.plant_ss(A, B, C)
     if what == "fol":
@@ -53,15 +54,15 @@ def plot_sv(design, what, title, path, omega=None):
 
     ``what`` is ``plant``, ``augmented``, ``fol``, ``kf``, ``loop``, ``rd`` (I+T) or ``ird`` (I+T^-1).
     """
-    import matplotlib   # noqa: PLC0415
+    import matplotlib  # noqa: PLC0415
+
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt   # noqa: PLC0415
+    import matplotlib.pyplot as plt  # noqa: PLC0415
 
     omega = _OMEGA if omega is None else omega
     if what in ("rd", "ird"):
         loop = _system(design, "loop")
-        sv = (an.return_difference_sv(loop, omega) if what == "rd"
-              else an.inverse_return_difference_sv(loop, omega))
+        sv = an.return_difference_sv(loop, omega) if what == "rd" else an.inverse_return_difference_sv(loop, omega)
         xo = []
     else:
         sys_ = _system(design, what)
@@ -74,8 +75,13 @@ def plot_sv(design, what, title, path, omega=None):
     for i, w in enumerate(xo):
         if w is not None:
             ax.axvline(w, color="0.6", ls="--", lw=0.8)
-            ax.annotate(f"{('sigma_max', 'sigma_min')[i]} crossover {w:.3g} rad/s", (w, 0.0),
-                        xytext=(6, 8 + 14 * i), textcoords="offset points", fontsize=8)
+            ax.annotate(
+                f"{('sigma_max', 'sigma_min')[i]} crossover {w:.3g} rad/s",
+                (w, 0.0),
+                xytext=(6, 8 + 14 * i),
+                textcoords="offset points",
+                fontsize=8,
+            )
     if what in ("rd", "ird"):
         m = design.margins
         key = "alpha" if what == "rd" else "beta"
@@ -88,8 +94,7 @@ def plot_sv(design, what, title, path, omega=None):
     ax.set_ylabel("singular values, dB")
     ax.grid(True, which="both", lw=0.3)
     ax.legend(fontsize=8)
-    ax.text(0.01, 0.01, f"{design.speed_kt:g} kt, psi in rad, z in ft", transform=ax.transAxes, fontsize=7,
-            color="0.4")
+    ax.text(0.01, 0.01, f"{design.speed_kt:g} kt, psi in rad, z in ft", transform=ax.transAxes, fontsize=7, color="0.4")
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
@@ -97,11 +102,12 @@ def plot_sv(design, what, title, path, omega=None):
 
 
 def _plot_step(design, path):
-    import matplotlib   # noqa: PLC0415
+    import matplotlib  # noqa: PLC0415
+
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt   # noqa: PLC0415
-    from ..schedule import error_limits   # noqa: PLC0415
-    from . import closed_loop as cl   # noqa: PLC0415
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+    from ..schedule import error_limits  # noqa: PLC0415
+    from . import closed_loop as cl  # noqa: PLC0415
 
     res = cl.continuous_step(design.A, design.B, design.C, design.G, design.H, limits=error_limits(20.0))
     m = cl.step_metrics(res)
@@ -109,8 +115,11 @@ def _plot_step(design, path):
     axes[0].plot(res.t, np.degrees(res.psi_rad))
     axes[0].axhline(10.0, color="0.5", lw=0.7)
     axes[0].set_ylabel("psi, deg")
-    axes[0].set_title(f"20 kt linear step 10 deg / 30 ft, error limits 10 deg / 10 ft: settle "
-                      f"{m['heading_settle_s']:.0f} s / {m['depth_settle_s']:.0f} s", fontsize=9)
+    axes[0].set_title(
+        f"20 kt linear step 10 deg / 30 ft, error limits 10 deg / 10 ft: settle "
+        f"{m['heading_settle_s']:.0f} s / {m['depth_settle_s']:.0f} s",
+        fontsize=9,
+    )
     axes[1].plot(res.t, res.z_ft)
     axes[1].axhline(30.0, color="0.5", lw=0.7)
     axes[1].set_ylabel("z, ft (down)")
@@ -138,18 +147,20 @@ def plot_schedule(schedules, path, step_kt=0.5, lo=5.0, hi=30.0):
     step_kt, lo, hi : float
         Speed grid, kt.
     """
-    import matplotlib   # noqa: PLC0415
+    import matplotlib  # noqa: PLC0415
+
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt   # noqa: PLC0415
-    from .pipeline import grid_table   # noqa: PLC0415
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+    from .pipeline import grid_table  # noqa: PLC0415
 
     fig, axes = plt.subplots(3, 1, figsize=(7.0, 8.5), dpi=110, sharex=True)
     for label, (sched, plant_at) in schedules.items():
         rows = grid_table(sched, lo=lo, hi=hi, step=step_kt, plant_at=plant_at)
         sp = [r["speed_kt"] for r in rows]
-        line, = axes[0].plot(sp, [r["additive_gm_db"][1] for r in rows], label=f"{label}: upper GM")
-        axes[0].plot(sp, [r["additive_gm_db"][0] for r in rows], color=line.get_color(), ls="--",
-                     label=f"{label}: lower GM")
+        (line,) = axes[0].plot(sp, [r["additive_gm_db"][1] for r in rows], label=f"{label}: upper GM")
+        axes[0].plot(
+            sp, [r["additive_gm_db"][0] for r in rows], color=line.get_color(), ls="--", label=f"{label}: lower GM"
+        )
         axes[1].plot(sp, [r["additive_pm_deg"] for r in rows], label=label)
         fine = np.arange(lo, hi + 1e-9, 0.05)
         g = np.array([sched.at(v)[1] for v in fine])
@@ -176,7 +187,8 @@ def write_all(out_dir, designs=None, schedules=True) -> list:
     With ``schedules``, also ``schedule_margins.png``: the thesis schedule on its own models and
     the default (plant-matched) schedule on the linearized nonlinear plant, every 0.5 kt.
     """
-    from .pipeline import thesis_designs   # noqa: PLC0415
+    from .pipeline import thesis_designs  # noqa: PLC0415
+
     designs = designs or thesis_designs(analysis=False)
     os.makedirs(out_dir, exist_ok=True)
     paths = []
@@ -185,12 +197,15 @@ def write_all(out_dir, designs=None, schedules=True) -> list:
         paths.append(plot_sv(designs[speed], what, f"Figure {num}: {title}", path))
     paths.append(_plot_step(designs[20.0], os.path.join(out_dir, "step_20kt.png")))
     if schedules:
-        from sub_sim.linearize import linearize   # noqa: PLC0415
-        from sub_sim.plant import NonlinearPlant   # noqa: PLC0415
-        from ..schedule import GainSchedule   # noqa: PLC0415
-        from .ltr import augment   # noqa: PLC0415
+        from sub_sim.linearize import linearize  # noqa: PLC0415
+        from sub_sim.plant import NonlinearPlant  # noqa: PLC0415
+        from ..schedule import GainSchedule  # noqa: PLC0415
+        from .ltr import augment  # noqa: PLC0415
+
         plant = NonlinearPlant()
-        scheds = {"thesis (5/10/20 kt)": (GainSchedule(designs.values()), None),
-                  "default (plant-matched)": (GainSchedule.default(), lambda v: augment(linearize(plant, v)))}
+        scheds = {
+            "thesis (5/10/20 kt)": (GainSchedule(designs.values()), None),
+            "default (plant-matched)": (GainSchedule.default(), lambda v: augment(linearize(plant, v))),
+        }
         paths.append(plot_schedule(scheds, os.path.join(out_dir, "schedule_margins.png")))
     return paths

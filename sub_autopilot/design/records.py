@@ -11,6 +11,7 @@ written as YAML ``.inf`` / ``-.inf``.
 A schedule file (e.g. ``default_schedule.yaml``) lists record files relative to
 itself under ``records:``.
 """
+
 from __future__ import annotations
 
 import math
@@ -21,14 +22,27 @@ import yaml
 
 from .ltr import Design
 
-__all__ = ["FORMAT", "RECORD_VERSION", "design_to_dict", "design_from_dict", "save_record", "load_record",
-           "load_schedule_paths", "save_schedule_file", "config_dir", "default_schedule_path"]
+__all__ = [
+    "FORMAT",
+    "RECORD_VERSION",
+    "design_to_dict",
+    "design_from_dict",
+    "save_record",
+    "load_record",
+    "load_schedule_paths",
+    "save_schedule_file",
+    "config_dir",
+    "default_schedule_path",
+]
 
 FORMAT = "sub_autopilot.design_record"
 RECORD_VERSION = 1
-_UNITS = {"states": ["ft/s", "ft/s", "ft/s", "rad/s", "rad/s", "rad/s", "rad", "rad", "rad", "ft", "rad", "rad"],
-          "inputs": ["rad (sternplane lag input)", "rad (rudder lag input)"],
-          "outputs": ["rad (psi)", "ft (z)"], "time": "s"}
+_UNITS = {
+    "states": ["ft/s", "ft/s", "ft/s", "rad/s", "rad/s", "rad/s", "rad", "rad", "rad", "ft", "rad", "rad"],
+    "inputs": ["rad (sternplane lag input)", "rad (rudder lag input)"],
+    "outputs": ["rad (psi)", "ft (z)"],
+    "time": "s",
+}
 
 
 def _plain(x):
@@ -50,33 +64,57 @@ def _plain(x):
 
 def design_to_dict(design: Design) -> dict:
     """Plain-data form of a :class:`~sub_autopilot.design.ltr.Design`."""
-    return _plain({
-        "format": FORMAT, "version": RECORD_VERSION, "speed_kt": design.speed_kt,
-        "source": design.source, "units": _UNITS, "params": design.params, "margins": design.margins,
-        "trim": design.trim, "A": design.A, "B": design.B, "C": design.C, "G": design.G, "H": design.H,
-        "analysis": design.extra,
-        **({"feedforward": design.feedforward} if design.feedforward else {}),
-    })
+    return _plain(
+        {
+            "format": FORMAT,
+            "version": RECORD_VERSION,
+            "speed_kt": design.speed_kt,
+            "source": design.source,
+            "units": _UNITS,
+            "params": design.params,
+            "margins": design.margins,
+            "trim": design.trim,
+            "A": design.A,
+            "B": design.B,
+            "C": design.C,
+            "G": design.G,
+            "H": design.H,
+            "analysis": design.extra,
+            **({"feedforward": design.feedforward} if design.feedforward else {}),
+        }
+    )
 
 
 def design_from_dict(data: dict, origin: str = "<dict>") -> Design:
     """Rebuild a :class:`Design` from :func:`design_to_dict` output; errors name ``origin``."""
     if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise ValueError(f"{origin}: not a design record (format {data.get('format') if isinstance(data, dict) else type(data)!r}, "
-                         f"expected {FORMAT!r})")
+        raise ValueError(
+            f"{origin}: not a design record (format {data.get('format') if isinstance(data, dict) else type(data)!r}, "
+            f"expected {FORMAT!r})"
+        )
     missing = [k for k in ("speed_kt", "A", "B", "C", "G", "H", "params") if k not in data]
     if missing:
         raise ValueError(f"{origin}: design record lacks {missing}")
     try:
-        design = Design(speed_kt=float(data["speed_kt"]), A=data["A"], B=data["B"], C=data["C"], G=data["G"],
-                        H=data["H"], params=dict(data["params"]), margins=dict(data.get("margins") or {}),
-                        source=str(data.get("source", "")), trim=dict(data.get("trim") or {}),
-                        extra=dict(data.get("analysis") or {}),
-                        feedforward=dict(data.get("feedforward") or {}))
+        design = Design(
+            speed_kt=float(data["speed_kt"]),
+            A=data["A"],
+            B=data["B"],
+            C=data["C"],
+            G=data["G"],
+            H=data["H"],
+            params=dict(data["params"]),
+            margins=dict(data.get("margins") or {}),
+            source=str(data.get("source", "")),
+            trim=dict(data.get("trim") or {}),
+            extra=dict(data.get("analysis") or {}),
+            feedforward=dict(data.get("feedforward") or {}),
+        )
     except (ValueError, TypeError) as exc:
         raise ValueError(f"{origin}: {exc}") from exc
     if design.feedforward:
-        from .feedforward import check_table   # noqa: PLC0415
+        from .feedforward import check_table  # noqa: PLC0415
+
         check_table(design.feedforward, f"{origin}: feedforward")
     wi = design.params.get("integrator_rad_s", 0.0)
     try:
@@ -101,8 +139,10 @@ def save_record(design: Design, path) -> str:
     path = os.fspath(path)
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     with open(path, "w", encoding="utf-8") as fh:
-        fh.write(f"# LQG/LTR design record at {design.speed_kt:g} kt, written by sub-design "
-                 "(sub_autopilot.design.records). Thesis units: ft, ft/s, rad, rad/s, s.\n")
+        fh.write(
+            f"# LQG/LTR design record at {design.speed_kt:g} kt, written by sub-design "
+            "(sub_autopilot.design.records). Thesis units: ft, ft/s, rad, rad/s, s.\n"
+        )
         yaml.safe_dump(design_to_dict(design), fh, sort_keys=False, default_flow_style=None, width=200)
     return path
 
@@ -125,8 +165,9 @@ def config_dir() -> str:
     env = os.environ.get("SUB_DESIGNS_DIR")
     if env:
         return env
-    from sub_sim.config_data import ConfigNotFound, config_candidates   # noqa: PLC0415
-    from sub_sim.config_data import config_dir as shipped   # noqa: PLC0415
+    from sub_sim.config_data import ConfigNotFound, config_candidates  # noqa: PLC0415
+    from sub_sim.config_data import config_dir as shipped  # noqa: PLC0415
+
     try:
         return str(shipped("designs"))
     except ConfigNotFound:

@@ -24,6 +24,7 @@ Time modes (parameter ``time_mode``)
     goes on, slowly).  ``realtime``: a wall timer of ``period_s`` advances the model with the
     latest command held, stamped with the ROS clock.
 """
+
 from __future__ import annotations
 
 import math
@@ -40,7 +41,6 @@ from .config import ActuatorConfig
 from .shell import Diagnostics, ManagedNode, RateMeter, run_main, spin_node
 
 __all__ = ['ActuatorNode', 'main']
-
 
 
 class ActuatorNode(ManagedNode):
@@ -74,6 +74,7 @@ class ActuatorNode(ManagedNode):
         self.duration_s = float(c.duration_s)
         # Injected jams (SIL): YAML list of sub_autopilot.sil.faults (core units).
         from sub_autopilot.sil.faults import FaultInjector, faults_from_yaml
+
         self.injector = FaultInjector(faults_from_yaml(c.faults), self.period_s)
         if len(travel) != 3:
             raise ValueError(f'travel_rad must have 3 values {SURFACES}, got {travel!r}')
@@ -81,8 +82,8 @@ class ActuatorNode(ManagedNode):
         ActuatorModel(lag_rad_s=lag, rate_limit_rad_s=rate, travel_rad=travel, servo=servo)
         self._model_args = dict(lag_rad_s=lag, rate_limit_rad_s=rate, travel_rad=travel, servo=servo)
         self.model = None
-        self.k = None                     # step index of the last published deflection (lockstep)
-        self.command = None               # last command received (3,)
+        self.k = None  # step index of the last published deflection (lockstep)
+        self.command = None  # last command received (3,)
         self.rejected_logged = 0
         self.rate_in = RateMeter()
         self.unexpected = 0
@@ -91,14 +92,19 @@ class ActuatorNode(ManagedNode):
         self.hs_act = HandshakePublisher(self, graph.ACTUAL, self.resend_s)
         self.own(self.hs_act.pub)
         self._msg = SurfaceDeflections()
-        self._state_waiting = None         # a state received while inactive
-        self.sub_cmd = self.own(self.create_subscription(SurfaceDeflections, graph.COMMAND.name, self._on_command,
-                                                         graph.COMMAND.reader.profile()))
-        self.sub_state = self.own(self.create_subscription(VehicleState, graph.STATE.name, self._on_state,
-                                                           graph.STATE.reader.profile()))
+        self._state_waiting = None  # a state received while inactive
+        self.sub_cmd = self.own(
+            self.create_subscription(
+                SurfaceDeflections, graph.COMMAND.name, self._on_command, graph.COMMAND.reader.profile()
+            )
+        )
+        self.sub_state = self.own(
+            self.create_subscription(VehicleState, graph.STATE.name, self._on_state, graph.STATE.reader.profile())
+        )
         self.get_logger().info(
             f'actuator: lag {lag:g} rad/s, rate limit {math.degrees(rate):.3g} deg/s, travel +-'
-            f'{", ".join(f"{math.degrees(v):.3g}" for v in travel)} deg, servo {servo}, {self.time_mode} mode')
+            f'{", ".join(f"{math.degrees(v):.3g}" for v in travel)} deg, servo {servo}, {self.time_mode} mode'
+        )
 
     def activate(self):
         """Start: realtime starts the wall timer; a state that came while inactive starts the model."""
@@ -107,7 +113,6 @@ class ActuatorNode(ManagedNode):
         if self._state_waiting is not None:
             msg, self._state_waiting = self._state_waiting, None
             self._on_state(msg)
-
 
     def cleanup(self):
         self.sub_cmd = self.sub_state = None
@@ -132,8 +137,10 @@ class ActuatorNode(ManagedNode):
         self.model = ActuatorModel(initial_rad=(s.sternplane, s.fairwater, s.rudder), **self._model_args)
         self.command = self.model.actual
         ns = stamp_ns(msg.header.stamp)
-        self.get_logger().info(f'initialized at the plant deflections {np.degrees(self.model.actual).round(4).tolist()} '
-                               f'deg (t = {ns * 1e-9:g} s)')
+        self.get_logger().info(
+            f'initialized at the plant deflections {np.degrees(self.model.actual).round(4).tolist()} '
+            f'deg (t = {ns * 1e-9:g} s)'
+        )
         if self.time_mode == 'lockstep':
             k, rem = divmod(ns, self.period_ns)
             if rem:
@@ -156,7 +163,7 @@ class ActuatorNode(ManagedNode):
         ns = stamp_ns(msg.header.stamp)
         k, rem = divmod(ns, self.period_ns)
         if rem or k != self.k:
-            if k != self.k - 1:            # k-1: a duplicate of the command already used
+            if k != self.k - 1:  # k-1: a duplicate of the command already used
                 self.unexpected += 1
             return
         self.command = u
@@ -164,8 +171,7 @@ class ActuatorNode(ManagedNode):
 
     def _advance(self, u):
         if self.injector.jams:
-            t = (self.k * self.period_s if self.time_mode == 'lockstep'
-                 else self.get_clock().now().nanoseconds * 1e-9)
+            t = self.k * self.period_s if self.time_mode == 'lockstep' else self.get_clock().now().nanoseconds * 1e-9
             for e in self.injector.apply_jams(t, self.model):
                 self.get_logger().warning(f'fault injected: {e}')
         before = self.model.status.rejected_count
@@ -175,7 +181,8 @@ class ActuatorNode(ManagedNode):
             self.get_logger().warning(
                 f'non-finite command {u.tolist()} rad rejected (surface held); '
                 f'{self.model.status.rejected_count} rejections so far',
-                throttle_duration_sec=1.0)
+                throttle_duration_sec=1.0,
+            )
         if self.time_mode == 'lockstep':
             self.k += 1
             self._publish(d, self.k * self.period_ns)
@@ -183,24 +190,24 @@ class ActuatorNode(ManagedNode):
             self._publish(d, None)
 
     def _publish(self, d, ns):
-        m = self._msg                        # reused: publish() serializes at once
+        m = self._msg  # reused: publish() serializes at once
         if ns is None:
             m.header.stamp = self.get_clock().now().to_msg()
         else:
             set_stamp(m.header.stamp, ns)
         m.header.frame_id = self.frame_id
         m.sternplane, m.fairwater, m.rudder = (float(v) for v in d)
-        self.hs_act.publish(m)                # the first one waits for the plant and controller
+        self.hs_act.publish(m)  # the first one waits for the plant and controller
 
     def on_idle(self):
         if self.model is None or self.k is None or not self.active:
             return
         if self.duration_s > 0 and self.k * self.period_s > self.duration_s + 1e-9:
-            return                           # the run is over: nothing more will come
+            return  # the run is over: nothing more will come
         idle = self.hs_act.rate.age_s()
         if self.command_timeout_s > 0 and idle > self.command_timeout_s:
             self.timeouts += 1
-            self._advance(self.command)      # dead controller: the last command stays in force
+            self._advance(self.command)  # dead controller: the last command stays in force
         else:
             self.hs_act.resend_if_due()
 
@@ -212,9 +219,11 @@ class ActuatorNode(ManagedNode):
         self.rate_in.roll()
         self.hs_act.rate.roll()
         if self.model is None:
-            return (Diagnostics.OK if not self.active else Diagnostics.WARN,
-                    'waiting for the plant state (initial deflections)',
-                    {'actual_subscribers': self.hs_act.pub.get_subscription_count()})
+            return (
+                Diagnostics.OK if not self.active else Diagnostics.WARN,
+                'waiting for the plant state (initial deflections)',
+                {'actual_subscribers': self.hs_act.pub.get_subscription_count()},
+            )
         st = self.model.status
         level, msg = Diagnostics.OK, 'ok'
         if st.faults:
@@ -222,21 +231,27 @@ class ActuatorNode(ManagedNode):
         if self.rate_in.age_s() > 2.0:
             level, msg = Diagnostics.WARN, f'no command for {self.rate_in.age_s():.1f} s'
         a = self.model.actual
-        vals = {'time_mode': self.time_mode, 'command_rate_hz': self.rate_in.rate_hz,
-                'actual_rate_hz': self.hs_act.rate.rate_hz,
-                'sternplane_deg': math.degrees(a[0]), 'fairwater_deg': math.degrees(a[1]),
-                'rudder_deg': math.degrees(a[2]), 'rejected_commands': st.rejected_count,
-                'rate_limited': list(st.rate_limited), 'travel_limited': list(st.travel_limited),
-                'jammed': list(st.jammed), 'unexpected_command_stamps': self.unexpected,
-                'command_timeouts': self.timeouts,
-                'actual_subscribers': self.hs_act.pub.get_subscription_count()}
+        vals = {
+            'time_mode': self.time_mode,
+            'command_rate_hz': self.rate_in.rate_hz,
+            'actual_rate_hz': self.hs_act.rate.rate_hz,
+            'sternplane_deg': math.degrees(a[0]),
+            'fairwater_deg': math.degrees(a[1]),
+            'rudder_deg': math.degrees(a[2]),
+            'rejected_commands': st.rejected_count,
+            'rate_limited': list(st.rate_limited),
+            'travel_limited': list(st.travel_limited),
+            'jammed': list(st.jammed),
+            'unexpected_command_stamps': self.unexpected,
+            'command_timeouts': self.timeouts,
+            'actual_subscribers': self.hs_act.pub.get_subscription_count(),
+        }
         return level, msg, vals
 
     def spin(self):
-        spin_node(self, lambda: (self.sub_cmd, self.sub_state), lockstep=self.time_mode == 'lockstep',
-                     on_idle=self.on_idle)
-
-
+        spin_node(
+            self, lambda: (self.sub_cmd, self.sub_state), lockstep=self.time_mode == 'lockstep', on_idle=self.on_idle
+        )
 
 
 def main(args=None):

@@ -15,6 +15,7 @@ validated when set and take effect at once.
 
 No ROS import: the runner and the docs use these classes without rclpy.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -25,8 +26,17 @@ from typing import Any, Dict, Optional, Tuple
 from ..actuator import DEFAULT_LAG_RAD_S, DEFAULT_RATE_LIMIT_RAD_S, DEFAULT_TRAVEL_RAD
 from ..graph import BODY_FRAME, MAP_FRAME, TIME_MODES, TOPICS
 
-__all__ = ['Spec', 'NodeConfig', 'PlantConfig', 'ControllerConfig', 'ActuatorConfig', 'RecorderConfig',
-           'CONFIGS', 'ROS_OWN_PARAMETERS', 'markdown_table']
+__all__ = [
+    'Spec',
+    'NodeConfig',
+    'PlantConfig',
+    'ControllerConfig',
+    'ActuatorConfig',
+    'RecorderConfig',
+    'CONFIGS',
+    'ROS_OWN_PARAMETERS',
+    'markdown_table',
+]
 
 #: Parameters every rclpy node declares itself (never in a config dataclass).
 ROS_OWN_PARAMETERS = frozenset({'use_sim_time', 'start_type_description_service'})
@@ -118,16 +128,20 @@ class NodeConfig:
             reason = cls.check(name, value)
             if reason:
                 from ..errors import ConfigError
+
                 raise ConfigError(f'{cls.NODE}: {reason}')
             default = cls.specs()[name][0]
             out[name] = float(value) if isinstance(default, float) else value
         return out
 
 
-_TIME_MODE = ('structural: lockstep (simulated time driven by the hand-shake chain; /clock) '
-              'or realtime (wall-clock timers)')
-_RESEND = ('lockstep: wall seconds of stall before the last message is sent again to a reader '
-           'that matched after it was sent (a restarted node)')
+_TIME_MODE = (
+    'structural: lockstep (simulated time driven by the hand-shake chain; /clock) or realtime (wall-clock timers)'
+)
+_RESEND = (
+    'lockstep: wall seconds of stall before the last message is sent again to a reader '
+    'that matched after it was sent (a restarted node)'
+)
 
 
 @dataclass
@@ -136,13 +150,16 @@ class PlantConfig(NodeConfig):
 
     NODE = 'plant'
     time_mode: str = par('lockstep', _TIME_MODE, choices=TIME_MODES)
-    plant: str = par('nonlinear', 'nonlinear (Appendix A vehicle) or linear (the thesis model at speed_kt: '
-                     '5, 10 or 20 kt)', choices=('nonlinear', 'linear'))
+    plant: str = par(
+        'nonlinear',
+        'nonlinear (Appendix A vehicle) or linear (the thesis model at speed_kt: 5, 10 or 20 kt)',
+        choices=('nonlinear', 'linear'),
+    )
     vortex: bool = par(False, 'fairwater vortex memory states in the nonlinear vehicle')
-    speed_kt: float = par(20.0, 'initial speed: straight, level trim at this speed, kt (the schedule variable)',
-                          5.0, 30.0)
-    initial_heading_rad: float = par(0.0, 'initial heading, rad (NED, clockwise from north)',
-                                     -2 * math.pi, 2 * math.pi)
+    speed_kt: float = par(
+        20.0, 'initial speed: straight, level trim at this speed, kt (the schedule variable)', 5.0, 30.0
+    )
+    initial_heading_rad: float = par(0.0, 'initial heading, rad (NED, clockwise from north)', -2 * math.pi, 2 * math.pi)
     initial_depth_m: float = par(30.48, 'initial depth, m (positive down; 30.48 m = 100 ft)', 0.0, 3000.0)
     period_s: float = par(0.1, 'control period Ts: one lockstep step, s', 1e-3, 10.0)
     substeps: int = par(1, 'RK4 substeps per period', 1, 1000)
@@ -152,13 +169,14 @@ class PlantConfig(NodeConfig):
     current_drift_period_s: float = par(0.0, 'period of the current reversal, s (0: steady)', 0.0, 1e7)
     noise_heading_rad: float = par(0.0, 'heading measurement noise, standard deviation, rad', 0.0, 1.0)
     noise_depth_m: float = par(0.0, 'depth measurement noise, standard deviation, m', 0.0, 100.0)
-    seed: int = par(0, 'seed of the measurement noise', 0, 2 ** 31 - 1)
+    seed: int = par(0, 'seed of the measurement noise', 0, 2**31 - 1)
     frame_id: str = par(MAP_FRAME, 'world frame of the state, odometry and /tf (REP-103 NED)')
     child_frame_id: str = par(BODY_FRAME, 'body frame (forward-starboard-down)')
     odom_decimation: int = par(1, 'publish /sub/odom and /tf every N periods', 1, 100000)
     lockstep_resend_s: float = par(1.0, _RESEND, 0.01, 3600.0, runtime=True)
-    speed_profile: str = par('', 'shaft-speed command profile, YAML [[t_s, speed_kt], ...] (nonlinear plant; '
-                             '"": constant speed)')
+    speed_profile: str = par(
+        '', 'shaft-speed command profile, YAML [[t_s, speed_kt], ...] (nonlinear plant; "": constant speed)'
+    )
 
 
 @dataclass
@@ -168,32 +186,59 @@ class ControllerConfig(NodeConfig):
     NODE = 'controller'
     time_mode: str = par('lockstep', _TIME_MODE, choices=TIME_MODES)
     period_s: float = par(0.1, 'controller period Ts, s', 1e-3, 1.0)
-    schedule: str = par('plant', 'gain schedule: plant (designs at the plant\'s own linearization, with '
-                        'integral action and turn feedforward), thesis (the thesis\'s 5/10/20 kt designs), '
-                        'plant-noint (first release, no integral action), or a schedule file / design record '
-                        '(as given, else in config/designs)')
-    order_mode: str = par('shaped', 'order handling: shaped (rate- and acceleration-limited references, '
-                          'config/shaping.yaml) or thesis (steps jump, errors clipped to the error_limit_* '
-                          'parameters: the thesis\'s figures)', choices=('shaped', 'thesis'))
-    error_limit_speed_kt: float = par(15.0, 'order_mode thesis: speed from which the high error limits apply, kt',
-                                      0.0, 40.0)
-    error_limit_heading_high_rad: float = par(math.radians(10.0), 'heading error limit at and above '
-                                              'error_limit_speed_kt, rad (thesis: 10 deg)', 1e-6, math.pi)
-    error_limit_depth_high_m: float = par(3.048, 'depth error limit at and above error_limit_speed_kt, m '
-                                          '(thesis: 10 ft)', 1e-6, 1000.0)
-    error_limit_heading_low_rad: float = par(math.radians(5.0), 'heading error limit below '
-                                             'error_limit_speed_kt, rad (thesis: 5 deg)', 1e-6, math.pi)
-    error_limit_depth_low_m: float = par(1.2192, 'depth error limit below error_limit_speed_kt, m '
-                                         '(thesis: 4 ft)', 1e-6, 1000.0)
-    measurement_timeout_s: float = par(2.0, 'a measurement older than this puts the controller in safe hold, s',
-                                       1e-3, 60.0, runtime=True)
-    safe_state: str = par('neutral', 'surfaces in safe hold: neutral (trim) or hold (the last tracking command)',
-                          choices=('neutral', 'hold'), runtime=True)
-    estimator_input: str = par('actual', "the estimator's lag input: actual (measured deflections, anti-windup) "
-                               'or commanded (the naive variant, comparison only)', choices=('actual', 'commanded'))
+    schedule: str = par(
+        'plant',
+        'gain schedule: plant (designs at the plant\'s own linearization, with '
+        'integral action and turn feedforward), thesis (the thesis\'s 5/10/20 kt designs), '
+        'plant-noint (first release, no integral action), or a schedule file / design record '
+        '(as given, else in config/designs)',
+    )
+    order_mode: str = par(
+        'shaped',
+        'order handling: shaped (rate- and acceleration-limited references, '
+        'config/shaping.yaml) or thesis (steps jump, errors clipped to the error_limit_* '
+        'parameters: the thesis\'s figures)',
+        choices=('shaped', 'thesis'),
+    )
+    error_limit_speed_kt: float = par(
+        15.0, 'order_mode thesis: speed from which the high error limits apply, kt', 0.0, 40.0
+    )
+    error_limit_heading_high_rad: float = par(
+        math.radians(10.0), 'heading error limit at and above error_limit_speed_kt, rad (thesis: 10 deg)', 1e-6, math.pi
+    )
+    error_limit_depth_high_m: float = par(
+        3.048, 'depth error limit at and above error_limit_speed_kt, m (thesis: 10 ft)', 1e-6, 1000.0
+    )
+    error_limit_heading_low_rad: float = par(
+        math.radians(5.0), 'heading error limit below error_limit_speed_kt, rad (thesis: 5 deg)', 1e-6, math.pi
+    )
+    error_limit_depth_low_m: float = par(
+        1.2192, 'depth error limit below error_limit_speed_kt, m (thesis: 4 ft)', 1e-6, 1000.0
+    )
+    measurement_timeout_s: float = par(
+        2.0, 'a measurement older than this puts the controller in safe hold, s', 1e-3, 60.0, runtime=True
+    )
+    safe_state: str = par(
+        'neutral',
+        'surfaces in safe hold: neutral (trim) or hold (the last tracking command)',
+        choices=('neutral', 'hold'),
+        runtime=True,
+    )
+    estimator_input: str = par(
+        'actual',
+        "the estimator's lag input: actual (measured deflections, anti-windup) "
+        'or commanded (the naive variant, comparison only)',
+        choices=('actual', 'commanded'),
+    )
     min_depth_m: float = par(0.0, 'shallowest depth that may be ordered, m', 0.0, 3000.0, runtime=True)
-    max_depth_m: float = par(304.8, 'deepest depth that may be ordered, m (lowering it below the order in '
-                             'force rejects that order and holds the present depth)', 0.0, 3000.0, runtime=True)
+    max_depth_m: float = par(
+        304.8,
+        'deepest depth that may be ordered, m (lowering it below the order in '
+        'force rejects that order and holds the present depth)',
+        0.0,
+        3000.0,
+        runtime=True,
+    )
     frame_id: str = par(BODY_FRAME, 'frame of the surface commands')
     lockstep_resend_s: float = par(1.0, _RESEND, 0.01, 3600.0, runtime=True)
     duration_s: float = par(0.0, 'lockstep end of the run, simulated s (0: none); no re-sends after it', 0.0, 1e7)
@@ -207,17 +252,25 @@ class ActuatorConfig(NodeConfig):
     NODE = 'actuator'
     time_mode: str = par('lockstep', _TIME_MODE, choices=TIME_MODES)
     period_s: float = par(0.1, 'actuator step, s (the controller period)', 1e-3, 10.0)
-    lag_rad_s: float = par(DEFAULT_LAG_RAD_S, 'first-order lag of the surfaces, rad/s (the design lag)',
-                           1e-6, 1000.0)
+    lag_rad_s: float = par(DEFAULT_LAG_RAD_S, 'first-order lag of the surfaces, rad/s (the design lag)', 1e-6, 1000.0)
     rate_limit_rad_s: float = par(DEFAULT_RATE_LIMIT_RAD_S, 'surface rate limit, rad/s (12 deg/s)', 1e-6, 100.0)
-    travel_rad: list = par([float(v) for v in DEFAULT_TRAVEL_RAD],
-                           'travel limits (sternplane, fairwater, rudder), rad (40, 20, 40 deg)', 1e-6, math.pi)
+    travel_rad: list = par(
+        [float(v) for v in DEFAULT_TRAVEL_RAD],
+        'travel limits (sternplane, fairwater, rudder), rad (40, 20, 40 deg)',
+        1e-6,
+        math.pi,
+    )
     servo: bool = par(False, 'add the Table 4.1 second-order servos in series')
     frame_id: str = par(BODY_FRAME, 'frame of the actual deflections')
     lockstep_resend_s: float = par(1.0, _RESEND, 0.01, 3600.0, runtime=True)
-    lockstep_command_timeout_s: float = par(0.0, 'lockstep: advance with the last command held after this many '
-                                            'wall seconds without one (a dead controller); 0: wait', 0.0, 3600.0,
-                                            runtime=True)
+    lockstep_command_timeout_s: float = par(
+        0.0,
+        'lockstep: advance with the last command held after this many '
+        'wall seconds without one (a dead controller); 0: wait',
+        0.0,
+        3600.0,
+        runtime=True,
+    )
     duration_s: float = par(0.0, 'lockstep end of the run, simulated s (0: none); no re-sends after it', 0.0, 1e7)
     faults: str = par('', 'injected surface jams (SIL scenarios; the runner sets them): YAML list in core units')
 
@@ -232,12 +285,13 @@ class RecorderConfig(NodeConfig):
     run_name: str = par('', 'bag file stem; "": run_<UTC date-time>')
     topics: list = par(list(TOPICS), 'topics to record (default: every topic of the graph)')
     depth: int = par(10000, 'history of each subscription (reliable keep_last)', 1, 1000000)
-    flush_interval_s: float = par(0.5, 'at most this much wall time of data is unwritten (what a SIGKILL '
-                                  'loses), s', 0.01, 60.0)
-    min_free_mb: float = par(64.0, 'refuse to configure with less free space on the bag file system, MB',
-                             0.0, 1e12)
-    max_bag_size_mb: float = par(0.0, 'stop writing (WARN on /diagnostics) once the bag holds this many MB; '
-                                 '0: no cap', 0.0, 1e7, runtime=True)
+    flush_interval_s: float = par(
+        0.5, 'at most this much wall time of data is unwritten (what a SIGKILL loses), s', 0.01, 60.0
+    )
+    min_free_mb: float = par(64.0, 'refuse to configure with less free space on the bag file system, MB', 0.0, 1e12)
+    max_bag_size_mb: float = par(
+        0.0, 'stop writing (WARN on /diagnostics) once the bag holds this many MB; 0: no cap', 0.0, 1e7, runtime=True
+    )
     scenario: str = par('', 'run metadata: scenario name')
     speed_kt: float = par(0.0, 'run metadata: speed, kt (0: not given)', 0.0, 40.0)
     run_parameters: str = par('', 'run metadata: the effective parameters of every node (YAML)')

@@ -27,6 +27,7 @@ Time modes (parameter ``time_mode``)
     ``lockstep_resend_s`` wall seconds and a subscriber joined since the last send (a restarted
     actuator), the last command is sent again (:class:`~sub_autopilot.nodes.lockstep.Redelivery`).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -57,7 +58,6 @@ from .shell import Diagnostics, ManagedNode, RateMeter, run_main, spin_node
 __all__ = ['ControllerNode', 'build_autopilot', 'main']
 
 
-
 #: Wall seconds /diagnostics stays WARN after a rejected order.
 REJECTION_WARN_S = 10.0
 
@@ -85,13 +85,19 @@ def build_autopilot(cfg: ControllerConfig):
     def limits(speed_kt, _s=lim_speed, _hi=lim_hi, _lo=lim_lo):
         return _hi if speed_kt >= _s else _lo
 
-    schedule = load_schedule(cfg.schedule)          # ValueError naming the schedule
+    schedule = load_schedule(cfg.schedule)  # ValueError naming the schedule
     envelope = core_orders.Envelope(min_depth_ft=m_to_ft(cfg.min_depth_m), max_depth_ft=m_to_ft(cfg.max_depth_m))
     # The error_limit_* parameters are the thesis's clip: they apply in the thesis order mode.
-    autopilot = Autopilot(schedule, period_s=float(cfg.period_s), order_mode=cfg.order_mode,
-                          error_limits=limits if cfg.order_mode == 'thesis' else None,
-                          measurement_timeout_s=float(cfg.measurement_timeout_s), envelope=envelope,
-                          safe_state=cfg.safe_state, estimator_input=cfg.estimator_input)
+    autopilot = Autopilot(
+        schedule,
+        period_s=float(cfg.period_s),
+        order_mode=cfg.order_mode,
+        error_limits=limits if cfg.order_mode == 'thesis' else None,
+        measurement_timeout_s=float(cfg.measurement_timeout_s),
+        envelope=envelope,
+        safe_state=cfg.safe_state,
+        estimator_input=cfg.estimator_input,
+    )
     return schedule, autopilot
 
 
@@ -121,19 +127,21 @@ class ControllerNode(ManagedNode):
         self.frame_id = c.frame_id
         # Injected topic faults (SIL): YAML list of sub_autopilot.sil.faults (core units).
         from sub_autopilot.sil.faults import FaultInjector, faults_from_yaml
+
         self.injector = FaultInjector(faults_from_yaml(c.faults), self.period_s)
         t0 = time.monotonic()
         self.schedule, self.autopilot = build_autopilot(c)
         self.get_logger().info(
             f'schedule {c.schedule} over {self.schedule.speed_range_kt} kt, {c.order_mode} orders, '
-            f'period {self.period_s:g} s, {self.time_mode} mode (compensator built in {time.monotonic() - t0:.1f} s)')
-        self._last_depth_ft = None   # the last measured depth the core stepped with
+            f'period {self.period_s:g} s, {self.time_mode} mode (compensator built in {time.monotonic() - t0:.1f} s)'
+        )
+        self._last_depth_ft = None  # the last measured depth the core stepped with
         self._last_heading_rad = None
         self._join = StampJoin()  # lockstep: measurement (a) and actual deflection (b) by stamp
-        self._t_last = None      # time of the last step, s
+        self._t_last = None  # time of the last step, s
         self._latest_meas = None  # realtime
         self._latest_act = None
-        self._last_rejection = ''   # SI text of the last rejected order, until the next accepted one
+        self._last_rejection = ''  # SI text of the last rejected order, until the next accepted one
         self._t_rejection = -math.inf  # wall time of it (diagnostics WARN for REJECTION_WARN_S)
         self.orders_accepted = 0
         self.orders_rejected = 0
@@ -151,17 +159,25 @@ class ControllerNode(ManagedNode):
         # Subscriptions last, once the core exists: a message that arrives from now on is
         # kept (inactive: orders are submitted, inputs wait in the join until activation).
         sub = lambda *a: self.own(self.create_subscription(*a))  # noqa: E731
-        self.sub_heading = sub(HeadingOrder, graph.HEADING_ORDER.name, self._on_heading,
-                               graph.HEADING_ORDER.reader.profile())
+        self.sub_heading = sub(
+            HeadingOrder, graph.HEADING_ORDER.name, self._on_heading, graph.HEADING_ORDER.reader.profile()
+        )
         self.sub_depth = sub(DepthOrder, graph.DEPTH_ORDER.name, self._on_depth, graph.DEPTH_ORDER.reader.profile())
         self.sub_act = sub(SurfaceDeflections, graph.ACTUAL.name, self._on_actual, graph.ACTUAL.reader.profile())
-        self.sub_meas = sub(Measurement, graph.MEASUREMENT.name, self._on_measurement,
-                            graph.MEASUREMENT.reader.profile())
+        self.sub_meas = sub(
+            Measurement, graph.MEASUREMENT.name, self._on_measurement, graph.MEASUREMENT.reader.profile()
+        )
         # Orders as an action too (sub_interfaces/action/Order), served by the executor pass.
-        self._goal = None            # [goal_handle, GoalProgress, Future of the outcome label]
-        self._stops = None           # a canceled goal's axes being brought to rest (RampStop)
-        self._action = ActionServer(self, OrderAction, graph.ORDER_ACTION, self._execute_goal,
-                                    goal_callback=self._on_goal, cancel_callback=lambda _h: CancelResponse.ACCEPT)
+        self._goal = None  # [goal_handle, GoalProgress, Future of the outcome label]
+        self._stops = None  # a canceled goal's axes being brought to rest (RampStop)
+        self._action = ActionServer(
+            self,
+            OrderAction,
+            graph.ORDER_ACTION,
+            self._execute_goal,
+            goal_callback=self._on_goal,
+            cancel_callback=lambda _h: CancelResponse.ACCEPT,
+        )
 
     def activate(self):
         """Start stepping: realtime starts the wall timer; lockstep steps on what is waiting."""
@@ -169,7 +185,6 @@ class ControllerNode(ManagedNode):
             self.start_timer(self.period_s, self._on_timer)
         else:
             self._try_step()
-
 
     def cleanup(self):
         self._end_goal('aborted', 'the controller was cleaned up')
@@ -220,8 +235,10 @@ class ControllerNode(ManagedNode):
             return
         present_ft = self._last_depth_ft if self._last_depth_ft is not None else float(order.depth_ft)
         hold_ft = min(max(present_ft, env.min_depth_ft), env.max_depth_ft)
-        reason = (f'depth order in force {ft_to_m(order.depth_ft):.3f} m outside the new envelope '
-                  f'[{lo_m:g}, {hi_m:g}] m: rejected, holding the present depth {ft_to_m(hold_ft):.3f} m')
+        reason = (
+            f'depth order in force {ft_to_m(order.depth_ft):.3f} m outside the new envelope '
+            f'[{lo_m:g}, {hi_m:g}] m: rejected, holding the present depth {ft_to_m(hold_ft):.3f} m'
+        )
         hold = core_orders.DepthOrder(depth_ft=hold_ft, ramp=False, rate_ft_s=0.0, t=0.0, frame_id='')
         res = ap.submit(hold, self._t_last)
         self._reject(f'order rejected: {reason}')
@@ -248,20 +265,36 @@ class ControllerNode(ManagedNode):
         return stamp_time_s(stamp_ns(stamp), self.period_ns, self.period_s)
 
     def _on_heading(self, msg):
-        self._end_goal('aborted', 'preempted')           # a topic order replaces the active goal
-        o = core_orders.HeadingOrder(heading_rad=float(msg.heading), ramp=bool(msg.ramp), rate_rad_s=float(msg.rate),
-                                     t=self._order_time(msg.header.stamp), frame_id=msg.header.frame_id)
-        self._submit(o, f'heading {o.heading_rad:.4f} rad'
-                     + (f' at {o.rate_rad_s:.4g} rad/s' if o.ramp else ' (step)')
-                     + f' from t = {o.t:g} s')
+        self._end_goal('aborted', 'preempted')  # a topic order replaces the active goal
+        o = core_orders.HeadingOrder(
+            heading_rad=float(msg.heading),
+            ramp=bool(msg.ramp),
+            rate_rad_s=float(msg.rate),
+            t=self._order_time(msg.header.stamp),
+            frame_id=msg.header.frame_id,
+        )
+        self._submit(
+            o,
+            f'heading {o.heading_rad:.4f} rad'
+            + (f' at {o.rate_rad_s:.4g} rad/s' if o.ramp else ' (step)')
+            + f' from t = {o.t:g} s',
+        )
 
     def _on_depth(self, msg):
         self._end_goal('aborted', 'preempted')
-        o = core_orders.DepthOrder(depth_ft=m_to_ft(float(msg.depth)), ramp=bool(msg.ramp),
-                             rate_ft_s=m_to_ft(float(msg.rate)), t=self._order_time(msg.header.stamp),
-                             frame_id=msg.header.frame_id)
-        self._submit(o, f'depth {float(msg.depth):.3f} m'
-                     + (f' at {float(msg.rate):.4g} m/s' if o.ramp else ' (step)') + f' from t = {o.t:g} s')
+        o = core_orders.DepthOrder(
+            depth_ft=m_to_ft(float(msg.depth)),
+            ramp=bool(msg.ramp),
+            rate_ft_s=m_to_ft(float(msg.rate)),
+            t=self._order_time(msg.header.stamp),
+            frame_id=msg.header.frame_id,
+        )
+        self._submit(
+            o,
+            f'depth {float(msg.depth):.3f} m'
+            + (f' at {float(msg.rate):.4g} m/s' if o.ramp else ' (step)')
+            + f' from t = {o.t:g} s',
+        )
 
     # ------------------------------------------------------------- the order action
     def _goal_orders(self, goal):
@@ -269,11 +302,25 @@ class ControllerNode(ManagedNode):
         out = []
         frame = goal.header.frame_id
         if goal.set_heading:
-            out.append(core_orders.HeadingOrder(heading_rad=float(goal.heading), ramp=goal.heading_rate > 0,
-                                                rate_rad_s=float(goal.heading_rate), t=0.0, frame_id=frame))
+            out.append(
+                core_orders.HeadingOrder(
+                    heading_rad=float(goal.heading),
+                    ramp=goal.heading_rate > 0,
+                    rate_rad_s=float(goal.heading_rate),
+                    t=0.0,
+                    frame_id=frame,
+                )
+            )
         if goal.set_depth:
-            out.append(core_orders.DepthOrder(depth_ft=m_to_ft(float(goal.depth)), ramp=goal.depth_rate > 0,
-                                              rate_ft_s=m_to_ft(float(goal.depth_rate)), t=0.0, frame_id=frame))
+            out.append(
+                core_orders.DepthOrder(
+                    depth_ft=m_to_ft(float(goal.depth)),
+                    ramp=goal.depth_rate > 0,
+                    rate_ft_s=m_to_ft(float(goal.depth_rate)),
+                    t=0.0,
+                    frame_id=frame,
+                )
+            )
         return out
 
     def _on_goal(self, goal):
@@ -289,25 +336,35 @@ class ControllerNode(ManagedNode):
 
     async def _execute_goal(self, handle):
         """Run one goal: submit its orders, report progress each step, end settled, canceled or preempted."""
-        self._end_goal('aborted', 'preempted')           # a new goal replaces the active one
+        self._end_goal('aborted', 'preempted')  # a new goal replaces the active one
         goal = handle.request
         for o in self._goal_orders(goal):
             self._submit(o, f'goal {o.kind}')
         st = self.autopilot.status
         psi0 = float(self._last_heading_rad if self._last_heading_rad is not None else st.heading_reference_rad)
         z0 = ft_to_m(self._last_depth_ft) if self._last_depth_ft is not None else ft_to_m(st.depth_reference_ft)
-        progress = GoalProgress(self._t_last or 0.0, psi0, z0,
-                                heading_rad=float(goal.heading) if goal.set_heading else None,
-                                depth_m=float(goal.depth) if goal.set_depth else None,
-                                heading_rate_rad_s=max(0.0, goal.heading_rate), depth_rate_m_s=max(0.0, goal.depth_rate),
-                                settle_window_s=goal.settle_window)
+        progress = GoalProgress(
+            self._t_last or 0.0,
+            psi0,
+            z0,
+            heading_rad=float(goal.heading) if goal.set_heading else None,
+            depth_m=float(goal.depth) if goal.set_depth else None,
+            heading_rate_rad_s=max(0.0, goal.heading_rate),
+            depth_rate_m_s=max(0.0, goal.depth_rate),
+            settle_window_s=goal.settle_window,
+        )
         done = Future()
         self._goal = [handle, progress, done]
         label, message = await done
         out = progress.outcome()
-        result = OrderAction.Result(settled=out.settled, settle_time=out.settle_time_s,
-                                    heading_overshoot=out.heading_overshoot_rad, depth_overshoot=out.depth_overshoot_m,
-                                    depth_excursion=out.depth_excursion_m, message=message)
+        result = OrderAction.Result(
+            settled=out.settled,
+            settle_time=out.settle_time_s,
+            heading_overshoot=out.heading_overshoot_rad,
+            depth_overshoot=out.depth_overshoot_m,
+            depth_excursion=out.depth_excursion_m,
+            message=message,
+        )
         getattr(handle, {'succeeded': 'succeed', 'canceled': 'canceled', 'aborted': 'abort'}[label])()
         return result
 
@@ -333,13 +390,18 @@ class ControllerNode(ManagedNode):
                     continue
                 x, v, _ = shaped.state(self._t_last)
                 rest = x + math.copysign(v * v / (2.0 * accel), v)
-                o = (core_orders.HeadingOrder(heading_rad=rest, ramp=False, rate_rad_s=0.0, t=0.0, frame_id='')
-                     if axis == 'heading' else
-                     core_orders.DepthOrder(depth_ft=rest, ramp=False, rate_ft_s=0.0, t=0.0, frame_id=''))
+                o = (
+                    core_orders.HeadingOrder(heading_rad=rest, ramp=False, rate_rad_s=0.0, t=0.0, frame_id='')
+                    if axis == 'heading'
+                    else core_orders.DepthOrder(depth_ft=rest, ramp=False, rate_ft_s=0.0, t=0.0, frame_id='')
+                )
                 ap.submit(o, self._t_last)
             return stops
-        if (progress.heading_rad is not None and progress.heading_rate > 0
-                and abs(float(wrap_angle(progress.heading_rad - href))) > 1e-9):
+        if (
+            progress.heading_rad is not None
+            and progress.heading_rate > 0
+            and abs(float(wrap_angle(progress.heading_rad - href))) > 1e-9
+        ):
             direction = math.copysign(1.0, float(wrap_angle(progress.heading_rad - href)))
             stops['heading'] = RampStop(t, href, direction * progress.heading_rate, CANCEL_DECEL_HEADING_RAD_S2)
         if progress.depth_m is not None and progress.depth_rate > 0 and abs(progress.depth_m - zref) > 1e-9:
@@ -353,7 +415,7 @@ class ControllerNode(ManagedNode):
         moving = False
         for axis, stop in list(self._stops.items()):
             step = stop.at(t)
-            if step is None:                       # at rest: hold the rest point
+            if step is None:  # at rest: hold the rest point
                 rest, speed = stop.rest, 0.0
                 del self._stops[axis]
             else:
@@ -361,8 +423,9 @@ class ControllerNode(ManagedNode):
             if axis == 'heading':
                 o = core_orders.HeadingOrder(heading_rad=rest, ramp=speed > 0, rate_rad_s=speed, t=0.0, frame_id='')
             else:
-                o = core_orders.DepthOrder(depth_ft=m_to_ft(rest), ramp=speed > 0, rate_ft_s=m_to_ft(speed), t=0.0,
-                                           frame_id='')
+                o = core_orders.DepthOrder(
+                    depth_ft=m_to_ft(rest), ramp=speed > 0, rate_ft_s=m_to_ft(speed), t=0.0, frame_id=''
+                )
             self.autopilot.submit(o, self._t_last)  # quietly: one order per step while stopping
         return moving
 
@@ -388,17 +451,25 @@ class ControllerNode(ManagedNode):
             return
         psi, z = float(m.heading_rad), ft_to_m(float(m.depth_ft))
         href, zref = float(status_msg.heading_reference), float(status_msg.depth_reference)
-        fb = OrderAction.Feedback(heading_reference=href, depth_reference=zref,
-                                  heading_error=float(status_msg.heading_error), depth_error=float(status_msg.depth_error),
-                                  time_to_go=progress.time_to_go(href, zref))
+        fb = OrderAction.Feedback(
+            heading_reference=href,
+            depth_reference=zref,
+            heading_error=float(status_msg.heading_error),
+            depth_error=float(status_msg.depth_error),
+            time_to_go=progress.time_to_go(href, zref),
+        )
         handle.publish_feedback(fb)
         if progress.update(t, href, zref, psi, z):
             self._end_goal('succeeded', 'settled')
 
     # ------------------------------------------------------------- inputs
     def _to_core(self, msg, t):
-        return CoreMeasurement(t=t, heading_rad=float(msg.heading), depth_ft=m_to_ft(float(msg.depth)),
-                                     speed_kt=mps_to_kt(float(msg.speed)))
+        return CoreMeasurement(
+            t=t,
+            heading_rad=float(msg.heading),
+            depth_ft=m_to_ft(float(msg.depth)),
+            speed_kt=mps_to_kt(float(msg.speed)),
+        )
 
     def _on_measurement(self, msg):
         self.rate_meas.tick()
@@ -441,7 +512,7 @@ class ControllerNode(ManagedNode):
             cmd = inj.command_view(t, cmd)
         self._t_last = t
         self.steps += 1
-        c = self._cmd_msg                    # reused: publish() serializes at once
+        c = self._cmd_msg  # reused: publish() serializes at once
         if self.time_mode == 'lockstep':
             set_stamp(c.header.stamp, ns)
         else:
@@ -507,26 +578,35 @@ class ControllerNode(ManagedNode):
         elif self.steps == 0:
             level, msg = Diagnostics.WARN, 'waiting for measurement and actual deflections'
         vals = {
-            'time_mode': self.time_mode, 'mode': st.mode, 'steps': self.steps,
-            'measurement_rate_hz': self.rate_meas.rate_hz, 'actual_rate_hz': self.rate_act.rate_hz,
+            'time_mode': self.time_mode,
+            'mode': st.mode,
+            'steps': self.steps,
+            'measurement_rate_hz': self.rate_meas.rate_hz,
+            'actual_rate_hz': self.rate_act.rate_hz,
             'command_rate_hz': self.hs_cmd.rate.rate_hz,
-            'measurement_wall_age_s': self.rate_meas.age_s(), 'actual_wall_age_s': self.rate_act.age_s(),
+            'measurement_wall_age_s': self.rate_meas.age_s(),
+            'actual_wall_age_s': self.rate_act.age_s(),
             'measurement_age_s': st.measurement_age_s,
             'sternplane_saturation_duty': ss / n if n else 0.0,
             'rudder_saturation_duty': rs / n if n else 0.0,
-            'scheduled_speed_kt': st.scheduled_speed_kt, 'speed_clamped': st.speed_clamped,
-            'orders_accepted': self.orders_accepted, 'orders_rejected': self.orders_rejected,
-            'last_order_rejection': self._last_rejection, 'estimator_resets': st.estimator_resets,
+            'scheduled_speed_kt': st.scheduled_speed_kt,
+            'speed_clamped': st.speed_clamped,
+            'orders_accepted': self.orders_accepted,
+            'orders_rejected': self.orders_rejected,
+            'last_order_rejection': self._last_rejection,
+            'estimator_resets': st.estimator_resets,
             'stalled_resends': self.hs_cmd.resends,
             'command_subscribers': self.hs_cmd.pub.get_subscription_count(),
         }
         return level, msg, vals
 
     def spin(self):
-        spin_node(self, lambda: (self.sub_heading, self.sub_depth, self.sub_act, self.sub_meas),
-                     lockstep=self.time_mode == 'lockstep', on_idle=self.on_idle)
-
-
+        spin_node(
+            self,
+            lambda: (self.sub_heading, self.sub_depth, self.sub_act, self.sub_meas),
+            lockstep=self.time_mode == 'lockstep',
+            on_idle=self.on_idle,
+        )
 
 
 def main(args=None):

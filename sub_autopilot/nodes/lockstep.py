@@ -6,6 +6,7 @@ remembers the last message and, while the chain is stalled, sends it again to a 
 that joined after it was sent (:class:`Redelivery`).  Receivers drop copies by stamp
 (:class:`sub_autopilot.stamps.StampJoin`, or a ``k`` check), so a copy never changes the run.
 """
+
 from __future__ import annotations
 
 import math
@@ -38,8 +39,7 @@ class Redelivery:
         Smallest wall interval between two graph queries.
     """
 
-    def __init__(self, node, topics: Sequence[str], stall_s: float, check_every_s: float = 0.2,
-                 publisher=None):
+    def __init__(self, node, topics: Sequence[str], stall_s: float, check_every_s: float = 0.2, publisher=None):
         self.node = node
         self.publisher = publisher
         self._matched_at_send = 0
@@ -53,8 +53,11 @@ class Redelivery:
         self._t_check = -math.inf
 
     def _gids(self) -> set:
-        return {(topic, bytes(info.endpoint_gid)) for topic in self.topics
-                for info in self.node.get_subscriptions_info_by_topic(topic)}
+        return {
+            (topic, bytes(info.endpoint_gid))
+            for topic in self.topics
+            for info in self.node.get_subscriptions_info_by_topic(topic)
+        }
 
     def sent(self) -> None:
         """Call after every publish of the message that may need sending again."""
@@ -62,7 +65,7 @@ class Redelivery:
         self._t_send = now
         if self.publisher is not None:
             self._matched_at_send = self.publisher.get_subscription_count()
-        if now - self._t_known > 0.5:       # refresh the receivers at most twice a second
+        if now - self._t_known > 0.5:  # refresh the receivers at most twice a second
             self._known = self._gids()
             self._t_known = now
 
@@ -115,7 +118,7 @@ class HandshakePublisher:
 
     def publish(self, msg, *companions) -> None:
         """Publish ``msg``, then each ``(publisher, message)`` of ``companions``."""
-        self.pub.publish(msg)                # first: it is on the hand-shake chain
+        self.pub.publish(msg)  # first: it is on the hand-shake chain
         self.rate.tick()
         for pub, m in companions:
             pub.publish(m)

@@ -27,6 +27,7 @@ Time modes (parameter ``time_mode``)
 Parameters: see ``config/params/plant.yaml`` (SI, unit in every name; speed in knots, the
 schedule's variable).
 """
+
 from __future__ import annotations
 
 import math
@@ -56,16 +57,18 @@ def _quaternion_zyx(roll, pitch, yaw):
     cr, sr = math.cos(roll / 2), math.sin(roll / 2)
     cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
     cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-            cr * cp * cy + sr * sp * sy)
+    return (
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+        cr * cp * cy + sr * sp * sy,
+    )
 
 
 try:
     from geometry_msgs.msg import TransformStamped
     from tf2_msgs.msg import TFMessage
-except ImportError:        # no tf2_msgs wheel: /tf is not published (docs/sil.md)
+except ImportError:  # no tf2_msgs wheel: /tf is not published (docs/sil.md)
     TFMessage = TransformStamped = None
 
 
@@ -110,8 +113,10 @@ class PlantNode(ManagedNode):
         self.resend_s = float(c.lockstep_resend_s)
         # Shaft-speed command profile (scenario speed_profile): YAML [[t_s, speed_kt], ...], "" none.
         self.speed_profile = self._parse_profile(c.speed_profile)
-        for name, v, lo, hi in (('substeps', self.substeps, 1, 1000),
-                                ('odom_decimation', self.odom_decimation, 1, 100000)):
+        for name, v, lo, hi in (
+            ('substeps', self.substeps, 1, 1000),
+            ('odom_decimation', self.odom_decimation, 1, 100000),
+        ):
             if not lo <= v <= hi:
                 raise ValueError(f'{name} must be in [{lo}, {hi}], got {v!r}')
         if not (math.isfinite(self.duration_s) and self.duration_s >= 0.0):
@@ -119,13 +124,19 @@ class PlantNode(ManagedNode):
         for name, v in (('initial_heading_rad', heading0), ('initial_depth_m', depth0_m)):
             if not math.isfinite(v):
                 raise ValueError(f'{name} must be finite, got {v!r}')
-        self.n_steps = (int(round(self.duration_s / self.period_s)) if self.duration_s > 0 else None)
+        self.n_steps = int(round(self.duration_s / self.period_s)) if self.duration_s > 0 else None
 
-        env = Environment(current_north_fps=m_to_ft(cur_n), current_east_fps=m_to_ft(cur_e),
-                          current_drift_period_s=drift if drift > 0 else None,
-                          noise_psi_rad=noise_psi, noise_z_ft=m_to_ft(noise_z), seed=seed)
+        env = Environment(
+            current_north_fps=m_to_ft(cur_n),
+            current_east_fps=m_to_ft(cur_e),
+            current_drift_period_s=drift if drift > 0 else None,
+            noise_psi_rad=noise_psi,
+            noise_z_ft=m_to_ft(noise_z),
+            seed=seed,
+        )
         if kind == 'nonlinear':
             from sub_sim.plant import NonlinearPlant
+
             self.plant = NonlinearPlant(environment=env, vortex=vortex)
         elif kind == 'linear':
             self.plant = make_plant('linear', self.speed_kt, env)
@@ -134,11 +145,11 @@ class PlantNode(ManagedNode):
         self.plant_kind = kind
         if self.speed_profile is not None and not hasattr(self.plant, 'set_speed_command'):
             raise ValueError(f'speed_profile needs the nonlinear plant, got plant={kind!r}')
-        tr = self.plant.trim(self.speed_kt)       # ValueError outside 5..30 kt
+        tr = self.plant.trim(self.speed_kt)  # ValueError outside 5..30 kt
         self.x = np.array(tr.x, dtype=float)
         self.x[8] = heading0
         self.x[9] = m_to_ft(depth0_m)
-        self.delta = np.array(tr.delta, dtype=float)   # deflection at t_k (trim at k = 0)
+        self.delta = np.array(tr.delta, dtype=float)  # deflection at t_k (trim at k = 0)
         self.k = 0
         self.started = False
         self.finished = False
@@ -150,25 +161,36 @@ class PlantNode(ManagedNode):
         self.own(self.hs_meas.pub)
         self.pub_state = self.own(self.create_publisher(VehicleState, graph.STATE.name, graph.STATE.writer.profile()))
         self.pub_odom = self.own(self.create_publisher(Odometry, graph.ODOM.name, graph.ODOM.writer.profile()))
-        self.pub_tf = (self.own(self.create_publisher(TFMessage, graph.TF.name, graph.TF.writer.profile()))
-                       if TFMessage is not None else None)
-        self.pub_clock = (self.own(self.create_publisher(Clock, graph.CLOCK.name, graph.CLOCK.writer.profile()))
-                          if self.time_mode == 'lockstep' else None)
-        self.sub_actual = self.own(self.create_subscription(SurfaceDeflections, graph.ACTUAL.name,
-                                                            self._on_actual, graph.ACTUAL.reader.profile()))
-        self._latest_actual = None           # realtime: (3,) latest actual deflection
+        self.pub_tf = (
+            self.own(self.create_publisher(TFMessage, graph.TF.name, graph.TF.writer.profile()))
+            if TFMessage is not None
+            else None
+        )
+        self.pub_clock = (
+            self.own(self.create_publisher(Clock, graph.CLOCK.name, graph.CLOCK.writer.profile()))
+            if self.time_mode == 'lockstep'
+            else None
+        )
+        self.sub_actual = self.own(
+            self.create_subscription(
+                SurfaceDeflections, graph.ACTUAL.name, self._on_actual, graph.ACTUAL.reader.profile()
+            )
+        )
+        self._latest_actual = None  # realtime: (3,) latest actual deflection
         self.rate_in = RateMeter()
-        self.stale_actual = 0                # messages with an unexpected stamp (lockstep)
+        self.stale_actual = 0  # messages with an unexpected stamp (lockstep)
         self._mm, self._clk, self._st, self._od = Measurement(), Clock(), VehicleState(), Odometry()
         self.get_logger().info(
             f'{kind} plant at {self.speed_kt:g} kt, heading {deg(heading0):.2f} deg, depth '
             f'{depth0_m:.3f} m, {self.time_mode} mode, period {self.period_s:g} s x {self.substeps} '
-            f'RK4 substeps, duration {self.duration_s:g} s')
+            f'RK4 substeps, duration {self.duration_s:g} s'
+        )
 
     def _parse_profile(self, text):
         """The speed profile as a Scenario (its piecewise-linear ``speed_command_kt``), or None."""
         import yaml
         from sub_autopilot.sil.scenarios import Scenario
+
         if not text or not str(text).strip():
             return None
         pts = yaml.safe_load(text)
@@ -185,8 +207,12 @@ class PlantNode(ManagedNode):
             if not 5.0 <= v <= 30.0:
                 raise ValueError(f'speed_profile speeds must be in [5, 30] kt, got {prof!r}')
         self.get_logger().info(f'shaft-speed command profile {prof} (t_s, kt)')
-        return Scenario(name='speed_profile', duration_s=max(self.duration_s, prof[-1][0], 1.0),
-                        speed_kt=self.speed_kt, speed_profile=prof)
+        return Scenario(
+            name='speed_profile',
+            duration_s=max(self.duration_s, prof[-1][0], 1.0),
+            speed_kt=self.speed_kt,
+            speed_profile=prof,
+        )
 
     def activate(self):
         """Start simulated time: lockstep publishes ``y_0`` at once (or, resumed, the last
@@ -198,9 +224,8 @@ class PlantNode(ManagedNode):
             self.get_logger().info('activated: lockstep run starts at t = 0')
             self._publish_all(0)
         elif self.hs_meas.last is not None and not self.finished:
-            self.hs_meas.pub.publish(self.hs_meas.last)     # copies are dropped by stamp
+            self.hs_meas.pub.publish(self.hs_meas.last)  # copies are dropped by stamp
             self.pub_state.publish(self._st)
-
 
     def cleanup(self):
         self.sub_actual = None
@@ -225,7 +250,7 @@ class PlantNode(ManagedNode):
         ns = stamp_ns(msg.header.stamp)
         k_msg, rem = divmod(ns, self.period_ns)
         if rem or k_msg != self.k + 1:
-            if k_msg != self.k:          # k: the actuator's initial deflection, expected
+            if k_msg != self.k:  # k: the actuator's initial deflection, expected
                 self.stale_actual += 1
             return
         if not np.all(np.isfinite(d)):
@@ -246,7 +271,7 @@ class PlantNode(ManagedNode):
             # The shaft-speed command at t_k, before sensing (as the batch runner).
             self.x = self.plant.set_speed_command(self.x, self.speed_profile.speed_command_kt(t))
         m = sense(self.plant, self.x, t)
-        mm = self._mm                       # messages are reused: publish() serializes at once
+        mm = self._mm  # messages are reused: publish() serializes at once
         if self.time_mode == 'lockstep':
             set_stamp(mm.header.stamp, ns)
         else:
@@ -306,7 +331,7 @@ class PlantNode(ManagedNode):
         if not (self.active and self.started):
             return
         if not self.finished and self.hs_meas.resend_if_due():
-            self.pub_state.publish(self._st)   # a restarted actuator starts from it
+            self.pub_state.publish(self._st)  # a restarted actuator starts from it
 
     # ------------------------------------------------------------- realtime
     def _on_timer(self):
@@ -329,30 +354,41 @@ class PlantNode(ManagedNode):
         self.hs_meas.rate.roll()
         t = self.k * self.period_s
         level = Diagnostics.OK
-        msg = ('complete' if self.finished else 'running' if self.active and self.started
-               else 'active' if self.active else 'inactive')
+        msg = (
+            'complete'
+            if self.finished
+            else 'running'
+            if self.active and self.started
+            else 'active'
+            if self.active
+            else 'inactive'
+        )
         if self.fault:
             level, msg = Diagnostics.ERROR, self.fault
         elif self.started and not self.finished and self.rate_in.age_s() > 2.0:
             level, msg = Diagnostics.WARN, f'no actual deflection for {self.rate_in.age_s():.1f} s (chain stalled)'
         vals = {
-            'time_mode': self.time_mode, 'plant': self.plant_kind, 'sim_time_s': t, 'step': self.k,
-            'measurement_rate_hz': self.hs_meas.rate.rate_hz, 'actual_rate_hz': self.rate_in.rate_hz,
-            'unexpected_actual_stamps': self.stale_actual, 'stalled_resends': self.hs_meas.resends,
+            'time_mode': self.time_mode,
+            'plant': self.plant_kind,
+            'sim_time_s': t,
+            'step': self.k,
+            'measurement_rate_hz': self.hs_meas.rate.rate_hz,
+            'actual_rate_hz': self.rate_in.rate_hz,
+            'unexpected_actual_stamps': self.stale_actual,
+            'stalled_resends': self.hs_meas.resends,
             # Matched readers of the hand-shake writers (the runner activates the plant
             # once every reader of the graph is matched).
             'measurement_subscribers': self.hs_meas.pub.get_subscription_count(),
             'state_subscribers': self.pub_state.get_subscription_count(),
             'clock_subscribers': self.pub_clock.get_subscription_count() if self.pub_clock else 0,
-            'speed_kt': mps_to_kt(ft_to_m(float(self.x[0]))), 'depth_m': ft_to_m(float(self.x[9])),
+            'speed_kt': mps_to_kt(ft_to_m(float(self.x[0]))),
+            'depth_m': ft_to_m(float(self.x[9])),
             'heading_deg': float(deg(wrap_angle(float(self.x[8])))),
         }
         return level, msg, vals
 
     def spin(self):
         spin_node(self, lambda: (self.sub_actual,), lockstep=self.time_mode == 'lockstep', on_idle=self.on_idle)
-
-
 
 
 def main(args=None):

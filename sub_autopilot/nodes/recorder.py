@@ -43,6 +43,7 @@ Exit: SIGINT or SIGTERM closes the bag cleanly (summary and footer) and exits 0.
 error during the run (disk full) is logged and exits with code 3 after closing what can
 be closed.  Diagnostics on ``/diagnostics`` every second: bag path, messages per topic.
 """
+
 from __future__ import annotations
 
 import datetime as _dt
@@ -93,11 +94,19 @@ def _offered_profiles(node: Node, topic: str) -> List[dict]:
     profiles = []
     for info in node.get_publishers_info_by_topic(topic):
         q = info.qos_profile
-        profiles.append(bagio.qos_profile(
-            reliability=q.reliability, durability=q.durability, history=q.history,
-            depth=q.depth, deadline=q.deadline, lifespan=q.lifespan, liveliness=q.liveliness,
-            liveliness_lease_duration=q.liveliness_lease_duration,
-            avoid_ros_namespace_conventions=q.avoid_ros_namespace_conventions))
+        profiles.append(
+            bagio.qos_profile(
+                reliability=q.reliability,
+                durability=q.durability,
+                history=q.history,
+                depth=q.depth,
+                deadline=q.deadline,
+                lifespan=q.lifespan,
+                liveliness=q.liveliness,
+                liveliness_lease_duration=q.liveliness_lease_duration,
+                avoid_ros_namespace_conventions=q.avoid_ros_namespace_conventions,
+            )
+        )
     return profiles
 
 
@@ -128,8 +137,9 @@ class RecorderNode(ManagedNode):
         self._types: Dict[str, str] = {}
         self._fallback: set = set()
         self._pending: List[str] = []
-        self._diag_pub = self.create_publisher(DiagnosticArray, graph.DIAGNOSTICS.name,
-                                               graph.DIAGNOSTICS.writer.profile())
+        self._diag_pub = self.create_publisher(
+            DiagnosticArray, graph.DIAGNOSTICS.name, graph.DIAGNOSTICS.writer.profile()
+        )
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics, clock=steady)
 
@@ -151,13 +161,18 @@ class RecorderNode(ManagedNode):
         self.bag_path = Path(path)
         try:
             self.writer = bagio.BagWriter(
-                self.bag_path, flush_interval_s=float(c.flush_interval_s),
-                min_free_bytes=int(float(c.min_free_mb) * 1e6))
+                self.bag_path,
+                flush_interval_s=float(c.flush_interval_s),
+                min_free_bytes=int(float(c.min_free_mb) * 1e6),
+            )
         except bagio.BagWriteError as exc:
             raise OSError(f'cannot record: {exc}') from None
         self.writer.add_run_metadata(
-            scenario=c.scenario, speed_kt=float(c.speed_kt),
-            parameters=c.run_parameters, git_revision=c.git_revision or None)
+            scenario=c.scenario,
+            speed_kt=float(c.speed_kt),
+            parameters=c.run_parameters,
+            git_revision=c.git_revision or None,
+        )
         self.write_error = None
         self._subs, self._types, self._fallback, self._pending = {}, {}, set(), []
         for topic in topics:
@@ -172,7 +187,8 @@ class RecorderNode(ManagedNode):
         self.own(self.create_timer(0.25, self._on_flush_timer, clock=steady))
         self.own(self.create_timer(0.5, self._discover, clock=steady))
         self.get_logger().info(
-            f'recording {len(self._subs)} topics (+{len(self._pending)} on discovery) to {self.bag_path}')
+            f'recording {len(self._subs)} topics (+{len(self._pending)} on discovery) to {self.bag_path}'
+        )
 
     def cleanup(self):
         for sub in self._subs.values():
@@ -181,8 +197,11 @@ class RecorderNode(ManagedNode):
         if self.writer is not None:
             try:
                 self.close()
-                print(f'[recorder] closed {self.bag_path}: {self.writer.message_count} messages',
-                      file=sys.stderr, flush=True)
+                print(
+                    f'[recorder] closed {self.bag_path}: {self.writer.message_count} messages',
+                    file=sys.stderr,
+                    flush=True,
+                )
             finally:
                 self.writer = None
 
@@ -213,7 +232,7 @@ class RecorderNode(ManagedNode):
     def _qos(self, topic: str, fallback: bool) -> QoSProfile:
         if fallback or topic in BEST_EFFORT_TOPICS:
             return graph.Qos('best_effort', 'volatile', self.depth).profile()
-        if topic in LATCHED_TOPICS:            # the controller's own reader QoS (graph contract)
+        if topic in LATCHED_TOPICS:  # the controller's own reader QoS (graph contract)
             return graph.TOPICS[topic].reader.profile()
         return graph.Qos('reliable', 'volatile', self.depth).profile()
 
@@ -228,10 +247,16 @@ class RecorderNode(ManagedNode):
             self.destroy_subscription(old)
         self._types[topic] = type_name
         events = SubscriptionEventCallbacks(
-            incompatible_qos=lambda info, topic=topic: self._on_incompatible(topic, info))
+            incompatible_qos=lambda info, topic=topic: self._on_incompatible(topic, info)
+        )
         self._subs[topic] = self.create_subscription(
-            msg_type, topic, lambda data, info, topic=topic: self._on_message(topic, data, info),
-            self._qos(topic, fallback), raw=True, event_callbacks=events)
+            msg_type,
+            topic,
+            lambda data, info, topic=topic: self._on_message(topic, data, info),
+            self._qos(topic, fallback),
+            raw=True,
+            event_callbacks=events,
+        )
 
     def _on_incompatible(self, topic: str, info) -> None:
         if topic in self._fallback:
@@ -239,7 +264,8 @@ class RecorderNode(ManagedNode):
         self._fallback.add(topic)
         self.get_logger().warning(
             f'{topic}: a publisher offers QoS incompatible with the request '
-            f'(policy {getattr(info, "last_policy_kind", "?")}); re-subscribing best effort + volatile')
+            f'(policy {getattr(info, "last_policy_kind", "?")}); re-subscribing best effort + volatile'
+        )
         self._subscribe(topic, self._types[topic], fallback=True)
 
     def _discover(self) -> None:
@@ -260,8 +286,12 @@ class RecorderNode(ManagedNode):
         writer = self.writer
         try:
             if not writer.has_topic(topic):
-                writer.add_topic(topic, self._types[topic], _offered_profiles(self, topic),
-                                 type_hash=_publisher_type_hash(self, topic))
+                writer.add_topic(
+                    topic,
+                    self._types[topic],
+                    _offered_profiles(self, topic),
+                    type_hash=_publisher_type_hash(self, topic),
+                )
             writer.write(topic, data, clock.now().nanoseconds, info.get('source_timestamp') or None)
             # Drain what else is queued on this subscription without a round trip through
             # the executor per message (the executor's per-message cost dominates at the
@@ -275,8 +305,7 @@ class RecorderNode(ManagedNode):
                     if taken is None:
                         break
                     data, info = taken
-                    writer.write(topic, data, clock.now().nanoseconds,
-                                 info.get('source_timestamp') or None)
+                    writer.write(topic, data, clock.now().nanoseconds, info.get('source_timestamp') or None)
         except (bagio.BagWriteError, bagio.DefinitionNotFound) as exc:
             self._fail(exc)
 
@@ -293,7 +322,8 @@ class RecorderNode(ManagedNode):
             self.capped = True
             self.get_logger().warning(
                 f'{self.bag_path} reached max_bag_size_mb = {self.max_bytes / 1e6:g} MB: recording stopped '
-                '(the bag is closed properly at the end)')
+                '(the bag is closed properly at the end)'
+            )
 
     def _fail(self, exc: BaseException) -> None:
         self.write_error = exc
@@ -314,8 +344,10 @@ class RecorderNode(ManagedNode):
         st.values = [KeyValue(key='lifecycle_state', value=self.lifecycle_state)]
         if self.writer is not None:
             counts = {t.name: t.count for t in self.writer._topics.values()}
-            st.values += [KeyValue(key='bag', value=str(self.bag_path)),
-                          KeyValue(key='messages', value=str(self.writer.message_count))]
+            st.values += [
+                KeyValue(key='bag', value=str(self.bag_path)),
+                KeyValue(key='messages', value=str(self.writer.message_count)),
+            ]
             st.values += [KeyValue(key=f'count {t}', value=str(counts.get(t, 0))) for t in sorted(self._types)]
         arr.status = [st]
         self._diag_pub.publish(arr)

@@ -18,6 +18,7 @@ The topics and QoS are in :mod:`sub_autopilot.graph`, the stamps in
 * :class:`Diagnostics`: a ``/diagnostics`` publisher with one status per node;
   :class:`RateMeter`: wall-clock message rates for it.
 """
+
 from __future__ import annotations
 
 import math
@@ -40,8 +41,13 @@ __all__ = ['spin_node', 'run_main', 'ManagedNode', 'Diagnostics', 'RateMeter']
 
 
 # --------------------------------------------------------------------------- spinning
-def spin_node(node, fast_subscriptions: Sequence = (), lockstep: bool = False,
-              service_period_s: float = 0.02, on_idle: Optional[Callable[[], None]] = None) -> None:
+def spin_node(
+    node,
+    fast_subscriptions: Sequence = (),
+    lockstep: bool = False,
+    service_period_s: float = 0.02,
+    on_idle: Optional[Callable[[], None]] = None,
+) -> None:
     """Spin ``node`` until it is finalized or the context ends (SIGINT/SIGTERM, ``rclpy.shutdown``).
 
     Parameters
@@ -105,7 +111,7 @@ def spin_node(node, fast_subscriptions: Sequence = (), lockstep: bool = False,
         pass
     except Exception:  # noqa: BLE001
         if ctx.ok():
-            raise                            # a real error, not the end of the context
+            raise  # a real error, not the end of the context
     finally:
         try:
             executor.shutdown(timeout_sec=1.0)
@@ -131,15 +137,16 @@ def run_main(node_class: Callable[[], 'ManagedNode'], args=None) -> int:
     try:
         try:
             node = node_class()
-        except ValueError as exc:           # a bad or unknown parameter: say which, no traceback
+        except ValueError as exc:  # a bad or unknown parameter: say which, no traceback
             print(f'error: {exc}', file=sys.stderr, flush=True)
             return 2
         if node.autostart and not node.start_by_itself():
             print(f'error: {node.get_name()}: {node.last_error}', file=sys.stderr, flush=True)
             return 2
         prof_dir = os.environ.get('SUB_NODE_PROFILE_DIR')
-        if prof_dir:                         # developer aid: cProfile of the spin loop
+        if prof_dir:  # developer aid: cProfile of the spin loop
             import cProfile
+
             prof = cProfile.Profile()
             try:
                 prof.runcall(node.spin)
@@ -197,7 +204,7 @@ class ManagedNode(LifecycleNode):
     def __init__(self, name: str, **kwargs):
         super().__init__(name, **kwargs)
         self._declare_errors = []
-        self.cfg = None                     # the CONFIG instance read at configure
+        self.cfg = None  # the CONFIG instance read at configure
         if self.CONFIG is not None:
             self._declare_config()
         #: True between activate and deactivate (stepping and publishing).
@@ -211,10 +218,17 @@ class ManagedNode(LifecycleNode):
         #: The wall timer of realtime stepping (started by activate(), stopped by deactivate).
         self.timer = None
         self._owned: list = []
-        self.autostart = bool(self.declare_parameter(
-            'autostart', False, ParameterDescriptor(
-                description='configure and activate at start, without a lifecycle manager '
-                            '(a failed configure then exits 2)', read_only=True)).value)
+        self.autostart = bool(
+            self.declare_parameter(
+                'autostart',
+                False,
+                ParameterDescriptor(
+                    description='configure and activate at start, without a lifecycle manager '
+                    '(a failed configure then exits 2)',
+                    read_only=True,
+                ),
+            ).value
+        )
 
     # -- hooks (subclasses)
     def configure(self) -> None:
@@ -238,7 +252,7 @@ class ManagedNode(LifecycleNode):
             if self.CONFIG is not None:
                 self.cfg = self._read_config()
             self.configure()
-        except (ValueError, OSError, LookupError) as exc:   # a bad parameter or file: say which
+        except (ValueError, OSError, LookupError) as exc:  # a bad parameter or file: say which
             self.last_error = f'configure failed: {exc}'
             self.get_logger().error(self.last_error)
             self._safe_cleanup()
@@ -335,6 +349,7 @@ class ManagedNode(LifecycleNode):
         from rclpy.publisher import Publisher
         from rclpy.subscription import Subscription
         from rclpy.timer import Timer
+
         if isinstance(e, Publisher):
             self.destroy_publisher(e)
         elif isinstance(e, Subscription):
@@ -349,16 +364,19 @@ class ManagedNode(LifecycleNode):
         with it) and the default declared instead."""
         from rcl_interfaces.msg import FloatingPointRange, IntegerRange, SetParametersResult
         from rclpy.exceptions import ParameterException
+
         self._SetParametersResult = SetParametersResult
         for name, (default, spec) in self.CONFIG.specs().items():
             # dynamic_typing: the type is checked by CONFIG.check (with a reason that names the
             # parameter and both types) instead of rclpy's "Wrong parameter type".
-            desc = ParameterDescriptor(description=spec.description, read_only=not spec.runtime,
-                                       dynamic_typing=True)
+            desc = ParameterDescriptor(description=spec.description, read_only=not spec.runtime, dynamic_typing=True)
             if spec.choices:
                 desc.additional_constraints = f'one of {list(spec.choices)}'
-            if spec.lo is not None and isinstance(default, float) or (
-                    spec.lo is not None and isinstance(default, list) and default and isinstance(default[0], float)):
+            if (
+                spec.lo is not None
+                and isinstance(default, float)
+                or (spec.lo is not None and isinstance(default, list) and default and isinstance(default[0], float))
+            ):
                 if isinstance(default, float):
                     desc.floating_point_range = [FloatingPointRange(from_value=float(spec.lo), to_value=float(spec.hi))]
                 else:
@@ -372,7 +390,7 @@ class ManagedNode(LifecycleNode):
                     self._declare_errors.append(reason)
             try:
                 self.declare_parameter(name, default, desc)
-            except ParameterException as exc:   # an override rclpy itself refuses (type, range)
+            except ParameterException as exc:  # an override rclpy itself refuses (type, range)
                 if not self._declare_errors:
                     self._declare_errors.append(f'{name}: {exc}')
                 self.declare_parameter(name, default, desc, ignore_override=True)
@@ -385,11 +403,13 @@ class ManagedNode(LifecycleNode):
         parameter file, or a value that did not fit at start)."""
         from ..errors import ConfigError
         from .config import ROS_OWN_PARAMETERS
+
         known = set(self.CONFIG.specs()) | ROS_OWN_PARAMETERS | {'autostart'}
         unknown = sorted(n for n in self._parameter_overrides if n not in known and not n.startswith('qos_overrides.'))
         if unknown:
-            raise ConfigError(f'unknown parameter(s) {unknown} for {self.get_name()} '
-                              f'(known: {", ".join(self.CONFIG.specs())})')
+            raise ConfigError(
+                f'unknown parameter(s) {unknown} for {self.get_name()} (known: {", ".join(self.CONFIG.specs())})'
+            )
         if self._declare_errors:
             raise ConfigError('; '.join(self._declare_errors))
         return self.CONFIG(**{n: self.get_parameter(n).value for n in self.CONFIG.specs()})
@@ -464,11 +484,16 @@ class Diagnostics:
     The timer is a wall-clock timer (diagnostics describe the process, not the simulation).
     """
 
-    OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR,
-                              DiagnosticStatus.STALE)
+    OK, WARN, ERROR, STALE = (
+        DiagnosticStatus.OK,
+        DiagnosticStatus.WARN,
+        DiagnosticStatus.ERROR,
+        DiagnosticStatus.STALE,
+    )
 
     def __init__(self, node, name: str, fill: Callable[[], tuple], period_s: float = 1.0):
         from rclpy.clock import Clock, ClockType
+
         self._node = node
         self._name = name
         self._fill = fill

@@ -14,6 +14,7 @@ the deflections (the surface-position feedback); the plant always moves with
 the physical deflection.  A dead controller leaves the actuator with its last
 command; a dead actuator leaves the surfaces where they are.
 """
+
 from __future__ import annotations
 
 import copy
@@ -36,7 +37,7 @@ from .scenarios import Scenario, ScenarioError, load_scenario
 __all__ = ["run", "make_plant", "default_schedule", "PLANTS", "compensator_prototype"]
 
 PLANTS = ("nonlinear", "linear")
-_PROTOTYPES = []          # [(schedule, period_s, DiscreteMBC)], most recent last
+_PROTOTYPES = []  # [(schedule, period_s, DiscreteMBC)], most recent last
 
 
 def compensator_prototype(schedule, period_s):
@@ -45,7 +46,8 @@ def compensator_prototype(schedule, period_s):
     Building one discretizes the schedule on its speed grid (seconds); runs and
     controller restarts get deep copies of it (identical numbers, fresh state).
     """
-    from ..mbc import DiscreteMBC   # noqa: PLC0415
+    from ..mbc import DiscreteMBC  # noqa: PLC0415
+
     for sch, ts, mbc in _PROTOTYPES:
         if sch is schedule and ts == period_s:
             return mbc
@@ -55,7 +57,7 @@ def compensator_prototype(schedule, period_s):
     return mbc
 
 
-_SCHEDULES = {}           # name -> GainSchedule, loaded once per process
+_SCHEDULES = {}  # name -> GainSchedule, loaded once per process
 
 
 def default_schedule(plant):
@@ -70,7 +72,8 @@ def _schedule(schedule):
     cached per process) or a GainSchedule as it is."""
     if not isinstance(schedule, (str, bytes)) and not hasattr(schedule, "__fspath__"):
         return schedule
-    from ..schedule import load_schedule   # noqa: PLC0415
+    from ..schedule import load_schedule  # noqa: PLC0415
+
     key = str(schedule)
     if key not in _SCHEDULES:
         _SCHEDULES[key] = load_schedule(key)
@@ -83,11 +86,13 @@ def make_plant(kind, speed_kt, environment=None):
     if not isinstance(kind, str):
         return kind
     if kind == "nonlinear":
-        from sub_sim.plant import NonlinearPlant   # noqa: PLC0415
+        from sub_sim.plant import NonlinearPlant  # noqa: PLC0415
+
         return NonlinearPlant(environment=environment)
     if kind == "linear":
-        from sub_sim.plant import LinearPlant   # noqa: PLC0415
-        from sub_sim.thesis_models import thesis_model   # noqa: PLC0415
+        from sub_sim.plant import LinearPlant  # noqa: PLC0415
+        from sub_sim.thesis_models import thesis_model  # noqa: PLC0415
+
         return LinearPlant(thesis_model(speed_kt), environment=environment)
     raise ValueError(f"plant must be one of {PLANTS} or a plant object, got {kind!r}")
 
@@ -98,9 +103,19 @@ def _order_event(o):
     return OrderEvent(t=o.t, kind="heading", value=o.heading_rad, ramp=o.ramp, rate=o.rate_rad_s)
 
 
-def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, schedule=None,
-        estimator_input="actual", actuator_options=None, autopilot_options=None, record_status=True,
-        order_mode="shaped") -> Run:
+def run(
+    scenario,
+    speed_kt=None,
+    plant="nonlinear",
+    period_s=0.1,
+    substeps=1,
+    schedule=None,
+    estimator_input="actual",
+    actuator_options=None,
+    autopilot_options=None,
+    record_status=True,
+    order_mode="shaped",
+) -> Run:
     """Run a scenario in one process.
 
     Parameters
@@ -141,10 +156,17 @@ def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, sc
         raise ValueError(f"scenario duration {sc.duration_s} s is not a whole number of periods {period_s} s")
     unsupported = [f for f in sc.faults if not f.batch_supported]
     if unsupported:
-        raise ScenarioError(f"{sc.source or sc.name}: the batch runner cannot inject "
-                            f"{[(f.kind, f.node or f.topic) for f in unsupported]}; use the ROS runner (sub-sil run)")
-    env = Environment(current_north_fps=kt_to_fps(sc.current_north_kt), current_east_fps=kt_to_fps(sc.current_east_kt),
-                      noise_psi_rad=sc.noise_heading_rad, noise_z_ft=sc.noise_depth_ft, seed=sc.seed)
+        raise ScenarioError(
+            f"{sc.source or sc.name}: the batch runner cannot inject "
+            f"{[(f.kind, f.node or f.topic) for f in unsupported]}; use the ROS runner (sub-sil run)"
+        )
+    env = Environment(
+        current_north_fps=kt_to_fps(sc.current_north_kt),
+        current_east_fps=kt_to_fps(sc.current_east_kt),
+        noise_psi_rad=sc.noise_heading_rad,
+        noise_z_ft=sc.noise_depth_ft,
+        seed=sc.seed,
+    )
     p = make_plant(plant, spd, env)
     if sc.speed_profile and not hasattr(p, "set_speed_command"):
         raise ScenarioError(f"{sc.source or sc.name}: speed_profile needs the nonlinear plant (plant={plant!r})")
@@ -165,8 +187,15 @@ def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, sc
     proto = compensator_prototype(schedule, period_s)
 
     def new_autopilot():
-        return Autopilot(schedule, period_s=period_s, envelope=envelope, estimator_input=estimator_input,
-                         order_mode=mode, mbc=copy.deepcopy(proto), **ap_opts)
+        return Autopilot(
+            schedule,
+            period_s=period_s,
+            envelope=envelope,
+            estimator_input=estimator_input,
+            order_mode=mode,
+            mbc=copy.deepcopy(proto),
+            **ap_opts,
+        )
 
     def new_actuator(initial):
         return ActuatorModel(initial_rad=initial, **act_opts)
@@ -175,7 +204,7 @@ def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, sc
     Ts = period_s
     N = n_steps + 1
     ts = np.arange(N) * Ts
-    X = np.empty((N, 4))                   # psi, z, u, theta
+    X = np.empty((N, 4))  # psi, z, u, theta
     D = np.empty((N, 3))
     U = np.full((N, 3), np.nan)
     R = np.full((N, 2), np.nan)
@@ -186,13 +215,13 @@ def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, sc
     oi = ii = 0
     last_order_msg = {"heading": None, "depth": None}
     accepted_events = []
-    rejections = []                        # (t, reason) of every rejected order
+    rejections = []  # (t, reason) of every rejected order
     # Topic faults and jams: the core the graph's nodes use too (sub_autopilot.sil.faults).
     inj = FaultInjector(sc.faults, Ts, initial_actual=ls.delta.copy(), initial_command=ls.command.copy())
-    u_delivered = ls.command.copy()        # last command delivered to the actuator
+    u_delivered = ls.command.copy()  # last command delivered to the actuator
     dead_until = {"controller": None, "actuator": None}
     eps = 1e-9
-    started = set()                        # (what, id(fault)) already triggered
+    started = set()  # (what, id(fault)) already triggered
     wall0 = time.perf_counter()
     for k in range(N):
         t = k * Ts
@@ -201,7 +230,7 @@ def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, sc
             ls.x = p.set_speed_command(ls.x, sc.speed_command_kt(t))
         # Node kills and restarts.
         for f in kills:
-            if t >= f.t - eps and ("kill", id(f)) not in started:     # first sample at or after t_s
+            if t >= f.t - eps and ("kill", id(f)) not in started:  # first sample at or after t_s
                 started.add(("kill", id(f)))
                 dead_until[f.node] = math.inf if f.restart_after_s is None else f.t + f.restart_after_s
                 if f.node == "controller":
@@ -278,16 +307,34 @@ def run(scenario, speed_kt=None, plant="nonlinear", period_s=0.1, substeps=1, sc
     wall = time.perf_counter() - wall0
     heading = np.unwrap(X[:, 0])
     meta = {
-        "scenario": sc.name, "speed_kt": spd, "plant": plant if isinstance(plant, str) else repr(plant),
-        "period_s": Ts, "substeps": substeps, "estimator_input": estimator_input,
-        "schedule": schedule_name or "given", "order_mode": mode,
-        "source": "sub_autopilot.sil.batch", "wall_s": wall, "x_real_time": sc.duration_s / wall if wall else math.inf,
+        "scenario": sc.name,
+        "speed_kt": spd,
+        "plant": plant if isinstance(plant, str) else repr(plant),
+        "period_s": Ts,
+        "substeps": substeps,
+        "estimator_input": estimator_input,
+        "schedule": schedule_name or "given",
+        "order_mode": mode,
+        "source": "sub_autopilot.sil.batch",
+        "wall_s": wall,
+        "x_real_time": sc.duration_s / wall if wall else math.inf,
         "actuator_rejected": ls.actuator.status.rejected_count,
         "order_rejections": rejections,
     }
     if record_status:
         meta["mode"] = modes
         meta["fault_log"] = fault_log
-    return Run(t=ts, heading=heading, depth=X[:, 1] * FT, speed=X[:, 2] * FT, surfaces=D,
-               commands_t=ts.copy(), commands=U, heading_reference=R[:, 0], depth_reference=R[:, 1] * FT,
-               orders=accepted_events, meta=meta, pitch=X[:, 3].copy())
+    return Run(
+        t=ts,
+        heading=heading,
+        depth=X[:, 1] * FT,
+        speed=X[:, 2] * FT,
+        surfaces=D,
+        commands_t=ts.copy(),
+        commands=U,
+        heading_reference=R[:, 0],
+        depth_reference=R[:, 1] * FT,
+        orders=accepted_events,
+        meta=meta,
+        pitch=X[:, 3].copy(),
+    )

@@ -25,6 +25,7 @@ Faults cross the process boundary as YAML (:func:`faults_to_yaml`, :func:`faults
 core units: rad, ft, s), passed by the graph runner as the nodes' ``faults`` parameter.
 No ROS import here.
 """
+
 from __future__ import annotations
 
 import math
@@ -122,7 +123,7 @@ class FaultInjector:
         self.d_delivered = None if initial_actual is None else np.array(initial_actual, dtype=float)
         self.u_delivered = None if initial_command is None else np.array(initial_command, dtype=float)
         self._freeze = {}
-        self._jam_state = {}              # index of the jam fault -> "jammed" | "released"
+        self._jam_state = {}  # index of the jam fault -> "jammed" | "released"
 
     def __bool__(self):
         return bool(self.topic or self.jams)
@@ -161,12 +162,15 @@ class FaultInjector:
                         t=y_seen.t,
                         heading_rad=nan if f.field in ("heading", "all") else y_seen.heading_rad,
                         depth_ft=nan if f.field in ("depth", "all") else y_seen.depth_ft,
-                        speed_kt=nan if f.field in ("speed", "all") else y_seen.speed_kt)
+                        speed_kt=nan if f.field in ("speed", "all") else y_seen.speed_kt,
+                    )
                 elif f.kind == "bias" and y_seen is not None:
                     y_seen = Measurement(
-                        t=y_seen.t, speed_kt=y_seen.speed_kt,
+                        t=y_seen.t,
+                        speed_kt=y_seen.speed_kt,
                         heading_rad=y_seen.heading_rad + (f.value if f.field == "heading" else 0.0),
-                        depth_ft=y_seen.depth_ft + (f.value if f.field == "depth" else 0.0))
+                        depth_ft=y_seen.depth_ft + (f.value if f.field == "depth" else 0.0),
+                    )
             elif f.topic == "surfaces/actual":
                 if f.kind in ("drop", "freeze"):
                     d_seen = self.d_delivered
@@ -186,7 +190,7 @@ class FaultInjector:
         fault = None
         for f in self.topic:
             if f.topic == "surfaces/command" and f.active(t, self.period_s):
-                fault = f                      # the last active one acts (as the batch runner did)
+                fault = f  # the last active one acts (as the batch runner did)
         if fault is not None:
             if fault.kind == "drop":
                 u_seen = self.u_delivered
@@ -210,7 +214,7 @@ class FaultInjector:
                 state = self._jam_state[i] = "jammed"
                 events.append(f"jam {f.surface} at {math.degrees(f.value):.3g} deg (t = {t:g} s)")
             elif state == "jammed" and actuator.jams[SURFACES.index(f.surface)] is None:
-                actuator.jam(f.surface, f.value)       # a new actuator (restart): the jam persists
+                actuator.jam(f.surface, f.value)  # a new actuator (restart): the jam persists
                 events.append(f"jam {f.surface} at {math.degrees(f.value):.3g} deg again (t = {t:g} s)")
             if state == "jammed" and f.duration_s is not None and t >= f.t + f.duration_s - EPS:
                 actuator.release(f.surface)

@@ -27,6 +27,7 @@ accumulated rounding).
 
 Units: thesis units inside (ft, ft/s, rad, s, kt for speed).
 """
+
 from __future__ import annotations
 
 import math

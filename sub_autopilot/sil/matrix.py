@@ -53,6 +53,7 @@ coefficient scaled by an independent uniform factor in [0.8, 1.2]); each Monte
 Carlo vehicle runs the ``step`` case at one matrix speed (vehicle i at
 ``SPEEDS_KT[i % 12]``), and the pass rate is reported.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -66,10 +67,24 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["SPEEDS_KT", "SCENARIOS", "LARGE_SCENARIOS", "EXTRA_CASES", "SUBSETS", "BACKENDS", "VARIANTS",
-           "Cell", "MatrixResult",
-           "cell_duration_s", "run_cell", "run_matrix", "rejudge_bags", "write_outputs", "main",
-           "perturbed_vehicle"]
+__all__ = [
+    "SPEEDS_KT",
+    "SCENARIOS",
+    "LARGE_SCENARIOS",
+    "EXTRA_CASES",
+    "SUBSETS",
+    "BACKENDS",
+    "VARIANTS",
+    "Cell",
+    "MatrixResult",
+    "cell_duration_s",
+    "run_cell",
+    "run_matrix",
+    "rejudge_bags",
+    "write_outputs",
+    "main",
+    "perturbed_vehicle",
+]
 
 SPEEDS_KT = (5.0, 6.0, 7.0, 8.0, 9.0, 10.0, 12.0, 15.0, 18.0, 20.0, 25.0, 30.0)
 SCENARIOS = ("step", "turn", "dive")
@@ -79,8 +94,7 @@ LARGE_SCENARIOS = ("turn_90", "turn_180", "depth_300", "depth_500", "turn_depth"
 EXTRA_CASES = (("zigzag", 20.0), ("ramp_turn", 5.0))
 #: Named subsets of cells ((scenario, speed kt), ...): ``ci`` is what the test suite runs.
 SUBSETS = {
-    "ci": (("turn_90", 30.0), ("depth_300", 10.0), ("turn_180", 20.0), ("step", 7.0), ("turn", 25.0),
-           ("zigzag", 20.0)),
+    "ci": (("turn_90", 30.0), ("depth_300", 10.0), ("turn_180", 20.0), ("step", 7.0), ("turn", 25.0), ("zigzag", 20.0)),
 }
 #: The criteria file of the large-order cells, and the cells judged by a file of their own.
 LARGE_CRITERIA = "large_orders.yaml"
@@ -115,18 +129,28 @@ class Cell:
     @property
     def failures(self):
         """Failed criteria as short strings."""
-        return [f"{r.id}={_num(r.value)} (limit {r.limit})" for r in self.results
-                if r.status == "fail"]
+        return [f"{r.id}={_num(r.value)} (limit {r.limit})" for r in self.results if r.status == "fail"]
 
     def as_dict(self):
         """JSON-ready summary (no arrays)."""
         from ..analysis.report import to_jsonable
-        return to_jsonable({"scenario": self.scenario, "speed_kt": self.speed_kt,
-                            "variant": self.variant, "backend": self.backend,
-                            "duration_s": self.duration_s, "verdict": self.verdict,
-                            "error": self.error, "bag": self.bag, "wall_s": self.wall_s,
-                            "vehicle": self.vehicle, "metrics": self.metrics,
-                            "criteria": [r.as_dict() for r in self.results]})
+
+        return to_jsonable(
+            {
+                "scenario": self.scenario,
+                "speed_kt": self.speed_kt,
+                "variant": self.variant,
+                "backend": self.backend,
+                "duration_s": self.duration_s,
+                "verdict": self.verdict,
+                "error": self.error,
+                "bag": self.bag,
+                "wall_s": self.wall_s,
+                "vehicle": self.vehicle,
+                "metrics": self.metrics,
+                "criteria": [r.as_dict() for r in self.results],
+            }
+        )
 
 
 @dataclass
@@ -158,14 +182,20 @@ def _num(v):
 
 # ---------------------------------------------------------------------------- cases
 
+
 def cell_duration_s(scenario_name, speed_kt, base_s):
     """Run length of a cell, s (see the module docstring)."""
     from ..analysis.criteria import thesis_settle_time_s
     from ..analysis.thesis_figures import load_thesis_figures
+
     d = float(base_s)
     for e in load_thesis_figures()["entries"]:
-        if (e["scenario"] == scenario_name and abs(float(e["speed_kt"]) - speed_kt) < 0.01
-                and e.get("model", "nonlinear") == "nonlinear" and "run_length_s" in e):
+        if (
+            e["scenario"] == scenario_name
+            and abs(float(e["speed_kt"]) - speed_kt) < 0.01
+            and e.get("model", "nonlinear") == "nonlinear"
+            and "run_length_s" in e
+        ):
             d = max(d, float(e["run_length_s"]))
     if scenario_name in SCENARIOS:
         d = max(d, math.ceil(1.5 * thesis_settle_time_s(speed_kt) / 100.0) * 100.0)
@@ -181,6 +211,7 @@ def perturbed_vehicle(seed, spread=0.2, vehicle=None):
     import yaml
 
     from sub_sim.vehicle import DEFAULT_VEHICLE_PATH, load_vehicle
+
     v = vehicle or load_vehicle()
     path = Path(v.path or DEFAULT_VEHICLE_PATH)
     names = list((yaml.safe_load(path.read_text(encoding="utf-8")) or {}).get("linear", {}))
@@ -191,6 +222,7 @@ def perturbed_vehicle(seed, spread=0.2, vehicle=None):
 
 def _scenario_for(name, speed_kt, variant, duration_s):
     from .scenarios import load_scenario
+
     sc = load_scenario(name)
     changes = {"duration_s": float(duration_s)}
     if variant == "current":
@@ -204,6 +236,7 @@ def _scenario_for(name, speed_kt, variant, duration_s):
 
 def _run_batch(sc, speed_kt, plant, schedule=None, order_mode="shaped"):
     from . import batch
+
     return batch.run(sc, speed_kt, plant=plant, schedule=schedule, order_mode=order_mode)
 
 
@@ -212,6 +245,7 @@ def _as_schedule_file(files, out_dir):
     the file itself if it already is one, else a generated file listing the design records
     (absolute paths) in ``out_dir/schedules/``."""
     import yaml
+
     files = [Path(f).resolve() for f in files]
     if len(files) == 1:
         doc = yaml.safe_load(files[0].read_text(encoding="utf-8"))
@@ -220,8 +254,10 @@ def _as_schedule_file(files, out_dir):
     d = Path(out_dir) / "schedules"
     d.mkdir(parents=True, exist_ok=True)
     p = d / ("_".join(f.stem for f in files) + "_schedule.yaml")
-    p.write_text(yaml.safe_dump({"description": "generated by sub-sil matrix",
-                                 "records": [str(f) for f in files]}), encoding="utf-8")
+    p.write_text(
+        yaml.safe_dump({"description": "generated by sub-sil matrix", "records": [str(f) for f in files]}),
+        encoding="utf-8",
+    )
     return p
 
 
@@ -232,24 +268,37 @@ def _run_graph(sc, speed_kt, out_dir, run_name, schedule=None, order_mode="shape
     try:
         from . import runner
     except ImportError as e:
-        raise RuntimeError(f"the graph backend needs sub_autopilot.sil.runner and rclpy: {e}; "
-                           "use --backend batch") from e
+        raise RuntimeError(
+            f"the graph backend needs sub_autopilot.sil.runner and rclpy: {e}; use --backend batch"
+        ) from e
     from ..analysis.bag import read_bag
+
     bag_dir = Path(out_dir) / "bags"
     base, k = run_name, 1
-    while (bag_dir / f"{run_name}.mcap").exists():      # the recorder never overwrites a bag
+    while (bag_dir / f"{run_name}.mcap").exists():  # the recorder never overwrites a bag
         k += 1
         run_name = f"{base}_{k}"
     if isinstance(schedule, (list, tuple)):
         schedule = str(_as_schedule_file(schedule, out_dir))
-    res = runner.run(sc, speed_kt=speed_kt, bag_dir=bag_dir, run_name=run_name, schedule=schedule,
-                     order_mode=order_mode)
+    res = runner.run(
+        sc, speed_kt=speed_kt, bag_dir=bag_dir, run_name=run_name, schedule=schedule, order_mode=order_mode
+    )
     return read_bag(res.bag), str(res.bag)
 
 
-def run_cell(scenario, speed_kt, backend="batch", variant="nominal", criteria=None,
-             out_dir=None, duration_s=None, plant=None, vehicle_label="", schedule=None,
-             order_mode="shaped"):
+def run_cell(
+    scenario,
+    speed_kt,
+    backend="batch",
+    variant="nominal",
+    criteria=None,
+    out_dir=None,
+    duration_s=None,
+    plant=None,
+    vehicle_label="",
+    schedule=None,
+    order_mode="shaped",
+):
     """Run, measure and judge one case.
 
     Parameters
@@ -283,8 +332,14 @@ def run_cell(scenario, speed_kt, backend="batch", variant="nominal", criteria=No
 
     base = load_scenario(scenario).duration_s
     dur = float(duration_s) if duration_s is not None else cell_duration_s(scenario, speed_kt, base)
-    cell = Cell(scenario=scenario, speed_kt=float(speed_kt), variant=variant, backend=backend,
-                duration_s=dur, vehicle=vehicle_label)
+    cell = Cell(
+        scenario=scenario,
+        speed_kt=float(speed_kt),
+        variant=variant,
+        backend=backend,
+        duration_s=dur,
+        vehicle=vehicle_label,
+    )
     t0 = time.perf_counter()
     try:
         sc = _scenario_for(scenario, speed_kt, variant, dur)
@@ -292,15 +347,20 @@ def run_cell(scenario, speed_kt, backend="batch", variant="nominal", criteria=No
             sched = schedule
             if isinstance(sched, (list, tuple)):
                 from ..analysis.replay import load_schedule
+
                 sched = load_schedule(sched)
             run = _run_batch(sc, speed_kt, plant if plant is not None else "nonlinear", sched, order_mode)
         elif backend == "graph":
             if plant is not None:
                 raise ValueError("a perturbed plant needs the batch backend")
-            run, cell.bag = _run_graph(sc, speed_kt, Path(out_dir or "."),
-                                       f"{scenario}_{speed_kt:g}kt_{variant}"
-                                       + (f"_{vehicle_label}" if vehicle_label else ""),
-                                       schedule, order_mode)
+            run, cell.bag = _run_graph(
+                sc,
+                speed_kt,
+                Path(out_dir or "."),
+                f"{scenario}_{speed_kt:g}kt_{variant}" + (f"_{vehicle_label}" if vehicle_label else ""),
+                schedule,
+                order_mode,
+            )
         else:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         run.meta.setdefault("scenario", scenario)
@@ -312,12 +372,21 @@ def run_cell(scenario, speed_kt, backend="batch", variant="nominal", criteria=No
         cell.results = check(cell.metrics, criteria)
         cell.verdict = verdict(cell.results)
         if out_dir is not None:
-            stem = f"{scenario}_{speed_kt:g}kt" + ("" if variant == "nominal" else f"_{variant}") \
+            stem = (
+                f"{scenario}_{speed_kt:g}kt"
+                + ("" if variant == "nominal" else f"_{variant}")
                 + (f"_{vehicle_label}" if vehicle_label else "")
-            write_report(run, cell.metrics, cell.results, Path(out_dir) / "cells", stem=stem,
-                         criteria_name=getattr(criteria, "path", "thesis"),
-                         plot=not vehicle_label.startswith("mc"))
-    except Exception as e:       # a cell that cannot run is reported, the matrix goes on
+            )
+            write_report(
+                run,
+                cell.metrics,
+                cell.results,
+                Path(out_dir) / "cells",
+                stem=stem,
+                criteria_name=getattr(criteria, "path", "thesis"),
+                plot=not vehicle_label.startswith("mc"),
+            )
+    except Exception as e:  # a cell that cannot run is reported, the matrix goes on
         cell.verdict = "ERROR"
         cell.error = f"{type(e).__name__}: {e}"
     cell.wall_s = time.perf_counter() - t0
@@ -325,6 +394,7 @@ def run_cell(scenario, speed_kt, backend="batch", variant="nominal", criteria=No
 
 
 # ---------------------------------------------------------------------------- the matrix
+
 
 class _Progress:
     """A text progress bar on stderr (one line per step when stderr is not a terminal)."""
@@ -343,8 +413,10 @@ class _Progress:
         filled = int(width * self.n / max(self.total, 1))
         el = time.perf_counter() - self.t0
         eta = el / self.n * (self.total - self.n)
-        line = (f"[{'#' * filled}{'.' * (width - filled)}] {self.n}/{self.total} {label} "
-                f"{verdict}  {el:.0f} s elapsed, ~{eta:.0f} s left")
+        line = (
+            f"[{'#' * filled}{'.' * (width - filled)}] {self.n}/{self.total} {label} "
+            f"{verdict}  {el:.0f} s elapsed, ~{eta:.0f} s left"
+        )
         if self.tty:
             self.stream.write("\r" + line.ljust(110))
             if self.n == self.total:
@@ -354,10 +426,24 @@ class _Progress:
         self.stream.flush()
 
 
-def run_matrix(speeds=SPEEDS_KT, scenarios=SCENARIOS + LARGE_SCENARIOS, speed_ramp=True, backend="graph",
-               variant="nominal", criteria_path=None, out_dir=None, progress=True,
-               monte_carlo=0, seed=0, thesis_gains=True, extra_cases=EXTRA_CASES, cases=None,
-               schedule=None, order_mode="shaped", large_criteria_path=None):
+def run_matrix(
+    speeds=SPEEDS_KT,
+    scenarios=SCENARIOS + LARGE_SCENARIOS,
+    speed_ramp=True,
+    backend="graph",
+    variant="nominal",
+    criteria_path=None,
+    out_dir=None,
+    progress=True,
+    monte_carlo=0,
+    seed=0,
+    thesis_gains=True,
+    extra_cases=EXTRA_CASES,
+    cases=None,
+    schedule=None,
+    order_mode="shaped",
+    large_criteria_path=None,
+):
     """Run the matrix and write its outputs (see the module docstring).
 
     Parameters
@@ -398,6 +484,7 @@ def run_matrix(speeds=SPEEDS_KT, scenarios=SCENARIOS + LARGE_SCENARIOS, speed_ra
     """
     from ..analysis.criteria import load_criteria
     from .scenarios import load_scenario
+
     crit = load_criteria(criteria_path)
     large_crit = _large_criteria(large_criteria_path)
     if out_dir is None:
@@ -415,46 +502,79 @@ def run_matrix(speeds=SPEEDS_KT, scenarios=SCENARIOS + LARGE_SCENARIOS, speed_ra
             cases.append(("speed_ramp", 5.0))
         cases += [(sc, float(sp)) for sc, sp in extra_cases]
     for name in dict.fromkeys(sc for sc, _ in cases):
-        load_scenario(name)          # an unknown scenario is a usage error before anything runs
+        load_scenario(name)  # an unknown scenario is a usage error before anything runs
     if monte_carlo and backend != "batch":
         raise ValueError("the Monte Carlo of perturbed vehicles needs --backend batch")
     tg_cases = []
     if thesis_gains:
         from ..analysis.thesis_figures import thesis_gains_cases
+
         sp_set = {float(s) for s in speeds}
-        tg_cases = [c for c in thesis_gains_cases()
-                    if c[0] in scenarios and any(abs(c[1] - s) < 0.01 for s in sp_set)]
+        tg_cases = [c for c in thesis_gains_cases() if c[0] in scenarios and any(abs(c[1] - s) < 0.01 for s in sp_set)]
     bar = _Progress(len(cases) + len(tg_cases) + int(monte_carlo), progress)
     t0 = time.perf_counter()
     cells = []
     for sc, sp in cases:
-        c = run_cell(sc, sp, backend=backend, variant=variant,
-                     criteria=_criteria_for(sc, crit, large_crit), out_dir=out,
-                     schedule=schedule, order_mode=order_mode)
+        c = run_cell(
+            sc,
+            sp,
+            backend=backend,
+            variant=variant,
+            criteria=_criteria_for(sc, crit, large_crit),
+            out_dir=out,
+            schedule=schedule,
+            order_mode=order_mode,
+        )
         cells.append(c)
         bar.update(f"{sc} {sp:g} kt", c.verdict)
     tg = []
     for sc, sp, gains, files in tg_cases:
         label = "thesis_" + Path(files[0]).stem.replace("thesis_", "")
-        c = run_cell(sc, sp, backend=backend, variant=variant, criteria=crit, out_dir=out,
-                     vehicle_label=label, schedule=files, order_mode="thesis")
+        c = run_cell(
+            sc,
+            sp,
+            backend=backend,
+            variant=variant,
+            criteria=crit,
+            out_dir=out,
+            vehicle_label=label,
+            schedule=files,
+            order_mode="thesis",
+        )
         c.vehicle = gains
         tg.append(c)
         bar.update(f"{sc} {sp:g} kt with the thesis's {gains} gains", c.verdict)
     mc = []
     if monte_carlo:
         from sub_sim.plant import NonlinearPlant
+
         for i in range(int(monte_carlo)):
             sp = SPEEDS_KT[i % len(SPEEDS_KT)]
             veh, factors = perturbed_vehicle(seed + i)
-            c = run_cell("step", sp, backend="batch", variant=variant, criteria=crit, out_dir=out,
-                         plant=NonlinearPlant(vehicle=veh), vehicle_label=f"mc{seed + i:03d}",
-                         schedule=schedule, order_mode=order_mode)
+            c = run_cell(
+                "step",
+                sp,
+                backend="batch",
+                variant=variant,
+                criteria=crit,
+                out_dir=out,
+                plant=NonlinearPlant(vehicle=veh),
+                vehicle_label=f"mc{seed + i:03d}",
+                schedule=schedule,
+                order_mode=order_mode,
+            )
             c.metrics = dict(c.metrics, coefficient_factors=factors)
             mc.append(c)
             bar.update(f"Monte Carlo vehicle {i + 1} (step {sp:g} kt)", c.verdict)
-    res = MatrixResult(cells=cells, backend=backend, variant=variant, criteria_path=crit.path,
-                       wall_s=time.perf_counter() - t0, monte_carlo=mc, thesis_gains=tg)
+    res = MatrixResult(
+        cells=cells,
+        backend=backend,
+        variant=variant,
+        criteria_path=crit.path,
+        wall_s=time.perf_counter() - t0,
+        monte_carlo=mc,
+        thesis_gains=tg,
+    )
     return res, write_outputs(res, out)
 
 
@@ -465,6 +585,7 @@ def is_large(scenario) -> bool:
 
 def _large_criteria(path=None):
     from ..analysis.criteria import criteria_path, load_criteria
+
     return load_criteria(path if path is not None else criteria_path(LARGE_CRITERIA))
 
 
@@ -473,6 +594,7 @@ def _criteria_for(scenario, crit, large_crit):
     file, or the thesis's."""
     if scenario in CELL_CRITERIA:
         from ..analysis.criteria import criteria_path, load_criteria
+
         return load_criteria(criteria_path(CELL_CRITERIA[scenario]))
     return large_crit if is_large(scenario) else crit
 
@@ -490,12 +612,15 @@ def rejudge_bags(bag_dir, out_dir=None, criteria_path=None, progress=True, large
     from ..analysis.criteria import check, load_criteria
     from ..analysis.metrics import run_metrics
     from ..analysis.report import verdict, write_report
+
     crit = load_criteria(criteria_path)
     large_crit = _large_criteria(large_criteria_path)
     bag_dir = Path(bag_dir)
     out = Path(out_dir) if out_dir is not None else bag_dir.parent
-    pat = re.compile(r"^(?P<sc>[a-z0-9_]+?)_(?P<sp>[0-9.]+)kt_(?P<var>nominal|current|noise)"
-                     r"(?:_(?P<label>.+?))?(?:_\d+)?$")
+    pat = re.compile(
+        r"^(?P<sc>[a-z0-9_]+?)_(?P<sp>[0-9.]+)kt_(?P<var>nominal|current|noise)"
+        r"(?:_(?P<label>.+?))?(?:_\d+)?$"
+    )
     files = sorted(bag_dir.glob("*.mcap"))
     bar = _Progress(len(files), progress)
     cells, tg, variant = [], [], "nominal"
@@ -506,8 +631,14 @@ def rejudge_bags(bag_dir, out_dir=None, criteria_path=None, progress=True, large
             bar.update(f"{f.name} (name not understood, skipped)")
             continue
         variant = m["var"]
-        c = Cell(scenario=m["sc"], speed_kt=float(m["sp"]), variant=variant, backend="graph",
-                 bag=str(f), vehicle=m["label"] or "")
+        c = Cell(
+            scenario=m["sc"],
+            speed_kt=float(m["sp"]),
+            variant=variant,
+            backend="graph",
+            bag=str(f),
+            vehicle=m["label"] or "",
+        )
         try:
             run = read_bag(f)
             run.meta["speed_kt"] = c.speed_kt
@@ -516,9 +647,8 @@ def rejudge_bags(bag_dir, out_dir=None, criteria_path=None, progress=True, large
             cr = _criteria_for(c.scenario, crit, large_crit)
             c.results = check(c.metrics, cr)
             c.verdict = verdict(c.results)
-            write_report(run, c.metrics, c.results, out / "cells", stem=f.stem,
-                         criteria_name=cr.path)
-        except Exception as e:   # an unreadable bag is an ERROR cell
+            write_report(run, c.metrics, c.results, out / "cells", stem=f.stem, criteria_name=cr.path)
+        except Exception as e:  # an unreadable bag is an ERROR cell
             c.error = f"{type(e).__name__}: {e}"
         if c.vehicle.startswith("thesis_"):
             gains = {"thesis_20kt": "20 kt"}.get(c.vehicle)
@@ -529,35 +659,50 @@ def rejudge_bags(bag_dir, out_dir=None, criteria_path=None, progress=True, large
         else:
             cells.append(c)
         bar.update(f"{f.name}", c.verdict)
-    res = MatrixResult(cells=cells, backend="graph", variant=variant, criteria_path=crit.path,
-                       wall_s=time.perf_counter() - t0, thesis_gains=tg)
+    res = MatrixResult(
+        cells=cells,
+        backend="graph",
+        variant=variant,
+        criteria_path=crit.path,
+        wall_s=time.perf_counter() - t0,
+        thesis_gains=tg,
+    )
     return res, write_outputs(res, out)
 
 
 # ---------------------------------------------------------------------------- outputs
+
 
 def _cell_text(c):
     if c.verdict == "ERROR":
         return f"ERROR ({c.error[:60]})"
     m = c.metrics
     if c.scenario == "step":
-        s = (f"{c.verdict}: settle {_num(m.get('heading_settle_s'))} / "
-             f"{_num(m.get('depth_settle_s'))} s (spec {_num(m.get('spec_time_s'))}), "
-             f"end err {_num(m.get('heading_error_pct_end'))} / {_num(m.get('depth_error_pct_end'))} %")
+        s = (
+            f"{c.verdict}: settle {_num(m.get('heading_settle_s'))} / "
+            f"{_num(m.get('depth_settle_s'))} s (spec {_num(m.get('spec_time_s'))}), "
+            f"end err {_num(m.get('heading_error_pct_end'))} / {_num(m.get('depth_error_pct_end'))} %"
+        )
     elif c.scenario == "turn":
-        s = (f"{c.verdict}: depth exc. {_num(m.get('max_depth_excursion_ft'))} ft, "
-             f"end err {_num(m.get('heading_error_pct_end'))} %")
+        s = (
+            f"{c.verdict}: depth exc. {_num(m.get('max_depth_excursion_ft'))} ft, "
+            f"end err {_num(m.get('heading_error_pct_end'))} %"
+        )
     elif c.scenario == "dive":
-        s = (f"{c.verdict}: hdg dev. {_num(m.get('max_heading_deviation_deg'))} deg, "
-             f"overshoot {_num(m.get('depth_overshoot_ft'))} ft")
+        s = (
+            f"{c.verdict}: hdg dev. {_num(m.get('max_heading_deviation_deg'))} deg, "
+            f"overshoot {_num(m.get('depth_overshoot_ft'))} ft"
+        )
     elif is_large(c.scenario):
         parts = []
         if m.get("n_heading_orders"):
-            parts.append(f"turn {_num(m.get('heading_mean_rate_deg_s'))} deg/s, "
-                         f"over {_num(m.get('heading_overshoot_deg'))} deg")
+            parts.append(
+                f"turn {_num(m.get('heading_mean_rate_deg_s'))} deg/s, over {_num(m.get('heading_overshoot_deg'))} deg"
+            )
         if m.get("n_depth_orders"):
-            parts.append(f"dive {_num(m.get('depth_mean_rate_ft_s'))} ft/s, "
-                         f"over {_num(m.get('depth_overshoot_ft'))} ft")
+            parts.append(
+                f"dive {_num(m.get('depth_mean_rate_ft_s'))} ft/s, over {_num(m.get('depth_overshoot_ft'))} ft"
+            )
         if m.get("depth_hold_max_deviation_ft") is not None:
             parts.append(f"depth exc. {_num(m.get('depth_hold_max_deviation_ft'))} ft")
         if m.get("max_heading_deviation_deg") is not None:
@@ -565,22 +710,29 @@ def _cell_text(c):
         parts.append(f"pitch {_num(m.get('max_pitch_deg'))} deg")
         s = f"{c.verdict}: " + ", ".join(parts)
     else:
-        s = (f"{c.verdict}: held hdg dev. {_num(m.get('heading_hold_max_deviation_deg'))} deg, "
-             f"depth dev. {_num(m.get('depth_hold_max_deviation_ft'))} ft")
+        s = (
+            f"{c.verdict}: held hdg dev. {_num(m.get('heading_hold_max_deviation_deg'))} deg, "
+            f"depth dev. {_num(m.get('depth_hold_max_deviation_ft'))} ft"
+        )
     return s
 
 
 def summary_markdown(res):
     """The summary table (Markdown)."""
-    lines = [f"# Scenario matrix ({res.variant})", "",
-             f"- backend: **{_BACKEND_TEXT.get(res.backend, res.backend)}**",
-             f"- criteria: {res.criteria_path}",
-             f"- cells: {len(res.cells)}, passed {sum(c.verdict == 'PASS' for c in res.cells)}, "
-             f"failed {sum(c.verdict == 'FAIL' for c in res.cells)}, "
-             f"errors {sum(c.verdict == 'ERROR' for c in res.cells)}; wall time {res.wall_s:.0f} s",
-             f"- **verdict: {'PASS' if res.passed else 'FAIL'}**", "",
-             "Settle times heading / depth, s (Table 3.2 spec at the speed); errors at the end in % "
-             "of the change; excursions and deviations are the largest during the maneuver.", ""]
+    lines = [
+        f"# Scenario matrix ({res.variant})",
+        "",
+        f"- backend: **{_BACKEND_TEXT.get(res.backend, res.backend)}**",
+        f"- criteria: {res.criteria_path}",
+        f"- cells: {len(res.cells)}, passed {sum(c.verdict == 'PASS' for c in res.cells)}, "
+        f"failed {sum(c.verdict == 'FAIL' for c in res.cells)}, "
+        f"errors {sum(c.verdict == 'ERROR' for c in res.cells)}; wall time {res.wall_s:.0f} s",
+        f"- **verdict: {'PASS' if res.passed else 'FAIL'}**",
+        "",
+        "Settle times heading / depth, s (Table 3.2 spec at the speed); errors at the end in % "
+        "of the change; excursions and deviations are the largest during the maneuver.",
+        "",
+    ]
     scen = [s for s in SCENARIOS if any(c.scenario == s for c in res.cells)]
     if scen:
         lines += ["| speed (kt) | " + " | ".join(scen) + " |", "|---|" + "---|" * len(scen)]
@@ -595,10 +747,16 @@ def summary_markdown(res):
         lines.append("| " + " | ".join(row) + " |")
     large = [s for s in LARGE_SCENARIOS if any(c.scenario == s for c in res.cells)]
     if large:
-        lines += ["", "## Large orders (config/criteria/large_orders.yaml)", "",
-                  "Mean rates over 10-90 % of the change; overshoots; depth excursion while the depth is "
-                  "held during a turn; largest |pitch|.", "",
-                  "| speed (kt) | " + " | ".join(large) + " |", "|---|" + "---|" * len(large)]
+        lines += [
+            "",
+            "## Large orders (config/criteria/large_orders.yaml)",
+            "",
+            "Mean rates over 10-90 % of the change; overshoots; depth excursion while the depth is "
+            "held during a turn; largest |pitch|.",
+            "",
+            "| speed (kt) | " + " | ".join(large) + " |",
+            "|---|" + "---|" * len(large),
+        ]
         for sp in sorted({c.speed_kt for c in res.cells if c.scenario in large}):
             row = [f"{sp:g}"]
             for s in large:
@@ -612,8 +770,7 @@ def summary_markdown(res):
     if warns:
         lines += ["", "## Warnings (criteria of severity warn; the verdict is unchanged)", ""]
         for c, r in warns:
-            lines.append(f"- {c.scenario} {c.speed_kt:g} kt: {r.id}={_num(r.value)} "
-                         f"(limit {r.limit}; {r.source})")
+            lines.append(f"- {c.scenario} {c.speed_kt:g} kt: {r.id}={_num(r.value)} (limit {r.limit}; {r.source})")
     bad = [c for c in res.cells if c.verdict != "PASS"]
     if bad:
         lines += ["", "## Failures", ""]
@@ -621,37 +778,51 @@ def summary_markdown(res):
             what = c.error if c.verdict == "ERROR" else "; ".join(c.failures)
             lines.append(f"- {c.scenario} {c.speed_kt:g} kt: {what}")
     if res.thesis_gains:
-        lines += ["", "## The thesis's own gains on our plant (not part of the verdict)", "",
-                  "| case | gains | verdict | failures |", "|---|---|---|---|"]
+        lines += [
+            "",
+            "## The thesis's own gains on our plant (not part of the verdict)",
+            "",
+            "| case | gains | verdict | failures |",
+            "|---|---|---|---|",
+        ]
         for c in res.thesis_gains:
-            lines.append(f"| {c.scenario} {c.speed_kt:g} kt | {c.vehicle} | {c.verdict} | "
-                         f"{c.error or '; '.join(c.failures)} |")
+            lines.append(
+                f"| {c.scenario} {c.speed_kt:g} kt | {c.vehicle} | {c.verdict} | {c.error or '; '.join(c.failures)} |"
+            )
     if res.monte_carlo:
         n = len(res.monte_carlo)
         ok = sum(c.verdict == "PASS" for c in res.monte_carlo)
-        lines += ["", "## Monte Carlo of perturbed vehicles", "",
-                  f"{n} seeded vehicles, every linear coefficient x U(0.8, 1.2), step case at "
-                  f"speed SPEEDS_KT[i % 12]: **pass rate {ok}/{n} = {100.0 * ok / n:.0f} %**", "",
-                  "| vehicle | speed (kt) | verdict | failures |", "|---|---|---|---|"]
+        lines += [
+            "",
+            "## Monte Carlo of perturbed vehicles",
+            "",
+            f"{n} seeded vehicles, every linear coefficient x U(0.8, 1.2), step case at "
+            f"speed SPEEDS_KT[i % 12]: **pass rate {ok}/{n} = {100.0 * ok / n:.0f} %**",
+            "",
+            "| vehicle | speed (kt) | verdict | failures |",
+            "|---|---|---|---|",
+        ]
         for c in res.monte_carlo:
-            lines.append(f"| {c.vehicle} | {c.speed_kt:g} | {c.verdict} | "
-                         f"{c.error or '; '.join(c.failures)} |")
+            lines.append(f"| {c.vehicle} | {c.speed_kt:g} | {c.verdict} | {c.error or '; '.join(c.failures)} |")
     return "\n".join(lines) + "\n"
 
 
 def grid_plot(res, path):
     """PNG grid: one panel per (speed, scenario), heading and depth change against time."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     from sub_sim.units import m_to_ft
+
     scen = [s for s in SCENARIOS if any(c.scenario == s for c in res.cells)]
     speeds = sorted({c.speed_kt for c in res.cells if c.scenario in SCENARIOS})
     if not scen or not speeds:
         return None
-    fig, axes = plt.subplots(len(speeds), len(scen), figsize=(4.0 * len(scen), 1.8 * len(speeds)),
-                             sharex="col", squeeze=False)
+    fig, axes = plt.subplots(
+        len(speeds), len(scen), figsize=(4.0 * len(scen), 1.8 * len(speeds)), sharex="col", squeeze=False
+    )
     for i, sp in enumerate(speeds):
         for j, s in enumerate(scen):
             ax = axes[i][j]
@@ -663,8 +834,7 @@ def grid_plot(res, path):
             r = c.run
             ax.plot(r.t, np.degrees(r.heading - r.heading[0]), label="heading (deg)")
             ax.plot(r.t, m_to_ft(r.depth - r.depth[0]), label="depth (ft)")
-            ax.set_title(f"{s} {sp:g} kt: {c.verdict}", fontsize=8,
-                         color="k" if c.verdict == "PASS" else "r")
+            ax.set_title(f"{s} {sp:g} kt: {c.verdict}", fontsize=8, color="k" if c.verdict == "PASS" else "r")
             ax.tick_params(labelsize=6)
             ax.grid(True, alpha=0.3)
     axes[0][0].legend(fontsize=6)
@@ -681,30 +851,46 @@ def write_outputs(res, out_dir):
     """Write summary.md, side_by_side.md, matrix.json and grid.png; returns their paths."""
     from ..analysis.report import to_jsonable
     from ..analysis.thesis_figures import side_by_side, side_by_side_markdown
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    paths = {"summary": out / "summary.md", "side_by_side": out / "side_by_side.md",
-             "json": out / "matrix.json"}
+    paths = {"summary": out / "summary.md", "side_by_side": out / "side_by_side.md", "json": out / "matrix.json"}
     paths["summary"].write_text(summary_markdown(res), encoding="utf-8")
-    runs = {(c.scenario, c.speed_kt): c.run for c in res.cells
-            if c.run is not None and c.variant == res.variant}
-    tg_runs = {(c.scenario, c.speed_kt, c.vehicle): c.run for c in res.thesis_gains
-               if c.run is not None}
+    runs = {(c.scenario, c.speed_kt): c.run for c in res.cells if c.run is not None and c.variant == res.variant}
+    tg_runs = {(c.scenario, c.speed_kt, c.vehicle): c.run for c in res.thesis_gains if c.run is not None}
     rows = side_by_side(runs, thesis_gain_runs=tg_runs)
-    head = [f"# Side by side with the thesis ({res.variant}, backend {res.backend})", "",
-            "Thesis: Milliken 1984, nonlinear simulations (sections 4.7.4-4.7.5, 5.2.2-5.2.3, "
-            "5.5.1).  Ours: the matrix cell of the same scenario and speed (scheduled gains; "
-            "above 20 kt the 20 kt design, as in the thesis).  Note the thesis's 5.2.2 runs use "
-            "the 20 kt gains at 15 kt ('thesis gains' column).  'ours, thesis gains': the same "
-            "case run with the thesis's own gains (config/designs/thesis_20kt.yaml, or "
-            "thesis_schedule.yaml for 5.5.1).", "", ""]
+    head = [
+        f"# Side by side with the thesis ({res.variant}, backend {res.backend})",
+        "",
+        "Thesis: Milliken 1984, nonlinear simulations (sections 4.7.4-4.7.5, 5.2.2-5.2.3, "
+        "5.5.1).  Ours: the matrix cell of the same scenario and speed (scheduled gains; "
+        "above 20 kt the 20 kt design, as in the thesis).  Note the thesis's 5.2.2 runs use "
+        "the 20 kt gains at 15 kt ('thesis gains' column).  'ours, thesis gains': the same "
+        "case run with the thesis's own gains (config/designs/thesis_20kt.yaml, or "
+        "thesis_schedule.yaml for 5.5.1).",
+        "",
+        "",
+    ]
     paths["side_by_side"].write_text("\n".join(head) + side_by_side_markdown(rows), encoding="utf-8")
-    paths["json"].write_text(json.dumps(to_jsonable(
-        {"backend": res.backend, "variant": res.variant, "criteria": res.criteria_path,
-         "passed": res.passed, "wall_s": res.wall_s, "cells": [c.as_dict() for c in res.cells],
-         "monte_carlo": [c.as_dict() for c in res.monte_carlo],
-         "thesis_gains": [c.as_dict() for c in res.thesis_gains], "side_by_side": rows}),
-        indent=1), encoding="utf-8")
+    paths["json"].write_text(
+        json.dumps(
+            to_jsonable(
+                {
+                    "backend": res.backend,
+                    "variant": res.variant,
+                    "criteria": res.criteria_path,
+                    "passed": res.passed,
+                    "wall_s": res.wall_s,
+                    "cells": [c.as_dict() for c in res.cells],
+                    "monte_carlo": [c.as_dict() for c in res.monte_carlo],
+                    "thesis_gains": [c.as_dict() for c in res.thesis_gains],
+                    "side_by_side": rows,
+                }
+            ),
+            indent=1,
+        ),
+        encoding="utf-8",
+    )
     g = grid_plot(res, out / "grid.png")
     if g is not None:
         paths["grid"] = g
@@ -714,10 +900,15 @@ def write_outputs(res, out_dir):
 # ---------------------------------------------------------------------------- before / after
 
 #: Figures of a large-order cell in the before/after table: (label, metric key, format).
-_COMPARE_FIGS = (("turn deg/s", "heading_mean_rate_deg_s", ".2f"), ("hdg over deg", "heading_overshoot_deg", ".1f"),
-                 ("depth exc ft", "depth_hold_max_deviation_ft", ".1f"), ("dive ft/s", "depth_mean_rate_ft_s", ".2f"),
-                 ("depth over ft", "depth_overshoot_ft", ".1f"), ("hdg dev deg", "max_heading_deviation_deg", ".2f"),
-                 ("pitch deg", "max_pitch_deg", ".1f"))
+_COMPARE_FIGS = (
+    ("turn deg/s", "heading_mean_rate_deg_s", ".2f"),
+    ("hdg over deg", "heading_overshoot_deg", ".1f"),
+    ("depth exc ft", "depth_hold_max_deviation_ft", ".1f"),
+    ("dive ft/s", "depth_mean_rate_ft_s", ".2f"),
+    ("depth over ft", "depth_overshoot_ft", ".1f"),
+    ("hdg dev deg", "max_heading_deviation_deg", ".2f"),
+    ("pitch deg", "max_pitch_deg", ".1f"),
+)
 
 
 def _end_errors(m):
@@ -738,8 +929,10 @@ def compare_markdown(before, after, title="Before / after"):
     release's gains in the thesis order mode, and the defaults).  Figures that do not apply to
     a cell are blank.
     """
+
     def cells(doc):
         return {(c["scenario"], float(c["speed_kt"])): c for c in doc["cells"]}
+
     b, a = cells(before), cells(after)
     keys = sorted(set(a) & set(b), key=lambda k: (k[0], k[1]))
 
@@ -752,10 +945,16 @@ def compare_markdown(before, after, title="Before / after"):
         return " / ".join("" if v is None else f"{v:.1f}" for v in (h, z))
 
     head = ["case", "kt"] + [f"{lab}" for lab, _, _ in _COMPARE_FIGS] + ["end err deg / ft", "verdict"]
-    lines = [f"## {title}", "", f"before: {before.get('backend')} backend; after: {after.get('backend')} backend; "
-             "each figure: before -> after; verdicts by each cell's criteria (large orders: "
-             "config/criteria/large_orders.yaml).", "",
-             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines = [
+        f"## {title}",
+        "",
+        f"before: {before.get('backend')} backend; after: {after.get('backend')} backend; "
+        "each figure: before -> after; verdicts by each cell's criteria (large orders: "
+        "config/criteria/large_orders.yaml).",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
     for k in keys:
         cb, ca = b[k], a[k]
         row = [k[0], f"{k[1]:g}"]
@@ -770,6 +969,7 @@ def compare_markdown(before, after, title="Before / after"):
 
 # ---------------------------------------------------------------------------- CLI
 
+
 def _parse_list(text, conv):
     return [conv(x) for x in str(text).split(",") if x.strip()]
 
@@ -781,44 +981,73 @@ def main(argv=None):
     3 a cell could not be run (ERROR).
     """
     from .cli import add_gain_options
+
     ap = argparse.ArgumentParser(
         prog="sub-sil matrix",
         description="Run the thesis's test cases (step, turn, dive) and the large orders (90/180 deg "
-                    "turns, 300/500 ft depth changes, both together, a zig-zag, a turn in the speed "
-                    "ramp) at 5-30 kt plus a 5 -> 30 kt speed ramp, judge them against the thesis's "
-                    "chapter 3 specifications and the large-order targets, and write a summary, a "
-                    "grid of plots and a side-by-side table with the thesis.")
-    ap.add_argument("--backend", choices=BACKENDS, default="graph",
-                    help="graph: the real node graph (default); batch: in-process cores, no ROS")
-    ap.add_argument("--speeds", default=",".join(f"{s:g}" for s in SPEEDS_KT),
-                    help="comma-separated speeds, kt")
-    ap.add_argument("--scenarios", default=",".join(SCENARIOS + LARGE_SCENARIOS),
-                    help="comma-separated scenarios run at every speed (default: the thesis's cases and "
-                         "the large orders)")
-    ap.add_argument("--subset", choices=sorted(SUBSETS),
-                    help="run a named set of cells instead (ci: the few cells the test suite runs)")
+        "turns, 300/500 ft depth changes, both together, a zig-zag, a turn in the speed "
+        "ramp) at 5-30 kt plus a 5 -> 30 kt speed ramp, judge them against the thesis's "
+        "chapter 3 specifications and the large-order targets, and write a summary, a "
+        "grid of plots and a side-by-side table with the thesis.",
+    )
+    ap.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="graph",
+        help="graph: the real node graph (default); batch: in-process cores, no ROS",
+    )
+    ap.add_argument("--speeds", default=",".join(f"{s:g}" for s in SPEEDS_KT), help="comma-separated speeds, kt")
+    ap.add_argument(
+        "--scenarios",
+        default=",".join(SCENARIOS + LARGE_SCENARIOS),
+        help="comma-separated scenarios run at every speed (default: the thesis's cases and the large orders)",
+    )
+    ap.add_argument(
+        "--subset",
+        choices=sorted(SUBSETS),
+        help="run a named set of cells instead (ci: the few cells the test suite runs)",
+    )
     ap.add_argument("--no-speed-ramp", action="store_true", help="skip the 5 -> 30 kt speed ramp")
-    ap.add_argument("--no-extra", action="store_true",
-                    help="skip the one-speed large-order cells (zig-zag at 20 kt, turn in the speed ramp)")
-    ap.add_argument("--variant", choices=VARIANTS, default="nominal",
-                    help="nominal; current: a steady 0.5 kt cross current from the east; noise: seeded "
-                         "sensor noise (0.1 deg heading, 0.5 ft depth RMS)")
-    ap.add_argument("--monte-carlo", type=int, default=0, metavar="N",
-                    help="also N seeded perturbed vehicles (+-20%% linear coefficients; batch)")
-    ap.add_argument("--seed", type=int, default=0,
-                    help="seed of the first Monte Carlo vehicle (vehicle i uses seed + i)")
+    ap.add_argument(
+        "--no-extra",
+        action="store_true",
+        help="skip the one-speed large-order cells (zig-zag at 20 kt, turn in the speed ramp)",
+    )
+    ap.add_argument(
+        "--variant",
+        choices=VARIANTS,
+        default="nominal",
+        help="nominal; current: a steady 0.5 kt cross current from the east; noise: seeded "
+        "sensor noise (0.1 deg heading, 0.5 ft depth RMS)",
+    )
+    ap.add_argument(
+        "--monte-carlo",
+        type=int,
+        default=0,
+        metavar="N",
+        help="also N seeded perturbed vehicles (+-20%% linear coefficients; batch)",
+    )
+    ap.add_argument(
+        "--seed", type=int, default=0, help="seed of the first Monte Carlo vehicle (vehicle i uses seed + i)"
+    )
     ap.add_argument("--criteria", help="criteria YAML of the thesis's cases (default config/criteria/thesis.yaml)")
-    ap.add_argument("--large-criteria",
-                    help="criteria YAML of the large-order cells (default config/criteria/large_orders.yaml)")
+    ap.add_argument(
+        "--large-criteria", help="criteria YAML of the large-order cells (default config/criteria/large_orders.yaml)"
+    )
     ap.add_argument("--out", help="output directory (default bags/matrix-<backend>-<variant>-<time>)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
-    ap.add_argument("--no-thesis-gains", action="store_true",
-                    help="skip re-running the thesis's cases with the thesis's own gains")
-    ap.add_argument("--from-bags", metavar="DIR",
-                    help="run nothing: re-judge the bags of an earlier graph matrix (DIR/*.mcap)")
-    ap.add_argument("--compare", nargs=2, metavar=("BEFORE", "AFTER"),
-                    help="run nothing: print the before/after table of two matrix outputs (directories "
-                         "or their matrix.json files)")
+    ap.add_argument(
+        "--no-thesis-gains", action="store_true", help="skip re-running the thesis's cases with the thesis's own gains"
+    )
+    ap.add_argument(
+        "--from-bags", metavar="DIR", help="run nothing: re-judge the bags of an earlier graph matrix (DIR/*.mcap)"
+    )
+    ap.add_argument(
+        "--compare",
+        nargs=2,
+        metavar=("BEFORE", "AFTER"),
+        help="run nothing: print the before/after table of two matrix outputs (directories or their matrix.json files)",
+    )
     add_gain_options(ap)
     a = ap.parse_args(argv)
     if a.compare:
@@ -834,6 +1063,7 @@ def main(argv=None):
         return 0
     if a.from_bags:
         from ..analysis.criteria import CriteriaError
+
         try:
             res, paths = rejudge_bags(a.from_bags, a.out, a.criteria, not a.no_progress, a.large_criteria)
         except CriteriaError as e:
@@ -857,8 +1087,9 @@ def main(argv=None):
     from ..analysis.criteria import CriteriaError
     from ..schedule import SCHEDULES, resolve_schedule
     from .scenarios import ScenarioError, load_scenario
+
     try:
-        for name in (dict.fromkeys(c for c, _ in SUBSETS[a.subset]) if a.subset else scen):
+        for name in dict.fromkeys(c for c, _ in SUBSETS[a.subset]) if a.subset else scen:
             load_scenario(name)
         if a.schedule is not None and a.schedule not in SCHEDULES:
             resolve_schedule(a.schedule)
@@ -866,11 +1097,24 @@ def main(argv=None):
         print(f"sub-sil matrix: {e}", file=sys.stderr)
         return 2
     try:
-        res, paths = run_matrix(speeds, scen, not a.no_speed_ramp, a.backend, a.variant,
-                                a.criteria, a.out, not a.no_progress, a.monte_carlo, a.seed,
-                                not a.no_thesis_gains, extra_cases=() if a.no_extra else EXTRA_CASES,
-                                cases=SUBSETS[a.subset] if a.subset else None, schedule=a.schedule,
-                                order_mode=a.order_mode, large_criteria_path=a.large_criteria)
+        res, paths = run_matrix(
+            speeds,
+            scen,
+            not a.no_speed_ramp,
+            a.backend,
+            a.variant,
+            a.criteria,
+            a.out,
+            not a.no_progress,
+            a.monte_carlo,
+            a.seed,
+            not a.no_thesis_gains,
+            extra_cases=() if a.no_extra else EXTRA_CASES,
+            cases=SUBSETS[a.subset] if a.subset else None,
+            schedule=a.schedule,
+            order_mode=a.order_mode,
+            large_criteria_path=a.large_criteria,
+        )
     except CriteriaError as e:
         print(f"sub-sil matrix: criteria: {e}", file=sys.stderr)
         return 2

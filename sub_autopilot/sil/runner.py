@@ -39,6 +39,7 @@ the runner's own process stops the whole graph the same way (:class:`GraphStoppe
 Realtime mode (``realtime=True``) runs the same graph on wall-clock timers for the
 scenario's duration; orders are sent at their wall time after start.
 """
+
 from __future__ import annotations
 
 import datetime as _dt
@@ -63,17 +64,42 @@ from ..errors import ConfigError, GraphStopped, RunnerError, ScenarioError
 from ..stamps import period_ns_of, set_stamp
 from .scenarios import Scenario, load_scenario
 
-__all__ = ['RunResult', 'RunnerError', 'GraphSession', 'node_overrides', 'MATCHED_READERS', 'run', 'executable', 'params_dir', 'effective_parameters', 'GRAPH_FAULTS',
-           'NODES']
+__all__ = [
+    'RunResult',
+    'RunnerError',
+    'GraphSession',
+    'node_overrides',
+    'MATCHED_READERS',
+    'run',
+    'executable',
+    'params_dir',
+    'effective_parameters',
+    'GRAPH_FAULTS',
+    'NODES',
+]
 
 PACKAGE = 'sub_autopilot'
 REPO = Path(__file__).resolve().parents[2]
 #: Node name -> executable, in start order after the recorder.
-NODES = {'recorder': 'recorder_node', 'actuator': 'actuator_node', 'controller': 'controller_node',
-         'plant': 'plant_node'}
+NODES = {
+    'recorder': 'recorder_node',
+    'actuator': 'actuator_node',
+    'controller': 'controller_node',
+    'plant': 'plant_node',
+}
 #: Fault kinds the graph runner injects (kind, node-or-"*").
-GRAPH_FAULTS = {('kill', 'controller'), ('kill', 'actuator'), ('kill', 'recorder'), ('order', '*'),
-                ('drop', '*'), ('freeze', '*'), ('stuck', '*'), ('nan', '*'), ('bias', '*'), ('jam', '*')}
+GRAPH_FAULTS = {
+    ('kill', 'controller'),
+    ('kill', 'actuator'),
+    ('kill', 'recorder'),
+    ('order', '*'),
+    ('drop', '*'),
+    ('freeze', '*'),
+    ('stuck', '*'),
+    ('nan', '*'),
+    ('bias', '*'),
+    ('jam', '*'),
+}
 #: The topics the recorder must be subscribed to before the run starts (/tf is optional).
 TOPICS_RECORDED = tuple(t for t in graph.TOPICS if t != graph.TF.name)
 
@@ -88,8 +114,8 @@ class RunResult:
     plant: str
     time_mode: str
     sim_s: float
-    wall_s: float                 # from the plant's first period to its last
-    total_wall_s: float           # whole run, start-up and shut-down included
+    wall_s: float  # from the plant's first period to its last
+    total_wall_s: float  # whole run, start-up and shut-down included
     x_real_time: float
     domain_id: int
     log_dir: Path
@@ -101,6 +127,7 @@ class RunResult:
 def _prefix() -> Path:
     try:
         from ament_index_python.packages import get_package_prefix
+
         return Path(get_package_prefix(PACKAGE))
     except Exception:  # noqa: BLE001  (not sourced: the workspace next to the sources)
         return REPO / 'install' / PACKAGE
@@ -118,6 +145,7 @@ def params_dir() -> Path:
     """The shipped ``config/params`` (:func:`sub_sim.config_data.config_dir`: the source tree, else
     the installed package's share directory)."""
     from sub_sim.config_data import ConfigNotFound, config_dir
+
     try:
         return Path(config_dir('params'))
     except ConfigNotFound as exc:
@@ -167,8 +195,15 @@ class _Proc:
         self.name = name
         self.log_path = log_path
         self._log = open(log_path, 'ab')
-        self.p = subprocess.Popen(argv, env=env, cwd=str(REPO), stdin=subprocess.DEVNULL, stdout=self._log,
-                                  stderr=subprocess.STDOUT, start_new_session=True)
+        self.p = subprocess.Popen(
+            argv,
+            env=env,
+            cwd=str(REPO),
+            stdin=subprocess.DEVNULL,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
 
     def alive(self):
         return self.p.poll() is None
@@ -205,6 +240,7 @@ class _Proc:
 
 def _clean_shm():
     import shutil
+
     exe = shutil.which('fastdds')
     if exe:
         subprocess.run([exe, 'shm', 'clean'], capture_output=True, timeout=60)
@@ -224,16 +260,25 @@ def effective_parameters(node: str, overrides: dict, pdir=None) -> dict:
 
 def _git_revision() -> str:
     try:
-        out = subprocess.run(['git', 'rev-parse', 'HEAD'], cwd=str(REPO), capture_output=True, text=True,
-                             timeout=10)
+        out = subprocess.run(['git', 'rev-parse', 'HEAD'], cwd=str(REPO), capture_output=True, text=True, timeout=10)
         return out.stdout.strip() if out.returncode == 0 else ''
     except (OSError, subprocess.SubprocessError):
         return ''
 
 
 # --------------------------------------------------------------------------- parameters (pure)
-def node_overrides(sc: Scenario, speed_kt: float, plant: str, realtime: bool, period_s: float, substeps: int,
-                   bag: Path, git_revision: str = '', schedule=None, order_mode='shaped') -> Dict[str, dict]:
+def node_overrides(
+    sc: Scenario,
+    speed_kt: float,
+    plant: str,
+    realtime: bool,
+    period_s: float,
+    substeps: int,
+    bag: Path,
+    git_revision: str = '',
+    schedule=None,
+    order_mode='shaped',
+) -> Dict[str, dict]:
     """``{node: {parameter: value}}``: what a run of ``sc`` sets on top of the shipped parameter files.
 
     Pure (no process, no ROS): the values follow from the scenario and the run's settings, and
@@ -242,9 +287,11 @@ def node_overrides(sc: Scenario, speed_kt: float, plant: str, realtime: bool, pe
     for the linear plant, ``plant`` otherwise) and ``order_mode`` are the controller's.
     """
     from ..nodes.config import CONFIGS
+
     mode = 'realtime' if realtime else 'lockstep'
     kills_controller = any(f.kind == 'kill' and f.node == 'controller' for f in sc.faults)
     from .faults import faults_to_yaml, jam_faults, topic_faults
+
     # Topic faults act in the controller's view (measurement, actual feedback) and on the command it
     # publishes; jams in the actuator: the same core as the batch runner (sub_autopilot.sil.faults).
     faults_controller = faults_to_yaml(topic_faults(sc.faults)) if topic_faults(sc.faults) else ''
@@ -252,23 +299,48 @@ def node_overrides(sc: Scenario, speed_kt: float, plant: str, realtime: bool, pe
     profile = yaml.safe_dump([[float(t), float(v)] for t, v in sc.speed_profile]) if sc.speed_profile else ''
     common = {'time_mode': mode, 'use_sim_time': not realtime}
     over = {
-        'recorder': {'bag_path': str(bag), 'scenario': sc.name, 'speed_kt': float(speed_kt),
-                     'use_sim_time': not realtime, 'git_revision': git_revision},
-        'actuator': dict(common, period_s=period_s, duration_s=sc.duration_s,
-                         lockstep_command_timeout_s=0.05 if kills_controller else 0.0, faults=faults_actuator),
+        'recorder': {
+            'bag_path': str(bag),
+            'scenario': sc.name,
+            'speed_kt': float(speed_kt),
+            'use_sim_time': not realtime,
+            'git_revision': git_revision,
+        },
+        'actuator': dict(
+            common,
+            period_s=period_s,
+            duration_s=sc.duration_s,
+            lockstep_command_timeout_s=0.05 if kills_controller else 0.0,
+            faults=faults_actuator,
+        ),
         # The batch runner's default schedules: the thesis's own designs for its linear models.
-        'controller': dict(common, period_s=period_s, duration_s=sc.duration_s,
-                           schedule=schedule or ('thesis' if plant == 'linear' else 'plant'),
-                           order_mode=order_mode,
-                           min_depth_m=ft_to_m(sc.min_depth_ft), max_depth_m=ft_to_m(sc.max_depth_ft),
-                           faults=faults_controller),
-        'plant': dict(common, plant=plant, speed_kt=float(speed_kt), initial_heading_rad=sc.initial_heading_rad,
-                      initial_depth_m=ft_to_m(sc.initial_depth_ft), period_s=period_s, substeps=int(substeps),
-                      duration_s=sc.duration_s,
-                      current_north_mps=kt_to_mps(sc.current_north_kt),
-                      current_east_mps=kt_to_mps(sc.current_east_kt),
-                      noise_heading_rad=sc.noise_heading_rad, noise_depth_m=ft_to_m(sc.noise_depth_ft),
-                      seed=int(sc.seed), odom_decimation=10, speed_profile=profile),
+        'controller': dict(
+            common,
+            period_s=period_s,
+            duration_s=sc.duration_s,
+            schedule=schedule or ('thesis' if plant == 'linear' else 'plant'),
+            order_mode=order_mode,
+            min_depth_m=ft_to_m(sc.min_depth_ft),
+            max_depth_m=ft_to_m(sc.max_depth_ft),
+            faults=faults_controller,
+        ),
+        'plant': dict(
+            common,
+            plant=plant,
+            speed_kt=float(speed_kt),
+            initial_heading_rad=sc.initial_heading_rad,
+            initial_depth_m=ft_to_m(sc.initial_depth_ft),
+            period_s=period_s,
+            substeps=int(substeps),
+            duration_s=sc.duration_s,
+            current_north_mps=kt_to_mps(sc.current_north_kt),
+            current_east_mps=kt_to_mps(sc.current_east_kt),
+            noise_heading_rad=sc.noise_heading_rad,
+            noise_depth_m=ft_to_m(sc.noise_depth_ft),
+            seed=int(sc.seed),
+            odom_decimation=10,
+            speed_profile=profile,
+        ),
     }
     return {node: CONFIGS[node].overrides(**values) for node, values in over.items()}
 
@@ -277,11 +349,11 @@ def node_overrides(sc: Scenario, speed_kt: float, plant: str, realtime: bool, pe
 #: session activates the plant (which starts the lockstep chain) only once every one is matched,
 #: so that no first message is lost and no copy is ever sent (identical bags run to run).
 MATCHED_READERS = {
-    ('plant', 'measurement_subscribers'): 2,     # controller, recorder
-    ('plant', 'state_subscribers'): 2,           # actuator, recorder
-    ('plant', 'clock_subscribers'): 2,           # the runner, the recorder (lockstep only)
-    ('actuator', 'actual_subscribers'): 3,       # plant, controller, recorder
-    ('controller', 'command_subscribers'): 2,    # actuator, recorder
+    ('plant', 'measurement_subscribers'): 2,  # controller, recorder
+    ('plant', 'state_subscribers'): 2,  # actuator, recorder
+    ('plant', 'clock_subscribers'): 2,  # the runner, the recorder (lockstep only)
+    ('actuator', 'actual_subscribers'): 3,  # plant, controller, recorder
+    ('controller', 'command_subscribers'): 2,  # actuator, recorder
 }
 
 
@@ -358,14 +430,18 @@ class GraphSession:
         # /clock arrives at hundreds of Hz: it lives on a second node that no executor serves and
         # is taken directly in pump(); an executor would rebuild its wait set for every message.
         self.clock_node = rclpy.create_node('sil_runner_clock', context=self.ctx)
-        self.clock_sub = self.clock_node.create_subscription(Clock, graph.CLOCK.name, self._on_clock,
-                                                             graph.CLOCK.reader.profile())
-        self.node.create_subscription(DiagnosticArray, graph.DIAGNOSTICS.name, self._on_diag,
-                                      graph.DIAGNOSTICS.reader.profile())
-        self.pub_h = self.node.create_publisher(HeadingOrderMsg, graph.HEADING_ORDER.name,
-                                                graph.HEADING_ORDER.writer.profile())
-        self.pub_d = self.node.create_publisher(DepthOrderMsg, graph.DEPTH_ORDER.name,
-                                                graph.DEPTH_ORDER.writer.profile())
+        self.clock_sub = self.clock_node.create_subscription(
+            Clock, graph.CLOCK.name, self._on_clock, graph.CLOCK.reader.profile()
+        )
+        self.node.create_subscription(
+            DiagnosticArray, graph.DIAGNOSTICS.name, self._on_diag, graph.DIAGNOSTICS.reader.profile()
+        )
+        self.pub_h = self.node.create_publisher(
+            HeadingOrderMsg, graph.HEADING_ORDER.name, graph.HEADING_ORDER.writer.profile()
+        )
+        self.pub_d = self.node.create_publisher(
+            DepthOrderMsg, graph.DEPTH_ORDER.name, graph.DEPTH_ORDER.writer.profile()
+        )
         self._clients = {name: self.node.create_client(ChangeState, f'/{name}/change_state') for name in NODES}
 
     def _on_clock(self, m):
@@ -399,8 +475,10 @@ class GraphSession:
             for name in watch:
                 pr = self.procs.get(name)
                 if pr is not None and not pr.alive():
-                    raise RunnerError(f'{name} exited with {pr.p.returncode} while waiting for {what}; '
-                                      f'log {pr.log_path}:\n{pr.tail()}')
+                    raise RunnerError(
+                        f'{name} exited with {pr.p.returncode} while waiting for {what}; '
+                        f'log {pr.log_path}:\n{pr.tail()}'
+                    )
             if time.monotonic() > deadline:
                 tails = ''.join(f'\n--- {n} ({p.log_path}):\n{p.tail(1200)}' for n, p in self.procs.items())
                 raise RunnerError(f'timed out after {timeout:g} s waiting for {what}{tails}')
@@ -410,8 +488,14 @@ class GraphSession:
     def argv(self, node):
         f = self.log_dir / f'{node}_overrides.yaml'
         f.write_text(yaml.safe_dump({node: {'ros__parameters': self.over[node]}}, sort_keys=True))
-        return [str(executable(NODES[node])), '--ros-args', '--params-file', str(self.pdir / f'{node}.yaml'),
-                '--params-file', str(f)]
+        return [
+            str(executable(NODES[node])),
+            '--ros-args',
+            '--params-file',
+            str(self.pdir / f'{node}.yaml'),
+            '--params-file',
+            str(f),
+        ]
 
     def start(self, node):
         """Start the process of ``node`` (unconfigured until :meth:`transition`)."""
@@ -451,11 +535,14 @@ class GraphSession:
         any other failure or a timeout.
         """
         nodes = list(nodes)
-        self.spin_until(lambda: all(self._clients[n].service_is_ready() for n in nodes), timeout,
-                        f'the lifecycle services of {nodes}', watch=nodes)
+        self.spin_until(
+            lambda: all(self._clients[n].service_is_ready() for n in nodes),
+            timeout,
+            f'the lifecycle services of {nodes}',
+            watch=nodes,
+        )
         futures = {n: self._request(n, label) for n in nodes}
-        self.spin_until(lambda: all(f.done() for f in futures.values()), timeout,
-                        f'{label} of {nodes}', watch=nodes)
+        self.spin_until(lambda: all(f.done() for f in futures.values()), timeout, f'{label} of {nodes}', watch=nodes)
         for n, f in futures.items():
             if not f.result().success:
                 reason = self._reason(n, label)
@@ -498,6 +585,7 @@ class GraphSession:
     def send_order(self, o, stamp_s):
         from rclpy.duration import Duration
         from sub_interfaces.msg import DepthOrder as DepthOrderMsg, HeadingOrder as HeadingOrderMsg
+
         if o.kind == 'heading':
             m = HeadingOrderMsg(heading=float(o.heading_rad), ramp=bool(o.ramp), rate=float(o.rate_rad_s))
             pub = self.pub_h
@@ -525,6 +613,7 @@ class GraphSession:
         finally:
             if self.ctx.ok():
                 import rclpy
+
                 rclpy.shutdown(context=self.ctx)
             self.domain.release()
             _clean_shm()
@@ -544,9 +633,23 @@ def _raise_stop(signum, frame):
 
 
 # --------------------------------------------------------------------------- the run
-def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None, run_name=None,
-        period_s=0.1, substeps=1, domain_id=None, timeout_s=None, startup_timeout_s=180.0,
-        overrides=None, log=None, schedule=None, order_mode='shaped') -> RunResult:
+def run(
+    scenario,
+    speed_kt=None,
+    plant='nonlinear',
+    realtime=False,
+    bag_dir=None,
+    run_name=None,
+    period_s=0.1,
+    substeps=1,
+    domain_id=None,
+    timeout_s=None,
+    startup_timeout_s=180.0,
+    overrides=None,
+    log=None,
+    schedule=None,
+    order_mode='shaped',
+) -> RunResult:
     """Run ``scenario`` through the node graph; see the module docstring.
 
     Parameters
@@ -599,22 +702,24 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
         raise ValueError(f'speed_kt must be in [5, 30] kt, got {speed_kt!r}')
     if plant not in ('nonlinear', 'linear'):
         raise ValueError(f"plant must be 'nonlinear' or 'linear', got {plant!r}")
-    unsupported = [f for f in sc.faults
-                   if (f.kind, f.node if f.kind == 'kill' else '*') not in GRAPH_FAULTS]
+    unsupported = [f for f in sc.faults if (f.kind, f.node if f.kind == 'kill' else '*') not in GRAPH_FAULTS]
     if unsupported:
-        raise ScenarioError(f'{sc.source or sc.name}: the graph runner cannot inject '
-                            f'{[(f.kind, f.node or f.topic) for f in unsupported]} yet; '
-                            'use the batch runner (sub_autopilot.sil.batch)')
+        raise ScenarioError(
+            f'{sc.source or sc.name}: the graph runner cannot inject '
+            f'{[(f.kind, f.node or f.topic) for f in unsupported]} yet; '
+            'use the batch runner (sub_autopilot.sil.batch)'
+        )
     if sc.speed_profile and plant != 'nonlinear':
         raise ScenarioError(f'{sc.source or sc.name}: speed_profile needs the nonlinear plant (plant={plant!r})')
     say = log or (lambda s: None)
     mode = 'realtime' if realtime else 'lockstep'
     from ..autopilot import ORDER_MODES
     from ..schedule import SCHEDULES, resolve_schedule
+
     if order_mode not in ORDER_MODES:
         raise ValueError(f'order_mode must be one of {ORDER_MODES}, got {order_mode!r}')
     if schedule is not None and str(schedule) not in SCHEDULES:
-        schedule = str(Path(resolve_schedule(schedule)).resolve())     # ValueError when missing
+        schedule = str(Path(resolve_schedule(schedule)).resolve())  # ValueError when missing
     period_ns = period_ns_of(period_s)
     n_steps = int(round(sc.duration_s / period_s))
     if abs(n_steps * period_s - sc.duration_s) > 1e-9:
@@ -628,9 +733,11 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
     log_dir = bag_dir / f'{run_name}.logs'
     log_dir.mkdir(parents=True, exist_ok=True)
 
-    over = node_overrides(sc, spd, plant, realtime, period_s, substeps, bag, _git_revision(),
-                          schedule=schedule, order_mode=order_mode)
+    over = node_overrides(
+        sc, spd, plant, realtime, period_s, substeps, bag, _git_revision(), schedule=schedule, order_mode=order_mode
+    )
     from ..nodes.config import CONFIGS
+
     for node, extra in (overrides or {}).items():
         if node not in CONFIGS:
             raise ConfigError(f'overrides: unknown node {node!r} (known: {", ".join(CONFIGS)})')
@@ -639,16 +746,23 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
     # The full effective parameters of each node (shipped file merged with the overrides), so
     # that a bag alone rebuilds the run (sub-analyze replay).
     run_params = {n: effective_parameters(n, v, pdir) for n, v in over.items() if n != 'recorder'}
-    run_params['runner'] = {'scenario': sc.name, 'speed_kt': spd, 'plant': plant, 'time_mode': mode,
-                            'period_s': period_s, 'substeps': int(substeps),
-                            'schedule': over['controller']['schedule'],
-                            'order_mode': over['controller']['order_mode']}
+    run_params['runner'] = {
+        'scenario': sc.name,
+        'speed_kt': spd,
+        'plant': plant,
+        'time_mode': mode,
+        'period_s': period_s,
+        'substeps': int(substeps),
+        'schedule': over['controller']['schedule'],
+        'order_mode': over['controller']['order_mode'],
+    }
     over['recorder']['run_parameters'] = yaml.safe_dump(run_params, sort_keys=True)
 
     t_start = time.monotonic()
     # SIGINT / SIGTERM of this process stop the whole graph (close() in the finally below).
     old_handlers = {}
     import threading
+
     if threading.current_thread() is threading.main_thread():
         for sig in (signal.SIGINT, signal.SIGTERM):
             old_handlers[sig] = signal.signal(sig, _raise_stop)
@@ -666,14 +780,21 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
         session.transition(['recorder'], 'configure', startup_timeout_s)
         session.transition(['recorder'], 'activate', startup_timeout_s)
         session.transition(['actuator', 'controller', 'plant'], 'configure', startup_timeout_s)
-        own = (graph.CLOCK.name, graph.DIAGNOSTICS.name)       # the runner subscribes to these itself
+        own = (graph.CLOCK.name, graph.DIAGNOSTICS.name)  # the runner subscribes to these itself
         node = session.node
         topics_recorded = [t for t in TOPICS_RECORDED if t != graph.CLOCK.name or not realtime]
-        session.spin_until(lambda: all(node.count_subscribers(t) >= (2 if t in own else 1) for t in topics_recorded),
-                           startup_timeout_s, 'the recorder to subscribe to every topic', watch=live)
-        session.spin_until(lambda: session.pub_h.get_subscription_count() >= 2
-                           and session.pub_d.get_subscription_count() >= 2,
-                           startup_timeout_s, 'the controller and the recorder to subscribe to the orders', watch=live)
+        session.spin_until(
+            lambda: all(node.count_subscribers(t) >= (2 if t in own else 1) for t in topics_recorded),
+            startup_timeout_s,
+            'the recorder to subscribe to every topic',
+            watch=live,
+        )
+        session.spin_until(
+            lambda: session.pub_h.get_subscription_count() >= 2 and session.pub_d.get_subscription_count() >= 2,
+            startup_timeout_s,
+            'the controller and the recorder to subscribe to the orders',
+            watch=live,
+        )
         # Lockstep: every valid order of the scenario is sent now, stamped with the time it takes
         # effect, one after the other, each acknowledged by every reader (the controller's keeps
         # 10 per topic), so that the run does not depend on delivery times.  Injected raw orders
@@ -689,8 +810,12 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
             pending = raw
         session.transition(['actuator', 'controller'], 'activate', startup_timeout_s)
         expected = {k: v for k, v in MATCHED_READERS.items() if not (realtime and k[1] == 'clock_subscribers')}
-        session.spin_until(lambda: session.matched(expected), startup_timeout_s,
-                           'every reader of the hand-shake topics to be matched', watch=live)
+        session.spin_until(
+            lambda: session.matched(expected),
+            startup_timeout_s,
+            'every reader of the hand-shake topics to be matched',
+            watch=live,
+        )
         session.transition(['plant'], 'activate', startup_timeout_s)
         kills = sorted((f for f in sc.faults if f.kind == 'kill'), key=lambda f: f.t)
         restart_at = []
@@ -704,9 +829,16 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
 
         # (The plant's diagnostics count too: a short lockstep run can be over before the
         # runner's /clock reader has matched the plant's writer.)
-        session.spin_until(lambda: state['clock_ns'] >= 0 or state.get('plant_step', -1) >= 0
-                           or (realtime and node.count_publishers(graph.MEASUREMENT.name) > 0),
-                           startup_timeout_s, 'the plant to start the run', watch=live)
+        session.spin_until(
+            lambda: (
+                state['clock_ns'] >= 0
+                or state.get('plant_step', -1) >= 0
+                or (realtime and node.count_publishers(graph.MEASUREMENT.name) > 0)
+            ),
+            startup_timeout_s,
+            'the plant to start the run',
+            watch=live,
+        )
         t_run0 = time.monotonic()
         limit = timeout_s if timeout_s is not None else 120.0 + sc.duration_s * (1.5 if realtime else 1.0)
         deadline = t_run0 + limit
@@ -737,12 +869,15 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
                 killed = any(e.startswith(f'kill {name}') for e in events)
                 if not session.alive(name) and not killed:
                     pr = session.procs[name]
-                    raise RunnerError(f'{name} exited with {pr.p.returncode} during the run; log {pr.log_path}:\n'
-                                      f'{pr.tail()}')
+                    raise RunnerError(
+                        f'{name} exited with {pr.p.returncode} during the run; log {pr.log_path}:\n{pr.tail()}'
+                    )
             if time.monotonic() > deadline:
-                raise RunnerError(f'run not complete after {limit:g} s of wall time (simulated time '
-                                  f'{now_sim:.2f} of {sc.duration_s:g} s)' +
-                                  ''.join(f'\n--- {n}:\n{p.tail(800)}' for n, p in session.procs.items()))
+                raise RunnerError(
+                    f'run not complete after {limit:g} s of wall time (simulated time '
+                    f'{now_sim:.2f} of {sc.duration_s:g} s)'
+                    + ''.join(f'\n--- {n}:\n{p.tail(800)}' for n, p in session.procs.items())
+                )
             session.pump()
         t_run1 = time.monotonic()
         say(f'run complete: {sc.duration_s:g} s simulated in {t_run1 - t_run0:.2f} s of wall time')
@@ -752,12 +887,16 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
         if session.alive('recorder'):
             want = n_steps + 1 if not realtime else 1
             killed = {f.node for f in sc.faults if f.kind == 'kill'}
-            streams = [graph.MEASUREMENT.name, graph.STATE.name]          # the plant's, never killed here
+            streams = [graph.MEASUREMENT.name, graph.STATE.name]  # the plant's, never killed here
             streams += [graph.ACTUAL.name] if 'actuator' not in killed else []
             streams += [graph.COMMAND.name] if 'controller' not in killed else []
             try:
-                session.spin_until(lambda: all(state['rec_counts'].get(t, 0) >= want for t in streams), 120.0,
-                                   'the recorder to write the last period', watch=('recorder',))
+                session.spin_until(
+                    lambda: all(state['rec_counts'].get(t, 0) >= want for t in streams),
+                    120.0,
+                    'the recorder to write the last period',
+                    watch=('recorder',),
+                )
             except RunnerError as exc:
                 events.append(f'warning: {exc}')
         ended_ok = True
@@ -771,7 +910,18 @@ def run(scenario, speed_kt=None, plant='nonlinear', realtime=False, bag_dir=None
         rec = session.procs['recorder']
         raise RunnerError(f'the recorder left no bag at {bag}; log {rec.log_path}:\n{rec.tail()}')
     wall = (t_run1 - t_run0) if (t_run0 is not None and t_run1 is not None) else math.nan
-    return RunResult(bag=bag, scenario=sc.name, speed_kt=spd, plant=plant, time_mode=mode, sim_s=sc.duration_s,
-                     wall_s=wall, total_wall_s=time.monotonic() - t_start,
-                     x_real_time=sc.duration_s / wall if wall and wall > 0 else math.nan,
-                     domain_id=session.domain.id, log_dir=log_dir, returncodes=codes, events=events)
+    return RunResult(
+        bag=bag,
+        scenario=sc.name,
+        speed_kt=spd,
+        plant=plant,
+        time_mode=mode,
+        sim_s=sc.duration_s,
+        wall_s=wall,
+        total_wall_s=time.monotonic() - t_start,
+        x_real_time=sc.duration_s / wall if wall and wall > 0 else math.nan,
+        domain_id=session.domain.id,
+        log_dir=log_dir,
+        returncodes=codes,
+        events=events,
+    )

@@ -48,6 +48,7 @@ Fault kinds (``duration_s`` omitted = one control period; ``jam`` lasts to the e
 :data:`BATCH_FAULTS` lists what the in-process batch runner can inject; the ROS runner does
 the rest (killing the plant or the recorder).
 """
+
 from __future__ import annotations
 
 import math
@@ -61,8 +62,18 @@ from sub_sim.units import wrap_angle
 from ..errors import ScenarioError
 from ..orders import DepthOrder, HeadingOrder
 
-__all__ = ["ScenarioError", "Scenario", "Fault", "FAULT_KINDS", "BATCH_FAULTS", "load_scenario",
-           "scenario_from_dict", "scenario_dir", "list_scenarios", "SPEED_RANGE_KT"]
+__all__ = [
+    "ScenarioError",
+    "Scenario",
+    "Fault",
+    "FAULT_KINDS",
+    "BATCH_FAULTS",
+    "load_scenario",
+    "scenario_from_dict",
+    "scenario_dir",
+    "list_scenarios",
+    "SPEED_RANGE_KT",
+]
 
 #: Speeds a scenario may ask for, kt (the vehicle's modelled range).
 SPEED_RANGE_KT = (5.0, 30.0)
@@ -79,12 +90,20 @@ FAULT_KINDS = {
 }
 NODES = ("controller", "actuator", "plant", "recorder")
 #: (kind, topic or node) pairs the batch runner supports; "*" for any topic of the kind.
-BATCH_FAULTS = {("drop", "*"), ("freeze", "*"), ("stuck", "*"), ("nan", "*"), ("bias", "*"),
-                ("jam", "*"), ("order", "*"), ("kill", "controller"), ("kill", "actuator")}
+BATCH_FAULTS = {
+    ("drop", "*"),
+    ("freeze", "*"),
+    ("stuck", "*"),
+    ("nan", "*"),
+    ("bias", "*"),
+    ("jam", "*"),
+    ("order", "*"),
+    ("kill", "controller"),
+    ("kill", "actuator"),
+}
 MEAS_FIELDS = ("heading", "depth", "speed", "all")
 SURF_FIELDS = ("sternplane", "fairwater", "rudder", "all")
 TRAVEL_DEG = {"sternplane": 40.0, "fairwater": 20.0, "rudder": 40.0}
-
 
 
 @dataclass(frozen=True)
@@ -152,7 +171,7 @@ class Scenario:
     initial_heading_rad: float = 0.0
     initial_depth_ft: float = 100.0
     orders: tuple = ()
-    speed_profile: tuple = ()            # ((t_s, speed_kt), ...)
+    speed_profile: tuple = ()  # ((t_s, speed_kt), ...)
     current_north_kt: float = 0.0
     current_east_kt: float = 0.0
     noise_heading_rad: float = 0.0
@@ -218,8 +237,11 @@ def _order(ctx, key, o, prev, duration, raw=False):
     has_h, has_d = "heading_deg" in o, "depth_ft" in o
     if has_h == has_d:
         ctx.fail(key, "an order needs exactly one of heading_deg or depth_ft")
-    t = ctx.number(f"{key}.t_s", o.get("t_s", 0.0), 0.0, duration) if not raw else \
-        ctx.number(f"{key}.t_s", o.get("t_s", 0.0), 0.0, math.inf)
+    t = (
+        ctx.number(f"{key}.t_s", o.get("t_s", 0.0), 0.0, duration)
+        if not raw
+        else ctx.number(f"{key}.t_s", o.get("t_s", 0.0), 0.0, math.inf)
+    )
     frame = o.get("frame_id", "map_ned")
     if not isinstance(frame, str):
         ctx.fail(f"{key}.frame_id", f"must be a string, got {frame!r}")
@@ -233,8 +255,12 @@ def _order(ctx, key, o, prev, duration, raw=False):
         value = math.radians(ctx.number(f"{key}.heading_deg", o["heading_deg"], allow_nonfinite=nf))
         rate = None
         if "rate_deg_s" in o:
-            r = ctx.number(f"{key}.rate_deg_s", o["rate_deg_s"], allow_nonfinite=nf,
-                           **({} if raw else {"lo": 0.0, "lo_open": True}))
+            r = ctx.number(
+                f"{key}.rate_deg_s",
+                o["rate_deg_s"],
+                allow_nonfinite=nf,
+                **({} if raw else {"lo": 0.0, "lo_open": True}),
+            )
             rate = math.radians(r)
         elif "over_s" in o:
             over = ctx.number(f"{key}.over_s", o["over_s"], 0.0, math.inf, lo_open=True)
@@ -244,13 +270,15 @@ def _order(ctx, key, o, prev, duration, raw=False):
             rate = change / over
         if math.isfinite(value):
             prev["heading"] = value
-        return HeadingOrder(value, ramp=rate is not None, rate_rad_s=rate if rate is not None else 0.0, t=t,
-                            frame_id=frame)
+        return HeadingOrder(
+            value, ramp=rate is not None, rate_rad_s=rate if rate is not None else 0.0, t=t, frame_id=frame
+        )
     value = ctx.number(f"{key}.depth_ft", o["depth_ft"], allow_nonfinite=nf)
     rate = None
     if "rate_ft_s" in o:
-        rate = ctx.number(f"{key}.rate_ft_s", o["rate_ft_s"], allow_nonfinite=nf,
-                          **({} if raw else {"lo": 0.0, "lo_open": True}))
+        rate = ctx.number(
+            f"{key}.rate_ft_s", o["rate_ft_s"], allow_nonfinite=nf, **({} if raw else {"lo": 0.0, "lo_open": True})
+        )
     elif "over_s" in o:
         over = ctx.number(f"{key}.over_s", o["over_s"], 0.0, math.inf, lo_open=True)
         change = abs(value - prev["depth"])
@@ -259,21 +287,42 @@ def _order(ctx, key, o, prev, duration, raw=False):
         rate = change / over
     if math.isfinite(value):
         prev["depth"] = value
-    return DepthOrder(value, ramp=rate is not None, rate_ft_s=rate if rate is not None else 0.0, t=t,
-                      frame_id=frame)
+    return DepthOrder(value, ramp=rate is not None, rate_ft_s=rate if rate is not None else 0.0, t=t, frame_id=frame)
 
 
 def _fault(ctx, key, f, duration, prev):
-    f = ctx.mapping(key, f, {"t_s", "kind", "topic", "field", "duration_s", "value", "surface", "angle_deg",
-                             "node", "restart_after_s", "order"})
+    f = ctx.mapping(
+        key,
+        f,
+        {
+            "t_s",
+            "kind",
+            "topic",
+            "field",
+            "duration_s",
+            "value",
+            "surface",
+            "angle_deg",
+            "node",
+            "restart_after_s",
+            "order",
+        },
+    )
     kind = ctx.choice(f"{key}.kind", f.get("kind"), tuple(FAULT_KINDS))
     t = ctx.number(f"{key}.t_s", f.get("t_s"), 0.0, duration) if "t_s" in f else ctx.fail(f"{key}.t_s", "missing")
     dur = None
     if "duration_s" in f:
         dur = ctx.number(f"{key}.duration_s", f["duration_s"], 0.0, math.inf, lo_open=True)
-    needs = {"drop": {"topic"}, "freeze": {"topic"}, "stuck": {"topic"}, "nan": {"topic"},
-             "bias": {"topic", "field", "value"}, "jam": {"surface", "angle_deg"}, "kill": {"node"},
-             "order": {"order"}}[kind]
+    needs = {
+        "drop": {"topic"},
+        "freeze": {"topic"},
+        "stuck": {"topic"},
+        "nan": {"topic"},
+        "bias": {"topic", "field", "value"},
+        "jam": {"surface", "angle_deg"},
+        "kill": {"node"},
+        "order": {"order"},
+    }[kind]
     allowed = needs | {"t_s", "kind", "duration_s"} | {"nan": {"field"}, "kill": {"restart_after_s"}}.get(kind, set())
     for k in needs:
         if k not in f:
@@ -313,8 +362,22 @@ def _fault(ctx, key, f, duration, prev):
 def scenario_from_dict(data, origin="<dict>", name=None) -> Scenario:
     """Validate a scenario mapping (YAML units) and return it in core units."""
     ctx = _Ctx(origin)
-    data = ctx.mapping("scenario", data, {"name", "description", "duration_s", "speed_kt", "initial", "orders",
-                                          "speed_profile", "environment", "envelope", "faults"})
+    data = ctx.mapping(
+        "scenario",
+        data,
+        {
+            "name",
+            "description",
+            "duration_s",
+            "speed_kt",
+            "initial",
+            "orders",
+            "speed_profile",
+            "environment",
+            "envelope",
+            "faults",
+        },
+    )
     nm = data.get("name", name)
     if not isinstance(nm, str) or not nm:
         ctx.fail("name", f"must be a non-empty string, got {nm!r}")
@@ -357,8 +420,11 @@ def scenario_from_dict(data, origin="<dict>", name=None) -> Scenario:
         if prof and tp <= prof[-1][0]:
             ctx.fail(f"speed_profile[{i}].t_s", f"times must increase ({tp} s after {prof[-1][0]} s)")
         prof.append((tp, sp))
-    env = ctx.mapping("environment", data.get("environment", {}) or {},
-                      {"current_north_kt", "current_east_kt", "noise_heading_deg", "noise_depth_ft", "seed"})
+    env = ctx.mapping(
+        "environment",
+        data.get("environment", {}) or {},
+        {"current_north_kt", "current_east_kt", "noise_heading_deg", "noise_depth_ft", "seed"},
+    )
     seed = env.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         ctx.fail("environment.seed", f"must be a non-negative integer, got {seed!r}")
@@ -372,14 +438,26 @@ def scenario_from_dict(data, origin="<dict>", name=None) -> Scenario:
     if not isinstance(desc, str):
         ctx.fail("description", f"must be a string, got {desc!r}")
     return Scenario(
-        name=nm, duration_s=duration, speed_kt=speed, initial_heading_rad=h0, initial_depth_ft=z0,
-        orders=tuple(orders), speed_profile=tuple(prof),
+        name=nm,
+        duration_s=duration,
+        speed_kt=speed,
+        initial_heading_rad=h0,
+        initial_depth_ft=z0,
+        orders=tuple(orders),
+        speed_profile=tuple(prof),
         current_north_kt=ctx.number("environment.current_north_kt", env.get("current_north_kt", 0.0), -10, 10),
         current_east_kt=ctx.number("environment.current_east_kt", env.get("current_east_kt", 0.0), -10, 10),
-        noise_heading_rad=math.radians(ctx.number("environment.noise_heading_deg",
-                                                  env.get("noise_heading_deg", 0.0), 0.0, 10.0)),
+        noise_heading_rad=math.radians(
+            ctx.number("environment.noise_heading_deg", env.get("noise_heading_deg", 0.0), 0.0, 10.0)
+        ),
         noise_depth_ft=ctx.number("environment.noise_depth_ft", env.get("noise_depth_ft", 0.0), 0.0, 50.0),
-        seed=seed, min_depth_ft=zmin, max_depth_ft=zmax, faults=tuple(faults), description=desc, source=origin)
+        seed=seed,
+        min_depth_ft=zmin,
+        max_depth_ft=zmax,
+        faults=tuple(faults),
+        description=desc,
+        source=origin,
+    )
 
 
 def scenario_dir() -> str:
@@ -389,7 +467,8 @@ def scenario_dir() -> str:
     env = os.environ.get("SUB_SCENARIOS_DIR")
     if env:
         return env
-    from sub_sim.config_data import ConfigNotFound, config_candidates, config_dir   # noqa: PLC0415
+    from sub_sim.config_data import ConfigNotFound, config_candidates, config_dir  # noqa: PLC0415
+
     try:
         return str(config_dir("scenarios"))
     except ConfigNotFound:

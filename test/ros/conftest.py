@@ -17,6 +17,7 @@ lists returned by ``collect`` may be read from the test thread.  Teardown order 
 one that does not abort the process): executor shutdown, thread join, node destroy,
 context shutdown.
 """
+
 from __future__ import annotations
 
 import threading
@@ -31,20 +32,21 @@ from rclpy.executors import MultiThreadedExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
 
-
 def pytest_collection_modifyitems(config, items):
     for item in items:
         if '/test/ros/' in str(item.fspath).replace('\\', '/'):
             item.add_marker(pytest.mark.ros)
 
 
-def make_qos(depth: int = 10, transient_local: bool = False, best_effort: bool = False,
-             keep_all: bool = False) -> QoSProfile:
+def make_qos(
+    depth: int = 10, transient_local: bool = False, best_effort: bool = False, keep_all: bool = False
+) -> QoSProfile:
     return QoSProfile(
         history=HistoryPolicy.KEEP_ALL if keep_all else HistoryPolicy.KEEP_LAST,
         depth=depth,
         reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient_local else DurabilityPolicy.VOLATILE)
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient_local else DurabilityPolicy.VOLATILE,
+    )
 
 
 class TestNode:
@@ -79,13 +81,20 @@ class TestNode:
         return received
 
     def wait_for_subscribers(self, pub, count: int = 1, timeout: float = 20.0, proc=None) -> None:
-        self._wait_for(lambda: pub.get_subscription_count() >= count, timeout=timeout,
-                 what=f'{count} subscriber(s) on {pub.topic_name}', proc=proc)
+        self._wait_for(
+            lambda: pub.get_subscription_count() >= count,
+            timeout=timeout,
+            what=f'{count} subscriber(s) on {pub.topic_name}',
+            proc=proc,
+        )
 
-    def wait_for_publishers(self, topic: str, count: int = 1, timeout: float = 20.0,
-                            proc=None) -> None:
-        self._wait_for(lambda: self.node.count_publishers(topic) >= count, timeout=timeout,
-                 what=f'{count} publisher(s) on {topic}', proc=proc)
+    def wait_for_publishers(self, topic: str, count: int = 1, timeout: float = 20.0, proc=None) -> None:
+        self._wait_for(
+            lambda: self.node.count_publishers(topic) >= count,
+            timeout=timeout,
+            what=f'{count} publisher(s) on {topic}',
+            proc=proc,
+        )
 
     def controller_inputs(self, depth_m: float = 30.48, speed_mps: float = 20 * 1852 / 3600) -> 'ControllerInputs':
         """A :class:`ControllerInputs` on this node."""
@@ -106,6 +115,7 @@ class ControllerInputs:
     def __init__(self, test_node: TestNode, depth_m: float, speed_mps: float):
         from sub_autopilot import graph
         from sub_interfaces.msg import Measurement, SurfaceDeflections
+
         self._Measurement, self._SurfaceDeflections = Measurement, SurfaceDeflections
         self.meas = test_node.publisher(graph.MEASUREMENT.name, Measurement, graph.STREAM_WRITER.profile())
         self.act = test_node.publisher(graph.ACTUAL.name, SurfaceDeflections, graph.STREAM_WRITER.profile())

@@ -5,6 +5,7 @@ Every test starts an installed executable without ``autostart`` and drives it wi
 launch_ros do: unconfigured -> configure -> inactive -> activate -> active -> deactivate ->
 inactive -> cleanup -> unconfigured -> shutdown -> finalized (the process then exits 0).
 """
+
 from __future__ import annotations
 
 import math
@@ -31,8 +32,12 @@ class Lifecycle:
         self.n, self.wait_for, self.name, self.proc = ros_node, wait_for, name, proc
         self.change_client = ros_node.node.create_client(ChangeState, f'/{name}/change_state')
         self.state_client = ros_node.node.create_client(GetState, f'/{name}/get_state')
-        wait_for(lambda: self.change_client.service_is_ready() and self.state_client.service_is_ready(),
-                 timeout=120, what=f'{name} lifecycle services', proc=proc)
+        wait_for(
+            lambda: self.change_client.service_is_ready() and self.state_client.service_is_ready(),
+            timeout=120,
+            what=f'{name} lifecycle services',
+            proc=proc,
+        )
 
     def _call(self, client, req):
         fut = client.call_async(req)
@@ -51,26 +56,27 @@ class Lifecycle:
 def _walk_down_and_finalize(lc, proc):
     assert lc.change('deactivate') and lc.state() == 'inactive'
     assert lc.change('cleanup') and lc.state() == 'unconfigured'
-    assert lc.change('configure') and lc.state() == 'inactive'     # configurable again
+    assert lc.change('configure') and lc.state() == 'inactive'  # configurable again
     assert lc.change('shutdown')
     assert proc.wait(timeout=30) == 0, proc.output()
 
 
 def test_plant_lockstep_publishes_y0_only_when_activated_then_walks_the_whole_lifecycle(
-        ros_process, ros_node, wait_for):
+    ros_process, ros_node, wait_for
+):
     n = ros_node
     meas = n.collect(graph.MEASUREMENT.name, Measurement, graph.STREAM_READER.profile())
     proc = ros_process('plant_node', params_file=PARAMS / 'plant.yaml', params={'plant': 'linear'})
     lc = Lifecycle(n, wait_for, 'plant', proc)
     assert lc.state() == 'unconfigured'
-    assert n.node.count_publishers(graph.MEASUREMENT.name) == 0       # nothing is built before configure
+    assert n.node.count_publishers(graph.MEASUREMENT.name) == 0  # nothing is built before configure
     assert lc.change('configure') and lc.state() == 'inactive'
     n.wait_for_publishers(graph.MEASUREMENT.name, proc=proc)
     wait_for(lambda: n.node.get_publishers_info_by_topic(graph.MEASUREMENT.name), what='the writer', proc=proc)
-    assert meas == []                                                 # inactive: no output
+    assert meas == []  # inactive: no output
     assert lc.change('activate') and lc.state() == 'active'
     wait_for(lambda: meas, timeout=30, what='y_0 after activation', proc=proc)
-    assert stamp_ns(meas[0].header.stamp) == 0                        # the run starts at t = 0
+    assert stamp_ns(meas[0].header.stamp) == 0  # the run starts at t = 0
     assert meas[0].depth == pytest.approx(30.48)
     _walk_down_and_finalize(lc, proc)
 
@@ -85,7 +91,7 @@ def test_actuator_starts_from_the_plant_state_once_active(ros_process, ros_node,
     n.wait_for_subscribers(state, proc=proc)
     s = VehicleState()
     s.surfaces.sternplane = math.radians(3.0)
-    state.publish(s)                                                  # kept while inactive
+    state.publish(s)  # kept while inactive
     assert lc.change('activate') and lc.state() == 'active'
     wait_for(lambda: act, timeout=30, what='delta_0 from the state received while inactive', proc=proc)
     assert act[0].sternplane == pytest.approx(math.radians(3.0))
@@ -93,8 +99,7 @@ def test_actuator_starts_from_the_plant_state_once_active(ros_process, ros_node,
     _walk_down_and_finalize(lc, proc)
 
 
-def test_controller_builds_its_compensator_in_configure_and_steps_only_when_active(
-        ros_process, ros_node, wait_for):
+def test_controller_builds_its_compensator_in_configure_and_steps_only_when_active(ros_process, ros_node, wait_for):
     n = ros_node
     meas = n.publisher(graph.MEASUREMENT.name, Measurement, graph.STREAM_WRITER.profile())
     act = n.publisher(graph.ACTUAL.name, SurfaceDeflections, graph.STREAM_WRITER.profile())
@@ -115,9 +120,9 @@ def test_controller_builds_its_compensator_in_configure_and_steps_only_when_acti
     _walk_down_and_finalize(lc, proc)
 
 
-def test_recorder_creates_its_bag_in_configure_and_closes_it_in_cleanup(ros_process, ros_node, wait_for,
-                                                                        tmp_path):
+def test_recorder_creates_its_bag_in_configure_and_closes_it_in_cleanup(ros_process, ros_node, wait_for, tmp_path):
     from sub_autopilot import bagio
+
     n = ros_node
     bag = tmp_path / 'lc.mcap'
     pub = n.publisher(graph.MEASUREMENT.name, Measurement, graph.STREAM_WRITER.profile())
@@ -140,17 +145,20 @@ def test_recorder_creates_its_bag_in_configure_and_closes_it_in_cleanup(ros_proc
                     if int(v.get(f'count {graph.MEASUREMENT.name}', 0)) >= 5:
                         return True
         return False
+
     wait_for(recorded, timeout=30, what='5 recorded measurements', proc=proc)
     assert lc.change('deactivate') and lc.change('cleanup') and lc.state() == 'unconfigured'
-    assert bagio.is_complete(bag)                                     # closed by cleanup
+    assert bagio.is_complete(bag)  # closed by cleanup
     assert lc.change('shutdown')
     assert proc.wait(timeout=30) == 0, proc.output()
 
 
-@pytest.mark.parametrize('node,bad', [('plant', {'plant': 'banana'}),
-                                      ('controller', {'schedule': 'no_such_design.yaml'})])
+@pytest.mark.parametrize(
+    'node,bad', [('plant', {'plant': 'banana'}), ('controller', {'schedule': 'no_such_design.yaml'})]
+)
 def test_a_bad_parameter_fails_configure_with_its_reason_and_the_node_stays_unconfigured(
-        node, bad, ros_process, ros_node, wait_for):
+    node, bad, ros_process, ros_node, wait_for
+):
     n = ros_node
     diags = n.collect(graph.DIAGNOSTICS.name, DiagnosticArray, graph.STATUS.profile())
     proc = ros_process(f'{node}_node', params_file=PARAMS / f'{node}.yaml', params=bad)
@@ -160,9 +168,16 @@ def test_a_bad_parameter_fails_configure_with_its_reason_and_the_node_stays_unco
     word = next(iter(bad.values()))
     word = word[0] if isinstance(word, list) else word
     assert 'configure failed: ' in proc.output() and word in proc.output(), proc.output()
-    wait_for(lambda: any(st.level == DiagnosticStatus.ERROR and word in st.message
-                         for d in diags for st in d.status if st.name.startswith(f'{node}:')),
-             timeout=30, what='the reason on /diagnostics as ERROR', proc=proc)
+    wait_for(
+        lambda: any(
+            st.level == DiagnosticStatus.ERROR and word in st.message
+            for d in diags
+            for st in d.status
+            if st.name.startswith(f'{node}:')
+        ),
+        timeout=30,
+        what='the reason on /diagnostics as ERROR',
+        proc=proc,
+    )
     assert lc.change('shutdown')
     assert proc.wait(timeout=30) == 0, proc.output()
-

@@ -5,6 +5,7 @@ The test node stands in for the plant and the actuator (ControllerInputs: the bo
 reason, feedback, a settled result, a cancel that holds the reference, preemption by a new
 goal and by a topic order.
 """
+
 from __future__ import annotations
 
 import math
@@ -29,15 +30,18 @@ def setup(request, ros_process, ros_node, wait_for):
     n = ros_node
     feed = n.controller_inputs()
     status = n.collect(graph.CONTROLLER_STATUS.name, ControllerStatus, graph.STATUS.profile())
-    mode = getattr(request, 'param', 'shaped')          # the controller's order_mode
-    proc = ros_process('controller_node', params_file=PARAMS / 'controller.yaml',
-                       params={'time_mode': 'realtime', 'use_sim_time': False, 'autostart': True,
-                               'order_mode': mode})
+    mode = getattr(request, 'param', 'shaped')  # the controller's order_mode
+    proc = ros_process(
+        'controller_node',
+        params_file=PARAMS / 'controller.yaml',
+        params={'time_mode': 'realtime', 'use_sim_time': False, 'autostart': True, 'order_mode': mode},
+    )
     n.wait_for_subscribers(feed.meas, proc=proc, timeout=180)
 
     def tracking():
         feed()
         return any(s.mode == 'tracking' for s in status)
+
     wait_for(tracking, timeout=60, what='tracking', proc=proc)
     client = ActionClient(n.node, Order, graph.ORDER_ACTION)
     wait_for(lambda: client.server_is_ready(), timeout=60, what='the action server', proc=proc)
@@ -50,6 +54,7 @@ def _send(client, wait_for, feed, proc, feedback=None, **goal):
     def done():
         feed()
         return fut.done()
+
     wait_for(done, timeout=30, what='the goal response', proc=proc)
     return fut.result()
 
@@ -60,6 +65,7 @@ def _result(handle, wait_for, feed, proc, timeout=60):
     def done():
         feed()
         return fut.done()
+
     wait_for(done, timeout=timeout, what='the result', proc=proc)
     return fut.result()
 
@@ -69,11 +75,15 @@ def test_an_invalid_goal_is_rejected_with_its_reason(setup, wait_for):
     k = len(status)
     handle = _send(client, wait_for, feed, proc, set_depth=True, depth=-5.0)
     assert not handle.accepted
-    wait_for(lambda: (feed(), any(any('goal rejected' in f for f in s.faults) for s in status[k:]))[1],
-             timeout=30, what='the reason in the status', proc=proc)
+    wait_for(
+        lambda: (feed(), any(any('goal rejected' in f for f in s.faults) for s in status[k:]))[1],
+        timeout=30,
+        what='the reason in the status',
+        proc=proc,
+    )
     reason = [f for s in status[k:] for f in s.faults if 'goal rejected' in f][0]
     assert '-5.000 m' in reason and ' ft' not in reason, reason
-    assert not _send(client, wait_for, feed, proc).accepted                      # nothing ordered
+    assert not _send(client, wait_for, feed, proc).accepted  # nothing ordered
 
 
 def test_a_goal_at_the_present_depth_settles_and_reports(setup, wait_for):
@@ -92,13 +102,14 @@ def test_a_goal_at_the_present_depth_settles_and_reports(setup, wait_for):
 @pytest.mark.parametrize('setup', ['shaped', 'thesis'], indirect=True)
 def test_a_cancel_brings_the_reference_to_rest_with_bounded_deceleration(setup, wait_for):
     from sub_autopilot.goal import CANCEL_DECEL_DEPTH_M_S2
+
     proc, client, status, feed = setup
     fbs = []
     handle = _send(client, wait_for, feed, proc, feedback=fbs.append, set_depth=True, depth=80.0, depth_rate=0.1)
     assert handle.accepted
     wait_for(lambda: (feed(), len(fbs) >= 5)[1], timeout=30, what='feedback', proc=proc)
     ttg = [f.feedback.time_to_go for f in fbs]
-    assert 480.0 < ttg[0] <= (80.0 - 30.48) / 0.1 + 1e-6 and ttg[-1] < ttg[0]     # a ramp at 0.1 m/s
+    assert 480.0 < ttg[0] <= (80.0 - 30.48) / 0.1 + 1e-6 and ttg[-1] < ttg[0]  # a ramp at 0.1 m/s
     cancel = handle.cancel_goal_async()
     wait_for(lambda: (feed(), cancel.done())[1], timeout=30, what='the cancel answer', proc=proc)
     ref_at_cancel = fbs[-1].feedback.depth_reference
@@ -112,11 +123,12 @@ def test_a_cancel_brings_the_reference_to_rest_with_bounded_deceleration(setup, 
         feed()
         refs = [s.depth_reference for s in status[k:]]
         return len(refs) >= 10 and max(refs[-10:]) - min(refs[-10:]) < 1e-9
+
     wait_for(at_rest, timeout=60, what='the reference at rest', proc=proc)
     refs = [s.depth_reference for s in status[k:]]
-    assert all(b >= a - 1e-9 for a, b in zip(refs, refs[1:])), refs                # never back
+    assert all(b >= a - 1e-9 for a, b in zip(refs, refs[1:])), refs  # never back
     travel = refs[-1] - ref_at_cancel
-    assert 0.0 < travel < 0.1 ** 2 / (2 * CANCEL_DECEL_DEPTH_M_S2) + 0.05, travel
+    assert 0.0 < travel < 0.1**2 / (2 * CANCEL_DECEL_DEPTH_M_S2) + 0.05, travel
 
 
 def test_a_new_goal_or_a_topic_order_preempts_the_active_goal(setup, ros_node, wait_for):
@@ -135,15 +147,25 @@ def test_a_new_goal_or_a_topic_order_preempts_the_active_goal(setup, ros_node, w
 
 def test_sub_order_sends_a_goal_waits_for_the_result_and_shows_progress(setup, ros_env, wait_for):
     import subprocess
+
     proc, client, status, feed = setup
     exe = REPO / 'install' / 'sub_autopilot' / 'lib' / 'sub_autopilot' / 'sub-order'
-    p = subprocess.Popen([str(exe), '--action', '--wait', '--depth-ft', '100', '--settle-window-s', '2',
-                          '--timeout-s', '60'], env=dict(ros_env), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                         text=True)
+    p = subprocess.Popen(
+        [str(exe), '--action', '--wait', '--depth-ft', '100', '--settle-window-s', '2', '--timeout-s', '60'],
+        env=dict(ros_env),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     wait_for(lambda: (feed(), p.poll() is not None)[1], timeout=120, what='sub-order to finish', proc=proc)
     out, err = p.communicate()
     assert p.returncode == 0, out + err
     assert 'goal accepted' in out and 'time to go' in out and 'result: settled; settled True' in out, out
-    bad = subprocess.run([str(exe), '--action', '--depth-ft', '-20', '--timeout-s', '60'], env=dict(ros_env),
-                         capture_output=True, text=True, timeout=120)
+    bad = subprocess.run(
+        [str(exe), '--action', '--depth-ft', '-20', '--timeout-s', '60'],
+        env=dict(ros_env),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert bad.returncode == 1 and 'goal rejected' in bad.stderr, bad.stdout + bad.stderr

@@ -1,6 +1,7 @@
 """Parameters declared once (sub_autopilot/nodes/config.py), over DDS: ``ros2 param set`` works or is
 refused with a reason, run-time changes take effect at once, an unknown parameter is an error.
 """
+
 from __future__ import annotations
 
 import math
@@ -39,8 +40,9 @@ def controller(ros_process, ros_node, wait_for):
     status = n.collect(graph.CONTROLLER_STATUS.name, ControllerStatus, graph.STATUS.profile())
     # The thesis order mode: an accepted order is the reference at once (shaped references
     # take tens of seconds of wall time to get there in real time).
-    proc = ros_process('controller_node', params_file=PARAMS / 'controller.yaml',
-                       params=dict(REALTIME, order_mode='thesis'))
+    proc = ros_process(
+        'controller_node', params_file=PARAMS / 'controller.yaml', params=dict(REALTIME, order_mode='thesis')
+    )
     n.wait_for_subscribers(feed.meas, proc=proc, timeout=180)
     client = AsyncParameterClient(n.node, 'controller')
     wait_for(client.services_are_ready, timeout=60, what='parameter services', proc=proc)
@@ -51,17 +53,22 @@ def _wait_status(wait_for, status, feed, pred, what, proc, start=0):
     def ok():
         feed()
         return any(pred(s) for s in status[start:])
+
     wait_for(ok, timeout=60, what=what, proc=proc)
 
 
 def test_read_only_and_bad_values_are_refused_with_a_reason(controller, ros_node, wait_for):
     proc, client, status, feed = controller
-    for name, value, word in (('time_mode', 'bogus', 'read-only'), ('period_s', -1.0, 'read-only'),
-                              ('safe_state', 'banana', 'neutral'), ('max_depth_m', -5.0, 'out of range'),
-                              ('measurement_timeout_s', 'soon', 'must be a double')):
+    for name, value, word in (
+        ('time_mode', 'bogus', 'read-only'),
+        ('period_s', -1.0, 'read-only'),
+        ('safe_state', 'banana', 'neutral'),
+        ('max_depth_m', -5.0, 'out of range'),
+        ('measurement_timeout_s', 'soon', 'must be a double'),
+    ):
         ok, reason = _set(ros_node, wait_for, client, name, value, proc)
         assert not ok and word in reason, (name, value, reason)
-    ok, reason = _set(ros_node, wait_for, client, 'min_depth_m', 400.0, proc)      # above max_depth_m
+    ok, reason = _set(ros_node, wait_for, client, 'min_depth_m', 400.0, proc)  # above max_depth_m
     assert not ok and 'min_depth_m < max_depth_m' in reason, reason
     # descriptors say what the code knows (what `ros2 param describe` shows)
     fut = client.describe_parameters(['max_depth_m', 'time_mode'])
@@ -81,18 +88,33 @@ def test_lowering_max_depth_takes_effect_at_once_and_rejects_the_order_in_force(
     ok, reason = _set(n, wait_for, client, 'max_depth_m', 50.0, proc)
     assert ok, reason
     k = len(status)
-    _wait_status(wait_for, status, feed, lambda s: any('outside the new envelope' in f for f in s.faults),
-                 'the order in force reported as rejected', proc, start=k)
+    _wait_status(
+        wait_for,
+        status,
+        feed,
+        lambda s: any('outside the new envelope' in f for f in s.faults),
+        'the order in force reported as rejected',
+        proc,
+        start=k,
+    )
     rejected = [s for s in status[k:] if any('outside the new envelope' in f for f in s.faults)][0]
     assert any('80.000 m' in f and '[0, 50] m' in f for f in rejected.faults), rejected.faults
     # the present depth (30.48 m, measured) is held: the reference comes back and stays
-    _wait_status(wait_for, status, feed, lambda s: abs(s.depth_reference - 30.48) < 1e-6, 'the present depth held',
-                 proc, start=k)
+    _wait_status(
+        wait_for, status, feed, lambda s: abs(s.depth_reference - 30.48) < 1e-6, 'the present depth held', proc, start=k
+    )
     # and the new limit is in effect for the next order: 60 m is refused, in metres
     k = len(status)
     depth.publish(DepthOrder(depth=60.0))
-    _wait_status(wait_for, status, feed, lambda s: any('rejected' in f for f in s.faults), 'the 60 m order refused',
-                 proc, start=k)
+    _wait_status(
+        wait_for,
+        status,
+        feed,
+        lambda s: any('rejected' in f for f in s.faults),
+        'the 60 m order refused',
+        proc,
+        start=k,
+    )
     faults = [f for s in status[k:] for f in s.faults if 'rejected' in f]
     assert any(' m' in f for f in faults) and not any(' ft' in f for f in faults), faults
     # the status keeps the last rejection until the next accepted order ...
@@ -100,16 +122,32 @@ def test_lowering_max_depth_takes_effect_at_once_and_rejects_the_order_in_force(
     diags = ros_node.collect(graph.DIAGNOSTICS.name, DiagnosticArray, graph.STATUS.profile())
     first = next(i for i in range(k, len(status)) if any('60.000 m' in f for f in status[i].faults))
     _wait_status(wait_for, status, feed, lambda s: len(status) >= first + 4, '3 more status', proc)
-    assert all(any('60.000 m' in f for f in s.faults) for s in status[first:first + 4]), status[-1].faults
-    wait_for(lambda: any(st.level == DiagnosticStatus.WARN and '60.000 m' in st.message
-                         for d in diags for st in d.status if st.name.startswith('controller:')),
-             timeout=15, what='WARN on /diagnostics after the rejection', proc=proc)
-    depth.publish(DepthOrder(depth=40.0))                              # accepted: the rejection is cleared
+    assert all(any('60.000 m' in f for f in s.faults) for s in status[first : first + 4]), status[-1].faults
+    wait_for(
+        lambda: any(
+            st.level == DiagnosticStatus.WARN and '60.000 m' in st.message
+            for d in diags
+            for st in d.status
+            if st.name.startswith('controller:')
+        ),
+        timeout=15,
+        what='WARN on /diagnostics after the rejection',
+        proc=proc,
+    )
+    depth.publish(DepthOrder(depth=40.0))  # accepted: the rejection is cleared
     k = len(status)
-    _wait_status(wait_for, status, feed, lambda s: abs(s.depth_reference - 40.0) < 1e-6, 'the 40 m order',
-                 proc, start=k)
-    _wait_status(wait_for, status, feed, lambda s: not any('rejected' in f for f in s.faults),
-                 'the rejection cleared by the accepted order', proc, start=k)
+    _wait_status(
+        wait_for, status, feed, lambda s: abs(s.depth_reference - 40.0) < 1e-6, 'the 40 m order', proc, start=k
+    )
+    _wait_status(
+        wait_for,
+        status,
+        feed,
+        lambda s: not any('rejected' in f for f in s.faults),
+        'the rejection cleared by the accepted order',
+        proc,
+        start=k,
+    )
 
 
 def test_measurement_timeout_and_safe_state_take_effect_at_once(controller, ros_node, wait_for):
@@ -145,15 +183,29 @@ def test_actuator_command_timeout_set_at_run_time_advances_a_stalled_lockstep_ch
     # ... with 0.05 s it advances with the last command held, period after period
     wait_for(lambda: len(act) >= 5, timeout=30, what='the chain advancing without commands', proc=proc)
     from sub_autopilot.stamps import stamp_ns
+
     assert [stamp_ns(m.header.stamp) for m in act[:5]] == [k * 100_000_000 for k in range(5)]
 
 
 def test_an_unknown_parameter_in_a_params_file_fails_configure_with_one_line(ros_env, tmp_path):
     bad = tmp_path / 'typo.yaml'
     bad.write_text(yaml.safe_dump({'controller': {'ros__parameters': {'max_dept_m': 100.0}}}))
-    out = subprocess.run([str(EXE_DIR / 'controller_node'), '--ros-args', '--params-file', str(PARAMS / 'controller.yaml'),
-                          '--params-file', str(bad), '-p', 'autostart:=true'],
-                         env=dict(ros_env), capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [
+            str(EXE_DIR / 'controller_node'),
+            '--ros-args',
+            '--params-file',
+            str(PARAMS / 'controller.yaml'),
+            '--params-file',
+            str(bad),
+            '-p',
+            'autostart:=true',
+        ],
+        env=dict(ros_env),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 2, out.stdout + out.stderr
     err = [ln for ln in out.stderr.splitlines() if ln.startswith('error:')]
     assert len(err) == 1 and 'max_dept_m' in err[0] and 'unknown parameter' in err[0], out.stderr
@@ -163,14 +215,20 @@ def test_an_unknown_parameter_in_a_params_file_fails_configure_with_one_line(ros
 def test_a_value_that_does_not_fit_in_a_params_file_fails_configure_with_its_reason(ros_env, tmp_path):
     bad = tmp_path / 'bad.yaml'
     bad.write_text(yaml.safe_dump({'controller': {'ros__parameters': {'safe_state': 'banana', 'period_s': 5}}}))
-    out = subprocess.run([str(EXE_DIR / 'controller_node'), '--ros-args', '--params-file', str(bad),
-                          '-p', 'autostart:=true'], env=dict(ros_env), capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [str(EXE_DIR / 'controller_node'), '--ros-args', '--params-file', str(bad), '-p', 'autostart:=true'],
+        env=dict(ros_env),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 2, out.stdout + out.stderr
     assert 'safe_state' in out.stderr and 'banana' in out.stderr and 'Traceback' not in out.stderr, out.stderr
 
 
 def test_the_runner_checks_its_overrides_against_the_same_dataclasses():
     from sub_autopilot.errors import ConfigError
+
     assert ControllerConfig.overrides(max_depth_m=100) == {'max_depth_m': 100.0}
     with pytest.raises(ConfigError, match='max_dept_m'):
         ControllerConfig.overrides(max_dept_m=100.0)
@@ -181,36 +239,53 @@ def test_the_runner_checks_its_overrides_against_the_same_dataclasses():
 
 def test_core_messages_reach_the_graph_in_metres():
     from sub_autopilot.nodes.controller import si_text
-    assert si_text('depth order 196.85039370078738 ft is outside the operating envelope '
-                   '[0.0, 164.04199475065616] ft') == 'depth order 60.000 m is outside the operating envelope [0, 50] m'
+
+    assert (
+        si_text('depth order 196.85039370078738 ft is outside the operating envelope [0.0, 164.04199475065616] ft')
+        == 'depth order 60.000 m is outside the operating envelope [0, 50] m'
+    )
     assert si_text('rate 3.2808398950131235 ft/s') == 'rate 1.000 m/s'
     assert si_text('heading 0.5 rad') == 'heading 0.5 rad'
 
 
-def test_the_recorder_size_cap_stops_writing_and_raising_it_at_run_time_resumes(ros_process, ros_node, wait_for,
-                                                                               tmp_path):
+def test_the_recorder_size_cap_stops_writing_and_raising_it_at_run_time_resumes(
+    ros_process, ros_node, wait_for, tmp_path
+):
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from sub_interfaces.msg import Measurement
     from sub_autopilot import bagio
+
     n = ros_node
     bag = tmp_path / 'capped.mcap'
     pub = n.publisher(graph.MEASUREMENT.name, Measurement, graph.STREAM_WRITER.profile())
     diags = n.collect(graph.DIAGNOSTICS.name, DiagnosticArray, graph.STATUS.profile())
-    rec = ros_process('recorder_node', params_file=PARAMS / 'recorder.yaml',
-                      params={'autostart': True, 'bag_path': str(bag), 'max_bag_size_mb': 0.002,
-                              'flush_interval_s': 0.05})
+    rec = ros_process(
+        'recorder_node',
+        params_file=PARAMS / 'recorder.yaml',
+        params={'autostart': True, 'bag_path': str(bag), 'max_bag_size_mb': 0.002, 'flush_interval_s': 0.05},
+    )
     n.wait_for_subscribers(pub, proc=rec)
 
     def capped():
         pub.publish(Measurement())
-        return any(st.name == 'recorder' and st.level == DiagnosticStatus.WARN and 'max_bag_size_mb' in st.message
-                   for d in diags for st in d.status)
+        return any(
+            st.name == 'recorder' and st.level == DiagnosticStatus.WARN and 'max_bag_size_mb' in st.message
+            for d in diags
+            for st in d.status
+        )
+
     wait_for(capped, timeout=60, what='the cap reached (WARN)', proc=rec)
     client = AsyncParameterClient(n.node, 'recorder')
     wait_for(client.services_are_ready, timeout=60, what='parameter services', proc=rec)
-    assert _set(n, wait_for, client, 'max_bag_size_mb', 0.0, rec)[0]           # no cap: writing resumes
+    assert _set(n, wait_for, client, 'max_bag_size_mb', 0.0, rec)[0]  # no cap: writing resumes
     k = len(diags)
-    wait_for(lambda: (pub.publish(Measurement()),
-                      any(st.name == 'recorder' and st.message == 'recording' for d in diags[k:] for st in d.status))[1],
-             timeout=30, what='recording again', proc=rec)
+    wait_for(
+        lambda: (
+            pub.publish(Measurement()),
+            any(st.name == 'recorder' and st.message == 'recording' for d in diags[k:] for st in d.status),
+        )[1],
+        timeout=30,
+        what='recording again',
+        proc=rec,
+    )
     assert rec.stop() == 0 and bagio.is_complete(bag)

@@ -5,6 +5,7 @@ process, publishes from a test node in this process, and reads the bag back with
 mcap / mcap-ros2-support, comparing its structure with the real rosbag2 files in
 ``shared/rosbag2-samples``.
 """
+
 from __future__ import annotations
 
 import signal
@@ -24,7 +25,7 @@ from sub_interfaces.msg import HeadingOrder, Measurement  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
-SAMPLES = REPO / 'test' / 'data' / 'rosbag2'   # real rosbag2 files (PROVENANCE.md there)
+SAMPLES = REPO / 'test' / 'data' / 'rosbag2'  # real rosbag2 files (PROVENANCE.md there)
 
 RECORDED = ['/sub/measurement', '/sub/orders/heading']
 
@@ -41,9 +42,15 @@ def _diag_count(diags, topic=None):
 
 
 def _start_recorder(ros_process, bag: Path, **params):
-    p = {'bag_path': str(bag), 'topics': RECORDED, 'scenario': 'unit', 'speed_kt': 20.0,
-         'run_parameters': 'controller: {period_s: 0.1}\n', 'git_revision': 'test-rev',
-         'autostart': True}  # no lifecycle manager in these tests
+    p = {
+        'bag_path': str(bag),
+        'topics': RECORDED,
+        'scenario': 'unit',
+        'speed_kt': 20.0,
+        'run_parameters': 'controller: {period_s: 0.1}\n',
+        'git_revision': 'test-rev',
+        'autostart': True,
+    }  # no lifecycle manager in these tests
     p.update(params)
     return ros_process('recorder_node', params=p)
 
@@ -57,8 +64,7 @@ def _sample_summary(name='only_topics.mcap'):
 def test_recorder_writes_every_message_in_rosbag2_layout(ros_process, ros_node, wait_for, tmp_path):
     node = ros_node
     # A latched order published before the recorder exists must still be recorded.
-    order_pub = node.publisher('/sub/orders/heading', HeadingOrder,
-                               node.qos(depth=1, transient_local=True))
+    order_pub = node.publisher('/sub/orders/heading', HeadingOrder, node.qos(depth=1, transient_local=True))
     order_pub.publish(HeadingOrder(heading=0.5, ramp=True, rate=0.01))
     # The publisher's history must hold the burst: a reliable keep_last writer drops the
     # oldest unacknowledged samples when its history is full.
@@ -74,10 +80,14 @@ def test_recorder_writes_every_message_in_rosbag2_layout(ros_process, ros_node, 
         m.header.stamp.sec = i
         m.header.frame_id = 'map_ned'
         meas_pub.publish(m)
-    wait_for(lambda: _diag_count(diags) >= n + 1, timeout=30, proc=rec,
-             what=f'the recorder to report {n + 1} messages (last report: '
-                  f'{_diag_count(diags, "/sub/measurement")} measurements, '
-                  f'{_diag_count(diags, "/sub/orders/heading")} orders)')
+    wait_for(
+        lambda: _diag_count(diags) >= n + 1,
+        timeout=30,
+        proc=rec,
+        what=f'the recorder to report {n + 1} messages (last report: '
+        f'{_diag_count(diags, "/sub/measurement")} measurements, '
+        f'{_diag_count(diags, "/sub/orders/heading")} orders)',
+    )
     assert rec.stop() == 0, rec.output()
     assert 'closed' in rec.output()
 
@@ -104,7 +114,10 @@ def test_recorder_writes_every_message_in_rosbag2_layout(ros_process, ros_node, 
     assert summary.statistics.channel_message_counts
     assert {sc.encoding for sc in summary.schemas.values()} == {'ros2msg'}
     assert {sc.name for sc in summary.schemas.values()} == {
-        'sub_interfaces/msg/Measurement', 'sub_interfaces/msg/HeadingOrder', 'sub_interfaces/msg/RunInfo'}
+        'sub_interfaces/msg/Measurement',
+        'sub_interfaces/msg/HeadingOrder',
+        'sub_interfaces/msg/RunInfo',
+    }
     ref_channel = next(iter(s_summary.channels.values()))
     by_topic = {ch.topic: ch for ch in summary.channels.values()}
     assert set(by_topic) == set(RECORDED) | {'/sub/run_info'}
@@ -127,26 +140,28 @@ def test_recorder_writes_every_message_in_rosbag2_layout(ros_process, ros_node, 
     ref = yaml.safe_load(s_metadata[-1].metadata['serialized_metadata'])
     assert set(ours) == set(ref)
     assert ours['message_count'] == n + 2
-    assert {t['topic_metadata']['name'] for t in ours['topics_with_message_count']} == \
-        set(RECORDED) | {'/sub/run_info'}
+    assert {t['topic_metadata']['name'] for t in ours['topics_with_message_count']} == set(RECORDED) | {'/sub/run_info'}
     run = {m.name: m.metadata for m in metadata}['sub_autopilot_run']
     assert run['scenario'] == 'unit' and float(run['speed_kt']) == 20.0
     assert run['git_revision'] == 'test-rev'
     assert yaml.safe_load(run['parameters']) == {'controller': {'period_s': 0.1}}
 
 
-def test_recorder_starts_from_its_parameter_file_and_closes_on_sigterm(
-        ros_process, ros_node, wait_for, tmp_path):
+def test_recorder_starts_from_its_parameter_file_and_closes_on_sigterm(ros_process, ros_node, wait_for, tmp_path):
     pub = ros_node.publisher('/sub/measurement', Measurement, ros_node.qos(depth=100))
     bag = tmp_path / 'term.mcap'
-    rec = ros_process('recorder_node', params_file=REPO / 'config' / 'params' / 'recorder.yaml',
-                      params={'bag_path': str(bag), 'autostart': True})
+    rec = ros_process(
+        'recorder_node',
+        params_file=REPO / 'config' / 'params' / 'recorder.yaml',
+        params={'bag_path': str(bag), 'autostart': True},
+    )
     ros_node.wait_for_subscribers(pub, proc=rec)
     for i in range(20):
         pub.publish(Measurement(heading=float(i)))
     diags = ros_node.collect('/diagnostics', DiagnosticArray)
-    wait_for(lambda: _diag_count(diags, '/sub/measurement') >= 20, timeout=30, proc=rec,
-             what='20 recorded measurements')
+    wait_for(
+        lambda: _diag_count(diags, '/sub/measurement') >= 20, timeout=30, proc=rec, what='20 recorded measurements'
+    )
     rec.send_signal(signal.SIGTERM)
     assert rec.wait(timeout=15) == 0, rec.output()
     assert bagio.is_complete(bag)
@@ -158,8 +173,7 @@ def test_recorder_starts_from_its_parameter_file_and_closes_on_sigterm(
     assert 'recording 10 topics' in rec.output() or 'recording 11 topics' in rec.output(), rec.output()
 
 
-def test_sigkilled_recorder_loses_at_most_the_last_second(ros_process, ros_node, wait_for,
-                                                         tmp_path):
+def test_sigkilled_recorder_loses_at_most_the_last_second(ros_process, ros_node, wait_for, tmp_path):
     pub = ros_node.publisher('/sub/measurement', Measurement, ros_node.qos(depth=1000))
     bag = tmp_path / 'killed.mcap'
     rec = _start_recorder(ros_process, bag)
@@ -194,13 +208,15 @@ def test_sigkilled_recorder_loses_at_most_the_last_second(ros_process, ros_node,
     assert seqs == list(range(len(seqs))), 'gap in the recorded prefix'
     lost_s = (kill_ns - pub_times[-1]) / 1e9
     print(f'SIGKILL: {len(seqs)} of {published} recorded, last one sent {lost_s:.3f} s before the kill')
-    assert lost_s <= 1.0, (f'last recorded message was sent {lost_s:.2f} s before the kill '
-                           f'({len(seqs)} of {published} recorded)')
+    assert lost_s <= 1.0, (
+        f'last recorded message was sent {lost_s:.2f} s before the kill ({len(seqs)} of {published} recorded)'
+    )
     # bagio's tolerant reader and recover() give the same prefix, recover a complete file.
-    assert [m.message.sequence for m in bagio.iter_messages(bag)
-            if m.topic == '/sub/measurement'] == list(range(1, len(seqs) + 1))
+    assert [m.message.sequence for m in bagio.iter_messages(bag) if m.topic == '/sub/measurement'] == list(
+        range(1, len(seqs) + 1)
+    )
     fixed = tmp_path / 'fixed.mcap'
-    assert bagio.recover(bag, fixed) == len(seqs) + 1   # + /sub/run_info
+    assert bagio.recover(bag, fixed) == len(seqs) + 1  # + /sub/run_info
     with open(fixed, 'rb') as f:
         assert make_reader(f).get_summary().statistics.message_count == len(seqs) + 1
 
@@ -231,13 +247,14 @@ def test_recorder_refuses_to_start_without_a_writable_bag(ros_process, tmp_path,
 
 
 def test_recorder_adapts_to_best_effort_publishers_and_discovers_unknown_topics(
-        ros_process, ros_node, wait_for, tmp_path):
+    ros_process, ros_node, wait_for, tmp_path
+):
     from std_msgs.msg import String
+
     node = ros_node
     # A best-effort publisher is incompatible with the recorder's reliable request: the
     # recorder must notice and re-subscribe best effort.
-    meas_pub = node.publisher('/sub/measurement', Measurement,
-                              node.qos(depth=100, best_effort=True))
+    meas_pub = node.publisher('/sub/measurement', Measurement, node.qos(depth=100, best_effort=True))
     # A topic outside the built-in table: its type comes from the graph.
     str_pub = node.publisher('/extra/note', String, node.qos(depth=100))
     diags = node.collect('/diagnostics', DiagnosticArray)
@@ -250,10 +267,15 @@ def test_recorder_adapts_to_best_effort_publishers_and_discovers_unknown_topics(
         for i in range(5):
             meas_pub.publish(Measurement(depth=float(i)))
             str_pub.publish(String(data=f'note {i}'))
-        return (_diag_count(diags, '/sub/measurement') >= 5
-                and _diag_count(diags, '/extra/note') >= 5)
-    wait_for(both_recorded, timeout=30, interval=0.2, proc=rec,
-             what='messages of the best-effort and the discovered topic in the bag')
+        return _diag_count(diags, '/sub/measurement') >= 5 and _diag_count(diags, '/extra/note') >= 5
+
+    wait_for(
+        both_recorded,
+        timeout=30,
+        interval=0.2,
+        proc=rec,
+        what='messages of the best-effort and the discovered topic in the bag',
+    )
     assert 're-subscribing best effort' in rec.output(), rec.output()
     assert rec.stop() == 0, rec.output()
     with open(bag, 'rb') as f:

@@ -5,6 +5,7 @@ until its diagnostics say ``active`` (so a lockstep node is inside its fast loop
 signal and checks the exit code and the output (no traceback).  ``SIGINT ignored at start``
 is what a non-interactive shell does to ``node &``: rclpy's handler still ends the node.
 """
+
 from __future__ import annotations
 
 import os
@@ -34,11 +35,12 @@ def _start(node, mode, tmp_path, ros_env, ignore_sigint=False):
     if node == 'plant':
         params += ['-p', 'plant:=linear']
     argv = [str(EXE_DIR / f'{node}_node'), '--ros-args', '--params-file', str(PARAMS / f'{node}.yaml')] + params
-    if ignore_sigint:                       # as `node &` in a non-interactive shell
+    if ignore_sigint:  # as `node &` in a non-interactive shell
         argv = ['bash', '-c', 'trap "" INT; exec "$@"', 'bash'] + argv
     log = open(tmp_path / f'{node}.log', 'wb')
-    p = subprocess.Popen(argv, env=dict(ros_env), stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
-                         start_new_session=True)
+    p = subprocess.Popen(
+        argv, env=dict(ros_env), stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, start_new_session=True
+    )
     return p, tmp_path / f'{node}.log'
 
 
@@ -48,8 +50,14 @@ def _wait_active(ros_node, wait_for, node, proc, log):
     def active():
         if proc.poll() is not None:
             pytest.fail(f'{node} exited with {proc.returncode}:\n{log.read_text(errors="replace")[-3000:]}')
-        return any(kv.key == 'lifecycle_state' and kv.value == 'active'
-                   for d in diags for st in d.status if st.name.split(':')[0] == node for kv in st.values)
+        return any(
+            kv.key == 'lifecycle_state' and kv.value == 'active'
+            for d in diags
+            for st in d.status
+            if st.name.split(':')[0] == node
+            for kv in st.values
+        )
+
     wait_for(active, timeout=120, what=f'{node} active')
 
 

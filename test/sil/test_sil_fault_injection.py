@@ -10,6 +10,7 @@ of the same scenario sample for sample.
 
 Four short runs (60-90 s simulated, about 25 s of wall time each) are shared by the tests.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -38,34 +39,51 @@ ORDERS = [{'t_s': 0, 'heading_deg': 10.0}, {'t_s': 0, 'depth_ft': 130.0}]
 SCENARIOS = {
     # Measurement faults, one after the other during the 10 deg / 30 ft step response.
     'measurement': {
-        'name': 'fi_measurement', 'duration_s': 90, 'speed_kt': 20,
-        'initial': {'heading_deg': 0.0, 'depth_ft': 100.0}, 'orders': ORDERS,
-        'faults': [{'t_s': 15, 'kind': 'drop', 'topic': 'measurement', 'duration_s': 6},
-                   {'t_s': 30, 'kind': 'freeze', 'topic': 'measurement', 'duration_s': 6},
-                   {'t_s': 45, 'kind': 'nan', 'topic': 'measurement', 'field': 'depth', 'duration_s': 3},
-                   {'t_s': 55, 'kind': 'stuck', 'topic': 'measurement', 'duration_s': 5},
-                   {'t_s': 65, 'kind': 'bias', 'topic': 'measurement', 'field': 'depth', 'value': -5.0,
-                    'duration_s': 25}]},
+        'name': 'fi_measurement',
+        'duration_s': 90,
+        'speed_kt': 20,
+        'initial': {'heading_deg': 0.0, 'depth_ft': 100.0},
+        'orders': ORDERS,
+        'faults': [
+            {'t_s': 15, 'kind': 'drop', 'topic': 'measurement', 'duration_s': 6},
+            {'t_s': 30, 'kind': 'freeze', 'topic': 'measurement', 'duration_s': 6},
+            {'t_s': 45, 'kind': 'nan', 'topic': 'measurement', 'field': 'depth', 'duration_s': 3},
+            {'t_s': 55, 'kind': 'stuck', 'topic': 'measurement', 'duration_s': 5},
+            {'t_s': 65, 'kind': 'bias', 'topic': 'measurement', 'field': 'depth', 'value': -5.0, 'duration_s': 25},
+        ],
+    },
     # Command and actual-deflection faults.
     'surfaces': {
-        'name': 'fi_surfaces', 'duration_s': 60, 'speed_kt': 20,
-        'initial': {'heading_deg': 0.0, 'depth_ft': 100.0}, 'orders': ORDERS,
-        'faults': [{'t_s': 10, 'kind': 'nan', 'topic': 'surfaces/command', 'field': 'all', 'duration_s': 3},
-                   {'t_s': 20, 'kind': 'nan', 'topic': 'surfaces/actual', 'field': 'all', 'duration_s': 5},
-                   {'t_s': 30, 'kind': 'drop', 'topic': 'surfaces/command', 'duration_s': 2},
-                   {'t_s': 40, 'kind': 'freeze', 'topic': 'surfaces/actual', 'duration_s': 3}]},
+        'name': 'fi_surfaces',
+        'duration_s': 60,
+        'speed_kt': 20,
+        'initial': {'heading_deg': 0.0, 'depth_ft': 100.0},
+        'orders': ORDERS,
+        'faults': [
+            {'t_s': 10, 'kind': 'nan', 'topic': 'surfaces/command', 'field': 'all', 'duration_s': 3},
+            {'t_s': 20, 'kind': 'nan', 'topic': 'surfaces/actual', 'field': 'all', 'duration_s': 5},
+            {'t_s': 30, 'kind': 'drop', 'topic': 'surfaces/command', 'duration_s': 2},
+            {'t_s': 40, 'kind': 'freeze', 'topic': 'surfaces/actual', 'duration_s': 3},
+        ],
+    },
     # The casualty of thesis section 2.3.4: sternplane jammed at 10 deg dive, 20 kt, in a turn.
     'jam': {
-        'name': 'fi_jam', 'duration_s': 60, 'speed_kt': 20,
+        'name': 'fi_jam',
+        'duration_s': 60,
+        'speed_kt': 20,
         'initial': {'heading_deg': 0.0, 'depth_ft': 300.0},
         'orders': [{'t_s': 0, 'heading_deg': 10.0}, {'t_s': 0, 'depth_ft': 300.0}],
-        'faults': [{'t_s': 20, 'kind': 'jam', 'surface': 'sternplane', 'angle_deg': 10.0}]},
+        'faults': [{'t_s': 20, 'kind': 'jam', 'surface': 'sternplane', 'angle_deg': 10.0}],
+    },
     # Shaft-speed command ramp during a held order (nonlinear plant: the speed is a state).
     'speed': {
-        'name': 'fi_speed_ramp', 'duration_s': 60, 'speed_kt': 10,
+        'name': 'fi_speed_ramp',
+        'duration_s': 60,
+        'speed_kt': 10,
         'initial': {'heading_deg': 0.0, 'depth_ft': 100.0},
         'orders': [{'t_s': 0, 'heading_deg': 0.0}, {'t_s': 0, 'depth_ft': 100.0}],
-        'speed_profile': [{'t_s': 0, 'speed_kt': 10}, {'t_s': 5, 'speed_kt': 10}, {'t_s': 45, 'speed_kt': 16}]},
+        'speed_profile': [{'t_s': 0, 'speed_kt': 10}, {'t_s': 5, 'speed_kt': 10}, {'t_s': 45, 'speed_kt': 16}],
+    },
 }
 PLANT = {'measurement': 'linear', 'surfaces': 'linear', 'jam': 'linear', 'speed': 'nonlinear'}
 
@@ -94,8 +112,7 @@ class _Graph:
         self.result = runner.run(self.sc, plant=PLANT[key], bag_dir=tmp, run_name=self.sc.name)
         self.raw = _decoded(self.result.bag)
         # Decoded messages without the stall re-sends (same bytes as the message before).
-        self.msgs = {t: [d for i, (b, d) in enumerate(v) if i == 0 or b != v[i - 1][0]]
-                     for t, v in self.raw.items()}
+        self.msgs = {t: [d for i, (b, d) in enumerate(v) if i == 0 or b != v[i - 1][0]] for t, v in self.raw.items()}
         self.run = read_bag(self.result.bag)
         self.ref = batch.run(self.sc, plant=PLANT[key])
 
@@ -118,6 +135,7 @@ def graph(tmp_path_factory):
         if key not in cache:
             cache[key] = _Graph(key, tmp)
         return cache[key]
+
     return get
 
 
@@ -134,10 +152,15 @@ def _assert_bag_complete(g):
     trigger at start-up; they are counted in ``g.resends``.
     """
     n = int(round(g.sc.duration_s / TS)) + 1
-    assert g.result.returncodes == {'plant': 0, 'controller': 0, 'actuator': 0, 'recorder': 0}, \
-        g.result.returncodes
-    want = {'/sub/measurement': n, '/sub/state': n, '/sub/surfaces/command': n,
-            '/sub/controller/status': n, '/sub/surfaces/actual': n + 1, '/clock': n}
+    assert g.result.returncodes == {'plant': 0, 'controller': 0, 'actuator': 0, 'recorder': 0}, g.result.returncodes
+    want = {
+        '/sub/measurement': n,
+        '/sub/state': n,
+        '/sub/surfaces/command': n,
+        '/sub/controller/status': n,
+        '/sub/surfaces/actual': n + 1,
+        '/clock': n,
+    }
     period_ns = int(round(TS * 1e9))
     g.resends = {}
     for topic, count in want.items():
@@ -161,7 +184,7 @@ def _assert_matches_batch(g):
     np.testing.assert_allclose(r.depth, ref.depth, atol=1e-9)
     np.testing.assert_allclose(r.surfaces, ref.surfaces, atol=1e-9)
     cmd = np.array([[m.sternplane, m.fairwater, m.rudder] for m in g.msgs['/sub/surfaces/command']])
-    np.testing.assert_allclose(cmd, ref.commands, atol=1e-9)          # NaN where the batch run has NaN
+    np.testing.assert_allclose(cmd, ref.commands, atol=1e-9)  # NaN where the batch run has NaN
     assert [m for _, m in g.modes()] == ref.meta['mode']
 
 
@@ -214,7 +237,7 @@ def test_measurement_faults_safe_hold_at_trim_and_bumpless_resume(graph):
     # the biased depth (-5 ft reading: it goes 5 ft deeper than ordered).
     assert all(not s.faults for s in g.msgs['/sub/controller/status'] if 55.0 <= _t(s) <= 90.0)
     unbiased = batch.run(dataclasses.replace(g.sc, faults=g.sc.faults[:4]), plant='linear')
-    assert (g.run.depth[-1] - unbiased.depth[-1]) / FT > 4.0      # 4.2 ft of the 5 ft after 25 s
+    assert (g.run.depth[-1] - unbiased.depth[-1]) / FT > 4.0  # 4.2 ft of the 5 ft after 25 s
 
 
 @pytest.mark.timeout(600)
@@ -233,8 +256,14 @@ def test_nan_command_never_reaches_the_surfaces_and_actual_faults_use_the_model(
         a = g.at('/sub/surfaces/actual', round(t, 1))
         assert (a.sternplane, a.fairwater, a.rudder) == (held.sternplane, held.fairwater, held.rudder), t
     # The actuator counted and reported the 90 rejected components.
-    diag = [kv for d in g.msgs['/diagnostics'] for st in d.status if st.name.startswith('actuator')
-            for kv in st.values if kv.key == 'rejected_commands']
+    diag = [
+        kv
+        for d in g.msgs['/diagnostics']
+        for st in d.status
+        if st.name.startswith('actuator')
+        for kv in st.values
+        if kv.key == 'rejected_commands'
+    ]
     assert diag and int(diag[-1].value) == 90, [kv.value for kv in diag[-3:]]
     # NaN actual feedback 20-25 s: reported, tracking goes on with the actuator model.
     st = g.at('/sub/controller/status', 22.0)
@@ -253,18 +282,25 @@ def test_jammed_sternplane_stays_at_the_jam_angle_and_is_reported(graph):
     g = graph('jam')
     _assert_bag_complete(g)
     _assert_matches_batch(g)
-    _assert_surfaces_never_jump(g, jam=('sternplane', 20.0))    # the jam itself is the casualty's jump
+    _assert_surfaces_never_jump(g, jam=('sternplane', 20.0))  # the jam itself is the casualty's jump
     act = g.msgs['/sub/surfaces/actual']
     before = [a.sternplane for a in act if _t(a) <= 20.0]
     after = [a.sternplane for a in act if _t(a) >= 20.1]
     assert max(abs(v) for v in before) < math.radians(1.0)
     assert after and all(v == pytest.approx(math.radians(10.0), abs=1e-12) for v in after)
     # Reported by the controller within about 2 s, and by the actuator's diagnostics.
-    reported = [_t(s) for s in g.msgs['/sub/controller/status']
-                if any('sternplane not following' in f for f in s.faults)]
+    reported = [
+        _t(s) for s in g.msgs['/sub/controller/status'] if any('sternplane not following' in f for f in s.faults)
+    ]
     assert reported and 20.0 < reported[0] <= 22.5, reported[:3]
-    jammed = [kv.value for d in g.msgs['/diagnostics'] for st in d.status if st.name.startswith('actuator')
-              for kv in st.values if kv.key == 'jammed']
+    jammed = [
+        kv.value
+        for d in g.msgs['/diagnostics']
+        for st in d.status
+        if st.name.startswith('actuator')
+        for kv in st.values
+        if kv.key == 'jammed'
+    ]
     assert jammed and 'True' in jammed[-1], jammed[-1:]
     # Heading control carries on with the rudder; depth is lost (the jam dives the boat).
     assert math.degrees(g.run.heading[-1]) == pytest.approx(10.0, abs=1.0)
@@ -278,7 +314,7 @@ def test_speed_profile_is_applied_by_the_plant_node_as_by_the_batch_runner(graph
     _assert_matches_batch(g)
     spd_kt = g.run.speed * 3600.0 / 1852.0
     assert spd_kt[0] == pytest.approx(10.0, abs=0.05)
-    assert spd_kt[-1] > 12.0 and np.all(np.diff(spd_kt[60:]) > 0)    # accelerating towards 16 kt
+    assert spd_kt[-1] > 12.0 and np.all(np.diff(spd_kt[60:]) > 0)  # accelerating towards 16 kt
     sched = g.at('/sub/controller/status', 60.0).scheduled_speed * 3600.0 / 1852.0
     assert sched == pytest.approx(spd_kt[-1], abs=0.1)
     # The held order stays held through the acceleration.
@@ -291,8 +327,14 @@ def test_runner_records_the_full_effective_parameters(graph):
     params = g.run.meta['parameters']
     ctl = params['controller']
     # Shipped config/params/controller.yaml values that the runner does not override ...
-    for key in ('measurement_timeout_s', 'safe_state', 'estimator_input', 'error_limit_speed_kt',
-                'error_limit_heading_high_rad', 'error_limit_depth_low_m'):
+    for key in (
+        'measurement_timeout_s',
+        'safe_state',
+        'estimator_input',
+        'error_limit_speed_kt',
+        'error_limit_heading_high_rad',
+        'error_limit_depth_low_m',
+    ):
         assert key in ctl, (key, sorted(ctl))
     # ... and the overrides on top, faults included.
     assert ctl['schedule'] == 'thesis' and ctl['order_mode'] == 'shaped'
@@ -306,6 +348,7 @@ def test_runner_records_the_full_effective_parameters(graph):
 def test_replay_from_the_bag_alone_reproduces_a_fault_run(graph, key):
     """The bag's metadata (full controller parameters, its faults included) rebuilds the run."""
     from sub_autopilot.analysis.replay import replay_run
+
     g = graph(key)
     res = replay_run(g.run)
     assert res.max_diff_deg <= 1e-6, (res.max_diff_deg, res.t_max_diff_s, res.warnings)
@@ -314,7 +357,11 @@ def test_replay_from_the_bag_alone_reproduces_a_fault_run(graph, key):
 
 def test_runner_still_refuses_a_fault_the_graph_cannot_inject():
     with pytest.raises(ScenarioError, match='cannot inject'):
-        runner.run(scenario_from_dict({'name': 'x', 'duration_s': 10, 'speed_kt': 20,
-                                       'faults': [{'t_s': 1, 'kind': 'kill', 'node': 'plant'}]}), plant='linear')
+        runner.run(
+            scenario_from_dict(
+                {'name': 'x', 'duration_s': 10, 'speed_kt': 20, 'faults': [{'t_s': 1, 'kind': 'kill', 'node': 'plant'}]}
+            ),
+            plant='linear',
+        )
     with pytest.raises(ScenarioError, match='nonlinear'):
         runner.run(load_scenario('speed_ramp'), plant='linear')

@@ -3,6 +3,7 @@ restarts, invalid orders, the recorder killed mid-run.  Each test runs a shipped
 config/scenarios with :func:`sub_autopilot.sil.runner.run` and checks the safe behaviour in
 the bag it recorded.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -29,7 +30,8 @@ def _decoded(bag, topic):
     out = []
     with open(bag, 'rb') as f:
         for _, channel, _, d in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
-                topics=[topic]):
+            topics=[topic]
+        ):
             out.append(d)
     return out
 
@@ -68,8 +70,10 @@ def test_controller_killed_and_restarted_mid_turn_picks_up_the_order(tmp_path):
     first = cmd[k + 1]
     a_now = next(a for a in act if abs(_t(a) - t_back) < 1e-6)
     bound = math.radians(0.5)
-    assert abs(first.rudder - a_now.rudder) <= bound and abs(first.sternplane - a_now.sternplane) <= bound, \
-        (first, a_now)
+    assert abs(first.rudder - a_now.rudder) <= bound and abs(first.sternplane - a_now.sternplane) <= bound, (
+        first,
+        a_now,
+    )
     # It received the current (transient-local) orders again and finished the 30 deg turn.
     after = [s for s in status if _t(s) >= t_back and s.mode == 'tracking']
     assert after, 'the restarted controller never tracked'
@@ -86,7 +90,7 @@ def test_invalid_orders_are_rejected_and_the_previous_ones_stay(tmp_path):
     texts = [next((f for f in s.faults if 'rejected' in f), '') for s in status]
     rejected = [b for a, b in zip([''] + texts, texts) if b and b != a]
     assert len(rejected) == 5, rejected
-    assert not any(' ft' in f or ' deg' in f for f in rejected), rejected     # SI on an SI interface
+    assert not any(' ft' in f or ' deg' in f for f in rejected), rejected  # SI on an SI interface
     assert all(s.mode == 'tracking' for s in status[1:])
     last = status[-1]
     assert last.heading_reference == pytest.approx(math.radians(10.0))
@@ -112,7 +116,7 @@ def test_recorder_killed_leaves_a_readable_bag(tmp_path):
     # wall time (flush_interval_s is 0.5 s), i.e. x_real_time * 1 s simulated.
     lost_bound = 1.0 * r.x_real_time + 1.0
     assert run.t[-1] >= t_kill - lost_bound, (run.t[-1], t_kill, r.x_real_time)
-    assert run.t[-1] <= t_kill + lost_bound, (run.t[-1], t_kill)   # the runner lags the plant a little
+    assert run.t[-1] <= t_kill + lost_bound, (run.t[-1], t_kill)  # the runner lags the plant a little
 
 
 def test_runner_refuses_faults_the_graph_cannot_inject():

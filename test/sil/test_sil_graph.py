@@ -9,6 +9,7 @@ ramp turn keeps depth within 15 ft; the 50 ft ramp dive keeps heading within 3 d
 Lockstep determinism: two runs record identical message data (``/diagnostics`` aside,
 it is wall-clock); and the graph reproduces the batch runner's step semantics.
 """
+
 from __future__ import annotations
 
 import math
@@ -36,10 +37,15 @@ EXPECTED_TYPES = {t: name for t, name in graph.topic_types().items() if t != gra
 # A short scenario for the determinism and batch-equivalence checks: steps at t = 0 and a
 # later ramp order (published ahead of its stamp by the runner), on the linear 20 kt plant.
 SHORT = {
-    'name': 'short_graph_check', 'duration_s': 60, 'speed_kt': 20,
+    'name': 'short_graph_check',
+    'duration_s': 60,
+    'speed_kt': 20,
     'initial': {'heading_deg': 0.0, 'depth_ft': 100.0},
-    'orders': [{'t_s': 0, 'heading_deg': 10.0}, {'t_s': 0, 'depth_ft': 120.0},
-               {'t_s': 20, 'heading_deg': -5.0, 'rate_deg_s': 0.5}],
+    'orders': [
+        {'t_s': 0, 'heading_deg': 10.0},
+        {'t_s': 0, 'depth_ft': 120.0},
+        {'t_s': 20, 'heading_deg': -5.0, 'rate_deg_s': 0.5},
+    ],
 }
 
 
@@ -62,8 +68,15 @@ def graph_runs(tmp_path_factory):
     for name in ('step', 'turn', 'dive'):
         r = runner.run(name, speed_kt=20.0, plant='nonlinear', bag_dir=bags, run_name=f'{name}_20kt')
         res[name] = (r, run_metrics(read_bag(r.bag)))
-    r = runner.run('step', speed_kt=20.0, plant='nonlinear', bag_dir=bags, run_name='step_20kt_thesis',
-                   schedule='thesis', order_mode='thesis')
+    r = runner.run(
+        'step',
+        speed_kt=20.0,
+        plant='nonlinear',
+        bag_dir=bags,
+        run_name='step_20kt_thesis',
+        schedule='thesis',
+        order_mode='thesis',
+    )
     res['step_thesis'] = (r, run_metrics(read_bag(r.bag)))
     return res
 
@@ -114,7 +127,7 @@ def test_bag_has_every_topic_with_its_schema(graph_runs):
     # Stamps are the lockstep times k * Ts, in SI units, frames of REP-103/REP-156.
     first, last = msgs['/sub/measurement'][0][2], msgs['/sub/measurement'][-1][2]
     assert (first.header.stamp.sec, first.header.stamp.nanosec) == (0, 0)
-    assert (last.header.stamp.sec, last.header.stamp.nanosec) == (500, 0)      # step.yaml: 500 s
+    assert (last.header.stamp.sec, last.header.stamp.nanosec) == (500, 0)  # step.yaml: 500 s
     assert first.header.frame_id == 'map_ned'
     assert first.depth == pytest.approx(100.0 * 0.3048)
     assert last.depth == pytest.approx(130.0 * 0.3048, abs=0.03 * 30 * 0.3048)
@@ -143,7 +156,7 @@ def test_two_lockstep_runs_record_identical_data_and_match_the_batch_runner(tmp_
     ma, mb = _messages(a.bag), _messages(b.bag)
     assert set(ma) == set(mb)
     for topic in ma:
-        if topic == '/diagnostics':         # wall-clock rates and ages: not simulation data
+        if topic == '/diagnostics':  # wall-clock rates and ages: not simulation data
             continue
         da = [d for _, d, _ in ma[topic]]
         db = [d for _, d, _ in mb[topic]]
@@ -164,5 +177,9 @@ def test_two_lockstep_runs_record_identical_data_and_match_the_batch_runner(tmp_
     # The later ramp order (published before the run, stamped 20 s) turned the boat back to port.
     i20 = int(round(20.0 / 0.1))
     h = np.degrees(g.heading)
-    assert h[i20] > 1.0 and h[-1] < h.max() - 1.0 and np.degrees(g.heading_reference[-1]) < 0.0, \
-        (h[i20], h.max(), h[-1], np.degrees(g.heading_reference[-1]))
+    assert h[i20] > 1.0 and h[-1] < h.max() - 1.0 and np.degrees(g.heading_reference[-1]) < 0.0, (
+        h[i20],
+        h.max(),
+        h[-1],
+        np.degrees(g.heading_reference[-1]),
+    )

@@ -1,4 +1,5 @@
 """``sub-sil run`` stops its whole graph on SIGINT and SIGTERM (no orphaned node processes)."""
+
 from __future__ import annotations
 
 import os
@@ -22,7 +23,7 @@ def _alive(pid: int) -> bool:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
-    try:                                     # a zombie is gone for our purpose
+    try:  # a zombie is gone for our purpose
         with open(f'/proc/{pid}/stat') as f:
             return f.read().split()[2] != 'Z'
     except OSError:
@@ -36,9 +37,13 @@ def test_sub_sil_run_stops_every_node_on_a_signal(sig, tmp_path, ros_env):
         pytest.skip(f'{exe} missing: run scripts/setup.sh')
     err = tmp_path / 'stderr.log'
     with open(err, 'wb') as f:
-        p = subprocess.Popen([str(exe), 'run', '--scenario', 'step', '--plant', 'linear', '--realtime',
-                              '--bag-dir', str(tmp_path)], env=dict(ros_env), stdout=subprocess.DEVNULL,
-                             stderr=f, start_new_session=True)
+        p = subprocess.Popen(
+            [str(exe), 'run', '--scenario', 'step', '--plant', 'linear', '--realtime', '--bag-dir', str(tmp_path)],
+            env=dict(ros_env),
+            stdout=subprocess.DEVNULL,
+            stderr=f,
+            start_new_session=True,
+        )
     try:
         deadline = time.monotonic() + 180
         while 'activate: plant' not in err.read_text(errors='replace'):
@@ -47,7 +52,7 @@ def test_sub_sil_run_stops_every_node_on_a_signal(sig, tmp_path, ros_env):
             time.sleep(0.1)
         pids = [int(x) for x in re.findall(r'started \w+ \(pid (\d+)\)', err.read_text())]
         assert len(pids) == 4 and all(_alive(x) for x in pids)
-        p.send_signal(sig)                   # to sub-sil only, not its process group
+        p.send_signal(sig)  # to sub-sil only, not its process group
         code = p.wait(timeout=60)
         assert code == 128 + sig, err.read_text(errors='replace')
         assert f'stopped by {signal.Signals(sig).name}' in err.read_text()
@@ -60,13 +65,20 @@ def test_sub_sil_run_stops_every_node_on_a_signal(sig, tmp_path, ros_env):
 def test_a_node_that_refuses_its_parameters_fails_the_run_with_its_reason_in_one_line(tmp_path):
     from sub_autopilot.errors import ConfigError
     from sub_autopilot.sil import runner
+
     with pytest.raises(ConfigError) as exc:
-        runner.run('step', plant='linear', bag_dir=tmp_path, run_name='bad_schedule',
-                   overrides={'controller': {'schedule': 'no_such_design.yaml'}})
+        runner.run(
+            'step',
+            plant='linear',
+            bag_dir=tmp_path,
+            run_name='bad_schedule',
+            overrides={'controller': {'schedule': 'no_such_design.yaml'}},
+        )
     msg = str(exc.value)
     assert msg.startswith('controller: ') and 'no_such_design.yaml' in msg and '\n' not in msg, msg
     # a misspelt override never starts a process
     with pytest.raises(ConfigError, match='max_dept_m'):
-        runner.run('step', plant='linear', bag_dir=tmp_path, run_name='typo',
-                   overrides={'controller': {'max_dept_m': 100.0}})
+        runner.run(
+            'step', plant='linear', bag_dir=tmp_path, run_name='typo', overrides={'controller': {'max_dept_m': 100.0}}
+        )
     assert not (tmp_path / 'typo.logs' / 'controller.log').exists()

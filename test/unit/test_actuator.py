@@ -1,4 +1,5 @@
 """ActuatorModel: lag, rate and travel limits, servo option, bad commands, jams (issue 4, issue 6)."""
+
 import math
 
 import numpy as np
@@ -6,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sub_autopilot.actuator import (DEFAULT_TRAVEL_RAD, ActuatorModel, lag_rate_step)
+from sub_autopilot.actuator import DEFAULT_TRAVEL_RAD, ActuatorModel, lag_rate_step
 
 DEG = math.pi / 180.0
 TRAVEL = np.array(DEFAULT_TRAVEL_RAD)
@@ -15,7 +16,7 @@ RATE = 12.0 * DEG
 
 def test_small_command_follows_the_01_rad_s_lag_exactly():
     a = ActuatorModel()
-    cmd = np.array([2.0, 1.0, -3.0]) * DEG        # lag rate 0.1 * 3 deg = 0.3 deg/s << 12 deg/s
+    cmd = np.array([2.0, 1.0, -3.0]) * DEG  # lag rate 0.1 * 3 deg = 0.3 deg/s << 12 deg/s
     out = a.step(cmd, 10.0)
     expected = cmd * (1.0 - math.exp(-1.0))
     assert np.allclose(out, expected, rtol=0, atol=1e-15), f"seen {out}, lag solution {expected}"
@@ -24,13 +25,13 @@ def test_small_command_follows_the_01_rad_s_lag_exactly():
 
 def test_large_command_moves_at_the_rate_limit_then_by_the_lag():
     a = ActuatorModel(travel_rad=(1.5, 1.5, 1.5))
-    cmd = [80 * DEG, 0.0, 0.0]                     # lag rate 8 deg/s: below the limit
+    cmd = [80 * DEG, 0.0, 0.0]  # lag rate 8 deg/s: below the limit
     d1 = a.step(cmd, 0.1)[0]
     assert d1 == pytest.approx(80 * DEG * (1 - math.exp(-0.01)), abs=1e-15)
     b = ActuatorModel(travel_rad=(1.5, 1.5, 1.5))
-    cmd = [85 * DEG, 0.0, 0.0]                     # 0.1 * 85 = 8.5 deg/s
+    cmd = [85 * DEG, 0.0, 0.0]  # 0.1 * 85 = 8.5 deg/s
     c = ActuatorModel(travel_rad=(1.5, 1.5, 1.5))
-    big = [85.0, 0.0, 0.0]                         # rad: lag rate 8.5 rad/s >> 12 deg/s
+    big = [85.0, 0.0, 0.0]  # rad: lag rate 8.5 rad/s >> 12 deg/s
     out = c.step(big, 0.5)[0]
     assert out == pytest.approx(RATE * 0.5, rel=1e-12), f"{out / DEG} deg after 0.5 s at the rate limit"
     assert c.status.rate_limited[0]
@@ -90,8 +91,16 @@ def test_jammed_surface_stays_at_its_angle_and_release_frees_it():
     assert out[0] < 10 * DEG
 
 
-@pytest.mark.parametrize("kwargs", [dict(lag_rad_s=0.0), dict(rate_limit_rad_s=-1.0), dict(travel_rad=(1, 2, 3)),
-                                    dict(servo_substep_s=0.0), dict(initial_rad=(1.0, 0, 0))])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        dict(lag_rad_s=0.0),
+        dict(rate_limit_rad_s=-1.0),
+        dict(travel_rad=(1, 2, 3)),
+        dict(servo_substep_s=0.0),
+        dict(initial_rad=(1.0, 0, 0)),
+    ],
+)
 def test_bad_parameters_are_rejected_with_the_value(kwargs):
     with pytest.raises(ValueError) as exc:
         ActuatorModel(**kwargs)
@@ -120,7 +129,7 @@ def test_servo_adds_the_table_4_1_second_order_delay():
     assert np.all(np.abs(b[[0, 2]]) < np.abs(a[[0, 2]])), (a / DEG, b / DEG)
     for _ in range(100):
         b = servo.step(cmd, 0.1)
-    assert np.allclose(b, cmd, atol=1e-6), b / DEG    # settles on the command (zeta = 0.9, no big overshoot)
+    assert np.allclose(b, cmd, atol=1e-6), b / DEG  # settles on the command (zeta = 0.9, no big overshoot)
     # The rudder servo (2.51 rad/s) is slower than the sternplane (3.14 rad/s).
     s2 = ActuatorModel(lag_rad_s=math.inf, servo=True)
     out = s2.step(cmd, 0.5)
@@ -136,9 +145,15 @@ def test_servo_result_is_the_same_for_dt_multiples_of_the_substep():
         assert np.allclose(o, m, atol=1e-12), (o, m)
 
 
-commands = st.lists(st.tuples(st.floats(allow_nan=True, allow_infinity=True, width=64),
-                              st.floats(min_value=-1e6, max_value=1e6),
-                              st.floats(allow_nan=True, allow_infinity=True)), min_size=1, max_size=40)
+commands = st.lists(
+    st.tuples(
+        st.floats(allow_nan=True, allow_infinity=True, width=64),
+        st.floats(min_value=-1e6, max_value=1e6),
+        st.floats(allow_nan=True, allow_infinity=True),
+    ),
+    min_size=1,
+    max_size=40,
+)
 dts = st.floats(min_value=0.0, max_value=5.0)
 
 
@@ -151,8 +166,9 @@ def test_property_limits_hold_and_output_is_finite_whatever_arrives(cmds, steps,
         out = a.step(c, dt)
         assert np.all(np.isfinite(out)), (c, out)
         assert np.all(np.abs(out) <= TRAVEL + 1e-15), f"travel exceeded: {out / DEG} deg for {c}"
-        assert np.all(np.abs(out - prev) <= RATE * dt * (1 + 1e-9) + 1e-15), \
+        assert np.all(np.abs(out - prev) <= RATE * dt * (1 + 1e-9) + 1e-15), (
             f"rate exceeded: moved {(out - prev) / DEG} deg in {dt} s for {c}"
+        )
         for i in range(3):
             if not math.isfinite(c[i]):
                 assert out[i] == prev[i], f"non-finite command on surface {i} passed on: {prev[i]} -> {out[i]}"

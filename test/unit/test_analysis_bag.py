@@ -1,4 +1,5 @@
 """Reading bags: round trip, truncated and corrupt files, missing topics, real rosbag2 files."""
+
 import math
 from pathlib import Path
 
@@ -6,23 +7,31 @@ import numpy as np
 import pytest
 
 from analysis_bagfactory import first_order_run, write_bag
-from sub_autopilot.analysis.bag import (BagCorrupt, BagMissingTopics, BagTruncated, read_bag,
-                                        scan_bag)
+from sub_autopilot.analysis.bag import BagCorrupt, BagMissingTopics, BagTruncated, read_bag, scan_bag
 from sub_autopilot.analysis.metrics import run_metrics
 from sub_sim.units import ft_to_m
 
-SAMPLES = Path(__file__).resolve().parents[1] / "data" / "rosbag2"   # PROVENANCE.md there
-META = {"scenario": "step", "speed_kt": 20, "parameters": {"controller": {"period_s": 0.1}},
-        "git_revision": "deadbeef"}
+SAMPLES = Path(__file__).resolve().parents[1] / "data" / "rosbag2"  # PROVENANCE.md there
+META = {"scenario": "step", "speed_kt": 20, "parameters": {"controller": {"period_s": 0.1}}, "git_revision": "deadbeef"}
 
 
 @pytest.fixture(scope="module")
 def bag(tmp_path_factory):
     t, psi, z, sp, s, orders = first_order_run(tau_h=30.0, tau_z=40.0)
     p = tmp_path_factory.mktemp("bags") / "step.mcap"
-    write_bag(p, t, psi, z, sp, s, orders, commands=s * 1.1,
-              references=np.column_stack([np.full(t.size, psi[-1]), np.full(t.size, z[-1])]),
-              meta=META, extra_topic=True)
+    write_bag(
+        p,
+        t,
+        psi,
+        z,
+        sp,
+        s,
+        orders,
+        commands=s * 1.1,
+        references=np.column_stack([np.full(t.size, psi[-1]), np.full(t.size, z[-1])]),
+        meta=META,
+        extra_topic=True,
+    )
     return p, (t, psi, z, sp, s, orders)
 
 
@@ -35,7 +44,9 @@ def test_round_trip_gives_the_written_signals_in_si(bag):
     assert np.allclose(run.commands, 1.1 * s, atol=1e-12) and run.commands_t.size == t.size
     assert run.reference_t.size == t.size
     assert sorted((o.kind, o.t, o.value) for o in run.orders) == [
-        ("depth", 0.0, pytest.approx(ft_to_m(130.0))), ("heading", 0.0, pytest.approx(math.radians(10)))]
+        ("depth", 0.0, pytest.approx(ft_to_m(130.0))),
+        ("heading", 0.0, pytest.approx(math.radians(10))),
+    ]
     assert run.meta["speed_kt"] == 20.0 and run.meta["scenario"] == "step"
     assert run.meta["parameters"] == {"controller": {"period_s": 0.1}}
     assert run.meta["git_revision"] == "deadbeef"
@@ -51,7 +62,7 @@ def test_truncated_bag_is_read_up_to_the_last_complete_record(bag, tmp_path):
     p, (t, *_rest) = bag
     data = p.read_bytes()
     cut = tmp_path / "killed.mcap"
-    cut.write_bytes(data[: len(data) // 3])          # what SIGKILL leaves: no summary, no footer
+    cut.write_bytes(data[: len(data) // 3])  # what SIGKILL leaves: no summary, no footer
     run = read_bag(cut)
     assert run.meta["truncated"] is True
     assert any("truncated" in w for w in run.meta["warnings"]), run.meta["warnings"]
@@ -77,7 +88,7 @@ def test_corrupt_bag_is_rejected(bag, tmp_path):
     p, _ = bag
     data = bytearray(p.read_bytes())
     mid = len(data) // 2
-    data[mid:mid + 64] = b"\xff" * 64                  # damaged middle, intact end
+    data[mid : mid + 64] = b"\xff" * 64  # damaged middle, intact end
     bad = tmp_path / "bad.mcap"
     bad.write_bytes(bytes(data))
     with pytest.raises(BagCorrupt, match="damaged record"):
@@ -90,8 +101,17 @@ def test_corrupt_bag_is_rejected(bag, tmp_path):
 
 def test_bag_without_surfaces_names_the_missing_topic(tmp_path):
     t, psi, z, sp, s, orders = first_order_run(t_end=20.0)
-    p = write_bag(tmp_path / "nos.mcap", t, psi, z, sp, s, orders, meta=META,
-                  topics={"/sub/state", "/sub/orders/heading", "/sub/orders/depth"})
+    p = write_bag(
+        tmp_path / "nos.mcap",
+        t,
+        psi,
+        z,
+        sp,
+        s,
+        orders,
+        meta=META,
+        topics={"/sub/state", "/sub/orders/heading", "/sub/orders/depth"},
+    )
     with pytest.raises(BagMissingTopics) as ei:
         read_bag(p)
     assert ei.value.missing == ["/sub/surfaces/actual"], ei.value.missing
@@ -100,8 +120,17 @@ def test_bag_without_surfaces_names_the_missing_topic(tmp_path):
 
 def test_truth_falls_back_to_measurement(tmp_path):
     t, psi, z, sp, s, orders = first_order_run(t_end=50.0)
-    p = write_bag(tmp_path / "meas.mcap", t, psi, z, sp, s, orders, meta=META,
-                  topics={"/sub/measurement", "/sub/surfaces/actual", "/sub/orders/heading"})
+    p = write_bag(
+        tmp_path / "meas.mcap",
+        t,
+        psi,
+        z,
+        sp,
+        s,
+        orders,
+        meta=META,
+        topics={"/sub/measurement", "/sub/surfaces/actual", "/sub/orders/heading"},
+    )
     run = read_bag(p)
     assert run.meta["truth_topic"] == "/sub/measurement"
     assert np.allclose(run.heading, psi, atol=1e-12)
@@ -110,9 +139,8 @@ def test_truth_falls_back_to_measurement(tmp_path):
 
 def test_heading_is_continuous_through_180_deg(tmp_path):
     t, _, z, sp, s, _ = first_order_run(t_end=100.0)
-    psi = np.radians(170 + 20 * (1 - np.exp(-t / 20)))      # 170 -> 190 deg, wraps at 180
-    orders = [dict(t=0.0, kind="heading", value=math.radians(-170)),
-              dict(t=0.0, kind="depth", value=ft_to_m(130))]
+    psi = np.radians(170 + 20 * (1 - np.exp(-t / 20)))  # 170 -> 190 deg, wraps at 180
+    orders = [dict(t=0.0, kind="heading", value=math.radians(-170)), dict(t=0.0, kind="depth", value=ft_to_m(130))]
     p = write_bag(tmp_path / "wrap.mcap", t, psi, z, sp, s, orders, meta=META)
     run = read_bag(p)
     assert np.max(np.abs(np.diff(run.heading))) < 0.01
@@ -124,17 +152,21 @@ def test_heading_is_continuous_through_180_deg(tmp_path):
 def test_real_rosbag2_file_says_which_topics_are_missing(name):
     p = SAMPLES / name
     bc = scan_bag(p)
-    assert bc.profile == "ros2" and "/rosout" in bc.types     # read, unknown topics counted
+    assert bc.profile == "ros2" and "/rosout" in bc.types  # read, unknown topics counted
     with pytest.raises(BagMissingTopics) as ei:
         read_bag(p)
-    assert ei.value.missing == ["/sub/state (or /sub/measurement)", "/sub/surfaces/actual",
-                                "/sub/orders/heading or /sub/orders/depth"]
+    assert ei.value.missing == [
+        "/sub/state (or /sub/measurement)",
+        "/sub/surfaces/actual",
+        "/sub/orders/heading or /sub/orders/depth",
+    ]
     assert "/parameter_events" in ei.value.present
 
 
 def _cdr_encoders(types):
     from mcap_ros2._dynamic import serialize_dynamic
     from analysis_bagfactory import schema_text
+
     return {t: serialize_dynamic(t, schema_text(t))[t] for t in types}
 
 
@@ -145,13 +177,16 @@ def test_reads_the_project_recorders_bags_complete_and_killed(tmp_path):
     from analysis_bagfactory import _STANDARD, MSG_DIR, first_order_run
     from sub_autopilot.bagio import BagWriter, MessageDefinitions
     from sub_sim.units import wrap_angle
+
     extra = dict(_STANDARD)
     extra.update({f"sub_interfaces/msg/{p.stem}": p.read_text() for p in MSG_DIR.glob("*.msg")})
     defs = MessageDefinitions(prefixes=[], extra=extra)
-    types = {"/sub/state": "sub_interfaces/msg/VehicleState",
-             "/sub/surfaces/actual": "sub_interfaces/msg/SurfaceDeflections",
-             "/sub/orders/heading": "sub_interfaces/msg/HeadingOrder",
-             "/sub/orders/depth": "sub_interfaces/msg/DepthOrder"}
+    types = {
+        "/sub/state": "sub_interfaces/msg/VehicleState",
+        "/sub/surfaces/actual": "sub_interfaces/msg/SurfaceDeflections",
+        "/sub/orders/heading": "sub_interfaces/msg/HeadingOrder",
+        "/sub/orders/depth": "sub_interfaces/msg/DepthOrder",
+    }
     enc = _cdr_encoders(set(types.values()))
     t, psi, z, sp, s, orders = first_order_run(tau_h=30.0, tau_z=40.0, t_end=200.0)
     path = tmp_path / "recorded.mcap"
@@ -163,21 +198,36 @@ def test_reads_the_project_recorders_bags_complete_and_killed(tmp_path):
     def hdr(ti):
         sec = int(ti)
         return {"stamp": {"sec": sec, "nanosec": int(round((ti - sec) * 1e9))}, "frame_id": "map_ned"}
+
     for o in orders:
         msg = {"header": hdr(o["t"]), o["kind"]: o["value"], "ramp": False, "rate": 0.0}
         w.write(f"/sub/orders/{o['kind']}", enc[types[f"/sub/orders/{o['kind']}"]](msg), 1)
     killed = tmp_path / "killed.mcap"
     for i, ti in enumerate(t):
         d = {"header": hdr(ti), "sternplane": s[i, 0], "fairwater": s[i, 1], "rudder": s[i, 2]}
-        st = {"header": hdr(ti), "u": sp[i], "v": 0.0, "w": 0.0, "p": 0.0, "q": 0.0, "r": 0.0,
-              "roll": 0.0, "pitch": 0.0, "heading": float(wrap_angle(psi[i])), "depth": z[i],
-              "north": 0.0, "east": 0.0, "heading_unwrapped": psi[i], "surfaces": d}
+        st = {
+            "header": hdr(ti),
+            "u": sp[i],
+            "v": 0.0,
+            "w": 0.0,
+            "p": 0.0,
+            "q": 0.0,
+            "r": 0.0,
+            "roll": 0.0,
+            "pitch": 0.0,
+            "heading": float(wrap_angle(psi[i])),
+            "depth": z[i],
+            "north": 0.0,
+            "east": 0.0,
+            "heading_unwrapped": psi[i],
+            "surfaces": d,
+        }
         ns = int(ti * 1e9) + 2
         w.write("/sub/state", enc[types["/sub/state"]](st), ns)
         w.write("/sub/surfaces/actual", enc[types["/sub/surfaces/actual"]](d), ns)
         if i == t.size // 2:
             w.flush()
-            shutil.copy(path, killed)      # what the disk holds if the recorder dies now
+            shutil.copy(path, killed)  # what the disk holds if the recorder dies now
     w.close()
     run = read_bag(path)
     assert run.meta["truncated"] is False and run.meta["scenario"] == "step"
@@ -207,8 +257,7 @@ def test_unstamped_orders_take_effect_at_the_first_step_after_reception(tmp_path
     # Orders with stamp 0 ("at once") received before the run: effective at t = 0 even when
     # the first few truth samples share log time 0 (a recorder on sim time before /clock).
     t, psi, z, sp, s, orders = first_order_run(t_end=50.0)
-    p = write_bag(tmp_path / "unstamped.mcap", t, psi, z, sp, s, orders, meta=META,
-                  clock_start_s=0.35)
+    p = write_bag(tmp_path / "unstamped.mcap", t, psi, z, sp, s, orders, meta=META, clock_start_s=0.35)
     run = read_bag(p)
     assert [o.t for o in run.orders] == [0.0, 0.0]
     (h,) = [o for o in run_metrics(run)["orders"] if o["kind"] == "heading"]

@@ -1,4 +1,5 @@
 """``sub-analyze``: verdicts, exit codes, report files."""
+
 import json
 import math
 import subprocess
@@ -21,8 +22,7 @@ def bags(tmp_path_factory):
     # 200 s 0.13 % / 0.67 % < 3 % (section 3.3).
     good = write_bag(d / "good.mcap", *first_order_run(tau_h=30.0, tau_z=40.0), meta=META)
     # Fails: heading tau 100 s settles at 230 s > 200 s.
-    slow = write_bag(d / "slow.mcap", *first_order_run(tau_h=100.0, tau_z=40.0, t_end=400.0),
-                     meta=META)
+    slow = write_bag(d / "slow.mcap", *first_order_run(tau_h=100.0, tau_z=40.0, t_end=400.0), meta=META)
     return d, good, slow
 
 
@@ -53,9 +53,11 @@ def test_failing_criterion_exits_1_and_names_it(bags, capsys):
 def test_custom_criteria_file_changes_the_verdict(bags, tmp_path):
     _, _, slow = bags
     c = tmp_path / "lenient.yaml"
-    c.write_text("format: sub_autopilot.criteria/1\nname: lenient\ncriteria:\n"
-                 "  - {id: hs, order: {kind: heading, shape: step}, metric: settle_s, max: 250,"
-                 " if_missing: fail}\n")
+    c.write_text(
+        "format: sub_autopilot.criteria/1\nname: lenient\ncriteria:\n"
+        "  - {id: hs, order: {kind: heading, shape: step}, metric: settle_s, max: 250,"
+        " if_missing: fail}\n"
+    )
     assert main([str(slow), "--criteria", str(c), "--out", str(tmp_path / "r"), "--no-plot"]) == 0
     bad = tmp_path / "bad.yaml"
     bad.write_text("criteria: []\n")
@@ -83,9 +85,22 @@ def test_unreadable_and_incomplete_bags_have_distinct_exit_codes(bags, tmp_path,
 
 def test_module_entry_point_runs_as_a_process(bags, tmp_path):
     _, good, _ = bags
-    r = subprocess.run([sys.executable, "-m", "sub_autopilot.analysis.cli", str(good), "--json",
-                        "--no-plot", "--out", str(tmp_path / "p")], capture_output=True,
-                       text=True, cwd=REPO, timeout=120)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "sub_autopilot.analysis.cli",
+            str(good),
+            "--json",
+            "--no-plot",
+            "--out",
+            str(tmp_path / "p"),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["metrics"]["max_sternplane_deg"] == pytest.approx(5.0)
 
@@ -97,8 +112,12 @@ def test_every_bag_layout_and_storage_gives_the_same_report(bags, tmp_path, caps
     exe = Path(sys.executable).with_name("rosbags-convert")
     mcap_dir, db3_dir = tmp_path / "good_dir", tmp_path / "good_db3"
     for dst, storage in ((mcap_dir, "mcap"), (db3_dir, "sqlite3")):
-        out = subprocess.run([str(exe), "--src", str(good), "--dst", str(dst), "--dst-storage", storage],
-                             capture_output=True, text=True, timeout=120)
+        out = subprocess.run(
+            [str(exe), "--src", str(good), "--dst", str(dst), "--dst-storage", storage],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         assert out.returncode == 0, out.stderr
     db3_file = next(db3_dir.glob("*.db3"))
     reports = {}

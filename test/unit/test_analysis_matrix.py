@@ -1,4 +1,5 @@
 """The scenario matrix (batch backend, a few short cells)."""
+
 import json
 
 import pytest
@@ -19,6 +20,7 @@ def test_perturbed_vehicle_scales_the_20_linear_coefficients_within_20_percent()
     assert f == f2 and len(f) == 20 and {"Yv", "Mq", "Ndr", "Zds"} <= set(f)
     assert all(0.8 <= x <= 1.2 for x in f.values()), f
     from sub_sim.vehicle import load_vehicle
+
     base = load_vehicle()
     assert v.c["Mq"] == pytest.approx(base.c["Mq"] * f["Mq"])
     assert v.c["Xudot"] == base.c["Xudot"], "added mass is not a linear coefficient"
@@ -33,8 +35,15 @@ def test_a_cell_too_short_to_settle_fails_the_settle_criterion(tmp_path):
 
 
 def test_matrix_outputs_flag_the_backend(tmp_path):
-    res, paths = matrix.run_matrix(speeds=[20.0], scenarios=["dive"], speed_ramp=False,
-                                   backend="batch", out_dir=tmp_path, progress=False, extra_cases=())
+    res, paths = matrix.run_matrix(
+        speeds=[20.0],
+        scenarios=["dive"],
+        speed_ramp=False,
+        backend="batch",
+        out_dir=tmp_path,
+        progress=False,
+        extra_cases=(),
+    )
     assert [c.verdict for c in res.cells] == ["PASS"], [(c.verdict, c.failures, c.error) for c in res.cells]
     summary = paths["summary"].read_text()
     assert "backend: **batch" in summary
@@ -55,15 +64,18 @@ def test_unknown_backend_is_an_error_cell(tmp_path):
     assert c.verdict == "ERROR" and "backend must be one of" in c.error
 
 
-
 def test_rejudge_bags_of_an_earlier_graph_matrix(tmp_path):
     from analysis_bagfactory import first_order_run, write_bag
+
     d = tmp_path / "bags"
     d.mkdir()
     meta = {"scenario": "step", "speed_kt": 20}
     write_bag(d / "step_20kt_nominal.mcap", *first_order_run(tau_h=30.0, tau_z=40.0), meta=meta)
-    write_bag(d / "step_30kt_nominal.mcap", *first_order_run(tau_h=60.0, tau_z=40.0, speed_kt=30.0),
-              meta=dict(meta, speed_kt=30))
+    write_bag(
+        d / "step_30kt_nominal.mcap",
+        *first_order_run(tau_h=60.0, tau_z=40.0, speed_kt=30.0),
+        meta=dict(meta, speed_kt=30),
+    )
     (d / "notes.mcap").write_bytes(b"not a bag")
     res, paths = matrix.rejudge_bags(d, tmp_path / "out", progress=False)
     got = {(c.scenario, c.speed_kt): c.verdict for c in res.cells}

@@ -5,15 +5,22 @@ Thesis values quoted next to the checks: Milliken 1984, Table 3.2 (settle times
 in sections 5.5.1 / 5.2.2), Table 3.3 (depth excursion <10 kt 10 ft, 10-20 kt
 15 ft, >20 kt 20 ft), section 3.3 (3 deg, 3 %, 20 ft / 5 deg).
 """
+
 import math
 
 import numpy as np
 import pytest
 
 from sub_autopilot.analysis import criteria as C
-from sub_autopilot.analysis.metrics import (RUN_METRIC_KEYS, SurfaceLimits, order_metrics,
-                                            overshoot, run_metrics, settling_time,
-                                            surface_metrics)
+from sub_autopilot.analysis.metrics import (
+    RUN_METRIC_KEYS,
+    SurfaceLimits,
+    order_metrics,
+    overshoot,
+    run_metrics,
+    settling_time,
+    surface_metrics,
+)
 from sub_autopilot.analysis.run import OrderEvent, Run
 from sub_sim.units import ft_to_m, kt_to_mps
 
@@ -25,15 +32,13 @@ def make_run(t, psi_deg, z_ft, orders, speed_kt=20.0, surfaces_deg=None, meta=Tr
     s = np.zeros((n, 3)) if surfaces_deg is None else np.radians(surfaces_deg)
     sp = np.full(n, kt_to_mps(speed_kt)) if np.ndim(speed_kt) == 0 else kt_to_mps(speed_kt)
     m = {"speed_kt": float(speed_kt)} if (meta and np.ndim(speed_kt) == 0) else {}
-    return Run(t=t, heading=np.radians(psi_deg), depth=ft_to_m(z_ft), speed=sp, surfaces=s,
-               orders=orders, meta=m)
+    return Run(t=t, heading=np.radians(psi_deg), depth=ft_to_m(z_ft), speed=sp, surfaces=s, orders=orders, meta=m)
 
 
 def steps(t, tau_h, tau_z, dpsi=10.0, dz=30.0, z0=100.0):
     psi = dpsi * (1 - np.exp(-t / tau_h))
     z = z0 + dz * (1 - np.exp(-t / tau_z))
-    orders = [OrderEvent(0.0, "heading", math.radians(dpsi)),
-              OrderEvent(0.0, "depth", ft_to_m(z0 + dz))]
+    orders = [OrderEvent(0.0, "heading", math.radians(dpsi)), OrderEvent(0.0, "depth", ft_to_m(z0 + dz))]
     return psi, z, orders
 
 
@@ -58,7 +63,7 @@ def test_first_order_step_settles_at_tau_ln10():
 
 def test_settling_time_is_none_when_still_outside_band_at_end():
     t = np.arange(0, 100 + DT / 2, DT)
-    y = 1 - np.exp(-t / 60.0)          # needs 138 s to settle
+    y = 1 - np.exp(-t / 60.0)  # needs 138 s to settle
     assert settling_time(t, y, 1.0, 1.0) is None
 
 
@@ -74,10 +79,9 @@ def test_settling_time_counts_the_last_exit_from_the_band():
 def test_second_order_overshoot_matches_exp_formula():
     zeta, wn = 0.3, 0.1
     t = np.arange(0, 400, DT)
-    wd = wn * math.sqrt(1 - zeta ** 2)
-    y = 1 - np.exp(-zeta * wn * t) * (np.cos(wd * t) + zeta / math.sqrt(1 - zeta ** 2)
-                                      * np.sin(wd * t))
-    want = math.exp(-math.pi * zeta / math.sqrt(1 - zeta ** 2))
+    wd = wn * math.sqrt(1 - zeta**2)
+    y = 1 - np.exp(-zeta * wn * t) * (np.cos(wd * t) + zeta / math.sqrt(1 - zeta**2) * np.sin(wd * t))
+    want = math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2))
     got = overshoot(30 * y, 30.0, 30.0) / 30.0
     assert got == pytest.approx(want, rel=1e-3), f"overshoot {got}, formula {want}"
 
@@ -88,8 +92,7 @@ def test_ramp_turn_settle_after_ramp_and_depth_excursion():
     ref = np.clip(0.3 * t, 0, 30)
     psi = np.clip(0.3 * (t - 20), 0, 30)
     z = 200 + 3.0 * np.sin(np.pi * np.clip(t, 0, 150) / 150)
-    run = make_run(t, psi, z, [OrderEvent(0.0, "heading", math.radians(30), True,
-                                          math.radians(0.3))], speed_kt=15.0)
+    run = make_run(t, psi, z, [OrderEvent(0.0, "heading", math.radians(30), True, math.radians(0.3))], speed_kt=15.0)
     (o,) = order_metrics(run)
     # within 10% (3 deg) when 0.3 (t - 20) = 27 -> t = 110 s, i.e. 10 s after the ramp ends.
     assert o["settle_s"] == pytest.approx(110.0, abs=0.02)
@@ -110,7 +113,7 @@ def test_ramp_turn_settle_after_ramp_and_depth_excursion():
 def test_heading_deviation_during_depth_change_fails_above_3_deg():
     t = np.arange(0, 300 + DT / 2, DT)
     z = 100 + np.clip(0.5 * t, 0, 50)
-    psi = 4.0 * np.sin(np.pi * np.clip(t, 0, 100) / 100)        # 4 deg deviation
+    psi = 4.0 * np.sin(np.pi * np.clip(t, 0, 100) / 100)  # 4 deg deviation
     run = make_run(t, psi, z, [OrderEvent(0.0, "depth", ft_to_m(150), True, ft_to_m(0.5))])
     m = run_metrics(run)
     assert m["max_heading_deviation_deg"] == pytest.approx(4.0, abs=1e-3)
@@ -136,8 +139,9 @@ def test_surface_rate_and_limit_times():
     s = np.zeros((t.size, 3))
     s[:, 0] = st
     s[:, 2] = -5 * np.sin(t / 5)
-    run = make_run(t, np.zeros(t.size), np.full(t.size, 100.0),
-                   [OrderEvent(0.0, "depth", ft_to_m(100))], surfaces_deg=s)
+    run = make_run(
+        t, np.zeros(t.size), np.full(t.size, 100.0), [OrderEvent(0.0, "depth", ft_to_m(100))], surfaces_deg=s
+    )
     m = surface_metrics(run, SurfaceLimits())
     assert m["max_sternplane_deg"] == pytest.approx(40.0)
     assert m["max_sternplane_rate_deg_s"] == pytest.approx(12.0, abs=1e-6)
@@ -150,8 +154,7 @@ def test_surface_rate_and_limit_times():
 
 def test_table_3_2_settle_time_interpolation_and_clamp():
     # Table 3.2; 7 kt 360 s (section 5.5.1), 15 kt 250 s (section 5.2.2; 5.5.1 says 220 s).
-    for kt, want in ((30, 100), (20, 200), (10, 300), (5, 400), (7, 360), (15, 250),
-                     (25, 150), (40, 100), (3, 400)):
+    for kt, want in ((30, 100), (20, 200), (10, 300), (5, 400), (7, 360), (15, 250), (25, 150), (40, 100), (3, 400)):
         assert C.thesis_settle_time_s(kt) == pytest.approx(want), kt
 
 
@@ -162,10 +165,9 @@ def test_table_3_3_depth_excursion_bands():
 
 def test_speed_ramp_uses_speed_at_the_order_for_the_spec_time():
     t = np.arange(0, 600 + DT / 2, DT)
-    speed = 5 + 25 * t / 600                                    # 5 -> 30 kt
+    speed = 5 + 25 * t / 600  # 5 -> 30 kt
     psi = np.where(t < 300, 0.0, 10 * (1 - np.exp(-(t - 300) / 20)))
-    run = make_run(t, psi, np.full(t.size, 100.0),
-                   [OrderEvent(300.0, "heading", math.radians(10))], speed_kt=speed)
+    run = make_run(t, psi, np.full(t.size, 100.0), [OrderEvent(300.0, "heading", math.radians(10))], speed_kt=speed)
     (o,) = order_metrics(run)
     assert o["speed_kt"] == pytest.approx(17.5, abs=1e-6)
     assert o["spec_time_s"] == pytest.approx(225.0), "Table 3.2 at 17.5 kt: 300 - 7.5 * 10 s"
@@ -182,6 +184,7 @@ def test_criteria_fail_a_step_that_settles_too_slowly():
     assert res[("heading_error_at_spec_time", "heading")].status == "warn"
     assert res[("depth_settle", "depth")].status == "pass"
     from sub_autopilot.analysis.report import verdict
+
     assert verdict(list(res.values())) == "FAIL"
 
 
@@ -189,6 +192,7 @@ def test_a_warning_alone_does_not_fail_the_verdict():
     # 20 kt, tau 70 s: settles at 161 s <= 200 s, but 5.8 % error at 200 s (> 3 %: warning);
     # 1.4 % at 500 s (end) <= 3 %.
     from sub_autopilot.analysis.report import verdict
+
     t = np.arange(0, 500 + DT / 2, DT)
     psi, z, orders = steps(t, 70.0, 20.0)
     res = C.check(run_metrics(make_run(t, psi, z, orders)))
@@ -209,7 +213,9 @@ def test_not_settled_is_a_failure_not_a_skip():
 
 def test_criteria_file_rejects_unknown_table(tmp_path):
     p = tmp_path / "c.yaml"
-    p.write_text("format: sub_autopilot.criteria/1\ncriteria:\n"
-                 "  - {id: x, metric: settle_s, order: {kind: heading}, max: {table: nope}}\n")
+    p.write_text(
+        "format: sub_autopilot.criteria/1\ncriteria:\n"
+        "  - {id: x, metric: settle_s, order: {kind: heading}, max: {table: nope}}\n"
+    )
     with pytest.raises(C.CriteriaError, match="unknown table 'nope'"):
         C.load_criteria(p)

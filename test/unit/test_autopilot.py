@@ -1,4 +1,5 @@
 """Autopilot: error limits, schedule clamping, safe state, resume, restart, bad input (issues 4 and 6)."""
+
 import copy
 import math
 from pathlib import Path
@@ -71,8 +72,9 @@ def test_waiting_until_the_first_measurement_commands_trim(schedule):
     assert "no measurement received" in st.faults
 
 
-@pytest.mark.parametrize("speed, limits", [(20.0, (10 * DEG, 10.0)), (15.0, (10 * DEG, 10.0)),
-                                           (14.9, (5 * DEG, 4.0)), (5.0, (5 * DEG, 4.0))])
+@pytest.mark.parametrize(
+    "speed, limits", [(20.0, (10 * DEG, 10.0)), (15.0, (10 * DEG, 10.0)), (14.9, (5 * DEG, 4.0)), (5.0, (5 * DEG, 4.0))]
+)
 def test_thesis_error_limits_by_speed_clip_what_the_compensator_sees(schedule, speed, limits):
     # Sections 4.7.3 and 5.5: 10 deg / 10 ft at and above 15 kt, 5 deg / 4 ft below (the thesis
     # order mode; steps reach the compensator whole).
@@ -107,15 +109,16 @@ def test_stale_measurement_goes_to_neutral_after_the_timeout_and_resumes_bumples
     modes = [s.mode for _, s in res]
     ages = [s.measurement_age_s for _, s in res]
     first_safe = modes.index("safe_hold")
-    assert ages[first_safe] > 2.0 and ages[first_safe - 1] <= 2.0 + 1e-9, ages[first_safe - 1:first_safe + 1]
+    assert ages[first_safe] > 2.0 and ages[first_safe - 1] <= 2.0 + 1e-9, ages[first_safe - 1 : first_safe + 1]
     cmd, st = res[-1]
     assert np.allclose(cmd, ap.trim_at(20.0)), f"safe command {cmd / DEG} deg, trim {ap.trim_at(20.0) / DEG}"
     assert any("stale" in f for f in st.faults), st.faults
     resets = st.estimator_resets
     cmd, st = ap.step(8.0, Measurement(8.0, 0.0, 101.0, 20.0), delta)
     assert st.mode == "tracking" and st.estimator_resets == resets + 1
-    assert cmd == pytest.approx(delta, abs=1e-9), \
+    assert cmd == pytest.approx(delta, abs=1e-9), (
         f"first command after resume {cmd / DEG} deg must equal the present deflection {delta / DEG}"
+    )
 
 
 @pytest.mark.parametrize("field", ["heading_rad", "depth_ft"])
@@ -146,8 +149,11 @@ def test_nonfinite_speed_holds_the_schedule_at_the_last_valid_speed(schedule):
 def test_speed_outside_the_schedule_is_clamped_never_extrapolated(schedule, which):
     # Clamped to the design range, never extrapolated; a warning only outside 5-30 kt.  With the
     # thesis's 5/10/20 kt designs the 20 kt design covers 20-30 kt without a warning (section 5.5).
-    sch = schedule if which == "default" else GainSchedule.from_records(
-        REPO / "config" / "designs" / "thesis_schedule.yaml")
+    sch = (
+        schedule
+        if which == "default"
+        else GainSchedule.from_records(REPO / "config" / "designs" / "thesis_schedule.yaml")
+    )
     lo, hi = sch.speed_range_kt
     cases = [(lo - 2.0, lo, True), (lo, lo, False), (hi, hi, False), (35.0, hi, True)]
     if hi < 30.0:
@@ -161,8 +167,11 @@ def test_speed_outside_the_schedule_is_clamped_never_extrapolated(schedule, whic
             drive(ap, 20, speed=s)
         cmd_a, st = drive(a, 1, speed=speed, t0=2.0)[-1]
         cmd_b, _ = drive(b, 1, speed=scheduled, t0=2.0)[-1]
-        assert st.scheduled_speed_kt == scheduled and st.speed_clamped == flagged, \
-            (speed, st.scheduled_speed_kt, st.faults)
+        assert st.scheduled_speed_kt == scheduled and st.speed_clamped == flagged, (
+            speed,
+            st.scheduled_speed_kt,
+            st.faults,
+        )
         assert np.array_equal(cmd_a, cmd_b), f"{speed} kt gave {cmd_a}, {scheduled} kt gave {cmd_b}"
 
 
@@ -217,7 +226,7 @@ def test_nonfinite_actual_deflections_use_the_actuator_model_and_are_reported(sc
 def test_a_surface_that_does_not_follow_its_command_is_reported_as_jammed(schedule):
     ap = make(schedule, order_mode="thesis")
     ap.submit(DepthOrder(160.0))
-    res = drive(ap, 40, delta=(10 * DEG, 0.0, 0.0))     # the sternplane never moves from 10 deg
+    res = drive(ap, 40, delta=(10 * DEG, 0.0, 0.0))  # the sternplane never moves from 10 deg
     faults = [s.faults for _, s in res]
     first = next(i for i, f in enumerate(faults) if any("sternplane not following" in x for x in f))
     assert 19 <= first <= 22, f"reported after {first} periods (2 s persistence expected)"
@@ -232,8 +241,11 @@ def test_deterministic_same_inputs_same_outputs(schedule):
         out = []
         for k in range(200):
             t = k * TS
-            out.append(ap.step(t, Measurement(t, 0.001 * k, 100.0 + 0.05 * k, 20.0 - 0.01 * k),
-                               np.array([0.01, 0.0, -0.01]))[0])
+            out.append(
+                ap.step(t, Measurement(t, 0.001 * k, 100.0 + 0.05 * k, 20.0 - 0.01 * k), np.array([0.01, 0.0, -0.01]))[
+                    0
+                ]
+            )
         runs.append(np.array(out))
     assert np.array_equal(runs[0], runs[1])
 
@@ -247,11 +259,18 @@ def test_time_must_not_go_backwards_or_be_nonfinite(schedule):
         ap.step(math.nan, None, None)
 
 
-@pytest.mark.parametrize("kwargs, word", [(dict(period_s=0.0), "period_s"), (dict(measurement_timeout_s=-1), "timeout"),
-                                          (dict(safe_state="panic"), "safe_state"),
-                                          (dict(estimator_input="x"), "estimator_input"),
-                                          (dict(error_limits=(0.0, 1.0)), "error_limits"),
-                                          (dict(trim=[0.0, 0.0]), "trim"), (dict(operating_range_kt=(30, 5)), "range")])
+@pytest.mark.parametrize(
+    "kwargs, word",
+    [
+        (dict(period_s=0.0), "period_s"),
+        (dict(measurement_timeout_s=-1), "timeout"),
+        (dict(safe_state="panic"), "safe_state"),
+        (dict(estimator_input="x"), "estimator_input"),
+        (dict(error_limits=(0.0, 1.0)), "error_limits"),
+        (dict(trim=[0.0, 0.0]), "trim"),
+        (dict(operating_range_kt=(30, 5)), "range"),
+    ],
+)
 def test_bad_parameters_name_the_value(schedule, kwargs, word):
     with pytest.raises(ValueError, match=word):
         make(schedule, **kwargs)

@@ -1,4 +1,5 @@
 """Property-based tests (hypothesis) of the pure cores: wrap, clamp, schedule ends, error limits (issue 6)."""
+
 import copy
 import math
 from pathlib import Path
@@ -82,8 +83,9 @@ def test_property_schedule_is_continuous_in_speed(s, ds):
     for j in range(3):
         lip = max(float(np.abs(mats[i + 1][j] - mats[i][j]).max()) / (sp[i + 1] - sp[i]) for i in range(len(sp) - 1))
         change = float(np.abs(b[j] - a[j]).max())
-        assert change <= lip * ds * (1 + 1e-6) + 1e-12 * float(np.abs(a[j]).max()), \
+        assert change <= lip * ds * (1 + 1e-6) + 1e-12 * float(np.abs(a[j]).max()), (
             f"matrix {'AGH'[j]} changed {change} between {s} and {s + ds} kt (slope bound {lip})"
+        )
 
 
 @settings(max_examples=100, deadline=None)
@@ -111,8 +113,13 @@ def test_property_discrete_compensator_is_clamped_too(s):
 
 
 @settings(max_examples=150, deadline=None)
-@given(st.floats(-2 * math.pi, 2 * math.pi), st.floats(-20.0, 20.0), st.floats(0.0, 900.0), st.floats(0.0, 900.0),
-       st.floats(0.0, 40.0))
+@given(
+    st.floats(-2 * math.pi, 2 * math.pi),
+    st.floats(-20.0, 20.0),
+    st.floats(0.0, 900.0),
+    st.floats(0.0, 900.0),
+    st.floats(0.0, 40.0),
+)
 def test_property_errors_fed_to_the_compensator_never_exceed_the_limits(h_ord, h_meas, z_ord, z_meas, speed):
     # The thesis order mode: steps reach the compensator, clipped to the thesis's limits.
     calls = []

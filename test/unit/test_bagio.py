@@ -5,6 +5,7 @@ holds the ROS 2 wheels' ``share/``, ``install/sub_interfaces`` the project's), o
 those are missing, from ``sub_interfaces/msg`` in the source tree plus small texts given
 here, so the file layout is tested either way.  CDR payloads are built by hand.
 """
+
 from __future__ import annotations
 
 import os
@@ -20,7 +21,7 @@ from mcap.exceptions import McapError
 from sub_autopilot import bagio
 
 REPO = Path(__file__).resolve().parents[2]
-SAMPLES = REPO / 'test' / 'data' / 'rosbag2'   # real rosbag2 files (PROVENANCE.md there)
+SAMPLES = REPO / 'test' / 'data' / 'rosbag2'  # real rosbag2 files (PROVENANCE.md there)
 
 HEADER_MSG = 'builtin_interfaces/Time stamp\nstring frame_id\n'
 TIME_MSG = 'int32 sec\nuint32 nanosec\n'
@@ -49,13 +50,19 @@ def cdr_measurement(sec: int, heading: float, depth: float = 30.0, speed: float 
 def write_bag(path: Path, n: int = 50, **kw) -> bagio.BagWriter:
     w = bagio.BagWriter(path, _definitions(), min_free_bytes=0, **kw)
     w.add_run_metadata('step', 20.0, {'controller': {'period_s': 0.1}}, git_revision='deadbeef')
-    w.add_topic('/sub/measurement', 'sub_interfaces/msg/Measurement',
-                [bagio.qos_profile(depth=100)])
-    w.add_topic('/sub/orders/heading', 'sub_interfaces/msg/HeadingOrder',
-                [bagio.qos_profile(depth=1, durability='transient_local')])
+    w.add_topic('/sub/measurement', 'sub_interfaces/msg/Measurement', [bagio.qos_profile(depth=100)])
+    w.add_topic(
+        '/sub/orders/heading',
+        'sub_interfaces/msg/HeadingOrder',
+        [bagio.qos_profile(depth=1, durability='transient_local')],
+    )
     for i in range(n):
-        w.write('/sub/measurement', cdr_measurement(i, 0.01 * i), 1_000_000_000 + i * 10_000_000,
-                999_000_000 + i * 10_000_000)
+        w.write(
+            '/sub/measurement',
+            cdr_measurement(i, 0.01 * i),
+            1_000_000_000 + i * 10_000_000,
+            999_000_000 + i * 10_000_000,
+        )
     return w
 
 
@@ -77,8 +84,11 @@ def test_schema_text_lists_nested_types_depth_first_once_like_rosbag2():
     text = defs.schema_text('sub_interfaces/msg/VehicleState')
     sections = [line for line in text.splitlines() if line.startswith('MSG: ')]
     # VehicleState: Header (-> Time) first, then SurfaceDeflections, whose Header is not repeated.
-    assert sections == ['MSG: std_msgs/Header', 'MSG: builtin_interfaces/Time',
-                        'MSG: sub_interfaces/SurfaceDeflections'], sections
+    assert sections == [
+        'MSG: std_msgs/Header',
+        'MSG: builtin_interfaces/Time',
+        'MSG: sub_interfaces/SurfaceDeflections',
+    ], sections
     assert ('\n' + '=' * 80 + '\nMSG: std_msgs/Header\n') in text
     assert text.startswith(defs.msg_text('sub_interfaces/msg/VehicleState'))
 
@@ -103,8 +113,7 @@ def test_unknown_type_is_a_clear_error():
 
 
 def test_qos_profile_uses_rosbag2_v9_names_and_infinite_durations():
-    q = bagio.qos_profile(reliability=1, durability=2, history=1, depth=7, deadline=0,
-                          lifespan=1.5)
+    q = bagio.qos_profile(reliability=1, durability=2, history=1, depth=7, deadline=0, lifespan=1.5)
     assert q['reliability'] == 'reliable' and q['durability'] == 'volatile'
     assert q['history'] == 'keep_last' and q['depth'] == 7
     assert q['deadline'] == {'sec': 9223372036, 'nsec': 854775807}
@@ -147,7 +156,7 @@ def test_rosbag2_metadata_has_the_fields_of_the_real_sample(tmp_path):
     ref = yaml.safe_load([m for m in sample_meta if m.name == 'rosbag2'][-1].metadata['serialized_metadata'])
     assert set(ours) == set(ref)
     assert ours['version'] == 9 and ours['storage_identifier'] == 'mcap'
-    assert ours['message_count'] == 11   # + one /sub/run_info
+    assert ours['message_count'] == 11  # + one /sub/run_info
     assert ours['duration']['nanoseconds'] == 9 * 10_000_000
     assert ours['starting_time']['nanoseconds_since_epoch'] == 1_000_000_000
     assert set(ours['files'][0]) == set(ref['files'][0])
@@ -176,12 +185,15 @@ def test_run_metadata_record(tmp_path):
 
 def test_messages_read_back_decoded_with_mcap_ros2_support(tmp_path):
     from mcap_ros2.decoder import DecoderFactory
+
     path = tmp_path / 'run.mcap'
     write_bag(path, n=30).close()
     with open(path, 'rb') as f:
         r = make_reader(f, decoder_factories=[DecoderFactory()])
-        got = [(m.log_time, m.publish_time, m.sequence, d.header.stamp.sec, d.heading, d.depth)
-               for _, _, m, d in r.iter_decoded_messages(topics=['/sub/measurement'])]
+        got = [
+            (m.log_time, m.publish_time, m.sequence, d.header.stamp.sec, d.heading, d.depth)
+            for _, _, m, d in r.iter_decoded_messages(topics=['/sub/measurement'])
+        ]
     assert len(got) == 30
     for i, (log_time, pub_time, seq, sec, heading, depth) in enumerate(got):
         assert log_time == 1_000_000_000 + i * 10_000_000 and pub_time == log_time - 1_000_000
@@ -234,7 +246,7 @@ def test_truncated_file_reads_up_to_the_last_complete_chunk_at_every_cut(tmp_pat
         part = tmp_path / 'cut.mcap'
         part.write_bytes(data[:cut])
         logs = measurement_log_times(part)
-        assert logs == expected[:len(logs)], f'cut at {cut}: not a prefix'
+        assert logs == expected[: len(logs)], f'cut at {cut}: not a prefix'
         assert len(logs) >= previous, f'cut at {cut}: fewer messages than a shorter cut'
         previous = len(logs)
         assert not bagio.is_complete(part)
@@ -259,7 +271,7 @@ def test_killed_writer_file_is_recoverable_into_a_complete_bag(tmp_path):
                 got.append(m.log_time)
         except McapError:
             pass
-    assert len(got) == 21   # 20 measurements + the run description
+    assert len(got) == 21  # 20 measurements + the run description
     fixed = tmp_path / 'fixed.mcap'
     assert bagio.recover(crashed, fixed) == 21
     header, summary, metadata = summary_of(fixed)
@@ -366,18 +378,23 @@ def test_sigkill_loses_at_most_the_flush_interval(tmp_path, clock):
     import signal
     import subprocess
     import select
+
     path = tmp_path / 'killed.mcap'
     dt = 0.010 if clock == 'fake' else 0.002
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get('PYTHONPATH', '')]))
-    proc = subprocess.Popen([sys.executable, '-c', _CHILD, str(Path(__file__).parent), str(path),
-                             str(dt), clock], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=env)
+    proc = subprocess.Popen(
+        [sys.executable, '-c', _CHILD, str(Path(__file__).parent), str(path), str(dt), clock],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     announced = []
     # Fake clock: chunks close at messages 50, 101, 152, ... (every 51); stopping after 712
     # is the worst moment, the last message before the next chunk is due.
     stop_after = 712 if clock == 'fake' else 700
     try:
-        while len(announced) < stop_after:   # > 1 s of data in both modes, several chunks
+        while len(announced) < stop_after:  # > 1 s of data in both modes, several chunks
             line = proc.stdout.readline()
             assert line, proc.stderr.read()
             announced.append(int(line.split()[1]))
@@ -392,10 +409,12 @@ def test_sigkill_loses_at_most_the_flush_interval(tmp_path, clock):
         proc.kill()
         proc.wait(timeout=30)
     on_disk = measurement_log_times(path)
-    assert not bagio.is_complete(path) and on_disk == announced[:len(on_disk)]
+    assert not bagio.is_complete(path) and on_disk == announced[: len(on_disk)]
     lost_s = (announced[-1] - on_disk[-1]) * 1e-9
-    print(f'[{clock} clock] SIGKILL after {len(announced)} messages: {len(on_disk)} on disk, '
-          f'lost {len(announced) - len(on_disk)} = {lost_s:.3f} s (bound 0.5 s)')
+    print(
+        f'[{clock} clock] SIGKILL after {len(announced)} messages: {len(on_disk)} on disk, '
+        f'lost {len(announced) - len(on_disk)} = {lost_s:.3f} s (bound 0.5 s)'
+    )
     assert len(on_disk) >= 300, 'earlier chunks must be on disk'
     if clock == 'fake':
         assert lost_s <= 0.5 + 2 * dt, lost_s
@@ -420,8 +439,9 @@ def test_bag_directory_is_written_as_rosbag2_writes_it(tmp_path):
     assert o['relative_file_paths'] == ['step_20kt_0.mcap'] and o['files'][0]['path'] == 'step_20kt_0.mcap'
     assert set(o['files'][0]) == set(r['files'][0])
     assert set(o['topics_with_message_count'][0]) == set(r['topics_with_message_count'][0])
-    assert set(o['topics_with_message_count'][0]['topic_metadata']) == \
-        set(r['topics_with_message_count'][0]['topic_metadata'])
+    assert set(o['topics_with_message_count'][0]['topic_metadata']) == set(
+        r['topics_with_message_count'][0]['topic_metadata']
+    )
     # The same BagMetadata as the file's own `rosbag2` record (which has no wrapper key).
     record = bagio.read_metadata(bag / 'step_20kt_0.mcap')['rosbag2']['serialized_metadata']
     assert yaml.safe_load(record) == o
@@ -436,6 +456,7 @@ def test_existing_bag_directory_is_never_overwritten(tmp_path):
 
 def _typestore_for(reader):
     from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+
     store = get_typestore(Stores.EMPTY)
     for c in reader.connections:
         store.register(get_types_from_msg(c.msgdef.data, c.msgtype))
@@ -447,22 +468,21 @@ def test_rosbags_reads_our_bags(tmp_path, layout):
     """rosbags (an independent implementation) opens the file and the directory, finds the
     QoS profiles and definitions, and decodes every message."""
     from rosbags.rosbag2 import Reader
+
     bag = tmp_path / ('run.mcap' if layout == 'file' else 'run')
     write_bag(bag, n=40).close()
     with Reader(bag) as r:
-        assert r.message_count == 41   # + /sub/run_info
+        assert r.message_count == 41  # + /sub/run_info
         conns = {c.topic: c for c in r.connections}
         assert conns['/sub/measurement'].msgtype == 'sub_interfaces/msg/Measurement'
         qos = conns['/sub/orders/heading'].ext.offered_qos_profiles[0]
         assert qos.depth == 1 and qos.durability.name == 'TRANSIENT_LOCAL'
         store = _typestore_for(r)
-        got = [store.deserialize_cdr(data, c.msgtype) for c, _, data in r.messages()
-               if c.topic == '/sub/measurement']
-        (info,) = [store.deserialize_cdr(data, c.msgtype) for c, _, data in r.messages()
-                   if c.topic == '/sub/run_info']
+        got = [store.deserialize_cdr(data, c.msgtype) for c, _, data in r.messages() if c.topic == '/sub/measurement']
+        (info,) = [store.deserialize_cdr(data, c.msgtype) for c, _, data in r.messages() if c.topic == '/sub/run_info']
     assert [m.header.stamp.sec for m in got] == list(range(40))
     assert info.scenario == 'step' and info.git_revision == 'deadbeef'
-    assert info.speed == pytest.approx(20.0 * 0.514444, rel=1e-5)   # m/s on the wire
+    assert info.speed == pytest.approx(20.0 * 0.514444, rel=1e-5)  # m/s on the wire
     assert yaml.safe_load(info.parameters) == {'controller': {'period_s': 0.1}}
     assert got[7].heading == pytest.approx(0.07) and got[7].depth == 30.0
 
@@ -475,9 +495,14 @@ def test_rosbags_convert_round_trip_to_sqlite3_and_back(tmp_path):
     write_bag(src, n=30).close()
     db3, back = tmp_path / 'run_db3', tmp_path / 'run_back'
     import subprocess
+
     for a, b, storage in ((src, db3, 'sqlite3'), (db3, back, 'mcap')):
-        out = subprocess.run([str(exe), '--src', str(a), '--dst', str(b), '--dst-storage', storage],
-                             capture_output=True, text=True, timeout=120)
+        out = subprocess.run(
+            [str(exe), '--src', str(a), '--dst', str(b), '--dst-storage', storage],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         assert out.returncode == 0, out.stderr
     assert any(p.suffix == '.db3' for p in db3.iterdir())
     stages = [bagio.scan(p) for p in (src, db3, back)]
@@ -493,8 +518,7 @@ def test_real_rosbag2_bags_are_read_in_every_layout_and_storage():
     """rosbag2's own bags: an MCAP directory and the same recording in sqlite3, as directory
     and as bare storage file, give the same 7 messages."""
     results = {}
-    for p in ('mcap_cdr_test', 'mcap_cdr_test/cdr_test_0.mcap', 'sqlite3_cdr_test',
-              'sqlite3_cdr_test/cdr_test_0.db3'):
+    for p in ('mcap_cdr_test', 'mcap_cdr_test/cdr_test_0.mcap', 'sqlite3_cdr_test', 'sqlite3_cdr_test/cdr_test_0.db3'):
         bc = bagio.scan(SAMPLES / p)
         results[p] = sorted((topic, t, repr(m)) for topic, items in bc.messages.items() for t, m in items)
         assert bc.counts == {'/test_topic': 3, '/array_topic': 4}, (p, bc.counts)
@@ -518,7 +542,8 @@ def test_not_a_bag_is_one_clear_error(tmp_path):
     d = tmp_path / 'gone'
     d.mkdir()
     (d / 'metadata.yaml').write_text(
-        'rosbag2_bagfile_information:\n  storage_identifier: sqlite3\n  relative_file_paths: [gone_0.db3]\n')
+        'rosbag2_bagfile_information:\n  storage_identifier: sqlite3\n  relative_file_paths: [gone_0.db3]\n'
+    )
     with pytest.raises(bagio.BagCorrupt, match='missing'):
         bagio.scan(d)
     assert issubclass(bagio.BagWriteError, bagio.BagError) and issubclass(bagio.BagWriteError, OSError)
@@ -529,25 +554,32 @@ def test_run_description_can_be_updated_and_the_last_one_counts(tmp_path):
     /sub/run_info message; a conversion that drops records keeps the last message."""
     import subprocess
     from sub_autopilot.analysis.bag import scan_bag
+
     bag = tmp_path / 'run'
     w = write_bag(bag, n=5)
     w.add_run_metadata('step', 20.0, {'controller': {'period_s': 0.2}}, git_revision='cafe')
     for i in range(5, 10):
         w.write('/sub/measurement', cdr_measurement(i, 0.0), 2_000_000_000 + i)
     w.close()
-    assert yaml.safe_load(bagio.read_metadata(bag)['sub_autopilot_run']['parameters']) == \
-        {'controller': {'period_s': 0.2}}
+    assert yaml.safe_load(bagio.read_metadata(bag)['sub_autopilot_run']['parameters']) == {
+        'controller': {'period_s': 0.2}
+    }
     infos = bagio.scan(bag, topics=['/sub/run_info']).messages['/sub/run_info']
     assert [m.git_revision for _, m in infos] == ['deadbeef', 'cafe']
-    assert infos[1][0] == 2_000_000_005          # logged with the next message's time
+    assert infos[1][0] == 2_000_000_005  # logged with the next message's time
     db3 = tmp_path / 'run_db3'
     exe = Path(sys.executable).with_name('rosbags-convert')
-    out = subprocess.run([str(exe), '--src', str(bag), '--dst', str(db3), '--dst-storage', 'sqlite3'],
-                         capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [str(exe), '--src', str(bag), '--dst', str(db3), '--dst-storage', 'sqlite3'],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 0, out.stderr
     record = scan_bag(db3).metadata['sub_autopilot_run']
-    assert record['git_revision'] == 'cafe' and yaml.safe_load(record['parameters']) == \
-        {'controller': {'period_s': 0.2}}
+    assert record['git_revision'] == 'cafe' and yaml.safe_load(record['parameters']) == {
+        'controller': {'period_s': 0.2}
+    }
 
 
 def test_bag_directory_is_split_into_complete_files_and_read_as_one(tmp_path, monkeypatch):
@@ -556,6 +588,7 @@ def test_bag_directory_is_split_into_complete_files_and_read_as_one(tmp_path, mo
     readers (bagio, rosbags) see one bag; a killed recorder's directory (no metadata.yaml)
     is read in split order (_2 before _10)."""
     from rosbags.rosbag2 import Reader
+
     now = [0.0]
     monkeypatch.setattr(bagio.time, 'monotonic', lambda: now[0])
     bag = tmp_path / 'long'
@@ -564,7 +597,7 @@ def test_bag_directory_is_split_into_complete_files_and_read_as_one(tmp_path, mo
     w.add_topic('/sub/measurement', 'sub_interfaces/msg/Measurement', [bagio.qos_profile()])
     for i in range(200):
         w.write('/sub/measurement', cdr_measurement(i, 0.0), 1_000_000_000 + i * 10_000_000)
-        now[0] += 0.1        # a chunk at the latest every 0.5 s: a file every ~12 messages
+        now[0] += 0.1  # a chunk at the latest every 0.5 s: a file every ~12 messages
     w.close()
     files = sorted(bag.glob('*.mcap'), key=lambda f: int(f.stem.rsplit('_', 1)[1]))
     assert len(files) >= 12 and all(bagio.is_complete(f) for f in files)
@@ -572,14 +605,14 @@ def test_bag_directory_is_split_into_complete_files_and_read_as_one(tmp_path, mo
     meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     assert meta['relative_file_paths'] == [f.name for f in files]
     assert sum(f['message_count'] for f in meta['files']) == meta['message_count']
-    for f in files:   # each file stands alone: its own schemas, channels, run description
+    for f in files:  # each file stands alone: its own schemas, channels, run description
         bc = bagio.scan(f)
         assert 'sub_autopilot_run' in bc.metadata and bc.counts['/sub/run_info'] == 1, f
     whole = bagio.scan(bag)
     assert [m.header.stamp.sec for _, m in whole.messages['/sub/measurement']] == list(range(200))
     with Reader(bag) as r:
         assert sum(1 for c, _, _ in r.messages() if c.topic == '/sub/measurement') == 200
-    (bag / 'metadata.yaml').unlink()             # as a killed recorder leaves it
+    (bag / 'metadata.yaml').unlink()  # as a killed recorder leaves it
     assert [m.header.stamp.sec for _, m in bagio.scan(bag).messages['/sub/measurement']] == list(range(200))
 
 
@@ -589,13 +622,15 @@ def test_sigint_in_the_middle_of_a_chunk_leaves_the_writer_whole(tmp_path, monke
     close() still writes a file whose index finds every message."""
     import signal
     import zstandard
+
     path = tmp_path / 'run.mcap'
     w = write_bag(path, n=10)
     real = zstandard.compress
 
     def interrupted(data, *a, **kw):
-        os.kill(os.getpid(), signal.SIGINT)   # pending: the Python handler runs at the next chance
+        os.kill(os.getpid(), signal.SIGINT)  # pending: the Python handler runs at the next chance
         return real(data, *a, **kw)
+
     monkeypatch.setattr(zstandard, 'compress', interrupted)
     with pytest.raises(KeyboardInterrupt):
         w.flush()

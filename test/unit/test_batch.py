@@ -1,4 +1,5 @@
 """Batch runner and lockstep semantics: thesis responses, wind-up, faults injected in-process."""
+
 import dataclasses
 import math
 from pathlib import Path
@@ -55,8 +56,13 @@ def test_integrate_period_is_rk4_with_the_linearly_interpolated_deflection():
         a = integrate_period(p, 3.0, x, d0, d1, 0.1, n)
         b = x.copy()
         for j in range(n):
-            b = rk4_step(lambda tt, xx, _u: p.derivatives(tt, xx, d0 + (tt - 3.0) / 0.1 * (d1 - d0)),
-                         3.0 + j * 0.1 / n, b, None, 0.1 / n)
+            b = rk4_step(
+                lambda tt, xx, _u: p.derivatives(tt, xx, d0 + (tt - 3.0) / 0.1 * (d1 - d0)),
+                3.0 + j * 0.1 / n,
+                b,
+                None,
+                0.1 / n,
+            )
         assert np.abs(a - b).max() < 1e-14, f"{n} substeps differ by {np.abs(a - b).max()}"
 
 
@@ -101,21 +107,34 @@ def test_20kt_linear_step_reproduces_section_4_7_4(thesis_schedule):
     r = batch.run("step", plant="linear", schedule=thesis_schedule, order_mode="thesis")
     hs, zs = settle(r.t, deg(r), 10.0, 10.0), settle(r.t, ft(r), 130.0, 30.0)
     stern, rud = np.degrees(np.abs(r.surfaces[:, 0])), np.degrees(np.abs(r.surfaces[:, 2]))
-    seen = dict(heading_settle=hs, depth_settle=zs, stern=stern.max(), t_stern=r.t[stern.argmax()],
-                rudder=rud.max(), t_rudder=r.t[rud.argmax()])
+    seen = dict(
+        heading_settle=hs,
+        depth_settle=zs,
+        stern=stern.max(),
+        t_stern=r.t[stern.argmax()],
+        rudder=rud.max(),
+        t_rudder=r.t[rud.argmax()],
+    )
     assert hs == pytest.approx(28.0, rel=0.15) and zs == pytest.approx(54.0, rel=0.15), seen
     assert stern.max() == pytest.approx(16.2, rel=0.15) and 1.0 <= seen["t_stern"] <= 3.0, seen
     assert rud.max() == pytest.approx(4.5, rel=0.15) and 5.0 <= seen["t_rudder"] <= 9.0, seen
     k200 = int(round(200 / 0.1))
-    assert abs(deg(r)[k200] - 10.0) / 10.0 < 0.03 and abs(ft(r)[k200] - 130.0) / 30.0 < 0.03, \
-        (deg(r)[k200], ft(r)[k200])
+    assert abs(deg(r)[k200] - 10.0) / 10.0 < 0.03 and abs(ft(r)[k200] - 130.0) / 30.0 < 0.03, (
+        deg(r)[k200],
+        ft(r)[k200],
+    )
 
 
 def test_rate_limit_off_gives_the_unlimited_linear_peak(thesis_schedule):
     # Without the rate limit the peak is the thesis's 16.2 deg within 10 %, but the surface moves
     # faster than the 12-15 deg/s the thesis says were not exceeded (section 4.7.4).
-    r = batch.run(dataclasses.replace(load_scenario("step"), duration_s=10.0), plant="linear",
-                  schedule=thesis_schedule, actuator_options={"rate_limit_rad_s": math.inf}, order_mode="thesis")
+    r = batch.run(
+        dataclasses.replace(load_scenario("step"), duration_s=10.0),
+        plant="linear",
+        schedule=thesis_schedule,
+        actuator_options={"rate_limit_rad_s": math.inf},
+        order_mode="thesis",
+    )
     peak = np.degrees(np.abs(r.surfaces[:, 0])).max()
     rate = np.degrees(np.abs(np.diff(r.surfaces[:, 0])) / 0.1).max()
     assert peak == pytest.approx(16.2, rel=0.10), f"{peak:.2f} deg"
@@ -166,7 +185,7 @@ def test_nonlinear_turn_and_dive_keep_the_other_axis(schedule):
 
 def test_heading_order_across_north_turns_20_deg_to_starboard(thesis_schedule):
     r = batch.run("wrap_turn", plant="linear", schedule=thesis_schedule)
-    h = deg(r)                       # unwrapped; starts at 350
+    h = deg(r)  # unwrapped; starts at 350
     assert h.min() > 350.0 - 1.0, f"turned to port: min {h.min():.2f} deg"
     assert h[-1] == pytest.approx(370.0, abs=0.5), f"ended at {h[-1]:.2f} deg (370 = 10 deg)"
     assert np.all(np.diff(r.heading_reference) >= -1e-12), "reference ramps to starboard only"
@@ -177,16 +196,21 @@ def test_large_order_no_windup_with_actual_deflections_versus_naive(noint):
     # order mode (clipped errors drive the surfaces to their limits).  The estimator fed the
     # actual deflections completes without overshoot or reversal; the naive variant (estimator
     # lag states driven by the commands) winds up.
-    good = batch.run("large_order", plant="nonlinear", schedule=noint, estimator_input="actual",
-                     order_mode="thesis")
-    naive = batch.run("large_order", plant="nonlinear", schedule=noint, estimator_input="commanded",
-                      order_mode="thesis")
+    good = batch.run("large_order", plant="nonlinear", schedule=noint, estimator_input="actual", order_mode="thesis")
+    naive = batch.run(
+        "large_order", plant="nonlinear", schedule=noint, estimator_input="commanded", order_mode="thesis"
+    )
     figs = {}
     for name, r in (("actual", good), ("naive", naive)):
         h, z = deg(r), ft(r)
-        figs[name] = dict(psi_over=h.max() - 90.0, z_over=z.max() - 400.0, z_rev=100.0 - z.min(),
-                          psi_settle=settle(r.t, h, 90.0, 90.0), z_settle=settle(r.t, z, 400.0, 300.0),
-                          dev_z=np.abs(z - 400.0)[-1000:].max())
+        figs[name] = dict(
+            psi_over=h.max() - 90.0,
+            z_over=z.max() - 400.0,
+            z_rev=100.0 - z.min(),
+            psi_settle=settle(r.t, h, 90.0, 90.0),
+            z_settle=settle(r.t, z, 400.0, 300.0),
+            dev_z=np.abs(z - 400.0)[-1000:].max(),
+        )
     g, n = figs["actual"], figs["naive"]
     assert g["psi_over"] < 1.0 and g["z_over"] < 5.0 and g["z_rev"] < 2.0, figs
     assert g["z_settle"] < 600.0 and g["psi_settle"] < 600.0, figs
@@ -200,8 +224,9 @@ def test_stale_measurement_goes_safe_after_2_s_and_comes_back(thesis_schedule):
     safe_t = r.t[modes == "safe_hold"]
     assert safe_t.size and safe_t[0] == pytest.approx(52.0, abs=0.11) and safe_t[-1] < 60.0 + 1e-9, safe_t[[0, -1]]
     assert np.all(modes[r.t >= 60.0] == "tracking")
-    base = batch.run(dataclasses.replace(load_scenario("stale_measurement"), faults=()), plant="linear",
-                     schedule=thesis_schedule)
+    base = batch.run(
+        dataclasses.replace(load_scenario("stale_measurement"), faults=()), plant="linear", schedule=thesis_schedule
+    )
     dz = np.abs(ft(r) - ft(base)).max()
     assert dz < 25.0, f"depth deviated {dz:.1f} ft from the fault-free run"
     assert abs(ft(r)[-1] - 150.0) < 1.0
@@ -209,10 +234,12 @@ def test_stale_measurement_goes_safe_after_2_s_and_comes_back(thesis_schedule):
 
 def test_neutral_safe_state_beats_hold_last_during_a_dive(schedule):
     neutral = batch.run("stale_measurement", plant="nonlinear", schedule=schedule)
-    hold = batch.run("stale_measurement", plant="nonlinear", schedule=schedule,
-                     autopilot_options={"safe_state": "hold"})
-    base = batch.run(dataclasses.replace(load_scenario("stale_measurement"), faults=()), plant="nonlinear",
-                     schedule=schedule)
+    hold = batch.run(
+        "stale_measurement", plant="nonlinear", schedule=schedule, autopilot_options={"safe_state": "hold"}
+    )
+    base = batch.run(
+        dataclasses.replace(load_scenario("stale_measurement"), faults=()), plant="nonlinear", schedule=schedule
+    )
     dn, dh = np.abs(ft(neutral) - ft(base)).max(), np.abs(ft(hold) - ft(base)).max()
     assert dn < dh, f"neutral deviates {dn:.1f} ft, hold-last {dh:.1f} ft"
 
@@ -232,13 +259,13 @@ def test_nan_command_never_reaches_the_surfaces(thesis_schedule):
     assert np.all(np.isfinite(r.surfaces)) and np.all(np.isfinite(r.heading))
     assert r.meta["actuator_rejected"] == 3 * 30, r.meta["actuator_rejected"]
     k0, k1 = int(20 / 0.1), int(23 / 0.1)
-    assert np.all(r.surfaces[k0 + 1:k1 + 1] == r.surfaces[k0]), "surfaces hold while NaN arrives"
+    assert np.all(r.surfaces[k0 + 1 : k1 + 1] == r.surfaces[k0]), "surfaces hold while NaN arrives"
 
 
 def test_jammed_sternplane_is_reported_and_heading_control_carries_on(schedule):
     r = batch.run("jammed_sternplane", plant="nonlinear", schedule=schedule)
     k = int(20 / 0.1)
-    assert np.all(r.surfaces[k + 1:, 0] == pytest.approx(10 * DEG)), "stuck from the period after the jam"
+    assert np.all(r.surfaces[k + 1 :, 0] == pytest.approx(10 * DEG)), "stuck from the period after the jam"
     log = [f for t, fs in r.meta["fault_log"] for f in fs if "sternplane not following" in f]
     first = min(t for t, fs in r.meta["fault_log"] if any("sternplane not following" in f for f in fs))
     assert log and 20.0 < first <= 23.0, (first, log[:1])
@@ -251,7 +278,7 @@ def test_controller_restart_picks_up_the_order_without_a_surface_jump(schedule):
     modes = np.array(r.meta["mode"])
     assert np.all(modes[(r.t >= 40.0) & (r.t < 42.0 - 1e-9)] == "dead") and modes[int(42 / 0.1)] == "tracking"
     k = int(42 / 0.1)
-    step = np.degrees(np.abs(np.diff(r.surfaces[k - 5:k + 100], axis=0))).max()
+    step = np.degrees(np.abs(np.diff(r.surfaces[k - 5 : k + 100], axis=0))).max()
     dev = np.degrees(np.abs(r.surfaces - base.surfaces)).max()
     assert step <= 1.2 + 1e-9, f"surface moved {step:.3f} deg in one period"
     assert dev < 20.0, f"surfaces deviate {dev:.2f} deg from the run without restart"
@@ -294,8 +321,9 @@ def test_every_shipped_scenario_runs_in_batch_or_says_why_not(schedule, thesis_s
     travel = np.radians([40.0, 20.0, 40.0])
     assert np.all(np.isfinite(r.heading)) and np.all(np.isfinite(r.depth)) and np.all(np.isfinite(r.surfaces))
     assert np.all(np.abs(r.surfaces) <= travel + 1e-12), np.degrees(np.abs(r.surfaces).max(axis=0))
-    assert np.all(np.abs(np.diff(r.surfaces, axis=0)) <= np.radians(12.0) * 0.1 + 1e-12) or \
-        any(f.kind == "jam" for f in sc.faults), "rate limit"
+    assert np.all(np.abs(np.diff(r.surfaces, axis=0)) <= np.radians(12.0) * 0.1 + 1e-12) or any(
+        f.kind == "jam" for f in sc.faults
+    ), "rate limit"
 
 
 def test_undetectable_depth_bias_settles_the_boat_off_by_the_bias(thesis_schedule):
@@ -306,8 +334,9 @@ def test_undetectable_depth_bias_settles_the_boat_off_by_the_bias(thesis_schedul
 
 def test_nan_actual_feedback_is_reported_and_costs_nothing(thesis_schedule):
     r = batch.run("nan_actual", plant="linear", schedule=thesis_schedule)
-    base = batch.run(dataclasses.replace(load_scenario("nan_actual"), faults=()), plant="linear",
-                     schedule=thesis_schedule)
+    base = batch.run(
+        dataclasses.replace(load_scenario("nan_actual"), faults=()), plant="linear", schedule=thesis_schedule
+    )
     logged = [t for t, fs in r.meta["fault_log"] if any("actual deflections missing" in f for f in fs)]
     assert logged and logged[0] == pytest.approx(20.0)
     assert np.abs(r.depth - base.depth).max() / FT < 0.05

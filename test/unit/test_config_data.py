@@ -1,4 +1,5 @@
 """sub_sim.config_data: the one lookup of the shipped config/ that every loader uses."""
+
 from __future__ import annotations
 
 import shutil
@@ -30,6 +31,7 @@ def test_every_loader_goes_through_the_one_lookup(tmp_path, monkeypatch):
     from sub_autopilot.analysis.criteria import default_criteria_path
     from sub_autopilot.design.records import config_dir as designs_dir
     from sub_autopilot.sil.scenarios import list_scenarios, scenario_dir
+
     assert Path(scenario_dir()) == root / 'scenarios' and 'only_here' in list_scenarios()
     assert Path(designs_dir()) == root / 'designs'
     assert default_criteria_path() == root / 'criteria' / 'thesis.yaml'
@@ -59,6 +61,7 @@ def test_installed_data_is_located_through_the_distribution_record(monkeypatch, 
             return tmp_path / 'prefix' / 'lib' / 'python3' / 'site-packages' / p
 
     from importlib import metadata
+
     monkeypatch.setattr(metadata, 'distribution', lambda name: Dist())
     config_data._installed_root.cache_clear()
     try:

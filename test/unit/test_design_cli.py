@@ -1,4 +1,5 @@
 """`sub-design` command line: reproduce --json keys, schedule from model files, plots."""
+
 import json
 import os
 
@@ -19,8 +20,12 @@ def test_reproduce_json_has_the_documented_keys(capsys):
     for s in ("5", "10", "20"):
         d = out["designs"][s]
         assert np.shape(d["G"]) == (2, 12) and np.shape(d["H"]) == (12, 2)
-        assert set(d["margins"]) >= {"additive_gm_db", "additive_pm_deg", "multiplicative_gm_db",
-                                     "multiplicative_pm_deg"}
+        assert set(d["margins"]) >= {
+            "additive_gm_db",
+            "additive_pm_deg",
+            "multiplicative_gm_db",
+            "multiplicative_pm_deg",
+        }
         assert len(d["poles"]) == 12 and len(d["zeros"]) == 6
     assert out["designs"]["20"]["margins"]["multiplicative_gm_db"][0] == "-inf"
     step = out["step_20kt"]
@@ -44,8 +49,26 @@ def test_schedule_from_model_files(tmp_path, capsys):
         files.append(str(p))
     out = tmp_path / "designs"
     sf = tmp_path / "designs" / "sched.yaml"
-    assert main(["schedule", "--from", "model", "--model", *files, "--q", "100", "--out", str(out),
-                 "--prefix", "m", "--schedule-file", str(sf)]) == 0
+    assert (
+        main(
+            [
+                "schedule",
+                "--from",
+                "model",
+                "--model",
+                *files,
+                "--q",
+                "100",
+                "--out",
+                str(out),
+                "--prefix",
+                "m",
+                "--schedule-file",
+                str(sf),
+            ]
+        )
+        == 0
+    )
     printed = capsys.readouterr().out.split()
     assert str(out / "m_20kt.yaml") in printed
     rec = load_record(out / "m_20kt.yaml")
@@ -77,6 +100,7 @@ def test_plots_writes_one_png_per_thesis_figure(tmp_path, capsys):
 
 def test_schedule_figure(tmp_path):
     from sub_autopilot.design.plots import plot_schedule
+
     sched = GainSchedule(thesis_designs(analysis=False).values())
     p = plot_schedule({"thesis": (sched, None)}, str(tmp_path / "s.png"), step_kt=5.0)
     assert open(p, "rb").read(8) == b"\x89PNG\r\n\x1a\n"

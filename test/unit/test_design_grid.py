@@ -1,4 +1,5 @@
 """Fine speed grid (every 0.5 kt, 5-30 kt) of the scheduled compensator: stable, margins everywhere."""
+
 import pytest
 
 from sub_autopilot.design.pipeline import grid_table, thesis_schedule

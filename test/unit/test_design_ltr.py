@@ -1,4 +1,5 @@
 """LQG/LTR design from the corrected thesis models: augmentation, H, G against Tables C.4, D.3, E.3."""
+
 import numpy as np
 import pytest
 
@@ -17,8 +18,8 @@ def test_augmentation_puts_lags_after_the_plant_and_drops_fairwater():
     A, B, C = augment(m, lag_rad_s=0.1)
     assert A.shape == (12, 12) and B.shape == (12, 2) and C.shape == (2, 12)
     np.testing.assert_array_equal(A[:10, :10], m.A)
-    np.testing.assert_array_equal(A[:10, 10], m.B[:, 0])     # sternplane column
-    np.testing.assert_array_equal(A[:10, 11], m.B[:, 2])     # rudder column
+    np.testing.assert_array_equal(A[:10, 10], m.B[:, 0])  # sternplane column
+    np.testing.assert_array_equal(A[:10, 11], m.B[:, 2])  # rudder column
     np.testing.assert_array_equal(A[10:, 10:], -0.1 * np.eye(2))
     np.testing.assert_array_equal(B[10:, :], 0.1 * np.eye(2))
     assert not B[:10].any() and not C[:, 10:].any()

@@ -1,4 +1,5 @@
 """MIMO margins (eqs. 3.8-3.13), crossovers, poles and zeros against the thesis."""
+
 import numpy as np
 import pytest
 
@@ -21,7 +22,7 @@ def schedule(designs):
 def test_margin_formulas_invert_the_thesis_gain_margin():
     # Section 4.6: GM [-4.73, 11.2] dB <=> alpha = 1 - 10^(-4.73/20) ... consistent both ends,
     # and that alpha gives PM = acos(1 - alpha^2/2) = 42.4 deg, not the printed 41.5.
-    alpha = 1.0 / 10 ** (-4.73 / 20) - 1.0     # from 1/(1+alpha) = -4.73 dB
+    alpha = 1.0 / 10 ** (-4.73 / 20) - 1.0  # from 1/(1+alpha) = -4.73 dB
     m = an.additive_margins(alpha)
     assert m["gm_db"][0] == pytest.approx(-4.73, abs=1e-9)
     assert m["gm_db"][1] == pytest.approx(11.2, abs=0.1), m
@@ -33,7 +34,7 @@ def test_margin_formulas_invert_the_thesis_gain_margin():
 
 @pytest.mark.parametrize("speed", [20.0, 10.0, 5.0])
 def test_additive_margins_match_the_thesis(designs, speed):
-    ref = THESIS["margins"][speed]       # sections 4.6 / 5.3 / 5.4
+    ref = THESIS["margins"][speed]  # sections 4.6 / 5.3 / 5.4
     m = designs[speed].margins
     lo, hi = m["additive_gm_db"]
     # 5 kt lower bound is printed rounded to the integer ("-4 dB"): within the rounding, 0.5 dB.
@@ -47,7 +48,7 @@ def test_additive_margins_match_the_thesis(designs, speed):
 
 @pytest.mark.parametrize("speed", [20.0, 10.0, 5.0])
 def test_multiplicative_margins_are_minus_inf_6db_and_60deg(designs, speed):
-    m = designs[speed].margins          # thesis: [-inf, 6 dB], +-60 deg at every speed
+    m = designs[speed].margins  # thesis: [-inf, 6 dB], +-60 deg at every speed
     assert m["multiplicative_gm_db"][0] < -100.0, m
     assert m["multiplicative_gm_db"][1] == pytest.approx(6.0, abs=0.1), m
     assert m["multiplicative_pm_deg"] == pytest.approx(60.0, abs=1.0), m
@@ -55,7 +56,7 @@ def test_multiplicative_margins_are_minus_inf_6db_and_60deg(designs, speed):
 
 @pytest.mark.parametrize("speed", [7.0, 15.0])
 def test_interpolated_compensator_margins_match_section_5_5_1(schedule, speed):
-    ref = THESIS["margins"][speed]      # 7 kt: [-4.26, 8.69] dB, 36.9 deg; 15 kt: [-4.64, 10.64], 41.4
+    ref = THESIS["margins"][speed]  # 7 kt: [-4.26, 8.69] dB, 36.9 deg; 15 kt: [-4.64, 10.64], 41.4
     m = scheduled_margins(schedule, speed)
     assert m["stable"], m
     lo, hi = m["additive_gm_db"]
@@ -103,11 +104,14 @@ def _match(computed, printed, rtol):
     return worst
 
 
-@pytest.mark.parametrize("speed,poles,zeros,rtol", [
-    (20.0, T.POLES20, T.ZEROS20, 0.005),     # Tables 2.2 / 2.3
-    (10.0, T.POLES10, T.ZEROS10, 0.02),      # Table D.2 (3-digit model data)
-    (5.0, T.POLES5, T.ZEROS5, 0.04),         # Table E.2 (slowest pole 3.7 % off, OCR-CORRECTIONS.md)
-])
+@pytest.mark.parametrize(
+    "speed,poles,zeros,rtol",
+    [
+        (20.0, T.POLES20, T.ZEROS20, 0.005),  # Tables 2.2 / 2.3
+        (10.0, T.POLES10, T.ZEROS10, 0.02),  # Table D.2 (3-digit model data)
+        (5.0, T.POLES5, T.ZEROS5, 0.04),  # Table E.2 (slowest pole 3.7 % off, OCR-CORRECTIONS.md)
+    ],
+)
 def test_poles_and_zeros_match_the_tables(designs, speed, poles, zeros, rtol):
     d = designs[speed]
     A = d.A if len(poles) == 12 else d.A[:10, :10]
@@ -133,6 +137,7 @@ def test_margin_formulas_at_their_limits():
 
 def test_crossovers_of_a_known_system():
     import control as ct
+
     # 0.5 / s crosses 0 dB at 0.5 rad/s; 0.5 / (s + 1) never reaches 0 dB.
     assert an.crossovers(ct.tf([0.5], [1, 0])) == [pytest.approx(0.5, rel=1e-6)]
     assert an.crossovers(ct.tf([0.5], [1, 1])) == [None]

@@ -1,4 +1,5 @@
 """Design records (YAML): round trip, validation, shipped records made by the pipeline."""
+
 import os
 
 import numpy as np
@@ -6,8 +7,7 @@ import pytest
 import yaml
 
 from sub_autopilot.design.pipeline import thesis_designs
-from sub_autopilot.design.records import (config_dir, load_record, load_schedule_paths, save_record,
-                                          save_schedule_file)
+from sub_autopilot.design.records import config_dir, load_record, load_schedule_paths, save_record, save_schedule_file
 
 
 @pytest.fixture(scope="module")
@@ -33,12 +33,15 @@ def test_record_is_plain_yaml_with_units(d20, tmp_path):
     assert len(data["G"]) == 2 and len(data["G"][0]) == 12
 
 
-@pytest.mark.parametrize("edit,match", [
-    (lambda d: d.update(format="other"), "not a design record"),
-    (lambda d: d.pop("G"), "lacks"),
-    (lambda d: d.update(H=[[0.0]]), "Design.H must be"),
-    (lambda d: d["G"][0].__setitem__(0, float("nan")), "non-finite"),
-])
+@pytest.mark.parametrize(
+    "edit,match",
+    [
+        (lambda d: d.update(format="other"), "not a design record"),
+        (lambda d: d.pop("G"), "lacks"),
+        (lambda d: d.update(H=[[0.0]]), "Design.H must be"),
+        (lambda d: d["G"][0].__setitem__(0, float("nan")), "non-finite"),
+    ],
+)
 def test_malformed_records_are_rejected_naming_the_file(d20, tmp_path, edit, match):
     p = save_record(d20, tmp_path / "bad.yaml")
     data = yaml.safe_load(open(p))
@@ -55,8 +58,13 @@ def test_shipped_thesis_records_are_what_the_pipeline_makes(speed):
     rec = load_record(os.path.join(config_dir(), f"thesis_{speed:02d}kt.yaml"))
     fresh = thesis_designs(analysis=False)[float(speed)]
     for name in ("A", "B", "C", "G", "H"):
-        np.testing.assert_allclose(getattr(rec, name), getattr(fresh, name), rtol=1e-9, atol=1e-12,
-                                   err_msg=f"{speed} kt {name}: shipped record is stale")
+        np.testing.assert_allclose(
+            getattr(rec, name),
+            getattr(fresh, name),
+            rtol=1e-9,
+            atol=1e-12,
+            err_msg=f"{speed} kt {name}: shipped record is stale",
+        )
     assert rec.margins["additive_gm_db"] == pytest.approx(fresh.margins["additive_gm_db"], abs=1e-6)
 
 

@@ -1,4 +1,5 @@
 """Linear closed-loop step at 20 kt (section 4.7.4) and the discrete compensator against the continuous one."""
+
 import numpy as np
 import pytest
 

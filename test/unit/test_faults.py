@@ -1,4 +1,5 @@
 """The fault core shared by the batch runner and the graph's nodes (sub_autopilot.sil.faults)."""
+
 from __future__ import annotations
 
 import math
@@ -11,12 +12,14 @@ from sub_autopilot.autopilot import Measurement
 from sub_autopilot.sil.faults import FaultInjector, faults_from_yaml, faults_to_yaml
 from sub_autopilot.sil.scenarios import scenario_from_dict
 
-FAULTS = [{'t_s': 1, 'kind': 'drop', 'topic': 'measurement', 'duration_s': 1},
-          {'t_s': 2, 'kind': 'bias', 'topic': 'measurement', 'field': 'heading', 'value': 2.0},
-          {'t_s': 3, 'kind': 'nan', 'topic': 'surfaces/command', 'field': 'rudder'},
-          {'t_s': 4, 'kind': 'jam', 'surface': 'sternplane', 'angle_deg': 10.0, 'duration_s': 1},
-          {'t_s': 5, 'kind': 'kill', 'node': 'controller', 'restart_after_s': 1},
-          {'t_s': 6, 'kind': 'order', 'order': {'heading_deg': float('nan')}}]
+FAULTS = [
+    {'t_s': 1, 'kind': 'drop', 'topic': 'measurement', 'duration_s': 1},
+    {'t_s': 2, 'kind': 'bias', 'topic': 'measurement', 'field': 'heading', 'value': 2.0},
+    {'t_s': 3, 'kind': 'nan', 'topic': 'surfaces/command', 'field': 'rudder'},
+    {'t_s': 4, 'kind': 'jam', 'surface': 'sternplane', 'angle_deg': 10.0, 'duration_s': 1},
+    {'t_s': 5, 'kind': 'kill', 'node': 'controller', 'restart_after_s': 1},
+    {'t_s': 6, 'kind': 'order', 'order': {'heading_deg': float('nan')}},
+]
 
 
 def _faults():
@@ -39,9 +42,9 @@ def test_views_follow_the_batch_semantics():
     y0 = Measurement(t=0.9, heading_rad=0.1, depth_ft=100.0, speed_kt=20.0)
     y1 = Measurement(t=1.0, heading_rad=0.2, depth_ft=101.0, speed_kt=20.0)
     assert inj.controller_view(0.9, y0, np.zeros(3))[0] is y0
-    assert inj.controller_view(1.0, y1, np.zeros(3))[0] is y0            # dropped: the last one, old stamp
+    assert inj.controller_view(1.0, y1, np.zeros(3))[0] is y0  # dropped: the last one, old stamp
     y2 = Measurement(t=2.0, heading_rad=0.3, depth_ft=102.0, speed_kt=20.0)
-    seen = inj.controller_view(2.0, y2, np.zeros(3))[0]                  # bias +2 deg, one period
+    seen = inj.controller_view(2.0, y2, np.zeros(3))[0]  # bias +2 deg, one period
     assert seen.heading_rad == pytest.approx(0.3 + math.radians(2.0)) and seen.t == 2.0
     assert inj.controller_view(2.1, y2, np.zeros(3))[0] is y2
     u = np.array([0.1, 0.0, 0.2])
@@ -55,7 +58,7 @@ def test_jams_apply_release_and_persist_into_a_new_actuator():
     act = ActuatorModel()
     assert inj.apply_jams(3.9, act) == [] and act.jams[0] is None
     assert inj.apply_jams(4.0, act) and act.jams[0] == pytest.approx(math.radians(10.0))
-    fresh = ActuatorModel()                                             # a restarted actuator
+    fresh = ActuatorModel()  # a restarted actuator
     inj.apply_jams(4.5, fresh)
     assert fresh.jams[0] == pytest.approx(math.radians(10.0))
     inj.apply_jams(5.0, fresh)

@@ -1,4 +1,5 @@
 """The graph's contract (sub_autopilot.graph), the stamp join, and the shape of the house."""
+
 from __future__ import annotations
 
 import ast
@@ -14,6 +15,7 @@ REPO = Path(__file__).resolve().parents[2]
 
 def test_the_analysis_decodes_the_topics_of_the_contract():
     from sub_autopilot.analysis import bag
+
     assert bag.TOPICS == graph.ANALYSIS_TOPICS
 
 
@@ -29,6 +31,7 @@ def test_order_topics_are_latched_reliable_with_a_depth_one_writer():
 
 def test_the_shipped_recorder_parameters_list_every_topic_of_the_contract():
     import yaml
+
     data = yaml.safe_load((REPO / 'config' / 'params' / 'recorder.yaml').read_text())
     assert data['recorder']['ros__parameters']['topics'] == list(graph.TOPICS)
 
@@ -56,7 +59,7 @@ def test_stamp_join_ignores_late_copies_and_drops_orphans_older_than_a_pair():
     j.put_a(200, 'y2')
     j.put_b(200, 'd2')
     assert j.pop() == (200, 'y2', 'd2')
-    assert len(j) == 0                      # y1 can no longer be paired: dropped
+    assert len(j) == 0  # y1 can no longer be paired: dropped
     assert not j.put_a(200, 'copy') and not j.put_b(100, 'old')
     assert j.last_ns == 200
 
@@ -71,7 +74,7 @@ def test_stamps_are_whole_periods():
 
 def _imports(path: Path, top_level_only: bool = False):
     tree = ast.parse(path.read_text())
-    for node in (tree.body if top_level_only else ast.walk(tree)):
+    for node in tree.body if top_level_only else ast.walk(tree):
         if isinstance(node, ast.Import):
             yield from (a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
@@ -79,14 +82,31 @@ def _imports(path: Path, top_level_only: bool = False):
 
 
 def test_the_vehicle_core_imports_neither_the_autopilot_nor_ros():
-    bad = {(p.name, m) for p in (REPO / 'sub_sim').glob('*.py') for m in _imports(p)
-           if m.split('.')[0] in ('sub_autopilot', 'rclpy', 'sub_interfaces')}
+    bad = {
+        (p.name, m)
+        for p in (REPO / 'sub_sim').glob('*.py')
+        for m in _imports(p)
+        if m.split('.')[0] in ('sub_autopilot', 'rclpy', 'sub_interfaces')
+    }
     assert not bad, bad
 
 
 def test_the_cores_and_the_contract_import_no_ros_at_import_time():
-    cores = ['graph.py', 'stamps.py', 'errors.py', 'goal.py', 'nodes/config.py', 'autopilot.py', 'orders.py', 'mbc.py', 'schedule.py',
-             'actuator.py', 'sil/lockstep.py', 'sil/scenarios.py', 'sil/faults.py']
+    cores = [
+        'graph.py',
+        'stamps.py',
+        'errors.py',
+        'goal.py',
+        'nodes/config.py',
+        'autopilot.py',
+        'orders.py',
+        'mbc.py',
+        'schedule.py',
+        'actuator.py',
+        'sil/lockstep.py',
+        'sil/scenarios.py',
+        'sil/faults.py',
+    ]
     bad = {(c, m) for c in cores for m in _imports(REPO / 'sub_autopilot' / c, True) if m.split('.')[0] == 'rclpy'}
     assert not bad, bad
 

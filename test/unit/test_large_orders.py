@@ -3,6 +3,7 @@
 Each case failed with the first release (its plant gains without integral action, the thesis's
 order handling: ``schedule="plant-noint", order_mode="thesis"``), which the tests show too.
 """
+
 import math
 
 import pytest
@@ -66,24 +67,43 @@ def test_thesis_step_passes_at_7_and_8_kt(speed):
 
 
 def test_the_ci_subset_passes_and_a_misspelt_scenario_is_a_usage_error(tmp_path, capsys):
-    assert matrix.main(["--backend", "batch", "--subset", "ci", "--out", str(tmp_path / "ci"),
-                        "--no-progress", "--no-thesis-gains"]) == 0
+    assert (
+        matrix.main(
+            [
+                "--backend",
+                "batch",
+                "--subset",
+                "ci",
+                "--out",
+                str(tmp_path / "ci"),
+                "--no-progress",
+                "--no-thesis-gains",
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "verdict: PASS" in out and "turn_90" in out
-    assert matrix.main(["--backend", "batch", "--scenarios", "stepp", "--out", str(tmp_path / "x"),
-                        "--no-progress"]) == 2
+    assert (
+        matrix.main(["--backend", "batch", "--scenarios", "stepp", "--out", str(tmp_path / "x"), "--no-progress"]) == 2
+    )
     err = capsys.readouterr().err
     assert "stepp" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
 def test_before_after_table_compares_the_shared_cells(tmp_path):
     import json
-    a, _ = matrix.run_matrix(cases=[("turn_90", 30.0)], backend="batch", out_dir=tmp_path / "a",
-                             progress=False, thesis_gains=False)
-    b, _ = matrix.run_matrix(cases=[("turn_90", 30.0)], backend="batch", out_dir=tmp_path / "b",
-                             progress=False, thesis_gains=False, **BEFORE)
-    text = matrix.compare_markdown(json.loads((tmp_path / "b" / "matrix.json").read_text()),
-                                   json.loads((tmp_path / "a" / "matrix.json").read_text()))
+
+    a, _ = matrix.run_matrix(
+        cases=[("turn_90", 30.0)], backend="batch", out_dir=tmp_path / "a", progress=False, thesis_gains=False
+    )
+    b, _ = matrix.run_matrix(
+        cases=[("turn_90", 30.0)], backend="batch", out_dir=tmp_path / "b", progress=False, thesis_gains=False, **BEFORE
+    )
+    text = matrix.compare_markdown(
+        json.loads((tmp_path / "b" / "matrix.json").read_text()),
+        json.loads((tmp_path / "a" / "matrix.json").read_text()),
+    )
     assert "| turn_90 | 30 |" in text and "FAIL -> **PASS**" in text
     assert math.isfinite(a.cells[0].metrics["depth_hold_max_deviation_ft"])
 

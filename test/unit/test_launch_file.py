@@ -4,6 +4,7 @@ The stand-ins record what the file builds: the declared arguments with their def
 LifecycleNodes, and the event-handler chain that brings them up (each configured once the
 previous one is active, activated once configured, the plant last).
 """
+
 from __future__ import annotations
 
 import importlib.util
@@ -31,12 +32,25 @@ def _stub_modules(monkeypatch, share):
         made[name] = m
         return m
 
-    classes = {n: type(n, (_Rec,), {}) for n in (
-        'LaunchDescription', 'DeclareLaunchArgument', 'EmitEvent', 'OpaqueFunction', 'RegisterEventHandler',
-        'LaunchConfiguration', 'LifecycleNode', 'OnStateTransition', 'ChangeState')}
+    classes = {
+        n: type(n, (_Rec,), {})
+        for n in (
+            'LaunchDescription',
+            'DeclareLaunchArgument',
+            'EmitEvent',
+            'OpaqueFunction',
+            'RegisterEventHandler',
+            'LaunchConfiguration',
+            'LifecycleNode',
+            'OnStateTransition',
+            'ChangeState',
+        )
+    }
     mod('launch', LaunchDescription=classes['LaunchDescription'])
-    mod('launch.actions', **{k: classes[k] for k in ('DeclareLaunchArgument', 'EmitEvent', 'OpaqueFunction',
-                                                      'RegisterEventHandler')})
+    mod(
+        'launch.actions',
+        **{k: classes[k] for k in ('DeclareLaunchArgument', 'EmitEvent', 'OpaqueFunction', 'RegisterEventHandler')},
+    )
     mod('launch.events', matches_action=lambda action: ('matches', action))
     mod('launch.substitutions', LaunchConfiguration=classes['LaunchConfiguration'])
     mod('launch_ros')
@@ -62,7 +76,9 @@ def _load(monkeypatch, tmp_path):
 def _build(monkeypatch, tmp_path, **args):
     m, classes = _load(monkeypatch, tmp_path)
     ld = m.generate_launch_description()
-    declared = {a.args[0]: a.kwargs['default_value'] for a in ld.args[0] if isinstance(a, classes['DeclareLaunchArgument'])}
+    declared = {
+        a.args[0]: a.kwargs['default_value'] for a in ld.args[0] if isinstance(a, classes['DeclareLaunchArgument'])
+    }
     values = dict(declared, **args)
     classes['LaunchConfiguration'].perform = lambda self, context: values[self.args[0]]
     opaque = [a for a in ld.args[0] if isinstance(a, classes['OpaqueFunction'])][0]
@@ -76,7 +92,7 @@ def test_the_default_is_real_time_with_lockstep_and_duration_as_arguments(monkey
     nodes = [a for a in actions if isinstance(a, classes['LifecycleNode'])]
     params = {n.kwargs['name']: n.kwargs['parameters'][1] for n in nodes}
     assert params['plant']['time_mode'] == 'realtime' and params['plant']['use_sim_time'] is False
-    assert float(params['recorder']['max_bag_size_mb']) > 0          # a bounded bag by default
+    assert float(params['recorder']['max_bag_size_mb']) > 0  # a bounded bag by default
     _, actions, classes = _build(monkeypatch, tmp_path, time_mode='lockstep', duration_s='300.0')
     params = {n.kwargs['name']: n.kwargs['parameters'][1] for n in actions if isinstance(n, classes['LifecycleNode'])}
     assert all(p['duration_s'] == 300.0 for k, p in params.items() if k != 'recorder')
@@ -104,8 +120,8 @@ def test_managed_nodes_are_brought_up_one_after_the_other_plant_last(monkeypatch
         (emit,) = ev['entities']
         chain[(by_id[id(ev['target_lifecycle_node'])], ev['goal_state'])] = (target(emit), transition(emit))
     first = [a for a in actions if isinstance(a, classes['EmitEvent'])]
-    assert [(target(e), transition(e)) for e in first] == [(names[0], 1)]   # configure the first at once
+    assert [(target(e), transition(e)) for e in first] == [(names[0], 1)]  # configure the first at once
     for a, b in zip(names, names[1:]):
-        assert chain[(a, 'inactive')] == (a, 3)                              # configured -> activate
-        assert chain[(a, 'active')] == (b, 1)                                # active -> configure the next
+        assert chain[(a, 'inactive')] == (a, 3)  # configured -> activate
+        assert chain[(a, 'active')] == (b, 1)  # active -> configure the next
     assert chain[('plant', 'inactive')] == ('plant', 3) and ('plant', 'active') not in chain

@@ -1,5 +1,6 @@
 """Live view in Foxglove: a WebSocket client subscribes per Foxglove's protocol and decodes
 what the server streams from a bag; the shipped layout names only real topics and fields."""
+
 from __future__ import annotations
 
 import json
@@ -15,8 +16,10 @@ websockets_client = pytest.importorskip("websockets.sync.client")
 
 REPO = Path(__file__).resolve().parents[2]
 MSG_DIR = REPO / "sub_interfaces" / "msg"
-STANDARD = {"std_msgs/msg/Header": "builtin_interfaces/Time stamp\nstring frame_id\n",
-            "builtin_interfaces/msg/Time": "int32 sec\nuint32 nanosec\n"}
+STANDARD = {
+    "std_msgs/msg/Header": "builtin_interfaces/Time stamp\nstring frame_id\n",
+    "builtin_interfaces/msg/Time": "int32 sec\nuint32 nanosec\n",
+}
 
 
 def _definitions():
@@ -27,17 +30,20 @@ def _definitions():
 
 def _fields(type_name, defs):
     from rosbags.typesys import get_types_from_msg
+
     _, fields = get_types_from_msg(defs.msg_text(type_name), type_name)[type_name]
     return {name for name, _ in fields}
 
 
 def test_layout_names_only_topics_and_fields_that_exist():
     from sub_autopilot.analysis.bag import TOPICS
+
     layout = json.loads((REPO / "config" / "foxglove" / "sub_autopilot.json").read_text())
     cfg = layout["configById"]
 
     def leaves(node):
         return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+
     assert sorted(leaves(layout["layout"])) == sorted(cfg)
     kinds = {pid.split("!")[0] for pid in cfg}
     assert {"Plot", "StateTransitions", "RawMessages"} <= kinds
@@ -71,8 +77,9 @@ def test_websocket_client_receives_and_decodes_a_streamed_bag(tmp_path):
 
     with LiveView(port=0, definitions=_definitions()) as view:
         view.add_topic("/sub/measurement", "sub_interfaces/msg/Measurement")
-        with websockets_client.connect(f"ws://127.0.0.1:{view.port}", subprotocols=["foxglove.sdk.v1"],
-                                       open_timeout=10) as ws:
+        with websockets_client.connect(
+            f"ws://127.0.0.1:{view.port}", subprotocols=["foxglove.sdk.v1"], open_timeout=10
+        ) as ws:
             info = json.loads(ws.recv(timeout=10))
             adv = json.loads(ws.recv(timeout=10))
             assert info["op"] == "serverInfo" and adv["op"] == "advertise"
@@ -81,12 +88,13 @@ def test_websocket_client_receives_and_decodes_a_streamed_bag(tmp_path):
             assert ch["schemaName"] == "sub_interfaces/msg/Measurement" and "MSG: std_msgs/Header" in ch["schema"]
             ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 3, "channelId": ch["id"]}]}))
             deadline = time.monotonic() + 20
-            while not view._channels["/sub/measurement"].has_sinks():   # the server took the subscription
+            while not view._channels["/sub/measurement"].has_sinks():  # the server took the subscription
                 assert time.monotonic() < deadline, "subscription not registered"
                 time.sleep(0.01)
             assert stream_bag(bag, view, rate=0) == 20
             decode = DecoderFactory().decoder_for(
-                "cdr", Schema(id=1, name=ch["schemaName"], encoding="ros2msg", data=ch["schema"].encode()))
+                "cdr", Schema(id=1, name=ch["schemaName"], encoding="ros2msg", data=ch["schema"].encode())
+            )
             got = []
             while len(got) < 20:
                 frame = ws.recv(timeout=20)
@@ -101,6 +109,7 @@ def test_websocket_client_receives_and_decodes_a_streamed_bag(tmp_path):
 
 def test_sub_foxglove_cli_errors_are_one_line(tmp_path, capsys):
     from sub_autopilot.live_view import main
+
     assert main([str(tmp_path / "nope"), "--port", "0"]) == 3
     err = capsys.readouterr().err
     assert err.startswith("sub-foxglove: ") and "no such bag" in err and len(err.strip().splitlines()) == 1

@@ -1,4 +1,5 @@
 """Discrete, scheduled model-based compensator: equivalence, anti-windup, scheduling, determinism."""
+
 import math
 
 import numpy as np
@@ -25,16 +26,19 @@ def mbc_factory(sched):
         m._v = np.zeros_like(built._v)
         m.reset()
         return m
+
     return make
 
 
 def _surface_lag(rate_rad_s, travel_rad):
     """Lag 0.1 rad/s with rate and travel limits on its output (what the actuator node applies)."""
+
     def step(delta, u, h):
         a = math.exp(-0.1 * h)
-        free = a * delta + (1.0 - a) * u        # exact lag over h with u held
+        free = a * delta + (1.0 - a) * u  # exact lag over h with u held
         moved = np.clip(free - delta, -rate_rad_s * h, rate_rad_s * h)
         return np.clip(delta + moved, -travel_rad, travel_rad)
+
     return step
 
 
@@ -142,13 +146,16 @@ def test_reset_zeroes_the_estimate_and_sets_the_lags(mbc_factory):
     np.testing.assert_allclose(u, -G[:, 10:] @ np.array([0.02, -0.03]), rtol=1e-12)
 
 
-@pytest.mark.parametrize("args,match", [
-    ((float("nan"), 0.0, (0, 0), 10.0), "errors must be finite"),
-    ((0.0, float("inf"), (0, 0), 10.0), "errors must be finite"),
-    ((0.0, 0.0, (0, float("nan")), 10.0), "delta_actual"),
-    ((0.0, 0.0, (0, 0, 0, 0), 10.0), "delta_actual"),
-    ((0.0, 0.0, (0, 0), float("nan")), "speed_kt"),
-])
+@pytest.mark.parametrize(
+    "args,match",
+    [
+        ((float("nan"), 0.0, (0, 0), 10.0), "errors must be finite"),
+        ((0.0, float("inf"), (0, 0), 10.0), "errors must be finite"),
+        ((0.0, 0.0, (0, float("nan")), 10.0), "delta_actual"),
+        ((0.0, 0.0, (0, 0, 0, 0), 10.0), "delta_actual"),
+        ((0.0, 0.0, (0, 0), float("nan")), "speed_kt"),
+    ],
+)
 def test_bad_inputs_raise_naming_the_value(mbc_factory, args, match):
     m = mbc_factory()
     with pytest.raises(ValueError, match=match):
@@ -192,10 +199,12 @@ def test_restored_state_continues_the_run_exactly(sched, mbc_factory):
 
 # --------------------------------------------------------------------------- integral action
 
+
 @pytest.fixture(scope="module")
 def plant_sched():
-    return GainSchedule.from_records(__import__("sub_autopilot.schedule", fromlist=["resolve_schedule"])
-                                     .resolve_schedule("plant"))
+    return GainSchedule.from_records(
+        __import__("sub_autopilot.schedule", fromlist=["resolve_schedule"]).resolve_schedule("plant")
+    )
 
 
 def _disturbed(sched, speed, d_stern_rad, t_end=1500.0, hold=(False, False)):

@@ -1,4 +1,5 @@
 """The node config dataclasses (sub_autopilot/nodes/config.py): one definition per parameter."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -28,7 +29,7 @@ def test_checks_name_type_range_and_choices_with_a_reason():
     assert '[0, 3000]' in ControllerConfig.check('max_depth_m', -5.0)
     assert 'finite' in ControllerConfig.check('max_depth_m', float('nan'))
     assert "'neutral', 'hold'" in ControllerConfig.check('safe_state', 'banana')
-    assert ControllerConfig.check('max_depth_m', 100) is None             # an integer for a double
+    assert ControllerConfig.check('max_depth_m', 100) is None  # an integer for a double
     assert 'must be a integer' in PlantConfig.check('substeps', 1.5)
     with pytest.raises(ConfigError, match='plant: speed_kt must be in'):
         PlantConfig.overrides(speed_kt=40.0)

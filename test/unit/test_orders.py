@@ -1,5 +1,6 @@
 """Order validation and the reference generator (issue 4 orders, issue 6 bad input and wrapping;
 issue 10 order shaping; issue 11 order bounds)."""
+
 import math
 import os
 
@@ -7,25 +8,36 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sub_autopilot.orders import (DepthOrder, Envelope, HeadingOrder, ReferenceGenerator, Shaping,
-                                  default_shaping_path, load_shaping_table, validate_order)
+from sub_autopilot.orders import (
+    DepthOrder,
+    Envelope,
+    HeadingOrder,
+    ReferenceGenerator,
+    Shaping,
+    default_shaping_path,
+    load_shaping_table,
+    validate_order,
+)
 from sub_sim.units import wrap_angle
 
 DEG = math.pi / 180.0
 
 
-@pytest.mark.parametrize("order, words", [
-    (HeadingOrder(math.nan), ["heading", "nan"]),
-    (HeadingOrder(math.inf), ["heading", "inf"]),
-    (DepthOrder(-math.inf), ["depth", "inf"]),
-    (DepthOrder(1200.0), ["outside the operating envelope", "1200.0", "[0.0, 1000.0]"]),
-    (DepthOrder(-5.0), ["outside the operating envelope", "-5.0"]),
-    (HeadingOrder(0.5, ramp=True, rate_rad_s=0.0), ["rate must be > 0", "0.0"]),
-    (DepthOrder(50.0, ramp=True, rate_ft_s=-0.5), ["rate must be > 0", "-0.5"]),
-    (DepthOrder(50.0, ramp=True, rate_ft_s=math.nan), ["rate", "nan"]),
-    (HeadingOrder(0.5, frame_id="base_link"), ["frame_id", "base_link", "map_ned"]),
-    (HeadingOrder(0.5, t=math.nan), ["t", "nan"]),
-])
+@pytest.mark.parametrize(
+    "order, words",
+    [
+        (HeadingOrder(math.nan), ["heading", "nan"]),
+        (HeadingOrder(math.inf), ["heading", "inf"]),
+        (DepthOrder(-math.inf), ["depth", "inf"]),
+        (DepthOrder(1200.0), ["outside the operating envelope", "1200.0", "[0.0, 1000.0]"]),
+        (DepthOrder(-5.0), ["outside the operating envelope", "-5.0"]),
+        (HeadingOrder(0.5, ramp=True, rate_rad_s=0.0), ["rate must be > 0", "0.0"]),
+        (DepthOrder(50.0, ramp=True, rate_ft_s=-0.5), ["rate must be > 0", "-0.5"]),
+        (DepthOrder(50.0, ramp=True, rate_ft_s=math.nan), ["rate", "nan"]),
+        (HeadingOrder(0.5, frame_id="base_link"), ["frame_id", "base_link", "map_ned"]),
+        (HeadingOrder(0.5, t=math.nan), ["t", "nan"]),
+    ],
+)
 def test_bad_orders_are_rejected_with_a_reason_naming_the_value(order, words):
     reason = validate_order(order, Envelope())
     assert reason is not None, f"{order} accepted"
@@ -34,8 +46,12 @@ def test_bad_orders_are_rejected_with_a_reason_naming_the_value(order, words):
 
 
 def test_valid_orders_pass():
-    for o in (HeadingOrder(-6.0), HeadingOrder(0.1, ramp=True, rate_rad_s=0.005, frame_id=""),
-              DepthOrder(0.0), DepthOrder(1000.0, ramp=True, rate_ft_s=0.5)):
+    for o in (
+        HeadingOrder(-6.0),
+        HeadingOrder(0.1, ramp=True, rate_rad_s=0.005, frame_id=""),
+        DepthOrder(0.0),
+        DepthOrder(1000.0, ramp=True, rate_ft_s=0.5),
+    ):
         assert validate_order(o) is None, o
 
 
@@ -75,7 +91,7 @@ def test_heading_350_to_10_turns_20_deg_to_starboard_as_step_and_as_ramp():
 def test_heading_reference_stays_continuous_through_north_for_many_turns():
     g = ReferenceGenerator(0.0, 100.0)
     prev = 0.0
-    for k in range(12):                     # 12 orders of +120 deg: four full turns to starboard
+    for k in range(12):  # 12 orders of +120 deg: four full turns to starboard
         g.submit(HeadingOrder(wrap_angle((k + 1) * 120 * DEG), ramp=True, rate_rad_s=2 * DEG), t_now=k * 60.0)
         for t in range(k * 60, (k + 1) * 60):
             h, _ = g.advance(float(t))
@@ -96,7 +112,7 @@ def test_future_stamped_order_waits_and_late_order_applies_at_submission():
     g = ReferenceGenerator(0.0, 100.0)
     g.submit(DepthOrder(130.0, t=50.0))
     assert g.advance(49.9)[1] == 100.0 and g.advance(50.0)[1] == 130.0
-    g.submit(DepthOrder(150.0, ramp=True, rate_ft_s=1.0, t=0.0))   # stamped in the past
+    g.submit(DepthOrder(150.0, ramp=True, rate_ft_s=1.0, t=0.0))  # stamped in the past
     assert g.advance(60.0)[1] == pytest.approx(140.0)
 
 
@@ -119,8 +135,13 @@ def test_property_heading_orders_go_the_short_way(h0, h1, ramp, rate):
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.lists(st.tuples(st.floats(0, 20), st.floats(-2 * math.pi, 2 * math.pi), st.one_of(st.none(), st.floats(1e-3, 2.0))),
-                min_size=1, max_size=8))
+@given(
+    st.lists(
+        st.tuples(st.floats(0, 20), st.floats(-2 * math.pi, 2 * math.pi), st.one_of(st.none(), st.floats(1e-3, 2.0))),
+        min_size=1,
+        max_size=8,
+    )
+)
 def test_property_reference_moves_no_faster_than_the_ordered_rates(orders):
     g = ReferenceGenerator(0.0, 0.0)
     t, prev = 0.0, 0.0
@@ -160,17 +181,20 @@ def test_thesis_tie_break_at_180_deg_stays_starboard_even_while_turning_to_port(
 # Issue 11 item 5: order bounds
 
 
-@pytest.mark.parametrize("order, words", [
-    (HeadingOrder(7.0), ["heading order 7.0 rad", "[-2 pi, 2 pi]", "rad"]),
-    (HeadingOrder(-6.3), ["-6.3", "[-2 pi, 2 pi]"]),
-    (HeadingOrder(1e9), ["1000000000.0", "outside"]),
-    (HeadingOrder(0.5, rate_rad_s=math.nan), ["heading order rate", "nan", "rad/s"]),
-    (HeadingOrder(0.5, rate_rad_s=math.inf), ["heading order rate", "inf"]),
-    (HeadingOrder(0.5, rate_rad_s=-0.01), ["step order rate must be >= 0", "-0.01", "rad/s"]),
-    (DepthOrder(50.0, rate_ft_s=math.nan), ["depth order rate", "nan", "ft/s"]),
-    (DepthOrder(50.0, rate_ft_s=-math.inf), ["depth order rate", "inf"]),
-    (DepthOrder(50.0, rate_ft_s=-1.0), ["step order rate must be >= 0", "-1.0", "ft/s"]),
-])
+@pytest.mark.parametrize(
+    "order, words",
+    [
+        (HeadingOrder(7.0), ["heading order 7.0 rad", "[-2 pi, 2 pi]", "rad"]),
+        (HeadingOrder(-6.3), ["-6.3", "[-2 pi, 2 pi]"]),
+        (HeadingOrder(1e9), ["1000000000.0", "outside"]),
+        (HeadingOrder(0.5, rate_rad_s=math.nan), ["heading order rate", "nan", "rad/s"]),
+        (HeadingOrder(0.5, rate_rad_s=math.inf), ["heading order rate", "inf"]),
+        (HeadingOrder(0.5, rate_rad_s=-0.01), ["step order rate must be >= 0", "-0.01", "rad/s"]),
+        (DepthOrder(50.0, rate_ft_s=math.nan), ["depth order rate", "nan", "ft/s"]),
+        (DepthOrder(50.0, rate_ft_s=-math.inf), ["depth order rate", "inf"]),
+        (DepthOrder(50.0, rate_ft_s=-1.0), ["step order rate must be >= 0", "-1.0", "ft/s"]),
+    ],
+)
 def test_heading_range_and_step_order_rates_are_checked(order, words):
     reason = validate_order(order)
     assert reason is not None, f"{order} accepted"
@@ -179,8 +203,13 @@ def test_heading_range_and_step_order_rates_are_checked(order, words):
 
 
 def test_heading_range_ends_and_step_rates_of_zero_or_more_are_valid():
-    for o in (HeadingOrder(2 * math.pi), HeadingOrder(-2 * math.pi), HeadingOrder(0.3, rate_rad_s=0.0),
-              HeadingOrder(0.3, rate_rad_s=0.01), DepthOrder(50.0, rate_ft_s=2.0)):
+    for o in (
+        HeadingOrder(2 * math.pi),
+        HeadingOrder(-2 * math.pi),
+        HeadingOrder(0.3, rate_rad_s=0.0),
+        HeadingOrder(0.3, rate_rad_s=0.01),
+        DepthOrder(50.0, rate_ft_s=2.0),
+    ):
         assert validate_order(o) is None, o
 
 
@@ -217,7 +246,7 @@ def test_pending_queue_is_bounded_and_nothing_is_dropped_silently(shaping):
     assert not res.accepted and "max_pending 16" in res.reason and "16 orders already wait" in res.reason, res
     assert g.pending == 16
     assert g.submit(HeadingOrder(0.2)).accepted, "an order that takes effect at once does not wait"
-    g.advance(12.5)                      # three orders are due
+    g.advance(12.5)  # three orders are due
     assert g.pending == 13
     assert g.submit(DepthOrder(200.0, t=100.0)).accepted
     g.advance(200.0)
@@ -227,12 +256,15 @@ def test_pending_queue_is_bounded_and_nothing_is_dropped_silently(shaping):
     assert not small.submit(DepthOrder(120.0, t=2.0)).accepted
 
 
-@pytest.mark.parametrize("kw, words", [
-    ({"max_future_s": math.nan}, ["max_future_s", "nan"]),
-    ({"max_future_s": 0.0}, ["max_future_s", "> 0"]),
-    ({"max_pending": 0}, ["max_pending", ">= 1"]),
-    ({"max_pending": 2.5}, ["max_pending", "2.5"]),
-])
+@pytest.mark.parametrize(
+    "kw, words",
+    [
+        ({"max_future_s": math.nan}, ["max_future_s", "nan"]),
+        ({"max_future_s": 0.0}, ["max_future_s", "> 0"]),
+        ({"max_pending": 0}, ["max_pending", ">= 1"]),
+        ({"max_pending": 2.5}, ["max_pending", "2.5"]),
+    ],
+)
 def test_bad_envelope_bounds_are_refused(kw, words):
     with pytest.raises(ValueError) as exc:
         Envelope(**kw)
@@ -243,8 +275,7 @@ def test_bad_envelope_bounds_are_refused(kw, words):
 # ---------------------------------------------------------------------------------------------
 # Issue 10 item 1: shaped references
 
-SHAPE = Shaping(turn_rate_rad_s=0.7 * DEG, turn_accel_rad_s2=0.03 * DEG, depth_rate_ft_s=1.3,
-                depth_accel_ft_s2=0.03)
+SHAPE = Shaping(turn_rate_rad_s=0.7 * DEG, turn_accel_rad_s2=0.03 * DEG, depth_rate_ft_s=1.3, depth_accel_ft_s2=0.03)
 
 
 def _sample(g, t0, t1, h):
@@ -315,10 +346,10 @@ def test_a_new_order_mid_motion_replans_from_the_present_value_and_rate():
     g = ReferenceGenerator(0.0, 100.0, shaping=SHAPE)
     g.submit(DepthOrder(400.0))
     lead_in = [d for _, d in _sample(g, 0.0, 29.95, 0.05)]
-    g.advance(30.0)                          # accelerating
+    g.advance(30.0)  # accelerating
     before = (g.depth(), g.rates()[1], g.accels()[1])
     assert before[1] > 0.5
-    g.submit(DepthOrder(50.0))               # reverse
+    g.submit(DepthOrder(50.0))  # reverse
     after = (g.depth(), g.rates()[1], g.accels()[1])
     assert after[:2] == before[:2], "value and rate continue exactly across the replan"
     assert after[2] == -SHAPE.depth_accel_ft_s2, "it brakes at once"
@@ -340,7 +371,7 @@ def test_braking_when_the_present_rate_would_carry_past_the_target():
     stop = z0 + v0 * v0 / (2 * SHAPE.depth_accel_ft_s2)
     assert stop - 1e-4 <= max(ref) <= stop + 1e-9, "the pass is the braking distance, no more"
     k = ref.index(max(ref))
-    assert all(b <= a for a, b in zip(ref[k:], ref[k + 1:])), "then straight back, monotonic"
+    assert all(b <= a for a, b in zip(ref[k:], ref[k + 1 :])), "then straight back, monotonic"
     assert min(ref[k:]) == z0 + 5.0 and ref[-1] == z0 + 5.0
 
 
@@ -357,15 +388,21 @@ def test_a_target_behind_the_motion_brakes_reverses_and_arrives_without_overshoo
     stop = z0 + v0 * v0 / (2 * SHAPE.depth_accel_ft_s2)
     assert stop - 1e-4 <= max(ref) <= stop + 1e-9, "it brakes at once, at the limit"
     k = ref.index(max(ref))
-    assert all(b <= a for a, b in zip(ref[k:], ref[k + 1:])) and min(ref) == ref[-1] == z0 - behind_ft
+    assert all(b <= a for a, b in zip(ref[k:], ref[k + 1 :])) and min(ref) == ref[-1] == z0 - behind_ft
 
 
 def test_shaped_references_are_exact_functions_of_time():
     """Evaluated every 0.1 s or at random times, the same orders give identical values."""
     import random
+
     rnd = random.Random(7)
-    orders = [HeadingOrder(100 * DEG, t=0.0), DepthOrder(300.0, t=0.0), HeadingOrder(-40 * DEG, t=57.3),
-              DepthOrder(120.0, ramp=True, rate_ft_s=0.4, t=91.1), HeadingOrder(170 * DEG, t=150.0)]
+    orders = [
+        HeadingOrder(100 * DEG, t=0.0),
+        DepthOrder(300.0, t=0.0),
+        HeadingOrder(-40 * DEG, t=57.3),
+        DepthOrder(120.0, ramp=True, rate_ft_s=0.4, t=91.1),
+        HeadingOrder(170 * DEG, t=150.0),
+    ]
     events = {40.0: Shaping(1.0 * DEG, 0.05 * DEG, 1.5, 0.05), 120.0: SHAPE}
     gens = [ReferenceGenerator(0.0, 100.0, shaping=SHAPE) for _ in range(2)]
     for g in gens:
@@ -388,16 +425,28 @@ def test_shaped_references_are_exact_functions_of_time():
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.tuples(st.integers(1, 400),
-                          st.sampled_from(["hstep", "hramp", "dstep", "dramp", "limits", "halt"]),
-                          st.floats(-2 * math.pi, 2 * math.pi), st.floats(0.0, 1000.0),
-                          st.floats(0.05, 3.0), st.integers(0, 2)),
-                min_size=1, max_size=8))
+@given(
+    st.lists(
+        st.tuples(
+            st.integers(1, 400),
+            st.sampled_from(["hstep", "hramp", "dstep", "dramp", "limits", "halt"]),
+            st.floats(-2 * math.pi, 2 * math.pi),
+            st.floats(0.0, 1000.0),
+            st.floats(0.05, 3.0),
+            st.integers(0, 2),
+        ),
+        min_size=1,
+        max_size=8,
+    )
+)
 def test_property_shaped_reference_keeps_its_bounds_through_any_orders(events):
     """Random steps, ramps, limit changes and halts: rate and acceleration stay bounded (finite
     differences at 0.05 s), and the references end at rest on their targets."""
-    shapes = [Shaping(2 * DEG, 0.2 * DEG, 2.0, 0.2), Shaping(0.5 * DEG, 0.05 * DEG, 0.5, 0.05),
-              Shaping(3 * DEG, 0.5 * DEG, 3.0, 0.5)]
+    shapes = [
+        Shaping(2 * DEG, 0.2 * DEG, 2.0, 0.2),
+        Shaping(0.5 * DEG, 0.05 * DEG, 0.5, 0.05),
+        Shaping(3 * DEG, 0.5 * DEG, 3.0, 0.5),
+    ]
     g = ReferenceGenerator(0.0, 500.0, shaping=shapes[0])
     h = 0.05
     t, hs, ds = 0.0, [], []
@@ -436,7 +485,7 @@ def test_set_shaping_replans_only_the_axis_whose_limits_changed():
     lead_in = [h for h, _ in _sample(g, 0.0, 109.95, 0.05)]
     t_h, t_d = g.target_reached_time("heading"), g.target_reached_time("depth")
     same = Shaping(SHAPE.turn_rate_rad_s, SHAPE.turn_accel_rad_s2, SHAPE.depth_rate_ft_s, SHAPE.depth_accel_ft_s2)
-    g.set_shaping(110.0, same)                        # equal, not identical: nothing replanned
+    g.set_shaping(110.0, same)  # equal, not identical: nothing replanned
     assert (g.target_reached_time("heading"), g.target_reached_time("depth")) == (t_h, t_d)
     lead_in += [h for h, _ in _sample(g, 110.0, 119.95, 0.05)]
     slower_turn = Shaping(0.4 * DEG, SHAPE.turn_accel_rad_s2, SHAPE.depth_rate_ft_s, SHAPE.depth_accel_ft_s2)
@@ -561,16 +610,21 @@ def test_shipped_shaping_table_loads_with_units_converted():
     assert tab.error_limits == (pytest.approx(20 * DEG), 50.0)
 
 
-@pytest.mark.parametrize("text, words", [
-    ("feedforward_preview_s: {rudder: 20}\n", "exactly"),
-    ("feedforward_preview_s: {rudder: -1, sternplane: 1}\n", ">= 0"),
-    ("feedforward_preview_s: {rudder: 700, sternplane: 1}\n", "[0, 600]"),
-    ("error_limits: {heading_deg: 0, depth_ft: 50}\n", "error limits"),
-    ("error_limits: {heading_deg: .nan, depth_ft: 50}\n", "finite"),
-])
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        ("feedforward_preview_s: {rudder: 20}\n", "exactly"),
+        ("feedforward_preview_s: {rudder: -1, sternplane: 1}\n", ">= 0"),
+        ("feedforward_preview_s: {rudder: 700, sternplane: 1}\n", "[0, 600]"),
+        ("error_limits: {heading_deg: 0, depth_ft: 50}\n", "error limits"),
+        ("error_limits: {heading_deg: .nan, depth_ft: 50}\n", "finite"),
+    ],
+)
 def test_bad_shaped_mode_settings_give_a_one_line_error(tmp_path, text, words):
-    rows = ("rows:\n  - {speed_kt: 5, turn_rate_deg_s: 0.4, turn_accel_deg_s2: 0.01, depth_rate_ft_s: 0.7, "
-            "depth_accel_ft_s2: 0.02}\n")
+    rows = (
+        "rows:\n  - {speed_kt: 5, turn_rate_deg_s: 0.4, turn_accel_deg_s2: 0.01, depth_rate_ft_s: 0.7, "
+        "depth_accel_ft_s2: 0.02}\n"
+    )
     with pytest.raises(ValueError) as ei:
         _table(tmp_path, rows + text)
     msg = str(ei.value)
@@ -602,22 +656,25 @@ def test_shaping_table_interpolates_linearly_and_clamps(tmp_path):
         tab.at(math.nan)
 
 
-@pytest.mark.parametrize("text, words", [
-    (ROWS.replace("turn_rate_deg_s: 2.0", "turn_rate_deg_s: -2.0"), ["rows[1].turn_rate_deg_s", "-2.0"]),
-    (ROWS.replace("depth_accel_ft_s2: 0.1", "depth_accel_ft_s2: .nan"), ["rows[0].depth_accel_ft_s2", "nan"]),
-    (ROWS.replace("depth_rate_ft_s: 3.0", "depth_rate_ft_s: fast"), ["rows[1].depth_rate_ft_s", "'fast'"]),
-    (ROWS.replace("turn_accel_deg_s2: 0.3", "turn_accel_deg_s2: 0"), ["rows[1].turn_accel_deg_s2", "> 0"]),
-    (ROWS.replace("turn_rate_deg_s: 1.0, ", ""), ["rows[0]", "missing", "turn_rate_deg_s"]),
-    (ROWS.replace("turn_rate_deg_s: 1.0", "turn_rate_rad_s: 1.0"), ["unknown", "turn_rate_rad_s"]),
-    (ROWS.replace("speed_kt: 20", "speed_kt: 10"), ["strictly increasing", "[10.0, 10.0]"]),
-    ("rows: []\n", ["non-empty list"]),
-    ("rows:\n  - 5\n", ["rows[0] must be a mapping"]),
-    ("- 1\n- 2\n", ["expected a mapping"]),
-    (ROWS + "colour: red\n", ["unknown key", "colour"]),
-    ("rows: [ {speed_kt: 5\n", ["not valid YAML", "line"]),
-    (ROWS.replace("speed_kt: 20", "speed_kt: 1" + "0" * 400), ["rows[1].speed_kt", "> 0"]),
-    (ROWS.replace("speed_kt: 20", "speed_kt: true"), ["rows[1].speed_kt", "True"]),
-])
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        (ROWS.replace("turn_rate_deg_s: 2.0", "turn_rate_deg_s: -2.0"), ["rows[1].turn_rate_deg_s", "-2.0"]),
+        (ROWS.replace("depth_accel_ft_s2: 0.1", "depth_accel_ft_s2: .nan"), ["rows[0].depth_accel_ft_s2", "nan"]),
+        (ROWS.replace("depth_rate_ft_s: 3.0", "depth_rate_ft_s: fast"), ["rows[1].depth_rate_ft_s", "'fast'"]),
+        (ROWS.replace("turn_accel_deg_s2: 0.3", "turn_accel_deg_s2: 0"), ["rows[1].turn_accel_deg_s2", "> 0"]),
+        (ROWS.replace("turn_rate_deg_s: 1.0, ", ""), ["rows[0]", "missing", "turn_rate_deg_s"]),
+        (ROWS.replace("turn_rate_deg_s: 1.0", "turn_rate_rad_s: 1.0"), ["unknown", "turn_rate_rad_s"]),
+        (ROWS.replace("speed_kt: 20", "speed_kt: 10"), ["strictly increasing", "[10.0, 10.0]"]),
+        ("rows: []\n", ["non-empty list"]),
+        ("rows:\n  - 5\n", ["rows[0] must be a mapping"]),
+        ("- 1\n- 2\n", ["expected a mapping"]),
+        (ROWS + "colour: red\n", ["unknown key", "colour"]),
+        ("rows: [ {speed_kt: 5\n", ["not valid YAML", "line"]),
+        (ROWS.replace("speed_kt: 20", "speed_kt: 1" + "0" * 400), ["rows[1].speed_kt", "> 0"]),
+        (ROWS.replace("speed_kt: 20", "speed_kt: true"), ["rows[1].speed_kt", "True"]),
+    ],
+)
 def test_bad_shaping_files_give_a_one_line_value_error(tmp_path, text, words):
     with pytest.raises(ValueError) as exc:
         _table(tmp_path, text)

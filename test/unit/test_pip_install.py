@@ -9,6 +9,7 @@ points at a directory of symlinks to exactly the installed files of those distri
 commands run with a clean environment (no PYTHONPATH, no AMENT_PREFIX_PATH) from a
 directory outside the repository, so the data they need can come only from the wheel.
 """
+
 from __future__ import annotations
 
 import re
@@ -28,8 +29,20 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from analysis_bagfactory import first_order_run, write_bag  # noqa: E402
 
 #: What a wheel build reads (setup.py data_files, MANIFEST.in).
-TREE = ['setup.py', 'setup.cfg', 'pyproject.toml', 'MANIFEST.in', 'package.xml', 'README.md',
-        'resource', 'requirements', 'config', 'launch', 'sub_sim', 'sub_autopilot']
+TREE = [
+    'setup.py',
+    'setup.cfg',
+    'pyproject.toml',
+    'MANIFEST.in',
+    'package.xml',
+    'README.md',
+    'resource',
+    'requirements',
+    'config',
+    'launch',
+    'sub_sim',
+    'sub_autopilot',
+]
 NODE_EXES = ['plant_node', 'controller_node', 'actuator_node', 'recorder_node', 'sub-order']
 
 
@@ -45,6 +58,7 @@ def _requirement_names(path):
 def _closure(names):
     """Distributions ``names`` and everything they require (markers evaluated, no extras)."""
     from packaging.requirements import Requirement
+
     seen, todo, dists = set(), list(names), []
     while todo:
         name = todo.pop()
@@ -90,35 +104,74 @@ def bare_venv(tmp_path_factory):
             shutil.copytree(p, src / name, ignore=ignore)
         elif p.is_file():
             shutil.copy2(p, src / name)
-    out = subprocess.run([sys.executable, '-m', 'pip', 'wheel', '--no-deps', '--no-build-isolation',
-                          '--no-index', '-q', '-w', str(tmp / 'dist'), str(src)],
-                         capture_output=True, text=True, timeout=180)
+    out = subprocess.run(
+        [
+            sys.executable,
+            '-m',
+            'pip',
+            'wheel',
+            '--no-deps',
+            '--no-build-isolation',
+            '--no-index',
+            '-q',
+            '-w',
+            str(tmp / 'dist'),
+            str(src),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
     assert out.returncode == 0, out.stderr[-3000:]
     wheel = next((tmp / 'dist').glob('sub_autopilot-*.whl'))
     venv = tmp / 'venv'
     base = getattr(sys, '_base_executable', sys.executable)
-    out = subprocess.run([base, '-m', 'venv', '--without-pip', str(venv)],
-                         capture_output=True, text=True, timeout=120)
+    out = subprocess.run([base, '-m', 'venv', '--without-pip', str(venv)], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     py = venv / 'bin' / 'python'
     deps = _link_site(_closure(_requirement_names(REPO / 'requirements' / 'core.txt')), tmp / 'deps')
-    purelib = subprocess.run([str(py), '-c', 'import sysconfig; print(sysconfig.get_paths()["purelib"])'],
-                             capture_output=True, text=True, check=True).stdout.strip()
+    purelib = subprocess.run(
+        [str(py), '-c', 'import sysconfig; print(sysconfig.get_paths()["purelib"])'],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
     Path(purelib, 'core_deps.pth').write_text(str(deps) + '\n')
-    out = subprocess.run([sys.executable, '-m', 'pip', '--python', str(py), 'install', '--no-index',
-                          '--no-deps', '-q', '--disable-pip-version-check', str(wheel)],
-                         capture_output=True, text=True, timeout=180)
+    out = subprocess.run(
+        [
+            sys.executable,
+            '-m',
+            'pip',
+            '--python',
+            str(py),
+            'install',
+            '--no-index',
+            '--no-deps',
+            '-q',
+            '--disable-pip-version-check',
+            str(wheel),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
     assert out.returncode == 0, out.stderr[-3000:]
     work = tmp / 'work'
     work.mkdir()
-    env = {'PATH': f'{venv / "bin"}:/usr/bin:/bin', 'HOME': str(work), 'MPLBACKEND': 'Agg',
-           'LANG': 'C.UTF-8', 'OPENBLAS_NUM_THREADS': '1'}
+    env = {
+        'PATH': f'{venv / "bin"}:/usr/bin:/bin',
+        'HOME': str(work),
+        'MPLBACKEND': 'Agg',
+        'LANG': 'C.UTF-8',
+        'OPENBLAS_NUM_THREADS': '1',
+    }
     return {'venv': venv, 'wheel': wheel, 'work': work, 'env': env, 'tmp': tmp}
 
 
 def _run(bare, cmd, timeout=180):
-    return subprocess.run(cmd, shell=True, capture_output=True, text=True, timeout=timeout,
-                          cwd=bare['work'], env=bare['env'])
+    return subprocess.run(
+        cmd, shell=True, capture_output=True, text=True, timeout=timeout, cwd=bare['work'], env=bare['env']
+    )
 
 
 def test_wheel_metadata_entry_points_and_data(bare_venv):
@@ -129,7 +182,7 @@ def test_wheel_metadata_entry_points_and_data(bare_venv):
         meta = z.read(f'{dist}/METADATA').decode()
     for script in ('sub-sim', 'sub-design', 'sub-analyze', 'sub-sil'):
         assert f'{script} = ' in entry_points
-    for exe in NODE_EXES:   # the ROS executables go through the "needs ROS 2" guard
+    for exe in NODE_EXES:  # the ROS executables go through the "needs ROS 2" guard
         assert re.search(rf'^{re.escape(exe)} = sub_autopilot\.ros_entry:', entry_points, re.M), exe
     requires = [l for l in meta.splitlines() if l.startswith('Requires-Dist:')]
     hard = [r for r in requires if 'extra ==' not in r]
@@ -147,8 +200,10 @@ def test_every_non_ros_command_works_from_the_wheel(bare_venv, tmp_path):
     checks = {
         # command: text that stdout must contain
         # No ROS reachable in this venv.
-        ('python -c "import importlib.util as u; print(u.find_spec(\'rclpy\') is None, '
-         'u.find_spec(\'sub_interfaces\') is None)"'): 'True True',
+        (
+            'python -c "import importlib.util as u; print(u.find_spec(\'rclpy\') is None, '
+            'u.find_spec(\'sub_interfaces\') is None)"'
+        ): 'True True',
         'sub-sim trim --speed-kt 10': '',
         'sub-sim linearize --speed-kt 10 --json': '',
         'sub-sim maneuver --speed-kt 10 --rudder-deg 5 --duration 5 --every 50': '',
@@ -158,8 +213,10 @@ def test_every_non_ros_command_works_from_the_wheel(bare_venv, tmp_path):
         'sub-design grid --lo 19 --hi 21 --step 1': '',
         'sub-design reproduce --no-grid': '',
         'sub-sil list': 'step',
-        ('sub-sil matrix --backend batch --speeds 20 --scenarios step --no-speed-ramp '
-         '--no-thesis-gains --no-progress --out matrix && test -s matrix/summary.md'): '',
+        (
+            'sub-sil matrix --backend batch --speeds 20 --scenarios step --no-speed-ramp '
+            '--no-thesis-gains --no-progress --out matrix && test -s matrix/summary.md'
+        ): '',
         f'sub-analyze {bag}': 'heading',
     }
     with ThreadPoolExecutor(max_workers=2) as pool:

@@ -1,4 +1,5 @@
 """Scenario files: the shipped set, units at the YAML edge, and errors that name the file and key."""
+
 import math
 from pathlib import Path
 
@@ -14,8 +15,17 @@ SHIPPED = sorted(p.stem for p in (REPO / "config" / "scenarios").glob("*.yaml"))
 
 
 def test_the_required_scenarios_are_shipped():
-    need = {"step", "turn", "dive", "speed_ramp", "large_order", "stale_measurement", "nan_measurement",
-            "nan_order", "jammed_sternplane"}
+    need = {
+        "step",
+        "turn",
+        "dive",
+        "speed_ramp",
+        "large_order",
+        "stale_measurement",
+        "nan_measurement",
+        "nan_order",
+        "jammed_sternplane",
+    }
     assert need <= set(SHIPPED), f"missing {need - set(SHIPPED)}"
     assert set(list_scenarios()) == set(SHIPPED)
 
@@ -42,8 +52,15 @@ def test_thesis_scenarios_mean_what_the_thesis_says():
 
 
 def test_wrap_scenario_over_s_uses_the_short_way_change():
-    sc = scenario_from_dict({"duration_s": 100, "speed_kt": 20, "initial": {"heading_deg": 350},
-                             "orders": [{"heading_deg": 10, "over_s": 40}]}, name="w")
+    sc = scenario_from_dict(
+        {
+            "duration_s": 100,
+            "speed_kt": 20,
+            "initial": {"heading_deg": 350},
+            "orders": [{"heading_deg": 10, "over_s": 40}],
+        },
+        name="w",
+    )
     assert sc.orders[0].rate_rad_s == pytest.approx(0.5 * DEG), "350 -> 10 is 20 deg, over 40 s"
 
 
@@ -63,25 +80,31 @@ def test_batch_support_is_declared_per_fault():
 BASE = {"duration_s": 100, "speed_kt": 20, "orders": [{"t_s": 0, "depth_ft": 130}]}
 
 
-@pytest.mark.parametrize("patch, key, words", [
-    ({"duration_s": None}, "duration_s", "must be a number"),
-    ({"speed_kt": 40}, "speed_kt", "[5.0, 30.0]"),
-    ({"colour": "red"}, "scenario", "unknown key"),
-    ({"orders": [{"t_s": 0, "depth_ft": 130, "rate_ft_s": -0.5}]}, "orders[0].rate_ft_s", "-0.5"),
-    ({"orders": [{"t_s": 0, "heading_deg": 10, "rate_ft_s": 1}]}, "orders[0].rate_ft_s", "does not apply"),
-    ({"orders": [{"t_s": 0, "depth_ft": 1300}]}, "orders[0].depth_ft", "outside the envelope"),
-    ({"orders": [{"t_s": 0, "depth_ft": float("nan")}]}, "orders[0].depth_ft", "finite"),
-    ({"orders": [{"t_s": 5, "depth_ft": 130}, {"t_s": 1, "depth_ft": 140}]}, "orders[1].t_s", "time order"),
-    ({"orders": [{"t_s": 0, "depth_ft": 130, "heading_deg": 3}]}, "orders[0]", "exactly one"),
-    ({"faults": [{"t_s": 5, "kind": "jam", "surface": "fairwater", "angle_deg": 25}]}, "faults[0].angle_deg",
-     "[-20.0, 20.0]"),
-    ({"faults": [{"t_s": 5, "kind": "nan"}]}, "faults[0].topic", "missing"),
-    ({"faults": [{"t_s": 5, "kind": "melt", "topic": "measurement"}]}, "faults[0].kind", "melt"),
-    ({"faults": [{"t_s": 5, "kind": "drop", "topic": "/sub/state"}]}, "faults[0].topic", "/sub/state"),
-    ({"faults": [{"t_s": 5, "kind": "kill", "node": "controller", "angle_deg": 3}]}, "faults[0]", "do not apply"),
-    ({"speed_profile": [{"t_s": 0, "speed_kt": 5}, {"t_s": 0, "speed_kt": 9}]}, "speed_profile[1].t_s", "increase"),
-    ({"environment": {"seed": -1}}, "environment.seed", "non-negative"),
-])
+@pytest.mark.parametrize(
+    "patch, key, words",
+    [
+        ({"duration_s": None}, "duration_s", "must be a number"),
+        ({"speed_kt": 40}, "speed_kt", "[5.0, 30.0]"),
+        ({"colour": "red"}, "scenario", "unknown key"),
+        ({"orders": [{"t_s": 0, "depth_ft": 130, "rate_ft_s": -0.5}]}, "orders[0].rate_ft_s", "-0.5"),
+        ({"orders": [{"t_s": 0, "heading_deg": 10, "rate_ft_s": 1}]}, "orders[0].rate_ft_s", "does not apply"),
+        ({"orders": [{"t_s": 0, "depth_ft": 1300}]}, "orders[0].depth_ft", "outside the envelope"),
+        ({"orders": [{"t_s": 0, "depth_ft": float("nan")}]}, "orders[0].depth_ft", "finite"),
+        ({"orders": [{"t_s": 5, "depth_ft": 130}, {"t_s": 1, "depth_ft": 140}]}, "orders[1].t_s", "time order"),
+        ({"orders": [{"t_s": 0, "depth_ft": 130, "heading_deg": 3}]}, "orders[0]", "exactly one"),
+        (
+            {"faults": [{"t_s": 5, "kind": "jam", "surface": "fairwater", "angle_deg": 25}]},
+            "faults[0].angle_deg",
+            "[-20.0, 20.0]",
+        ),
+        ({"faults": [{"t_s": 5, "kind": "nan"}]}, "faults[0].topic", "missing"),
+        ({"faults": [{"t_s": 5, "kind": "melt", "topic": "measurement"}]}, "faults[0].kind", "melt"),
+        ({"faults": [{"t_s": 5, "kind": "drop", "topic": "/sub/state"}]}, "faults[0].topic", "/sub/state"),
+        ({"faults": [{"t_s": 5, "kind": "kill", "node": "controller", "angle_deg": 3}]}, "faults[0]", "do not apply"),
+        ({"speed_profile": [{"t_s": 0, "speed_kt": 5}, {"t_s": 0, "speed_kt": 9}]}, "speed_profile[1].t_s", "increase"),
+        ({"environment": {"seed": -1}}, "environment.seed", "non-negative"),
+    ],
+)
 def test_malformed_scenarios_name_the_file_and_key(patch, key, words):
     data = dict(BASE)
     for k, v in patch.items():

@@ -1,4 +1,5 @@
 """Gain schedule of section 5.5: linear interpolation of A, G, H in speed, clamped, continuous."""
+
 import math
 import os
 
@@ -56,8 +57,9 @@ def test_schedule_is_continuous_in_speed(sched, s, ds):
     # Lipschitz bound from the largest slope between designs: no jumps anywhere, ends included.
     A0, G0, H0 = sched.at(s)
     A1, G1, H1 = sched.at(s + ds)
-    slope = max(np.max(np.abs(b.G - a.G)) / (b.speed_kt - a.speed_kt)
-                for a, b in zip(sched.designs[:-1], sched.designs[1:]))
+    slope = max(
+        np.max(np.abs(b.G - a.G)) / (b.speed_kt - a.speed_kt) for a, b in zip(sched.designs[:-1], sched.designs[1:])
+    )
     assert np.max(np.abs(G1 - G0)) <= slope * ds * (1 + 1e-9) + 1e-9, (s, ds)
 
 
@@ -84,8 +86,10 @@ def test_duplicate_speeds_are_rejected(designs):
         GainSchedule([designs[5.0], designs[5.0]])
 
 
-@pytest.mark.parametrize("speed,psi_deg,z_ft", [(20.0, 10.0, 10.0), (15.0, 10.0, 10.0), (14.99, 5.0, 4.0),
-                                                (5.0, 5.0, 4.0), (30.0, 10.0, 10.0)])
+@pytest.mark.parametrize(
+    "speed,psi_deg,z_ft",
+    [(20.0, 10.0, 10.0), (15.0, 10.0, 10.0), (14.99, 5.0, 4.0), (5.0, 5.0, 4.0), (30.0, 10.0, 10.0)],
+)
 def test_error_limits_follow_the_thesis(speed, psi_deg, z_ft):
     # Sections 4.7.3 and 5.5: 10 deg / 10 ft at 15 kt and above, 5 deg / 4 ft below.
     lp, lz = error_limits(speed)
@@ -119,6 +123,7 @@ def test_trim_deflections_are_interpolated_from_the_records(designs):
 def test_from_records_takes_one_design_record_as_a_schedule_of_one_design():
     import os
     from sub_autopilot.design.records import config_dir
+
     rec = os.path.join(config_dir(), "thesis_20kt.yaml")
     for arg in (rec, [rec]):
         s = GainSchedule.from_records(arg)

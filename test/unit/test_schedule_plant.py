@@ -1,4 +1,5 @@
 """The shipped default schedule: designed from the project's nonlinear plant, checked on it."""
+
 import os
 
 import numpy as np
@@ -44,8 +45,9 @@ def test_shipped_plant_records_match_the_current_plant(plant, name):
     # Stale-record guard: if the vehicle changes, rerun
     # `sub-design schedule --from plant --schedule-file config/designs/default_schedule.yaml`.
     rec = load_record(os.path.join(config_dir(), name))
-    fresh = design_ltr(linearize(plant, rec.speed_kt), q=q_for_speed(rec.speed_kt),
-                       integrator_rad_s=integrator_for_speed(rec.speed_kt))
+    fresh = design_ltr(
+        linearize(plant, rec.speed_kt), q=q_for_speed(rec.speed_kt), integrator_rad_s=integrator_for_speed(rec.speed_kt)
+    )
     err = np.max(np.abs(rec.G - fresh.G) / (np.abs(fresh.G) + 1e-6 * np.max(np.abs(fresh.G))))
     assert err < 1e-6, f"{name}: G differs from a fresh design by {err:.2e} (relative); records are stale"
     assert rec.params["q"] == q_for_speed(rec.speed_kt)
@@ -58,12 +60,16 @@ def test_every_design_meets_the_margin_floors_and_the_thesis_target(sched):
     # no worse than the thesis's design (5, 10, 20 kt; above 20 kt its 20 kt design) by more
     # than 1 dB of gain margin and 5 deg of phase margin.
     from sub_autopilot.design.pipeline import THESIS
+
     thesis = THESIS["margins"]
     for d in sched.designs:
         m = d.margins
         assert m["additive_pm_deg"] >= 30.0 and m["multiplicative_pm_deg"] >= 45.0, (d.speed_kt, m)
-        ref = thesis[min((5.0, 10.0, 20.0), key=lambda s: abs(s - d.speed_kt))] if d.speed_kt in (5.0, 10.0) \
-            or d.speed_kt >= 20.0 else None
+        ref = (
+            thesis[min((5.0, 10.0, 20.0), key=lambda s: abs(s - d.speed_kt))]
+            if d.speed_kt in (5.0, 10.0) or d.speed_kt >= 20.0
+            else None
+        )
         if ref is not None:
             lo, hi = ref["additive_gm_db"]
             assert m["additive_gm_db"][1] >= hi - 1.0 and m["additive_gm_db"][0] <= lo + 1.0, (d.speed_kt, m)
@@ -113,11 +119,14 @@ def test_nonlinear_step_meets_the_thesis_specifications(noint, plant, speed):
 def test_level_turn_and_straight_dive_at_20kt(noint, plant):
     # Section 4.7.5 / Table 3.3: a 30 deg turn over 100 s keeps depth within 15 ft at 20 kt
     # (thesis nonlinear: 3.3 ft); a 50 ft dive over 100 s keeps heading within 3 deg.
-    turn = cl.nonlinear_step(plant, noint, 20.0, psi_step_rad=cl.ramp(np.radians(30.0), 100.0), z_step_ft=0.0,
-                             t_end=300.0)
+    turn = cl.nonlinear_step(
+        plant, noint, 20.0, psi_step_rad=cl.ramp(np.radians(30.0), 100.0), z_step_ft=0.0, t_end=300.0
+    )
     excursion = np.max(np.abs(turn.z_ft))
     assert excursion < 15.0, f"depth excursion in the turn {excursion:.2f} ft"
-    assert abs(np.degrees(turn.psi_rad[-1]) - 30.0) < 0.03 * 30.0, f"heading at 300 s {np.degrees(turn.psi_rad[-1]):.2f}"
+    assert abs(np.degrees(turn.psi_rad[-1]) - 30.0) < 0.03 * 30.0, (
+        f"heading at 300 s {np.degrees(turn.psi_rad[-1]):.2f}"
+    )
     dive = cl.nonlinear_step(plant, noint, 20.0, psi_step_rad=0.0, z_step_ft=cl.ramp(50.0, 100.0), t_end=300.0)
     assert np.degrees(np.max(np.abs(dive.psi_rad))) < 3.0
     assert abs(dive.z_ft[-1] - 50.0) < 0.03 * 50.0, f"depth at 300 s {dive.z_ft[-1]:.2f} ft"

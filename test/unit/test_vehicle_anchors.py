@@ -1,4 +1,5 @@
 """Open-loop nonlinear anchors of thesis section 2.3.6 (20 kt, surfaces held 100 s from trim)."""
+
 import pytest
 
 from sub_sim.identify import anchor_figures, anchor_runs
@@ -10,8 +11,7 @@ def figs(request):
     return anchor_figures(anchor_runs(NonlinearPlant(vortex=request.param)))
 
 
-@pytest.mark.parametrize("key, thesis", [("rudder_psi_deg", -60.0), ("rudder_z_ft", 47.0),
-                                         ("sternplane_z_ft", 574.0)])
+@pytest.mark.parametrize("key, thesis", [("rudder_psi_deg", -60.0), ("rudder_z_ft", 47.0), ("sternplane_z_ft", 574.0)])
 def test_nonlinear_100s_response_within_15_percent_of_thesis_anchor(figs, key, thesis):
     got = figs[key]
     assert abs(got - thesis) <= 0.15 * abs(thesis), f"{key}: {got:.2f} vs thesis {thesis} (section 2.3.6)"

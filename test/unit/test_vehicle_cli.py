@@ -1,4 +1,5 @@
 """`sub-sim` command line: JSON keys and error handling."""
+
 import json
 
 import numpy as np

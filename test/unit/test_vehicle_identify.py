@@ -1,4 +1,5 @@
 """Coefficient files: provenance of every number, and the identification steps that are quick."""
+
 import numpy as np
 import pytest
 import yaml

@@ -1,4 +1,5 @@
 """RK4 integrator: order, interface, and accuracy of the default step on the nonlinear plant."""
+
 import math
 
 import numpy as np
@@ -48,9 +49,16 @@ def test_default_step_matches_solve_ivp_within_0p01_deg_and_0p01_ft_over_300s():
     """Issue 2: RK4 at the default step vs solve_ivp at tight tolerance, 300 s manoeuvre."""
     pl = NonlinearPlant()
     tr = pl.trim(20.0)
-    d = tr.delta + np.radians([2.0, 0.0, 10.0])     # 10 deg rudder and 2 deg sternplane, held
-    ref = solve_ivp(lambda t, x: pl.derivatives(t, x, d), (0.0, 300.0), tr.x, method="DOP853",
-                    rtol=1e-11, atol=1e-11, dense_output=True)
+    d = tr.delta + np.radians([2.0, 0.0, 10.0])  # 10 deg rudder and 2 deg sternplane, held
+    ref = solve_ivp(
+        lambda t, x: pl.derivatives(t, x, d),
+        (0.0, 300.0),
+        tr.x,
+        method="DOP853",
+        rtol=1e-11,
+        atol=1e-11,
+        dense_output=True,
+    )
     run = simulate(pl, tr.x, d, 300.0, DEFAULT_DT_S)
     xr = ref.sol(run.t).T
     dpsi = np.degrees(np.max(np.abs(run.x[:, 8] - xr[:, 8])))

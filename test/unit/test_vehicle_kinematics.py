@@ -1,4 +1,5 @@
 """Exact Euler kinematics against a rotation-matrix construction."""
+
 import math
 
 import numpy as np
@@ -9,8 +10,14 @@ from sub_sim.kinematics import euler_rates, position_rates
 
 
 def _R(phi, theta, psi):
-    cf, sf, ct, stt, cs, ss = (math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta),
-                               math.cos(psi), math.sin(psi))
+    cf, sf, ct, stt, cs, ss = (
+        math.cos(phi),
+        math.sin(phi),
+        math.cos(theta),
+        math.sin(theta),
+        math.cos(psi),
+        math.sin(psi),
+    )
     Rz = np.array([[cs, -ss, 0], [ss, cs, 0], [0, 0, 1]])
     Ry = np.array([[ct, 0, stt], [0, 1, 0], [-stt, 0, ct]])
     Rx = np.array([[1, 0, 0], [0, cf, -sf], [0, sf, cf]])

@@ -3,6 +3,7 @@
 Thesis values: Tables 2.2 (20 kt poles), 2.3 (20 kt zeros), D.2 (10 kt), E.2 (5 kt); the plant is
 linearized at the thesis trim speeds u0 = 33.33, 16.7, 8.81 ft/s (its "20, 10, 5 kt").
 """
+
 import numpy as np
 import pytest
 
@@ -12,8 +13,8 @@ from sub_sim.plant import NonlinearPlant
 from sub_sim.thesis_models import THESIS_U0_FPS, thesis_model
 from sub_sim.units import fps_to_kt
 
-TOL = {20.0: 0.05, 10.0: 0.10, 5.0: 0.10}            # issue 2 tolerances
-NMP = {20.0: 0.48846, 10.0: 0.2412065619, 5.0: 0.1153794658}   # Tables 2.3, D.2, E.2
+TOL = {20.0: 0.05, 10.0: 0.10, 5.0: 0.10}  # issue 2 tolerances
+NMP = {20.0: 0.48846, 10.0: 0.2412065619, 5.0: 0.1153794658}  # Tables 2.3, D.2, E.2
 
 
 @pytest.fixture(scope="module", params=[False, True], ids=["default", "vortex"])
@@ -30,7 +31,9 @@ def test_plant_poles_match_thesis_table_within_tolerance(models, speed):
         if abs(ref) < 1e-6:
             assert abs(got) < 1e-4, f"{speed} kt free integrator at {got} (thesis 0)"
         else:
-            assert e < TOL[speed], f"{speed} kt pole {got:.6f} vs thesis {ref:.6f}: {100 * e:.2f}% > {100 * TOL[speed]}%"
+            assert e < TOL[speed], (
+                f"{speed} kt pole {got:.6f} vs thesis {ref:.6f}: {100 * e:.2f}% > {100 * TOL[speed]}%"
+            )
 
 
 @pytest.mark.parametrize("speed", [20.0, 10.0, 5.0])
@@ -72,6 +75,7 @@ def test_linearized_b_matrix_matches_table_c2_within_3_percent(models):
 def test_thesis_trim_speed_kt_gives_the_thesis_trim_speeds():
     from sub_sim.linearize import thesis_trim_speed_kt
     from sub_sim.units import kt_to_fps
+
     assert abs(kt_to_fps(thesis_trim_speed_kt(20)) - 33.3301) < 1e-9
     with pytest.raises(ValueError, match="15"):
         thesis_trim_speed_kt(15)
@@ -80,5 +84,6 @@ def test_thesis_trim_speed_kt_gives_the_thesis_trim_speeds():
 def test_figure_2_2_rate_perturbation_nonlinear_stays_close_to_linear_for_30s():
     """Thesis Figure 2.2: q = r = 0.01 rad/s at 20 kt, 'close agreement' of linear and nonlinear."""
     from sub_sim.cli import perturbation_check
+
     d = perturbation_check(NonlinearPlant())
     assert d["psi_deg"] < 1.0 and d["z_ft"] < 1.5 and d["theta_deg"] < 0.5, f"30 s differences {d}"

@@ -1,4 +1,5 @@
 """Plant interface: linear plant from the thesis models, input checking, environment."""
+
 import math
 
 import numpy as np

@@ -1,4 +1,5 @@
 """Trim of the nonlinear plant: straight, level flight from 5 to 30 kt."""
+
 import math
 
 import numpy as np
@@ -32,6 +33,7 @@ def test_trim_is_level_with_surfaces_neutral_like_table_c1(plant):
 
 def test_trim_holds_for_100_s_without_drift(plant):
     from sub_sim.integrate import simulate
+
     tr = plant.trim(12.5)
     run = simulate(plant, tr.x, tr.delta, 100.0, 0.1)
     assert abs(run.x[-1, 9] - tr.x[9]) < 1e-6 and abs(run.x[-1, 8] - tr.x[8]) < 1e-9
@@ -39,6 +41,7 @@ def test_trim_holds_for_100_s_without_drift(plant):
 
 def test_shaft_speed_command_changes_speed_towards_new_trim(plant):
     from sub_sim.integrate import simulate
+
     tr = plant.trim(10.0)
     x0 = plant.set_speed_command(tr.x, 15.0)
     run = simulate(plant, x0, tr.delta, 300.0, 0.1)
