@@ -16,6 +16,7 @@ source scripts/env.sh
 
 # Lint first: a finding fails the run before the (long) suite starts.
 ruff check --quiet . || { echo "run-tests: ruff check found problems (fix them, or see pyproject.toml [tool.ruff])" >&2; exit 1; }
+ruff format --check --quiet . || { echo "run-tests: files not formatted (run: ruff format .)" >&2; exit 1; }
 
 mkdir -p out
 results="$ROOT/out/test-results.xml"
