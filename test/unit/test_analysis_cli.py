@@ -70,10 +70,10 @@ def test_unreadable_and_incomplete_bags_have_distinct_exit_codes(bags, tmp_path,
     junk.write_bytes(b"garbage" * 10)
     assert main([str(junk), "--out", str(tmp_path / "a")]) == 3
     assert "not an MCAP file" in capsys.readouterr().err
-    sample = Path("/work/shared/rosbag2-samples/only_topics.mcap")
-    if sample.exists():
-        assert main([str(sample), "--out", str(tmp_path / "b")]) == 4
-        assert "missing topics: /sub/state" in capsys.readouterr().err
+    # A real rosbag2 file without our topics (test/data/rosbag2/PROVENANCE.md).
+    sample = Path(__file__).resolve().parents[1] / "data" / "rosbag2" / "only_topics.mcap"
+    assert main([str(sample), "--out", str(tmp_path / "b")]) == 4
+    assert "missing topics: /sub/state" in capsys.readouterr().err
     cut = tmp_path / "killed.mcap"
     data = good.read_bytes()
     cut.write_bytes(data[: int(len(data) * 0.8)])

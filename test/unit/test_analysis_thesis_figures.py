@@ -11,7 +11,13 @@ from sub_autopilot.analysis.run import OrderEvent, Run
 from sub_autopilot.analysis.thesis_figures import load_thesis_figures, our_value, side_by_side, side_by_side_markdown
 from sub_sim.units import ft_to_m, kt_to_mps
 
-THESIS = Path("/work/shared/thesis/milliken-1984-multivariable-control-of-an-underwater-vehicle.txt")
+# The thesis text beside the repository (../shared/thesis, as laid out for developers and CI).
+THESIS = (
+    Path(__file__).resolve().parents[3]
+    / "shared"
+    / "thesis"
+    / "milliken-1984-multivariable-control-of-an-underwater-vehicle.txt"
+)
 DT = 0.1
 
 
