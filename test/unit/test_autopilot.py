@@ -308,3 +308,16 @@ def test_every_mode_is_a_documented_one_and_commands_stay_finite_under_garbage(s
         d = rng.choice([0.0, math.nan, 0.3], size=3)
         cmd, st = ap.step(t, Measurement(stamp, vals[0], vals[1] + 100.0, vals[2]), d)
         assert st.mode in MODES and np.all(np.isfinite(cmd)), (k, st.mode, cmd, st.faults)
+
+
+@pytest.mark.parametrize("order_mode", ["thesis", "shaped"])
+def test_heading_error_is_wrapped_when_the_sensor_changes_branch(schedule, order_mode):
+    # The reference starts at 350 deg (first measurement) and goes to 370 deg (10 deg); the
+    # sensor then reports the same heading as -10 deg: the error is +20 deg, not 380.
+    ap = make(schedule, error_limits=(math.pi, 100.0), order_mode=order_mode)
+    ap.submit(HeadingOrder(10 * DEG))
+    drive(ap, 1, psi=350 * DEG)
+    _, st = drive(ap, 1, psi=-10 * DEG, t0=TS)[-1]
+    ref = st.heading_reference_unwrapped_rad
+    assert abs(st.heading_error_rad) <= math.pi
+    assert st.heading_error_rad == pytest.approx(ref - 350 * DEG, abs=1e-9), st.heading_error_rad / DEG
