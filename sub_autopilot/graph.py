@@ -16,6 +16,7 @@ topic                     type                                        writer / r
 /tf                       tf2_msgs/msg/TFMessage                      (only with tf2_msgs)
 /sub/orders/heading       sub_interfaces/msg/HeadingOrder             order (latched)
 /sub/orders/depth         sub_interfaces/msg/DepthOrder               order (latched)
+/sub/orders/accepted      sub_interfaces/msg/AcceptedOrder            accepted (latched, deep)
 /sub/surfaces/command     sub_interfaces/msg/SurfaceDeflections       stream
 /sub/surfaces/actual      sub_interfaces/msg/SurfaceDeflections       stream
 /sub/controller/status    sub_interfaces/msg/ControllerStatus         stream / status
@@ -32,6 +33,15 @@ QoS (all reliable):
   from the command line must ask for the same:
   ``ros2 topic pub --once -w 2 --qos-reliability reliable --qos-durability transient_local
   /sub/orders/depth sub_interfaces/msg/DepthOrder "{depth: 40.0}"`` (docs/ros.md).
+* accepted: transient_local (latched), writer and reader keep_last :data:`ACCEPTED_DEPTH`.
+  Every order the controller accepted, from any source (topic, action, its own holds), one
+  message per order (the axes it sets).  A latched writer of depth 1 would give a late reader
+  (a recorder, a restarted controller) only the last order: when heading and depth orders
+  alternate, the other axis's order in force would be lost.  The orders in force are at most
+  one per axis plus the future-stamped ones waiting (``Envelope.max_pending``, 16), so the
+  history holds 100, and the controller re-publishes an order still in force before it
+  would fall out of the window (:class:`sub_autopilot.order_log.ResumeBook`): however many
+  orders of one axis follow, the last ``ACCEPTED_DEPTH`` messages hold every order in force.
 * status: volatile, keep_last 10.
 * clock: volatile, keep_last :data:`WRITER_DEPTH` (rclpy's best-effort time source matches).
 """
@@ -53,6 +63,8 @@ __all__ = [
     'STREAM_READER',
     'ORDER_WRITER',
     'ORDER_READER',
+    'ACCEPTED_DEPTH',
+    'ACCEPTED_QOS',
     'STATUS',
     'CLOCK_WRITER',
     'MEASUREMENT',
@@ -61,6 +73,7 @@ __all__ = [
     'TF',
     'HEADING_ORDER',
     'DEPTH_ORDER',
+    'ACCEPTED_ORDER',
     'COMMAND',
     'ACTUAL',
     'CONTROLLER_STATUS',
@@ -122,6 +135,9 @@ STREAM_WRITER = Qos('reliable', 'volatile', WRITER_DEPTH)
 STREAM_READER = Qos('reliable', 'volatile', 100)
 ORDER_WRITER = Qos('reliable', 'transient_local', 1)
 ORDER_READER = Qos('reliable', 'transient_local', 10)
+#: History of /sub/orders/accepted (writer and reader): see the module text.
+ACCEPTED_DEPTH = 100
+ACCEPTED_QOS = Qos('reliable', 'transient_local', ACCEPTED_DEPTH)
 STATUS = Qos('reliable', 'volatile', 10)
 CLOCK_WRITER = Qos('reliable', 'volatile', WRITER_DEPTH)
 
@@ -151,6 +167,8 @@ ODOM = Topic('/sub/odom', 'nav_msgs/msg/Odometry', STREAM_WRITER, STATUS)
 TF = Topic('/tf', 'tf2_msgs/msg/TFMessage', Qos('reliable', 'volatile', 100), Qos('reliable', 'volatile', 100))
 HEADING_ORDER = Topic('/sub/orders/heading', 'sub_interfaces/msg/HeadingOrder', ORDER_WRITER, ORDER_READER)
 DEPTH_ORDER = Topic('/sub/orders/depth', 'sub_interfaces/msg/DepthOrder', ORDER_WRITER, ORDER_READER)
+#: Every order the controller accepted (the analysis judges these; a restarted controller resumes from them).
+ACCEPTED_ORDER = Topic('/sub/orders/accepted', 'sub_interfaces/msg/AcceptedOrder', ACCEPTED_QOS, ACCEPTED_QOS)
 COMMAND = Topic('/sub/surfaces/command', 'sub_interfaces/msg/SurfaceDeflections', STREAM_WRITER, STREAM_READER)
 ACTUAL = Topic('/sub/surfaces/actual', 'sub_interfaces/msg/SurfaceDeflections', STREAM_WRITER, STREAM_READER)
 CONTROLLER_STATUS = Topic('/sub/controller/status', 'sub_interfaces/msg/ControllerStatus', STREAM_WRITER, STATUS)
@@ -171,6 +189,7 @@ TOPICS: Dict[str, Topic] = {
         TF,
         HEADING_ORDER,
         DEPTH_ORDER,
+        ACCEPTED_ORDER,
         COMMAND,
         ACTUAL,
         CONTROLLER_STATUS,
@@ -178,11 +197,12 @@ TOPICS: Dict[str, Topic] = {
         CLOCK,
     )
 }
-#: The order topics (latched).
+#: The latched topics (the orders and the accepted orders).
 ORDER_TOPICS: Tuple[str, ...] = tuple(t.name for t in TOPICS.values() if t.latched)
 #: The topics the analysis decodes from a bag (sub_autopilot.analysis.bag.TOPICS).
 ANALYSIS_TOPICS: Dict[str, str] = {
-    t.name: t.type_name for t in (STATE, MEASUREMENT, HEADING_ORDER, DEPTH_ORDER, ACTUAL, COMMAND, CONTROLLER_STATUS)
+    t.name: t.type_name
+    for t in (STATE, MEASUREMENT, HEADING_ORDER, DEPTH_ORDER, ACCEPTED_ORDER, ACTUAL, COMMAND, CONTROLLER_STATUS)
 }
 
 

@@ -76,6 +76,7 @@ __all__ = [
     "DepthOrder",
     "Envelope",
     "validate_order",
+    "recheck_orders",
     "ReferenceGenerator",
     "OrderResult",
     "Shaping",
@@ -249,6 +250,23 @@ def validate_order(order, envelope: Envelope = Envelope(), t_now=None):
             f"after its submission at {float(t_now)!r} s"
         )
     return None
+
+
+def recheck_orders(orders, envelope: Envelope):
+    """Check orders accepted earlier against a new ``envelope`` (e.g. a lowered ``max_depth``).
+
+    Returns ``(kept, rejected)``: the orders still valid, in their order, and an
+    :class:`OrderResult` (``accepted`` False, the reason) for each one now outside.  The stamp
+    bound (``max_future_s``) is not re-applied: it was checked at submission.
+    """
+    kept, rejected = [], []
+    for o in orders:
+        reason = validate_order(o, envelope)
+        if reason is None:
+            kept.append(o)
+        else:
+            rejected.append(OrderResult(False, f"{o.kind} order waiting for t = {float(o.t)!r} s: {reason}", o))
+    return kept, rejected
 
 
 @dataclass(frozen=True)
@@ -762,6 +780,22 @@ class ReferenceGenerator:
         if t_eff <= self._t:
             self._apply_due(self._t)
         return OrderResult(True, None, order)
+
+    def set_envelope(self, envelope: Envelope):
+        """Validate orders against ``envelope`` from now on, and check the orders still waiting
+        for their time against it again (:func:`recheck_orders`): those now outside are dropped.
+
+        Returns the :class:`OrderResult` of each dropped order (its reason).  The orders in
+        force are the caller's to re-check (:attr:`active`): what replaces a rejected order in
+        force (e.g. holding the present depth) is a decision of the autopilot, not of the queue.
+        """
+        if not isinstance(envelope, Envelope):
+            raise ValueError(f"set_envelope: envelope must be an Envelope, got {envelope!r}")
+        self.envelope = envelope
+        kept, rejected = recheck_orders([o for _, _, o in self._pending], envelope)
+        keep = {id(o) for o in kept}
+        self._pending = [item for item in self._pending if id(item[2]) in keep]
+        return rejected
 
     def _apply_due_thesis(self, t):
         while self._pending and self._pending[0][0] <= t:

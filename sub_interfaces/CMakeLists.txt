@@ -5,8 +5,10 @@ find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(action_msgs REQUIRED)
+find_package(builtin_interfaces REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/AcceptedOrder.msg"
   "msg/ControllerStatus.msg"
   "msg/DepthOrder.msg"
   "msg/HeadingOrder.msg"
@@ -15,7 +17,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SurfaceDeflections.msg"
   "msg/VehicleState.msg"
   "action/Order.action"
-  DEPENDENCIES std_msgs action_msgs
+  DEPENDENCIES builtin_interfaces std_msgs action_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

@@ -13,6 +13,7 @@ recorder:
       - /tf
       - /sub/orders/heading
       - /sub/orders/depth
+      - /sub/orders/accepted
       - /sub/surfaces/command
       - /sub/surfaces/actual
       - /sub/controller/status

@@ -12,12 +12,25 @@ topic                      type                            gives
 =========================  ==============================  ==========================
 /sub/state                 sub_interfaces/msg/VehicleState truth psi (unwrapped), z, u, theta
 /sub/measurement           sub_interfaces/msg/Measurement  truth fallback; replay input
-/sub/orders/heading        sub_interfaces/msg/HeadingOrder orders
-/sub/orders/depth          sub_interfaces/msg/DepthOrder   orders
+/sub/orders/accepted       AcceptedOrder                   orders (the ones the controller accepted)
+/sub/orders/heading        sub_interfaces/msg/HeadingOrder orders of a bag without the above
+/sub/orders/depth          sub_interfaces/msg/DepthOrder   orders of a bag without the above
 /sub/surfaces/actual       SurfaceDeflections              deflections
 /sub/surfaces/command      SurfaceDeflections              commands (optional)
 /sub/controller/status     ControllerStatus                references, modes (optional)
 =========================  ==============================  ==========================
+
+The table is :data:`sub_autopilot.graph.ANALYSIS_TOPICS` (the graph's contract).
+
+Orders: the controller's ``/sub/orders/accepted`` when the bag has it (each order once per
+identity: the controller and the keeper both publish it); a bag from before that topic
+existed falls back to the order topics, minus what is obviously invalid (non-finite, a ramp
+rate <= 0), and ``meta['warnings']`` says so (the controller's envelope and frame checks
+cannot be replayed from the bag).
+
+Completeness (``meta['complete']``, ``meta['completeness']``): a bag is complete when it was
+closed properly (not truncated) and its truth covers the ``duration_s`` of its run
+description (the plant's parameter; 0 or none: an open-ended run, judged on what it holds).
 
 Time base: message header stamps, s.  Simulated time (stamps below 1e6 s) is
 kept as is; wall-clock stamps (a real-time run) are shifted so that the first
@@ -40,7 +53,7 @@ import math
 import numpy as np
 import yaml
 
-from .. import bagio
+from .. import bagio, graph
 from ..bagio import BagContents, BagCorrupt, BagError, BagMissingTopics, BagTruncated  # noqa: F401
 from .run import OrderEvent, Run
 
@@ -55,16 +68,9 @@ __all__ = [
     "RUN_METADATA_NAME",
 ]
 
-#: Topic -> expected ROS type.
-TOPICS = {
-    "/sub/state": "sub_interfaces/msg/VehicleState",
-    "/sub/measurement": "sub_interfaces/msg/Measurement",
-    "/sub/orders/heading": "sub_interfaces/msg/HeadingOrder",
-    "/sub/orders/depth": "sub_interfaces/msg/DepthOrder",
-    "/sub/surfaces/actual": "sub_interfaces/msg/SurfaceDeflections",
-    "/sub/surfaces/command": "sub_interfaces/msg/SurfaceDeflections",
-    "/sub/controller/status": "sub_interfaces/msg/ControllerStatus",
-}
+#: Topic -> expected ROS type (the graph's contract).
+TOPICS = dict(graph.ANALYSIS_TOPICS)
+ACCEPTED = graph.ACCEPTED_ORDER.name
 
 #: Name of the project's Metadata record.
 RUN_METADATA_NAME = bagio.RUN_METADATA_NAME
@@ -154,8 +160,8 @@ def read_bag(path):
         missing.append("/sub/state (or /sub/measurement)")
     if not has["/sub/surfaces/actual"]:
         missing.append("/sub/surfaces/actual")
-    if not (has["/sub/orders/heading"] or has["/sub/orders/depth"]):
-        missing.append("/sub/orders/heading or /sub/orders/depth")
+    if not (has["/sub/orders/heading"] or has["/sub/orders/depth"] or has[ACCEPTED]):
+        missing.append("/sub/orders/accepted, /sub/orders/heading or /sub/orders/depth")
     if missing:
         if bc.truncated:
             raise BagTruncated(
@@ -234,31 +240,21 @@ def read_bag(path):
     meta["faults"] = faults
 
     # Orders.
-    orders, rejected = [], []
-    seen = set()
-    for topic, kind, fld in (("/sub/orders/heading", "heading", "heading"), ("/sub/orders/depth", "depth", "depth")):
-        for lt, m in bc.messages.get(topic, []):
-            ts_o = _stamp(m)
-            if ts_o == 0.0:
-                # Unstamped ("at once"): effective at the first truth sample logged at or after
-                # the order's reception (the controller's next step).
-                k = int(np.searchsorted(truth_log, lt, side="left"))
-                ts_o = float(t[max(0, min(k, len(t) - 1))]) + origin
-            ev = OrderEvent(
-                t=ts_o - origin, kind=kind, value=float(getattr(m, fld)), ramp=bool(m.ramp), rate=float(m.rate)
-            )
-            key = (round(ev.t, 9), kind, ev.value, ev.ramp, ev.rate)
-            if key in seen:
-                continue  # transient-local re-delivery of the same order
-            seen.add(key)
-            if not math.isfinite(ev.value) or (ev.ramp and not (math.isfinite(ev.rate) and ev.rate > 0)):
-                rejected.append(ev.__dict__)
-                continue
-            orders.append(ev)
-    orders.sort(key=lambda o: o.t)
+    if has[ACCEPTED]:
+        orders, rejected = _accepted_orders(bc.messages[ACCEPTED], truth_log, t, origin), []
+        meta["orders_from"] = ACCEPTED
+    else:
+        orders, rejected = _topic_orders(bc, truth_log, t, origin)
+        meta["orders_from"] = "/sub/orders/heading, /sub/orders/depth"
+        warnings.append(
+            f"no {ACCEPTED} (a bag from before the controller published its accepted orders): orders taken "
+            "from the order topics; only non-finite values and ramp rates <= 0 are left out, the "
+            "controller's other rejections (envelope, frame, stamp) cannot be told from the bag"
+        )
     meta["rejected_orders"] = rejected
     if rejected:
         warnings.append(f"{len(rejected)} invalid order(s) ignored (non-finite value or ramp rate <= 0)")
+    meta.update(_completeness(bc.truncated, meta, t - origin))
 
     return Run(
         t=t - origin,
@@ -279,3 +275,106 @@ def read_bag(path):
         surfaces_actual=va,
         pitch=pitch,
     )
+
+
+def _effective(m, lt, truth_log, t, origin):
+    """An order's effective time, s from the origin: its stamp, or (stamp 0, "at once") the first
+    truth sample logged at or after its reception (the controller's next step)."""
+    ts_o = _stamp(m)
+    if ts_o == 0.0:
+        k = int(np.searchsorted(truth_log, lt, side="left"))
+        ts_o = float(t[max(0, min(k, len(t) - 1))]) + origin
+    return ts_o - origin
+
+
+def _accepted_orders(items, truth_log, t, origin):
+    """The orders of ``/sub/orders/accepted``: one per (source, source_id, axis), the first
+    accepted (a copy from the keeper, or an order accepted again after a restart, is the same order)."""
+    first = {}
+    for lt, m in items:
+        acc = m.accepted.sec * 1_000_000_000 + m.accepted.nanosec
+        for kind, on, val, ramp, rate in (
+            ("heading", m.set_heading, m.heading, m.heading_ramp, m.heading_rate),
+            ("depth", m.set_depth, m.depth, m.depth_ramp, m.depth_rate),
+        ):
+            if not on:
+                continue
+            key = (m.source, m.source_id, kind)
+            ev = OrderEvent(
+                t=_effective(m, lt, truth_log, t, origin),
+                kind=kind,
+                value=float(val),
+                ramp=bool(ramp),
+                rate=float(rate),
+            )
+            if key not in first or acc < first[key][0]:
+                first[key] = (acc, ev)
+    return sorted((ev for _, ev in first.values()), key=lambda o: o.t)
+
+
+def _topic_orders(bc, truth_log, t, origin):
+    """The orders of the order topics (a bag without the accepted orders)."""
+    orders, rejected = [], []
+    seen = set()
+    for topic, kind, fld in (("/sub/orders/heading", "heading", "heading"), ("/sub/orders/depth", "depth", "depth")):
+        for lt, m in bc.messages.get(topic, []):
+            ev = OrderEvent(
+                t=_effective(m, lt, truth_log, t, origin),
+                kind=kind,
+                value=float(getattr(m, fld)),
+                ramp=bool(m.ramp),
+                rate=float(m.rate),
+            )
+            key = (round(ev.t, 9), kind, ev.value, ev.ramp, ev.rate)
+            if key in seen:
+                continue  # transient-local re-delivery of the same order
+            seen.add(key)
+            if not math.isfinite(ev.value) or (ev.ramp and not (math.isfinite(ev.rate) and ev.rate > 0)):
+                rejected.append(ev.__dict__)
+                continue
+            orders.append(ev)
+    orders.sort(key=lambda o: o.t)
+    return orders, rejected
+
+
+def planned_duration_s(meta):
+    """The run's planned duration from its run description (the plant's ``duration_s``, else
+    the controller's), s; None for an open-ended run (0) or when the bag does not say."""
+    params = meta.get("parameters")
+    if not isinstance(params, dict):
+        return None
+    for node in ("plant", "controller"):
+        v = (params.get(node) or {}).get("duration_s") if isinstance(params.get(node), dict) else None
+        try:
+            v = float(v)
+        except (TypeError, ValueError):
+            continue
+        if math.isfinite(v) and v > 0.0:
+            return v
+        if v == 0.0:
+            return None
+    return None
+
+
+def _completeness(truncated, meta, t):
+    """``complete`` and ``completeness`` (a sentence for the report) of a bag (module text)."""
+    end = float(t[-1]) if len(t) else 0.0
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    planned = planned_duration_s(meta)
+    out = {"planned_duration_s": planned, "data_end_s": end, "open_ended": planned is None}
+    if truncated:
+        out["complete"] = False
+        out["completeness"] = f"incomplete: the bag was not closed properly (truncated); data up to {end:.1f} s"
+    elif planned is not None and end < planned - 1.5 * dt - 1e-6:
+        out["complete"] = False
+        out["completeness"] = (
+            f"incomplete: the data ends at {end:.1f} s of the run's {planned:g} s ({100.0 * end / planned:.0f} %)"
+        )
+    else:
+        out["complete"] = True
+        out["completeness"] = (
+            f"complete: closed properly, covers the run's {planned:g} s"
+            if planned is not None
+            else f"open-ended run (no duration in its run description): judged on what the bag holds ({end:.1f} s)"
+        )
+    return out

@@ -2,7 +2,7 @@
 
 Usage::
 
-    sub-analyze BAG [--criteria FILE] [--out DIR] [--json] [--no-plot]
+    sub-analyze BAG [--criteria FILE] [--out DIR] [--json] [--no-plot] [--allow-incomplete]
     sub-analyze replay BAG [--tolerance-deg X] [--schedule FILE...] [--set NAME=VALUE] [--json]
 
 Exit codes
@@ -13,9 +13,13 @@ Exit codes
     4  the bag lacks expected topics (the message names them)
     5  replay: recomputed commands differ from the recorded ones by more than the tolerance
     6  replay: the bag does not carry what a replay needs (commands, measurements, parameters)
+    7  INCOMPLETE: the bag was not closed properly or does not cover the duration of its run
+       description, and no criterion failed (``--allow-incomplete``: judged on what it holds)
 
-A truncated bag (recorder killed) is analysed up to its last complete record;
-the report says it was truncated, and the exit code is that of the criteria.
+A truncated or short bag is analysed on what it holds; a criterion the missing data could
+still change is ``undecided`` (never a pass), and the verdict is INCOMPLETE (exit 7) unless a
+criterion failed (exit 1) or ``--allow-incomplete`` is given.  An open-ended run (no duration
+in its run description) is judged on what it holds, and the report says so.
 """
 
 from __future__ import annotations
@@ -28,10 +32,10 @@ from pathlib import Path
 __all__ = ["main", "analyze"]
 
 EXIT_PASS, EXIT_FAIL, EXIT_USAGE, EXIT_UNREADABLE, EXIT_MISSING = 0, 1, 2, 3, 4
-EXIT_REPLAY_DIFF, EXIT_REPLAY_UNUSABLE = 5, 6
+EXIT_REPLAY_DIFF, EXIT_REPLAY_UNUSABLE, EXIT_INCOMPLETE = 5, 6, 7
 
 
-def analyze(bag, criteria_path=None, out_dir=None, plot=True):
+def analyze(bag, criteria_path=None, out_dir=None, plot=True, allow_incomplete=False):
     """Read ``bag``, compute metrics, check criteria, write the report.
 
     Returns ``(run, metrics, results, paths)``; raises the errors of
@@ -39,17 +43,26 @@ def analyze(bag, criteria_path=None, out_dir=None, plot=True):
     :class:`~sub_autopilot.analysis.criteria.CriteriaError`.
     """
     from .bag import read_bag
-    from .criteria import check, load_criteria
+    from .criteria import check, load_criteria, mark_incomplete
     from .metrics import run_metrics
     from .report import write_report
 
     crit = load_criteria(criteria_path)
     run = read_bag(bag)
     metrics = run_metrics(run)
-    results = check(metrics, crit)
+    results = mark_incomplete(check(metrics, crit), metrics, run.meta)
     paths = {}
     if out_dir is not None:
-        paths = write_report(run, metrics, results, out_dir, stem=Path(bag).stem, criteria_name=crit.path, plot=plot)
+        paths = write_report(
+            run,
+            metrics,
+            results,
+            out_dir,
+            stem=Path(bag).stem,
+            criteria_name=crit.path,
+            plot=plot,
+            allow_incomplete=allow_incomplete,
+        )
     return run, metrics, results, paths
 
 
@@ -64,7 +77,8 @@ def _main_analyze(argv):
         description="Check a recorded run (a rosbag2 bag: directory, .mcap or .db3) against a criteria file (default: the "
         "thesis's chapter 3 specifications) and write a Markdown/JSON/PNG report. "
         "`sub-analyze replay BAG` re-runs the controller on the bag.",
-        epilog="exit codes: 0 pass, 1 criterion failed, 2 usage/criteria error, 3 unreadable bag, 4 missing topics",
+        epilog="exit codes: 0 pass, 1 criterion failed, 2 usage/criteria error, 3 unreadable bag, 4 missing topics, "
+        "7 incomplete bag (not closed properly, or shorter than its run's duration)",
     )
     ap.add_argument(
         "bag",
@@ -75,6 +89,11 @@ def _main_analyze(argv):
     ap.add_argument("--out", help="report directory (default: <bag>_report next to the bag)")
     ap.add_argument("--json", action="store_true", help="print the JSON report on stdout")
     ap.add_argument("--no-plot", action="store_true", help="skip the PNG")
+    ap.add_argument(
+        "--allow-incomplete",
+        action="store_true",
+        help="judge an incomplete bag on what it holds (undecided criteria are reported, not counted as passes)",
+    )
     a = ap.parse_args(argv)
     from .bag import BagError
     from .criteria import CriteriaError
@@ -82,7 +101,9 @@ def _main_analyze(argv):
 
     out = Path(a.out) if a.out else _default_out(a.bag)
     try:
-        run, metrics, results, paths = analyze(a.bag, a.criteria, out, plot=not a.no_plot)
+        run, metrics, results, paths = analyze(
+            a.bag, a.criteria, out, plot=not a.no_plot, allow_incomplete=a.allow_incomplete
+        )
     except CriteriaError as e:
         print(f"sub-analyze: criteria: {e}", file=sys.stderr)
         return EXIT_USAGE
@@ -96,11 +117,14 @@ def _main_analyze(argv):
         print(f"sub-analyze: warning: {w}", file=sys.stderr)
     crit_name = str(a.criteria or "thesis (config/criteria/thesis.yaml)")
     if a.json:
-        print(json.dumps(json_report(run, metrics, results, crit_name), indent=2))
+        print(json.dumps(json_report(run, metrics, results, crit_name, a.allow_incomplete), indent=2))
     else:
-        print(markdown_report(run, metrics, results, crit_name))
+        print(markdown_report(run, metrics, results, crit_name, a.allow_incomplete))
         print("report: " + ", ".join(str(p) for p in paths.values()))
-    return EXIT_FAIL if verdict(results) == "FAIL" else EXIT_PASS
+    v = verdict(results, a.allow_incomplete)
+    if v == "PASS" and not run.meta.get("complete", True) and not a.allow_incomplete:
+        v = "INCOMPLETE"  # (no criterion to mark: still not a pass)
+    return {"FAIL": EXIT_FAIL, "INCOMPLETE": EXIT_INCOMPLETE}.get(v, EXIT_PASS)
 
 
 def _main_replay(argv):

@@ -58,6 +58,8 @@ __all__ = [
     "large_order_min_rate",
     "MIN_RATE_TABLES",
     "check",
+    "mark_incomplete",
+    "MONOTONE_METRICS",
 ]
 
 FORMAT = "sub_autopilot.criteria/1"
@@ -292,7 +294,7 @@ class CheckResult:
     metric: str
     value: object
     limit: str
-    status: str  # "pass", "fail", "warn" (failed, severity warn), "skip"
+    status: str  # "pass", "fail", "warn" (failed, severity warn), "skip", "undecided" (incomplete bag)
     order_index: int | None = None
     kind: str | None = None
     speed_kt: float | None = None
@@ -423,3 +425,42 @@ def check(metrics, criteria=None):
                 raise CriteriaError(f"{crit.path}: criterion {cr.id!r}: run metric {cr.metric!r} unknown")
             out.append(_check_one(cr, crit, metrics[cr.metric], metrics.get("speed_kt")))
     return out
+
+
+#: Metrics that can only grow with more data (a largest value so far): a limit they already
+#: exceed in an incomplete bag is a decided failure.  Every other figure may still change.
+MONOTONE_METRICS = frozenset(
+    {"overshoot", "depth_excursion_ft", "heading_deviation_deg", "max_pitch_deg", "max_depth_rate_ft_s"}
+)
+
+
+def _monotone(metric):
+    return metric in MONOTONE_METRICS or (metric.startswith("max_") and not metric.endswith("_t_s"))
+
+
+def mark_incomplete(results, metrics, meta):
+    """Results of an incomplete bag (``meta['complete']`` False, see analysis.bag): a criterion
+    the missing data could still change is ``undecided``, never a pass.
+
+    Per order: every result on an order whose window runs to the end of the data; run level:
+    every result.  A failure stays a failure where the metric can only grow
+    (:data:`MONOTONE_METRICS`, the run's ``max_*``); a pass, a skip (e.g. a spec time beyond the
+    bag's end) or any other failure becomes ``undecided``.  A complete bag: unchanged.
+    """
+    if meta.get("complete", True):
+        return results
+    end = float(meta.get("data_end_s", metrics.get("duration_s") or 0.0))
+    orders = metrics.get("orders", [])
+    why = meta.get("completeness", "incomplete bag")
+    for r in results:
+        if r.order_index is not None:
+            rec = orders[r.order_index] if r.order_index < len(orders) else {}
+            end_s = rec.get("end_s")
+            if end_s is not None and float(end_s) < end - 1e-6:
+                continue  # this order's window ended before the data did: decided
+        if r.status in ("fail", "warn") and _monotone(r.metric):
+            continue
+        if r.status in ("pass", "skip", "fail", "warn"):
+            r.note = "; ".join(x for x in (f"undecided ({why})", r.note) if x)
+            r.status = "undecided"
+    return results

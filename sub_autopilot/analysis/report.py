@@ -47,9 +47,16 @@ def to_jsonable(x):
     return x
 
 
-def verdict(results):
-    """``"PASS"`` when no criterion failed, else ``"FAIL"`` (skips and warnings do not fail)."""
-    return "FAIL" if any(r.status == "fail" for r in results) else "PASS"
+def verdict(results, allow_incomplete=False):
+    """``"FAIL"`` when a criterion failed; else ``"INCOMPLETE"`` when one is ``undecided`` (the
+    bag is incomplete: :func:`~sub_autopilot.analysis.criteria.mark_incomplete`) unless
+    ``allow_incomplete``; else ``"PASS"`` (skips and warnings do not fail; an undecided
+    criterion is never counted as a pass)."""
+    if any(r.status == "fail" for r in results):
+        return "FAIL"
+    if not allow_incomplete and any(r.status == "undecided" for r in results):
+        return "INCOMPLETE"
+    return "PASS"
 
 
 def _fmt(v, nd=2):
@@ -283,9 +290,12 @@ _ORDER_COLS_2 = [
 ]
 
 
-def markdown_report(run, metrics, results, criteria_name=""):
+def markdown_report(run, metrics, results, criteria_name="", allow_incomplete=False):
     """Markdown text: run, verdict, criteria, orders, surfaces, warnings."""
     meta = run.meta or {}
+    judged = meta.get("completeness", "-")
+    if allow_incomplete and not meta.get("complete", True):
+        judged += " (allowed: --allow-incomplete; judged on what the bag holds)"
     lines = [f"# Run analysis: {Path(str(meta.get('source', 'run'))).name}", ""]
     lines += [
         f"- scenario: {meta.get('scenario', '-')}",
@@ -293,11 +303,14 @@ def markdown_report(run, metrics, results, criteria_name=""):
         f"- git revision: {meta.get('git_revision', '-')}",
         f"- duration: {_fmt(metrics.get('duration_s'), 1)} s",
         f"- truth from: {meta.get('truth_topic', '-')}",
+        f"- orders from: {meta.get('orders_from', '-')}",
+        f"- bag: {judged}",
         f"- criteria: {criteria_name or '-'}",
-        f"- **verdict: {verdict(results)}** "
+        f"- **verdict: {verdict(results, allow_incomplete)}** "
         f"({sum(r.status == 'pass' for r in results)} pass, "
         f"{sum(r.status == 'fail' for r in results)} fail, "
         f"{sum(r.status == 'warn' for r in results)} warn, "
+        f"{sum(r.status == 'undecided' for r in results)} undecided, "
         f"{sum(r.status == 'skip' for r in results)} skipped)",
         "",
     ]
@@ -365,13 +378,16 @@ def markdown_report(run, metrics, results, criteria_name=""):
     return "\n".join(lines) + "\n"
 
 
-def json_report(run, metrics, results, criteria_name=""):
-    """Dict for the JSON report (``verdict``, ``metrics``, ``criteria``, ``meta``)."""
+def json_report(run, metrics, results, criteria_name="", allow_incomplete=False):
+    """Dict for the JSON report (``verdict``, ``complete``, ``metrics``, ``criteria``, ``meta``)."""
     meta = {k: v for k, v in (run.meta or {}).items()}
     return to_jsonable(
         {
             "bag": meta.get("source"),
-            "verdict": verdict(results),
+            "verdict": verdict(results, allow_incomplete),
+            "complete": meta.get("complete", True),
+            "completeness": meta.get("completeness"),
+            "allow_incomplete": bool(allow_incomplete),
             "criteria_file": criteria_name,
             "metrics": metrics,
             "criteria": [r.as_dict() for r in results],
@@ -380,7 +396,7 @@ def json_report(run, metrics, results, criteria_name=""):
     )
 
 
-def write_report(run, metrics, results, out_dir, stem=None, criteria_name="", plot=True):
+def write_report(run, metrics, results, out_dir, stem=None, criteria_name="", plot=True, allow_incomplete=False):
     """Write ``<stem>.md``, ``<stem>.json`` and ``<stem>.png`` into ``out_dir``.
 
     Returns a dict of the paths written (``markdown``, ``json``, ``plot``).
@@ -389,8 +405,12 @@ def write_report(run, metrics, results, out_dir, stem=None, criteria_name="", pl
     out.mkdir(parents=True, exist_ok=True)
     stem = stem or Path(str((run.meta or {}).get("source", "run"))).stem or "run"
     paths = {"markdown": out / f"{stem}.md", "json": out / f"{stem}.json"}
-    paths["markdown"].write_text(markdown_report(run, metrics, results, criteria_name), encoding="utf-8")
-    paths["json"].write_text(json.dumps(json_report(run, metrics, results, criteria_name), indent=2), encoding="utf-8")
+    paths["markdown"].write_text(
+        markdown_report(run, metrics, results, criteria_name, allow_incomplete), encoding="utf-8"
+    )
+    paths["json"].write_text(
+        json.dumps(json_report(run, metrics, results, criteria_name, allow_incomplete), indent=2), encoding="utf-8"
+    )
     if plot:
         paths["plot"] = plot_run(run, out / f"{stem}.png", metrics=metrics)
     return paths

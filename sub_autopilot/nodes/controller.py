@@ -9,6 +9,8 @@ Topics
     sub  ``/sub/surfaces/actual``   SurfaceDeflections (the estimator's lag input: anti-windup)
     sub  ``/sub/orders/heading``    HeadingOrder  (reliable, transient_local: a late or restarted
     sub  ``/sub/orders/depth``      DepthOrder     controller gets the current order)
+    pub  ``/sub/orders/accepted``   AcceptedOrder (latched, deep): every order it accepted, from
+    sub                             any source; read back at start to resume the orders in force
     pub  ``/sub/surfaces/command``  SurfaceDeflections (lag input, rad; stamp = t_k, held to t_{k+1})
     pub  ``/sub/controller/status`` ControllerStatus
     pub  ``/diagnostics``           rates, stale inputs, saturation duty, schedule point
@@ -16,7 +18,15 @@ Topics
 An order's stamp is the time it takes effect (0 or past: at once).  Invalid orders (NaN,
 infinite, outside the depth envelope, rate <= 0, unknown frame) are rejected by the core
 with a logged reason, listed in the status ``faults`` and the diagnostics; the previous
-order stays in force.
+order stays in force.  The log of orders is rate limited: at most one line per second per
+kind (accepted or rejected, heading, depth, goal), with the count of the lines held back
+(:class:`sub_autopilot.order_log.LogLimiter`).
+
+Every accepted order goes out on ``/sub/orders/accepted``.  A restarted controller takes the
+orders in force from that history (:class:`sub_autopilot.order_log.ResumeBook`; a keeper in
+the recorder holds it while no controller runs, :mod:`.order_keeper`), and ignores a latched
+topic order that the history shows was accepted before: it does not fall back to an older
+topic order after an action goal.
 
 Time modes (parameter ``time_mode``)
     ``lockstep``: the controller steps when it holds BOTH the measurement and the actual
@@ -40,7 +50,14 @@ import numpy as np
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.task import Future
 from sub_interfaces.action import Order as OrderAction
-from sub_interfaces.msg import ControllerStatus, DepthOrder, HeadingOrder, Measurement, SurfaceDeflections
+from sub_interfaces.msg import (
+    AcceptedOrder,
+    ControllerStatus,
+    DepthOrder,
+    HeadingOrder,
+    Measurement,
+    SurfaceDeflections,
+)
 
 from sub_sim.units import ft_to_m, kt_to_mps, m_to_ft, mps_to_kt, wrap_angle
 
@@ -48,10 +65,12 @@ from .. import graph
 from .. import orders as core_orders
 from ..autopilot import Autopilot
 from ..goal import CANCEL_DECEL_DEPTH_M_S2, CANCEL_DECEL_HEADING_RAD_S2, GoalProgress, RampStop
+from ..order_log import SOURCE_CONTROLLER, AcceptedRecord, LogLimiter, ResumeBook
 from ..autopilot import Measurement as CoreMeasurement
 from ..schedule import load_schedule
 from ..stamps import StampJoin, period_ns_of, set_stamp, stamp_ns, stamp_time_s
 from .lockstep import HandshakePublisher
+from .order_keeper import accepted_msg, records_of
 from .config import ControllerConfig
 from .shell import Diagnostics, ManagedNode, RateMeter, run_main, spin_node
 
@@ -60,6 +79,8 @@ __all__ = ['ControllerNode', 'build_autopilot', 'main']
 
 #: Wall seconds /diagnostics stays WARN after a rejected order.
 REJECTION_WARN_S = 10.0
+#: Wall seconds between two log lines of one kind of order event (accepted/rejected heading, ...).
+ORDER_LOG_INTERVAL_S = 1.0
 
 _FT_RANGE = re.compile(r'\[\s*([-+0-9.eE]+)\s*,\s*([-+0-9.eE]+)\s*\]\s*ft\b')
 _FT = re.compile(r'([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*ft(/s)?\b')
@@ -110,7 +131,7 @@ class ControllerNode(ManagedNode):
         super().__init__('controller', **kwargs)
         # Structural: the spin loop is chosen from it before configure.
         self.time_mode = graph.check_time_mode(self.get_parameter('time_mode').value)
-        self.sub_heading = self.sub_depth = self.sub_act = self.sub_meas = None
+        self.sub_heading = self.sub_depth = self.sub_act = self.sub_meas = self.sub_accepted = None
         self._goal = None
         self._stops = None
         self._action = None
@@ -145,6 +166,10 @@ class ControllerNode(ManagedNode):
         self._t_rejection = -math.inf  # wall time of it (diagnostics WARN for REJECTION_WARN_S)
         self.orders_accepted = 0
         self.orders_rejected = 0
+        self.orders_resumed = 0  # orders in force taken from /sub/orders/accepted (after a restart)
+        self.book = ResumeBook(graph.ACCEPTED_DEPTH, (graph.HEADING_ORDER.name, graph.DEPTH_ORDER.name))
+        self._early = []  # (record, order) accepted before the first step: effective at it
+        self.order_log = LogLimiter(ORDER_LOG_INTERVAL_S)
         self.steps = 0
         self.sat_steps = [0, 0]
         self._window = [0, 0, 0]  # steps, sternplane saturated, rudder saturated (diagnostic window)
@@ -155,6 +180,8 @@ class ControllerNode(ManagedNode):
         self.own(self.hs_cmd.pub)
         st = graph.CONTROLLER_STATUS
         self.pub_status = self.own(self.create_publisher(ControllerStatus, st.name, st.writer.profile()))
+        acc = graph.ACCEPTED_ORDER
+        self.pub_accepted = self.own(self.create_publisher(AcceptedOrder, acc.name, acc.writer.profile()))
         self._cmd_msg, self._status = SurfaceDeflections(), ControllerStatus()
         # Subscriptions last, once the core exists: a message that arrives from now on is
         # kept (inactive: orders are submitted, inputs wait in the join until activation).
@@ -163,6 +190,8 @@ class ControllerNode(ManagedNode):
             HeadingOrder, graph.HEADING_ORDER.name, self._on_heading, graph.HEADING_ORDER.reader.profile()
         )
         self.sub_depth = sub(DepthOrder, graph.DEPTH_ORDER.name, self._on_depth, graph.DEPTH_ORDER.reader.profile())
+        # The accepted history (a restarted controller resumes from it; its own copies change nothing).
+        self.sub_accepted = sub(AcceptedOrder, acc.name, self._on_accepted, acc.reader.profile())
         self.sub_act = sub(SurfaceDeflections, graph.ACTUAL.name, self._on_actual, graph.ACTUAL.reader.profile())
         self.sub_meas = sub(
             Measurement, graph.MEASUREMENT.name, self._on_measurement, graph.MEASUREMENT.reader.profile()
@@ -187,11 +216,12 @@ class ControllerNode(ManagedNode):
             self._try_step()
 
     def cleanup(self):
+        self._flush_order_log(force=True)
         self._end_goal('aborted', 'the controller was cleaned up')
         if getattr(self, '_action', None) is not None:
             self._action.destroy()
             self._action = None
-        self.sub_heading = self.sub_depth = self.sub_act = self.sub_meas = None
+        self.sub_heading = self.sub_depth = self.sub_act = self.sub_meas = self.sub_accepted = None
 
     # ------------------------------------------------------------- run-time parameters
     def check_runtime(self, name, value):
@@ -226,10 +256,18 @@ class ControllerNode(ManagedNode):
         ap.envelope = env
         ref = ap.reference
         if ref is None:
-            # Before the first measurement: orders still waiting are checked when they start.
-            ap._pending_orders = [o for o in ap._pending_orders if core_orders.validate_order(o, env) is None]
+            # Before the first measurement: the orders waiting for it are checked again.
+            ap._pending_orders, dropped = core_orders.recheck_orders(ap._pending_orders, env)
+        else:
+            # Future-stamped orders waiting for their time are checked again (the orders core).
+            dropped = ref.set_envelope(env)
+        for res in dropped:
+            self._reject(
+                f'order rejected: {si_text(res.reason)} (the envelope is now [{lo_m:g}, {hi_m:g}] m)',
+                kind=f'rejected {res.order.kind} orders',
+            )
+        if ref is None:
             return
-        ref.envelope = env
         order = ref.active.get('depth')
         if order is None or core_orders.validate_order(order, env) is None:
             return
@@ -240,31 +278,139 @@ class ControllerNode(ManagedNode):
             f'[{lo_m:g}, {hi_m:g}] m: rejected, holding the present depth {ft_to_m(hold_ft):.3f} m'
         )
         hold = core_orders.DepthOrder(depth_ft=hold_ft, ramp=False, rate_ft_s=0.0, t=0.0, frame_id='')
-        res = ap.submit(hold, self._t_last)
-        self._reject(f'order rejected: {reason}')
-        self.get_logger().warning(reason if res.accepted else f'{reason}; the hold order failed: {res.reason}')
+        rec = self._submit(hold, 'envelope hold', SOURCE_CONTROLLER, f'envelope hold {time.time_ns()}', log=False)
+        self._reject(f'order rejected: {reason}', kind='rejected depth orders')
+        if rec is None:  # (its reason is logged by _submit)
+            self.get_logger().warning(f'{reason}; the hold order failed')
 
     # ------------------------------------------------------------- orders
-    def _submit(self, order, what):
+    def _submit(self, order, what, source, source_id, publish=True, log=True):
+        """Submit ``order`` to the core; accepted: the book notes it and (``publish``) it goes
+        out on /sub/orders/accepted.  Returns its :class:`AcceptedRecord`, or None if rejected."""
         res = self.autopilot.submit(order, self._t_last)
-        if res.accepted:
-            self.orders_accepted += 1
-            self._last_rejection = ''
-            self.get_logger().info(f'order accepted: {what}')
+        if not res.accepted:
+            self._reject(f'order rejected ({what}): {si_text(res.reason)}', kind=f'rejected {order.kind} orders')
+            return None
+        self.orders_accepted += 1
+        self._last_rejection = ''
+        value, rate = (
+            (order.heading_rad, order.rate_rad_s) if order.kind == 'heading' else (order.depth_ft, order.rate_ft_s)
+        )
+        t_now = self._t_last
+        rec = AcceptedRecord(
+            order.kind,
+            float(value),
+            bool(order.ramp),
+            float(rate),
+            float(order.t) if t_now is None else max(float(order.t), float(t_now)),
+            time.time_ns(),
+            source,
+            source_id,
+        )
+        if t_now is None:
+            self._early.append(rec)  # effective at the first step: noted in the book then
+        elif rec.t > t_now:
+            self.book.accepted_waiting(rec)
         else:
-            self._reject(f'order rejected ({what}): {si_text(res.reason)}')
+            self.book.accepted(rec)
+        if publish:
+            self._publish_accepted([rec])
+        if log:
+            self._log(f'accepted {order.kind} orders', f'order accepted: {what}')
+        return rec
 
-    def _reject(self, text):
-        """Report a rejected order: log, status (until the next accepted order), diagnostics WARN."""
+    def _publish_accepted(self, records):
+        """One AcceptedOrder for ``records`` (the axes of one order), then the orders in force
+        the latched history would soon drop, again."""
+        self.pub_accepted.publish(accepted_msg(records, int(round(records[0].t * 1e9))))
+        self.book.published(*records)
+        for r in self.book.refresh(self._t_last if self._t_last is not None else records[0].t):
+            self.pub_accepted.publish(accepted_msg([r], int(round(r.t * 1e9))))
+            self.book.published(r)
+
+    def _log(self, kind, text, warning=False):
+        """Log an order event, at most one line per ORDER_LOG_INTERVAL_S per ``kind`` (with a count)."""
+        for line in self.order_log.event(kind, kind, text):
+            self._log_line(line, warning)
+
+    def _log_line(self, line, warning):
+        # (rclpy: one severity per call site)
+        if warning:
+            self.get_logger().warning(line)
+        else:
+            self.get_logger().info(line)
+
+    def _flush_order_log(self, force=False):
+        for line in self.order_log.flush(force=force):
+            self._log_line(line, 'rejected' in line.split(';', 1)[0])
+
+    def _reject(self, text, kind='rejected orders'):
+        """Report a rejected order: log (rate limited), status (until the next accepted order), diagnostics WARN."""
         self.orders_rejected += 1
         self._last_rejection = text
         self._t_rejection = time.monotonic()
-        self.get_logger().warning(f'{text}; previous order stays in force')
+        self._log(kind, f'{text}; previous order stays in force', warning=True)
+
+    def _topic_known(self, topic, kind, msg, info):
+        """``(source_id, known)``: the topic order's identity, and whether the accepted history
+        says it was accepted before (by this controller, or by the one before a restart)."""
+        src_ts = int(info.get('source_timestamp') or 0) if info else 0
+        sid = f'{stamp_ns(msg.header.stamp)}@{src_ts}'
+        # Without a source timestamp a message cannot be told from another one: always new.
+        known = src_ts > 0 and self.book.known((topic, sid, kind))
+        if known:
+            self._log(
+                'orders already accepted',
+                f'{kind} order on {topic} (stamp@source {sid}) was accepted before: the accepted history holds it',
+            )
+        return sid, known
+
+    def _on_accepted(self, msg):
+        """The accepted history (the keeper's after a restart, or our own copies): resume the
+        orders in force (:meth:`ResumeBook.offer`); before the first step they are noted and
+        resolved at it (:meth:`_resume_at`)."""
+        for rec in records_of(msg, self._order_time_ns):
+            if self._t_last is None:
+                self.book.note(rec)
+                continue
+            for r in self.book.offer(rec, self._t_last):
+                self._resume(r)
+
+    def _resume_at(self, t):
+        """The first step at ``t``: this controller's early orders take effect now; submit the
+        orders in force of the whole history (:meth:`ResumeBook.resolve`)."""
+        for rec in self._early:
+            self.book.accepted(dataclasses.replace(rec, t=max(rec.t, t)))
+        self._early = []
+        for r in self.book.resolve(t):
+            self._resume(r)
+
+    def _resume(self, rec):
+        if rec.kind == 'heading':
+            o = core_orders.HeadingOrder(
+                heading_rad=rec.value, ramp=rec.ramp, rate_rad_s=rec.rate, t=rec.t, frame_id=''
+            )
+        else:
+            o = core_orders.DepthOrder(depth_ft=rec.value, ramp=rec.ramp, rate_ft_s=rec.rate, t=rec.t, frame_id='')
+        res = self.autopilot.submit(o, self._t_last)
+        if res.accepted:
+            self.orders_resumed += 1
+            self._log(
+                'resumed orders', f'resumed from the accepted history: {rec.kind} order of {rec.source} {rec.source_id}'
+            )
+        else:
+            self._reject(f'resumed order rejected ({rec.source} {rec.source_id}): {si_text(res.reason)}')
+
+    def _order_time_ns(self, ns):
+        return stamp_time_s(ns, self.period_ns, self.period_s) if self.time_mode == 'lockstep' else ns * 1e-9
 
     def _order_time(self, stamp):
         return stamp_time_s(stamp_ns(stamp), self.period_ns, self.period_s)
 
-    def _on_heading(self, msg):
+    def _on_heading(self, msg, info):
+        sid, known = self._topic_known(graph.HEADING_ORDER.name, 'heading', msg, info)
+        if known:
+            return
         self._end_goal('aborted', 'preempted')  # a topic order replaces the active goal
         o = core_orders.HeadingOrder(
             heading_rad=float(msg.heading),
@@ -278,9 +424,14 @@ class ControllerNode(ManagedNode):
             f'heading {o.heading_rad:.4f} rad'
             + (f' at {o.rate_rad_s:.4g} rad/s' if o.ramp else ' (step)')
             + f' from t = {o.t:g} s',
+            graph.HEADING_ORDER.name,
+            sid,
         )
 
-    def _on_depth(self, msg):
+    def _on_depth(self, msg, info):
+        sid, known = self._topic_known(graph.DEPTH_ORDER.name, 'depth', msg, info)
+        if known:
+            return
         self._end_goal('aborted', 'preempted')
         o = core_orders.DepthOrder(
             depth_ft=m_to_ft(float(msg.depth)),
@@ -294,6 +445,8 @@ class ControllerNode(ManagedNode):
             f'depth {float(msg.depth):.3f} m'
             + (f' at {float(msg.rate):.4g} m/s' if o.ramp else ' (step)')
             + f' from t = {o.t:g} s',
+            graph.DEPTH_ORDER.name,
+            sid,
         )
 
     # ------------------------------------------------------------- the order action
@@ -330,7 +483,7 @@ class ControllerNode(ManagedNode):
         for o in orders:
             reason = reason or core_orders.validate_order(o, self.autopilot.envelope)
         if reason is not None:
-            self._reject(f'goal rejected: {si_text(reason)}')
+            self._reject(f'goal rejected: {si_text(reason)}', kind='rejected goals')
             return GoalResponse.REJECT
         return GoalResponse.ACCEPT
 
@@ -338,8 +491,14 @@ class ControllerNode(ManagedNode):
         """Run one goal: submit its orders, report progress each step, end settled, canceled or preempted."""
         self._end_goal('aborted', 'preempted')  # a new goal replaces the active one
         goal = handle.request
-        for o in self._goal_orders(goal):
-            self._submit(o, f'goal {o.kind}')
+        gid = bytes(handle.goal_id.uuid).hex()
+        recs = [
+            self._submit(o, f'goal {o.kind} ({gid})', graph.ORDER_ACTION, gid, publish=False)
+            for o in self._goal_orders(goal)
+        ]
+        recs = [r for r in recs if r is not None]
+        if recs:
+            self._publish_accepted(recs)  # one message: the goal's axes
         st = self.autopilot.status
         psi0 = float(self._last_heading_rad if self._last_heading_rad is not None else st.heading_reference_rad)
         z0 = ft_to_m(self._last_depth_ft) if self._last_depth_ft is not None else ft_to_m(st.depth_reference_ft)
@@ -395,7 +554,7 @@ class ControllerNode(ManagedNode):
                     if axis == 'heading'
                     else core_orders.DepthOrder(depth_ft=rest, ramp=False, rate_ft_s=0.0, t=0.0, frame_id='')
                 )
-                ap.submit(o, self._t_last)
+                self._submit(o, f'cancel: {axis} at rest', SOURCE_CONTROLLER, f'cancel {time.time_ns()}')
             return stops
         if (
             progress.heading_rad is not None
@@ -415,9 +574,16 @@ class ControllerNode(ManagedNode):
         moving = False
         for axis, stop in list(self._stops.items()):
             step = stop.at(t)
-            if step is None:  # at rest: hold the rest point
+            if step is None:  # at rest: hold the rest point (the accepted order: one, at the end)
                 rest, speed = stop.rest, 0.0
                 del self._stops[axis]
+                o = (
+                    core_orders.HeadingOrder(heading_rad=rest, ramp=False, rate_rad_s=0.0, t=0.0, frame_id='')
+                    if axis == 'heading'
+                    else core_orders.DepthOrder(depth_ft=m_to_ft(rest), ramp=False, rate_ft_s=0.0, t=0.0, frame_id='')
+                )
+                self._submit(o, f'cancel: {axis} at rest', SOURCE_CONTROLLER, f'cancel {time.time_ns()}')
+                continue
             else:
                 (rest, speed), moving = step, True
             if axis == 'heading':
@@ -504,6 +670,8 @@ class ControllerNode(ManagedNode):
         if inj and delta is not None:
             # Injected faults (SIL): the controller's view of its inputs, the actuator's of the command.
             m, delta = inj.controller_view(t, m, np.asarray(delta, dtype=float))
+        if self._t_last is None:
+            self._resume_at(t)  # the orders in force of the accepted history, from the first step
         cmd, st = self.autopilot.step(t, m, delta)
         if m is not None and math.isfinite(getattr(m, 'depth_ft', math.nan)):
             self._last_depth_ft = float(m.depth_ft)
@@ -563,6 +731,7 @@ class ControllerNode(ManagedNode):
 
     # ------------------------------------------------------------- diagnostics
     def _diag(self):
+        self._flush_order_log()
         for r in (self.rate_meas, self.rate_act, self.hs_cmd.rate):
             r.roll()
         n, ss, rs = self._window
@@ -593,6 +762,7 @@ class ControllerNode(ManagedNode):
             'speed_clamped': st.speed_clamped,
             'orders_accepted': self.orders_accepted,
             'orders_rejected': self.orders_rejected,
+            'orders_resumed': self.orders_resumed,
             'last_order_rejection': self._last_rejection,
             'estimator_resets': st.estimator_resets,
             'stalled_resends': self.hs_cmd.resends,

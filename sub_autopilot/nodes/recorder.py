@@ -183,6 +183,12 @@ class RecorderNode(ManagedNode):
                 self._subscribe(topic, TOPIC_TYPES[topic])
             else:
                 self._pending.append(topic)
+        if graph.ACCEPTED_ORDER.name in topics:  # hold the accepted orders for a restarted controller
+            from .order_keeper import OrderKeeper  # noqa: PLC0415
+
+            self.order_keeper = OrderKeeper(self)
+            self.own(self.order_keeper.pub)
+            self.own(self.order_keeper.sub)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.own(self.create_timer(0.25, self._on_flush_timer, clock=steady))
         self.own(self.create_timer(0.5, self._discover, clock=steady))

@@ -94,7 +94,8 @@ def spin_node(
                 for s in subs:
                     r = s.handle.take_message(s.msg_type, s.raw)
                     if r is not None:
-                        s.callback(r[0])
+                        # (msg, MessageInfo) to a callback that takes both, as the executor does.
+                        s.callback(*r) if s._callback_type is s.CallbackType.WithMessageInfo else s.callback(r[0])
                         progressed = True
                         break
                 if progressed:

@@ -158,7 +158,7 @@ def test_real_rosbag2_file_says_which_topics_are_missing(name):
     assert ei.value.missing == [
         "/sub/state (or /sub/measurement)",
         "/sub/surfaces/actual",
-        "/sub/orders/heading or /sub/orders/depth",
+        "/sub/orders/accepted, /sub/orders/heading or /sub/orders/depth",
     ]
     assert "/parameter_events" in ei.value.present
 

@@ -77,10 +77,12 @@ def test_unreadable_and_incomplete_bags_have_distinct_exit_codes(bags, tmp_path,
     cut = tmp_path / "killed.mcap"
     data = good.read_bytes()
     cut.write_bytes(data[: int(len(data) * 0.8)])
-    # Truncated at 80 %: analysed (the criteria decide), with a warning on stderr.
+    # Truncated at 80 %: analysed, with a warning on stderr; the verdict is INCOMPLETE (its own
+    # exit code) unless a criterion failed, or judged on what it holds when the user allows it.
     code = main([str(cut), "--out", str(tmp_path / "c"), "--no-plot"])
     err = capsys.readouterr().err
-    assert "truncated" in err and code in (0, 1), (code, err)
+    assert "truncated" in err and code in (1, 7), (code, err)
+    assert main([str(cut), "--out", str(tmp_path / "d"), "--no-plot", "--allow-incomplete"]) in (0, 1)
 
 
 def test_module_entry_point_runs_as_a_process(bags, tmp_path):

@@ -20,11 +20,15 @@ def test_the_analysis_decodes_the_topics_of_the_contract():
 
 
 def test_order_topics_are_latched_reliable_with_a_depth_one_writer():
-    assert set(graph.ORDER_TOPICS) == {'/sub/orders/heading', '/sub/orders/depth'}
-    for name in graph.ORDER_TOPICS:
+    assert set(graph.ORDER_TOPICS) == {'/sub/orders/heading', '/sub/orders/depth', '/sub/orders/accepted'}
+    for name in ('/sub/orders/heading', '/sub/orders/depth'):
         t = graph.TOPICS[name]
         assert (t.writer.reliability, t.writer.durability, t.writer.depth) == ('reliable', 'transient_local', 1)
         assert (t.reader.reliability, t.reader.durability) == ('reliable', 'transient_local')
+    # The accepted orders: latched and deep, so a late reader gets every order in force.
+    acc = graph.ACCEPTED_ORDER
+    assert acc.writer == acc.reader == graph.Qos('reliable', 'transient_local', graph.ACCEPTED_DEPTH)
+    assert graph.ACCEPTED_DEPTH > 2 + 16  # one per axis + Envelope().max_pending waiting
     others = [t for t in graph.TOPICS.values() if t.name not in graph.ORDER_TOPICS]
     assert all(not t.latched for t in others)
 
