@@ -26,6 +26,8 @@ import math
 
 import numpy as np
 
+from .errors import ConfigError
+
 __all__ = ["GainSchedule", "error_limits", "SCHEDULES", "resolve_schedule", "load_schedule"]
 
 #: Named schedules (``--schedule``, the controller's ``schedule`` parameter): file in config/designs.
@@ -39,7 +41,7 @@ SCHEDULES = {
 def resolve_schedule(name) -> str:
     """Path of a schedule: a name of :data:`SCHEDULES` or a path to a schedule file or design record.
 
-    Raises ValueError with a one-line reason when it does not exist.
+    Raises ConfigError (a ValueError) with a one-line reason when it does not exist.
     """
     from .design.records import config_dir, resolve_design_path  # noqa: PLC0415
     import os  # noqa: PLC0415
@@ -50,16 +52,22 @@ def resolve_schedule(name) -> str:
     try:
         return resolve_design_path(text)
     except FileNotFoundError:
-        raise ValueError(f"schedule {text!r} is neither one of {sorted(SCHEDULES)} nor an existing file") from None
+        raise ConfigError(f"schedule {text!r} is neither one of {sorted(SCHEDULES)} nor an existing file") from None
 
 
 def load_schedule(name) -> "GainSchedule":
-    """:class:`GainSchedule` of :func:`resolve_schedule` ``(name)``; ValueError (one line) when unreadable."""
+    """:class:`GainSchedule` of :func:`resolve_schedule` ``(name)``.
+
+    ConfigError (a ValueError), one line naming the file, when the schedule or one of its
+    records is missing, unreadable or invalid (:mod:`sub_autopilot.design.records`: a speed
+    outside 5-30 kt or not that of its model), or the records do not make one schedule.
+    """
     path = resolve_schedule(name)
     try:
         return GainSchedule.from_records(path)
     except (OSError, ValueError, TypeError, KeyError) as exc:
-        raise ValueError(f"schedule {path}: {exc}") from None
+        msg = " ".join(str(exc).split()) or type(exc).__name__
+        raise ConfigError(msg if path in msg else f"schedule {path}: {msg}") from None
 
 
 def error_limits(speed_kt: float):

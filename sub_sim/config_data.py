@@ -27,7 +27,15 @@ from functools import lru_cache
 from pathlib import Path
 from typing import List, Optional
 
-__all__ = ["ConfigNotFound", "config_dir", "config_file", "config_candidates", "DISTRIBUTION", "SHARE_SUBDIR"]
+__all__ = [
+    "ConfigNotFound",
+    "config_dir",
+    "config_file",
+    "config_candidates",
+    "read_yaml",
+    "DISTRIBUTION",
+    "SHARE_SUBDIR",
+]
 
 #: Name of the distribution (setup.py ``name``) and of its ament share directory.
 DISTRIBUTION = "sub_autopilot"
@@ -122,3 +130,32 @@ def config_file(kind: str, name: str, must_exist: bool = True) -> Path:
         return config_dir(kind) / name
     except ConfigNotFound:
         return config_candidates()[0] / kind / name
+
+
+def read_yaml(path, what: str, error=ValueError):
+    """The YAML document in ``path``, or ``error`` with one line: ``<what> <path>: <reason>``.
+
+    The reason is "no such file", "cannot read it (<strerror>)" or "not valid YAML (<problem>
+    at line L, column C)" -- never PyYAML's multi-line message.  ``error`` is the caller's
+    exception class (a ``ValueError`` subclass of its concept: the vehicle's, the
+    configuration's).
+    """
+    import yaml
+
+    p = os.fspath(path)
+    try:
+        with open(p, encoding="utf-8") as fh:
+            return yaml.safe_load(fh)
+    except FileNotFoundError:
+        raise error(f"{what} {p}: no such file") from None
+    except IsADirectoryError:
+        raise error(f"{what} {p}: is a directory, not a file") from None
+    except OSError as exc:
+        raise error(f"{what} {p}: cannot read it ({exc.strerror or exc})") from None
+    except UnicodeDecodeError as exc:
+        raise error(f"{what} {p}: not a text file ({exc.reason} at byte {exc.start})") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or type(exc).__name__
+        raise error(f"{what} {p}: not valid YAML ({problem}{where})") from None

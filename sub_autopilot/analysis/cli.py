@@ -25,6 +25,8 @@ import json
 import sys
 from pathlib import Path
 
+from ..errors import ConfigError
+
 __all__ = ["main", "analyze"]
 
 EXIT_PASS, EXIT_FAIL, EXIT_USAGE, EXIT_UNREADABLE, EXIT_MISSING = 0, 1, 2, 3, 4
@@ -162,15 +164,11 @@ def _main_replay(argv):
                 print(f"sub-analyze replay: cannot load --schedule {a.schedule}: {e}", file=sys.stderr)
                 return EXIT_USAGE
         params = None
-        if a.params:
-            try:
-                params = yaml.safe_load(Path(a.params).read_text(encoding="utf-8")) or {}
-            except (OSError, yaml.YAMLError) as e:
-                print(f"sub-analyze replay: cannot read --params {a.params}: {e}", file=sys.stderr)
-                return EXIT_USAGE
-            if not isinstance(params, dict):
-                print(f"sub-analyze replay: --params {a.params} is not a YAML mapping", file=sys.stderr)
-                return EXIT_USAGE
+        try:
+            params = _replay_parameters(a.params, overrides)
+        except ConfigError as e:
+            print(f"sub-analyze replay: {e}", file=sys.stderr)
+            return EXIT_USAGE
         res = replay_run(run, schedule=schedule, overrides=overrides, parameters=params)
     except BagError as e:
         print(f"sub-analyze replay: {e}", file=sys.stderr)
@@ -191,6 +189,29 @@ def _main_replay(argv):
         print(res.text())
         print(f"tolerance {a.tolerance_deg:g} deg: {'OK' if ok else 'EXCEEDED'}")
     return EXIT_PASS if ok else EXIT_REPLAY_DIFF
+
+
+def _replay_parameters(path, overrides):
+    """``--params`` (None if not given) and ``--set`` checked against the controller's parameter
+    definitions (:mod:`sub_autopilot.nodes.config`): ConfigError, one line, for an unreadable
+    file, an unknown name or a value of the wrong type or range."""
+    from sub_sim.config_data import read_yaml
+
+    from ..nodes.config import check_node_parameters
+
+    check_node_parameters("controller", overrides, "--set")
+    if not path:
+        return None
+    params = read_yaml(path, "--params", ConfigError) or {}
+    if not isinstance(params, dict):
+        raise ConfigError(f"--params {path} is not a YAML mapping")
+    for key in ("controller", "/controller"):
+        sec = params.get(key)
+        if isinstance(sec, dict):
+            sec = sec.get("ros__parameters", sec)
+            if isinstance(sec, dict):
+                check_node_parameters("controller", sec, f"--params {path}")
+    return params
 
 
 def main(argv=None):

@@ -10,6 +10,12 @@ written as YAML ``.inf`` / ``-.inf``.
 
 A schedule file (e.g. ``default_schedule.yaml``) lists record files relative to
 itself under ``records:``.
+
+Validation (:func:`design_from_dict`, :func:`load_record`, :func:`load_schedule_paths`): a
+missing or unreadable file, invalid YAML, missing keys, wrong shapes, non-finite entries, a
+design speed outside 5-30 kt, and a speed label that does not match the model the record
+stores (:func:`check_speed_matches_model`) are each a
+:class:`~sub_autopilot.errors.ConfigError` with one line naming the file.
 """
 
 from __future__ import annotations
@@ -20,6 +26,11 @@ import os
 import numpy as np
 import yaml
 
+from sub_sim.config_data import read_yaml
+from sub_sim.trim import SPEED_RANGE_KT
+from sub_sim.units import kt_to_fps
+
+from ..errors import ConfigError
 from .ltr import Design
 
 __all__ = [
@@ -33,7 +44,17 @@ __all__ = [
     "save_schedule_file",
     "config_dir",
     "default_schedule_path",
+    "check_speed_matches_model",
+    "SPEED_MATCH_TOL",
 ]
+
+#: Largest relative difference between a record's ``speed_kt`` and the forward speed of the
+#: model it stores (:func:`check_speed_matches_model`).  The thesis's own models were
+#: linearized at u0 = 8.81, 16.7 and 33.33 ft/s for its "5, 10 and 20 kt" (5.22, 9.89, 19.75
+#: kt: up to 4.4 % from the label); the plant records match to 1e-12.  Neighbouring design
+#: speeds of the shipped schedules differ by 6.25 % or more, so a record relabelled with the
+#: speed of its neighbour is caught.
+SPEED_MATCH_TOL = 0.05
 
 FORMAT = "sub_autopilot.design_record"
 RECORD_VERSION = 1
@@ -85,16 +106,55 @@ def design_to_dict(design: Design) -> dict:
     )
 
 
+def check_speed_matches_model(design: Design, origin: str = "<design>") -> float:
+    """ConfigError unless ``design.speed_kt`` is the speed of the model the design stores; returns
+    that model speed, kt.
+
+    The linearization speed is read from the kinematics, which no identification changes: for
+    straight, level flight ``z' = -u sin(theta) + w cos(theta) + ...`` so ``A[z, theta] = -u0``
+    (Table 2.1 order: theta is state 7, z state 9, ft and ft/s).  It must lie within
+    :data:`SPEED_MATCH_TOL` of the label, and the record's trim forward speed (``trim.x0[0]``,
+    when present) must be that same u0.
+    """
+    A = np.asarray(design.A, dtype=float)
+    if A.shape[0] < 10:
+        raise ConfigError(f"{origin}: A has {A.shape[0]} states; a design record needs the 10 of Table 2.1 first")
+    u0_fps = -float(A[9, 7])
+    model_kt = u0_fps / kt_to_fps(1.0)
+    label = float(design.speed_kt)
+    if not abs(model_kt - label) <= SPEED_MATCH_TOL * label:
+        raise ConfigError(
+            f"{origin}: speed_kt {label:g} does not match its model: A[z, theta] = {-u0_fps:.6g} ft/s is a "
+            f"linearization at {model_kt:.3g} kt (allowed {SPEED_MATCH_TOL:.0%}); the record was relabelled "
+            "or edited: regenerate it with sub-design"
+        )
+    x0 = (design.trim or {}).get("x0")
+    if x0 is not None:
+        try:
+            u_trim = float(np.asarray(x0, dtype=float).reshape(-1)[0])
+        except (TypeError, ValueError, IndexError):
+            raise ConfigError(f"{origin}: trim.x0 must be a list of numbers, got {x0!r}") from None
+        if not abs(u_trim - u0_fps) <= 1e-3 * abs(u0_fps):
+            raise ConfigError(
+                f"{origin}: trim.x0[0] = {u_trim:.6g} ft/s is not the forward speed {u0_fps:.6g} ft/s of its A "
+                "matrix: the trim and the model come from different records"
+            )
+    return model_kt
+
+
 def design_from_dict(data: dict, origin: str = "<dict>") -> Design:
-    """Rebuild a :class:`Design` from :func:`design_to_dict` output; errors name ``origin``."""
+    """Rebuild a :class:`Design` from :func:`design_to_dict` output; ConfigError (a ValueError)
+    naming ``origin`` if it is malformed, its speed is outside 5-30 kt or does not match its model."""
     if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise ValueError(
+        raise ConfigError(
             f"{origin}: not a design record (format {data.get('format') if isinstance(data, dict) else type(data)!r}, "
             f"expected {FORMAT!r})"
         )
     missing = [k for k in ("speed_kt", "A", "B", "C", "G", "H", "params") if k not in data]
     if missing:
-        raise ValueError(f"{origin}: design record lacks {missing}")
+        raise ConfigError(f"{origin}: design record lacks {missing}")
+    if not isinstance(data["params"], dict):
+        raise ConfigError(f"{origin}: params must be a mapping, got {data['params']!r}")
     try:
         design = Design(
             speed_kt=float(data["speed_kt"]),
@@ -111,26 +171,31 @@ def design_from_dict(data: dict, origin: str = "<dict>") -> Design:
             feedforward=dict(data.get("feedforward") or {}),
         )
     except (ValueError, TypeError) as exc:
-        raise ValueError(f"{origin}: {exc}") from exc
+        raise ConfigError(f"{origin}: {exc}") from None
     if design.feedforward:
         from .feedforward import check_table  # noqa: PLC0415
 
-        check_table(design.feedforward, f"{origin}: feedforward")
+        try:
+            check_table(design.feedforward, f"{origin}: feedforward")
+        except (ValueError, TypeError, KeyError) as exc:
+            raise ConfigError(str(exc) if isinstance(exc, ValueError) else f"{origin}: feedforward: {exc}") from None
     wi = design.params.get("integrator_rad_s", 0.0)
     try:
         wi = float(wi or 0.0)
     except (TypeError, ValueError):
-        raise ValueError(f"{origin}: params.integrator_rad_s must be a number, got {wi!r}") from None
+        raise ConfigError(f"{origin}: params.integrator_rad_s must be a number, got {wi!r}") from None
     if not (math.isfinite(wi) and wi >= 0.0):
-        raise ValueError(f"{origin}: params.integrator_rad_s must be finite and >= 0, got {wi!r}")
+        raise ConfigError(f"{origin}: params.integrator_rad_s must be finite and >= 0, got {wi!r}")
     if wi and design.n_states != 14:
-        raise ValueError(f"{origin}: a design with integral action has 14 states, got {design.n_states}")
+        raise ConfigError(f"{origin}: a design with integral action has 14 states, got {design.n_states}")
     for name in ("A", "B", "C", "G", "H"):
         m = getattr(design, name)
         if not np.all(np.isfinite(m)):
-            raise ValueError(f"{origin}: {name} has non-finite entries")
-    if not math.isfinite(design.speed_kt) or design.speed_kt <= 0:
-        raise ValueError(f"{origin}: speed_kt must be positive, got {design.speed_kt!r}")
+            raise ConfigError(f"{origin}: {name} has non-finite entries")
+    lo, hi = SPEED_RANGE_KT
+    if not (math.isfinite(design.speed_kt) and lo <= design.speed_kt <= hi):
+        raise ConfigError(f"{origin}: speed_kt must be in [{lo:g}, {hi:g}] kt, got {data['speed_kt']!r}")
+    check_speed_matches_model(design, origin)
     return design
 
 
@@ -148,11 +213,10 @@ def save_record(design: Design, path) -> str:
 
 
 def load_record(path) -> Design:
-    """Read a YAML design record written by :func:`save_record`."""
+    """Read a YAML design record written by :func:`save_record` (ConfigError, one line, if it is
+    missing, not valid YAML or not a valid record: :func:`design_from_dict`)."""
     path = os.fspath(path)
-    with open(path, "r", encoding="utf-8") as fh:
-        data = yaml.safe_load(fh)
-    return design_from_dict(data, origin=path)
+    return design_from_dict(read_yaml(path, "design record", ConfigError), origin=path)
 
 
 def config_dir() -> str:
@@ -182,8 +246,7 @@ def default_schedule_path() -> str:
 def is_schedule_file(path) -> bool:
     """True if ``path`` is a schedule file (a mapping with a ``records:`` key), False for a design record."""
     path = os.fspath(path)
-    with open(path, "r", encoding="utf-8") as fh:
-        data = yaml.safe_load(fh)
+    data = read_yaml(path, "design or schedule file", ConfigError)
     return isinstance(data, dict) and "records" in data
 
 
@@ -199,14 +262,24 @@ def resolve_design_path(name) -> str:
 
 
 def load_schedule_paths(path) -> list:
-    """Record paths listed in a schedule file (``records: [file, ...]``, relative to the file)."""
+    """Record paths listed in a schedule file (``records: [file, ...]``, relative to the file).
+
+    ConfigError (one line) if the file is unreadable, the list is empty or not of strings, or a
+    listed record does not exist (all missing ones are named).
+    """
     path = os.fspath(path)
-    with open(path, "r", encoding="utf-8") as fh:
-        data = yaml.safe_load(fh)
+    data = read_yaml(path, "schedule file", ConfigError)
     if not isinstance(data, dict) or not isinstance(data.get("records"), list) or not data["records"]:
-        raise ValueError(f"{path}: a schedule file needs a non-empty 'records:' list")
+        raise ConfigError(f"{path}: a schedule file needs a non-empty 'records:' list")
+    bad = [r for r in data["records"] if not isinstance(r, str) or not r]
+    if bad:
+        raise ConfigError(f"{path}: 'records:' must list file names, got {bad}")
     base = os.path.dirname(os.path.abspath(path))
-    return [r if os.path.isabs(r) else os.path.join(base, r) for r in data["records"]]
+    paths = [r if os.path.isabs(r) else os.path.join(base, r) for r in data["records"]]
+    missing = [r for r, p in zip(data["records"], paths) if not os.path.isfile(p)]
+    if missing:
+        raise ConfigError(f"schedule file {path}: record(s) {missing} not found (relative to {base})")
+    return paths
 
 
 def save_schedule_file(path, record_paths, description="") -> str:

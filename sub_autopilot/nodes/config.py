@@ -13,6 +13,14 @@ them in a parameter file or on the command line, then ``configure``.  Run-time p
 (``runtime=True``: the depth envelope, the safe state, timeouts, the bag-size cap) are
 validated when set and take effect at once.
 
+Parameter files (``--params-file``, ``config/params/<node>.yaml``) are checked here too:
+:func:`params_file_entries` reads one (a missing or unreadable file, invalid YAML, or a layout
+rcl cannot parse is a one-line :class:`~sub_autopilot.errors.ConfigError`);
+:func:`check_params_file` also checks every name and value of a node against its dataclass
+(the runner, before any process starts); :func:`split_params_files` takes the unreadable
+files out of a node's command line so that the node starts and fails ``configure`` with the
+file's reason instead of dying in ``rclpy.init`` with a traceback.
+
 No ROS import: the runner and the docs use these classes without rclpy.
 """
 
@@ -36,6 +44,11 @@ __all__ = [
     'CONFIGS',
     'ROS_OWN_PARAMETERS',
     'markdown_table',
+    'params_file_entries',
+    'node_parameters',
+    'check_params_file',
+    'check_node_parameters',
+    'split_params_files',
 ]
 
 #: Parameters every rclpy node declares itself (never in a config dataclass).
@@ -309,3 +322,146 @@ def markdown_table(cls) -> str:
         rng = ('' if spec.lo is None else f'[{spec.lo:g}, {spec.hi:g}]') or ', '.join(spec.choices)
         rows.append(f'| `{name}` | `{default!r}` | {rng} | {"yes" if spec.runtime else "no"} | {spec.description} |')
     return '\n'.join(rows)
+
+
+# --------------------------------------------------------------------------- parameter files
+#: Node-name keys of a parameter file that apply to every node (rcl's wildcards).
+_WILDCARDS = ('/**', '**')
+#: Names a node accepts besides its config fields (rclpy's own, the shell's, QoS overrides).
+_SHELL_PARAMETERS = ROS_OWN_PARAMETERS | {'autostart'}
+
+
+def _flatten(prefix: str, d: dict, out: dict, where: str) -> None:
+    for k, v in d.items():
+        name = f'{prefix}{k}'
+        if isinstance(v, dict):
+            _flatten(f'{name}.', v, out, where)
+            continue
+        if isinstance(v, list):
+            kinds = {type(x) for x in v}
+            if any(isinstance(x, (list, dict)) for x in v) or len(kinds) > 1:
+                from ..errors import ConfigError
+
+                raise ConfigError(f'{where}: parameter {name} must be a list of one scalar type (rcl), got {v!r}')
+        out[name] = v
+
+
+def params_file_entries(path) -> Dict[str, Dict[str, Any]]:
+    """``{node key: {parameter: value}}`` of a ROS 2 parameter file (nested names joined by ``.``).
+
+    The node keys are as written (``controller``, ``/controller``, ``/**``, ``/ns/node``).
+    ConfigError, one line naming the file: missing, unreadable, not valid YAML, not the
+    ``<node>: {ros__parameters: {...}}`` layout, or a list of mixed types (which rcl refuses).
+    An empty file has no entries.
+    """
+    import os
+
+    from sub_sim.config_data import read_yaml
+
+    from ..errors import ConfigError
+
+    where = f'parameter file {os.fspath(path)}'
+    doc = read_yaml(path, 'parameter file', ConfigError)
+    if doc is None:
+        return {}
+    if not isinstance(doc, dict):
+        raise ConfigError(f'{where}: expected <node>: {{ros__parameters: {{...}}}}, got a {type(doc).__name__}')
+    out: Dict[str, Dict[str, Any]] = {}
+
+    def walk(prefix: str, d: dict) -> None:
+        for key, val in d.items():
+            name = f'{prefix}/{key}' if prefix else str(key)
+            if not isinstance(val, dict):
+                raise ConfigError(
+                    f'{where}: {name!r} holds {val!r}; parameters go under <node>: {{ros__parameters: {{...}}}}'
+                )
+            if 'ros__parameters' in val:
+                params = val['ros__parameters']
+                if params is None:
+                    params = {}
+                if not isinstance(params, dict):
+                    raise ConfigError(f'{where}: {name}.ros__parameters must be a mapping, got {params!r}')
+                others = sorted(str(k) for k in val if k != 'ros__parameters')
+                if others:
+                    raise ConfigError(f'{where}: {name} has {others} beside ros__parameters')
+                flat: Dict[str, Any] = {}
+                _flatten('', params, flat, f'{where}: {name}')
+                out.setdefault(name, {}).update(flat)
+            else:
+                walk(name, val)
+
+    walk('', doc)
+    return out
+
+
+def node_parameters(entries: Dict[str, Dict[str, Any]], node: str) -> Dict[str, Any]:
+    """The parameters of ``entries`` (:func:`params_file_entries`) that apply to node ``node``:
+    the wildcard entries first, then the node's own (``node`` or ``/node``)."""
+    out: Dict[str, Any] = {}
+    for key in _WILDCARDS:
+        out.update(entries.get(key, {}))
+    for key in (node, f'/{node}'):
+        out.update(entries.get(key, {}))
+    return out
+
+
+def check_node_parameters(node: str, params: Dict[str, Any], where: str = '') -> None:
+    """ConfigError (one line, ``where`` first) unless every name of ``params`` is a parameter of
+    ``node`` (or rclpy's, the shell's, a QoS override) and every value fits its definition."""
+    from ..errors import ConfigError
+
+    cls = CONFIGS[node]
+    specs = cls.specs()
+    pre = f'{where}: ' if where else ''
+    unknown = sorted(
+        n for n in params if n not in specs and n not in _SHELL_PARAMETERS and not n.startswith('qos_overrides.')
+    )
+    if unknown:
+        raise ConfigError(f'{pre}unknown parameter(s) {unknown} for {node} (known: {", ".join(specs)})')
+    for name, value in params.items():
+        reason = cls.check(name, value) if name in specs else None
+        if name == 'autostart' and not isinstance(value, bool):
+            reason = f'autostart must be a bool, got {value!r}'
+        if reason:
+            raise ConfigError(f'{pre}{node}: {reason}')
+
+
+def check_params_file(path, node: str) -> Dict[str, Any]:
+    """The parameters of ``node`` in the file ``path``, each checked against the node's config
+    dataclass: ConfigError (one line, naming the file) for anything :func:`params_file_entries`
+    refuses, an unknown parameter or a value of the wrong type or out of range."""
+    import os
+
+    params = node_parameters(params_file_entries(path), node)
+    check_node_parameters(node, params, f'parameter file {os.fspath(path)}')
+    return params
+
+
+def split_params_files(argv, node: str = ''):
+    """``(argv without the unreadable --params-file arguments, [reason, ...])``.
+
+    A node's command line with a parameter file that rcl cannot parse would end in
+    ``rclpy.init`` with a traceback; without it the node starts, and its ``configure`` fails
+    with these reasons (:func:`params_file_entries`: missing, unreadable, invalid YAML or layout).
+    Only the ``--ros-args`` part is looked at.
+    """
+    argv = list(argv)
+    out, errors = [], []
+    in_ros = False
+    i = 0
+    while i < len(argv):
+        a = argv[i]
+        if a == '--ros-args':
+            in_ros = True
+        elif a == '--':
+            in_ros = False
+        elif in_ros and a == '--params-file' and i + 1 < len(argv):
+            try:
+                params_file_entries(argv[i + 1])
+            except ValueError as exc:
+                errors.append(str(exc))
+                i += 2
+                continue
+        out.append(a)
+        i += 1
+    return out, errors

@@ -125,13 +125,24 @@ def run_main(node_class: Callable[[], 'ManagedNode'], args=None) -> int:
     * 0: finalized (the ``shutdown`` transition), or ended by SIGINT or SIGTERM; the node is
       deactivated and cleaned up first (the recorder closes its bag).
     * 2: a bad parameter at start, or with ``autostart`` a failed ``configure``: one line on
-      stderr, no traceback.
+      stderr, no traceback.  A parameter file rcl cannot parse (missing, invalid YAML) is left
+      out of ``rclpy.init`` (:func:`~sub_autopilot.nodes.config.split_params_files`) and makes
+      ``configure`` fail with its reason; anything else rcl refuses is one line and exit 2.
     * the code of a ``SystemExit`` raised while running (the recorder's write error: 3).
 
     With ``SUB_NODE_PROFILE_DIR`` set, the spin loop runs under cProfile and
     ``<dir>/<node>.prof`` is written at exit.
     """
-    rclpy.init(args=args)
+    from .config import split_params_files
+
+    cfg = getattr(node_class, 'CONFIG', None)
+    argv, file_errors = split_params_files(sys.argv if args is None else args, cfg.NODE if cfg else '')
+    try:
+        rclpy.init(args=argv)
+    except Exception as exc:  # noqa: BLE001  (rcl refused its arguments: one line, no traceback)
+        print(f'error: {" ".join(str(exc).split())}', file=sys.stderr, flush=True)
+        return 2
+    ManagedNode.startup_errors = file_errors  # configure fails with them (the node still starts)
     node = None
     code = 0
     try:
@@ -200,6 +211,8 @@ class ManagedNode(LifecycleNode):
 
     #: The node's config dataclass (sub_autopilot.nodes.config): its parameters, declared once.
     CONFIG = None
+    #: Reasons of parameter files left out at start (:func:`run_main`); ``configure`` fails with them.
+    startup_errors: list = []
 
     def __init__(self, name: str, **kwargs):
         super().__init__(name, **kwargs)
@@ -404,6 +417,8 @@ class ManagedNode(LifecycleNode):
         from ..errors import ConfigError
         from .config import ROS_OWN_PARAMETERS
 
+        if self.startup_errors:
+            raise ConfigError('; '.join(self.startup_errors))
         known = set(self.CONFIG.specs()) | ROS_OWN_PARAMETERS | {'autostart'}
         unknown = sorted(n for n in self._parameter_overrides if n not in known and not n.startswith('qos_overrides.'))
         if unknown:

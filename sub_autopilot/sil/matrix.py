@@ -1085,14 +1085,14 @@ def main(argv=None):
     if a.monte_carlo < 0 or (a.monte_carlo and a.backend != "batch"):
         ap.error("--monte-carlo N needs N >= 0 and --backend batch")
     from ..analysis.criteria import CriteriaError
-    from ..schedule import SCHEDULES, resolve_schedule
+    from ..schedule import SCHEDULES, load_schedule
     from .scenarios import ScenarioError, load_scenario
 
     try:
         for name in dict.fromkeys(c for c, _ in SUBSETS[a.subset]) if a.subset else scen:
             load_scenario(name)
         if a.schedule is not None and a.schedule not in SCHEDULES:
-            resolve_schedule(a.schedule)
+            load_schedule(a.schedule)  # its records too: a bad one is a usage error, not 114 ERROR cells
     except (ScenarioError, ValueError) as e:
         print(f"sub-sil matrix: {e}", file=sys.stderr)
         return 2

@@ -249,11 +249,10 @@ def _clean_shm():
 # --------------------------------------------------------------------------- parameter files
 def effective_parameters(node: str, overrides: dict, pdir=None) -> dict:
     """``config/params/<node>.yaml``'s ``ros__parameters`` with ``overrides`` on top (what the node runs with)."""
+    from ..nodes.config import check_params_file
+
     path = Path(pdir if pdir is not None else params_dir()) / f'{node}.yaml'
-    shipped = {}
-    if path.is_file():
-        data = yaml.safe_load(path.read_text()) or {}
-        shipped = dict((data.get(node) or {}).get('ros__parameters') or {})
+    shipped = dict(check_params_file(path, node))  # ConfigError (one line) before any process starts
     shipped.update(overrides or {})
     return shipped
 
