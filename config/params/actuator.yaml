@@ -14,9 +14,15 @@ actuator:
     # Stalled this long (wall s) without a command: send the last deflection again to subscribers
     # that joined since it was sent (a restarted controller); slow peers never get copies.
     lockstep_resend_s: 1.0
-    # > 0: after this much wall time without a command, advance with the last command held
-    # (a dead controller; fault scenarios).  0: wait for the controller.
-    lockstep_command_timeout_s: 0.0
+    # Realtime watchdog: no command for 1 s (10 controller periods of 0.1 s) drives the surfaces to
+    # the safe state, reported on /diagnostics as ERROR (docs/safety.md, "Lost nodes").
+    command_timeout_s: 1.0
+    # The safe state: trim (the trim deflections at the present speed, which the controller sends
+    # with every command), neutral (0 rad) or hold (where the surfaces are).
+    safe_state: trim
+    # Lockstep: the controller is lost from this simulated time (the runner sets it when the
+    # controller's process exits); -1: present.
+    controller_lost_s: -1.0
     # Lockstep end of the run, simulated s (0: none); no re-sends after it.
     duration_s: 0.0
     # Injected surface jams (SIL fault scenarios; the runner passes them): YAML list in core units

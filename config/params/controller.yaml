@@ -38,3 +38,7 @@ controller:
     # Injected topic faults (SIL fault scenarios; the runner passes them): YAML list in core units
     # (sub_autopilot/sil/faults.py); "": none.
     faults: ""
+    # Realtime: no actual deflection for 1 s (10 periods) reports the actuator lost.
+    actual_timeout_s: 1.0
+    # Lockstep: the actuator is lost from this simulated time (the runner sets it); -1: present.
+    actuator_lost_s: -1.0

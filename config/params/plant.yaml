@@ -37,3 +37,10 @@ plant:
     # Shaft-speed command profile, YAML [[t_s, speed_kt], ...] (piecewise linear; nonlinear plant only);
     # "": constant speed (the runner passes a scenario's speed_profile here).
     speed_profile: ""
+    # Lockstep fault breakpoints (the runner sets them from a scenario's kills and restarts): YAML
+    # list of simulated times at which the plant holds the clock until release_through_s reaches
+    # them; "": none.
+    breakpoints_s: ""
+    release_through_s: -1.0
+    # Lockstep: the actuator is lost from this simulated time (the runner sets it); -1: present.
+    actuator_lost_s: -1.0

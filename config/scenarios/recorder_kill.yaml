@@ -1,6 +1,8 @@
 description: >-
-  The recorder is killed with SIGKILL at t = 100 s (ROS runner only): the bag
-  must be readable up to at most 1 s before the kill.
+  The recorder is killed with SIGKILL at t = 100 s (ROS runner only; lockstep: while the plant
+  holds the clock there).  The bag must be readable, and hold every message sent more than
+  flush_interval_s (0.5 s of wall time) plus one flush-timer period (0.25 s) before the kill;
+  the rest of the graph completes the run.
 duration_s: 200
 speed_kt: 20
 initial: {heading_deg: 0.0, depth_ft: 100.0}

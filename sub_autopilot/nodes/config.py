@@ -25,6 +25,7 @@ from typing import Any, Dict, Optional, Tuple
 
 from ..actuator import DEFAULT_LAG_RAD_S, DEFAULT_RATE_LIMIT_RAD_S, DEFAULT_TRAVEL_RAD
 from ..graph import BODY_FRAME, MAP_FRAME, TIME_MODES, TOPICS
+from ..watchdog import SAFE_STATES
 
 __all__ = [
     'Spec',
@@ -177,6 +178,22 @@ class PlantConfig(NodeConfig):
     speed_profile: str = par(
         '', 'shaft-speed command profile, YAML [[t_s, speed_kt], ...] (nonlinear plant; "": constant speed)'
     )
+    breakpoints_s: str = par(
+        '',
+        'lockstep: simulated times, YAML list, at which the plant holds the clock (before publishing '
+        'that period) until release_through_s reaches them (the runner injects a fault there); "": none',
+    )
+    release_through_s: float = par(
+        -1.0, 'lockstep: breakpoints at or before this simulated time are released, s', -1.0, 1e7, runtime=True
+    )
+    actuator_lost_s: float = par(
+        -1.0,
+        'lockstep: the actuator is lost from this simulated time: the plant keeps the last deflections '
+        'and steps on the controller\'s command; -1: present',
+        -1.0,
+        1e7,
+        runtime=True,
+    )
 
 
 @dataclass
@@ -242,6 +259,22 @@ class ControllerConfig(NodeConfig):
     frame_id: str = par(BODY_FRAME, 'frame of the surface commands')
     lockstep_resend_s: float = par(1.0, _RESEND, 0.01, 3600.0, runtime=True)
     duration_s: float = par(0.0, 'lockstep end of the run, simulated s (0: none); no re-sends after it', 0.0, 1e7)
+    actual_timeout_s: float = par(
+        1.0,
+        'realtime: no actual deflection for this long reports the actuator lost (the estimator then '
+        'uses its actuator model), s',
+        0.01,
+        60.0,
+        runtime=True,
+    )
+    actuator_lost_s: float = par(
+        -1.0,
+        'lockstep: the actuator is lost from this simulated time (the runner sets it): steps on the '
+        'measurement alone, reported as actuator lost; -1: present',
+        -1.0,
+        1e7,
+        runtime=True,
+    )
     faults: str = par('', 'injected topic faults (SIL scenarios; the runner sets them): YAML list in core units')
 
 
@@ -263,12 +296,27 @@ class ActuatorConfig(NodeConfig):
     servo: bool = par(False, 'add the Table 4.1 second-order servos in series')
     frame_id: str = par(BODY_FRAME, 'frame of the actual deflections')
     lockstep_resend_s: float = par(1.0, _RESEND, 0.01, 3600.0, runtime=True)
-    lockstep_command_timeout_s: float = par(
-        0.0,
-        'lockstep: advance with the last command held after this many '
-        'wall seconds without one (a dead controller); 0: wait',
-        0.0,
-        3600.0,
+    command_timeout_s: float = par(
+        1.0,
+        'realtime: no command for this long (10 controller periods) drives the surfaces to the '
+        'safe state (/diagnostics ERROR), s',
+        0.01,
+        60.0,
+        runtime=True,
+    )
+    safe_state: str = par(
+        'trim',
+        'surfaces once the controller is lost: trim (the trim deflections the controller sent '
+        'with its last command), neutral (0 rad) or hold (where they are)',
+        choices=SAFE_STATES,
+        runtime=True,
+    )
+    controller_lost_s: float = par(
+        -1.0,
+        'lockstep: the controller is lost from this simulated time (the runner sets it when the '
+        'process exits): every period from it is stepped with the safe state; -1: present',
+        -1.0,
+        1e7,
         runtime=True,
     )
     duration_s: float = par(0.0, 'lockstep end of the run, simulated s (0: none); no re-sends after it', 0.0, 1e7)

@@ -141,6 +141,7 @@ class ControllerNode(ManagedNode):
         self._t_last = None  # time of the last step, s
         self._latest_meas = None  # realtime
         self._latest_act = None
+        self._setup_actuator_watch(c)
         self._last_rejection = ''  # SI text of the last rejected order, until the next accepted one
         self._t_rejection = -math.inf  # wall time of it (diagnostics WARN for REJECTION_WARN_S)
         self.orders_accepted = 0
@@ -215,6 +216,8 @@ class ControllerNode(ManagedNode):
             ap.measurement_timeout_s = float(value)
         elif name == 'lockstep_resend_s':
             self.hs_cmd.redelivery.stall_s = float(value)
+        elif name in ('actuator_lost_s', 'actual_timeout_s'):
+            self._setup_actuator_watch(self.cfg)
         self.get_logger().info(f'parameter {name} = {value!r}: in effect')
 
     def _set_envelope(self, lo_m, hi_m):
@@ -479,6 +482,8 @@ class ControllerNode(ManagedNode):
             return
         # A copy re-sent while the chain was stalled is ignored by the join.
         if self._join.put_a(ns, self._to_core(msg, stamp_time_s(ns, self.period_ns, self.period_s))):
+            if self._actuator_lost.lost_at(ns * 1e-9):
+                self._join.put_b(ns, None)  # the actuator is lost: step on the measurement alone
             self._try_step()
 
     def _on_actual(self, msg):
@@ -486,9 +491,46 @@ class ControllerNode(ManagedNode):
         d = (float(msg.sternplane), float(msg.fairwater), float(msg.rudder))
         if self.time_mode == 'realtime':
             self._latest_act = d
+            self._actual_watch.feed(time.monotonic())
             return
-        if self._join.put_b(stamp_ns(msg.header.stamp), d):
+        ns = stamp_ns(msg.header.stamp)
+        if self._actuator_lost.lost_at(ns * 1e-9):
+            return  # a period without the actuator: its feedback is not used
+        if self._join.put_b(ns, d):
             self._try_step()
+
+    # ------------------------------------------------------------- the actuator watch (issue 11)
+    def _setup_actuator_watch(self, c):
+        """Stale feedback on /sub/surfaces/actual: realtime, older than ``actual_timeout_s``
+        (:class:`sub_autopilot.watchdog.Watchdog`); lockstep, every period from ``actuator_lost_s``
+        (set by the runner when the actuator's process exits).  Either way the controller steps
+        without the feedback (the estimator's actuator model) and reports "actuator lost"."""
+        from ..watchdog import LossSchedule, Watchdog
+
+        self._actuator_lost = LossSchedule(float(c.actuator_lost_s))
+        old = getattr(self, '_actual_watch', None)
+        self._actual_watch = Watchdog(float(c.actual_timeout_s), start_s=time.monotonic())
+        if old is not None and old.fed:
+            self._actual_watch.feed(old.last_s)
+        if self.time_mode == 'lockstep' and not self._actuator_lost.present:
+            # The periods from the loss are stepped on the measurement alone.
+            for ns in [n for n in self._join._a if self._actuator_lost.lost_at(n * 1e-9)]:
+                self._join.put_b(ns, None)
+            self._try_step()
+
+    def _actuator_lost_fault(self, ns, t):
+        """The "actuator lost" text for the step at ``t`` (lockstep stamp ``ns``), or ''."""
+        if self.time_mode == 'lockstep':
+            if self._actuator_lost.lost_at(ns * 1e-9):
+                return f'actuator lost from t = {self._actuator_lost.lost_from_s:g} s: no actual deflections'
+            return ''
+        now = time.monotonic()
+        if self._actual_watch.lost(now):
+            return (
+                f'actuator lost: no actual deflection for {self._actual_watch.age_s(now):.2f} s '
+                f'> actual_timeout_s {self._actual_watch.timeout_s:g} s'
+            )
+        return ''
 
     def _try_step(self):
         while self.active:
@@ -500,6 +542,9 @@ class ControllerNode(ManagedNode):
 
     # ------------------------------------------------------------- step
     def _step(self, ns, t, m, delta):
+        lost = self._actuator_lost_fault(ns, t)
+        if lost:
+            delta = None  # stale feedback: the estimator uses its actuator model
         inj = self.injector
         if inj and delta is not None:
             # Injected faults (SIL): the controller's view of its inputs, the actuator's of the command.
@@ -519,7 +564,13 @@ class ControllerNode(ManagedNode):
             c.header.stamp = self.get_clock().now().to_msg()
         c.header.frame_id = self.frame_id
         c.sternplane, c.fairwater, c.rudder = float(cmd[0]), float(cmd[1]), float(cmd[2])
+        # The safe state the actuator falls back to should the commands stop: the trim in use.
+        trim = self.autopilot.trim_at(st.scheduled_speed_kt)
+        c.safe_sternplane, c.safe_fairwater, c.safe_rudder = float(trim[0]), float(trim[1]), float(trim[2])
         s = self._status_msg(st, c.header.stamp)
+        self._lost_text = lost
+        if lost:
+            s.faults.append(lost)
         self.hs_cmd.publish(c, (self.pub_status, s))
         if self._goal is not None and m is not None:
             self._goal_step(t, s, m)
@@ -571,6 +622,8 @@ class ControllerNode(ManagedNode):
         level, msg = Diagnostics.OK, st.mode
         if st.mode == 'safe_hold':
             level, msg = Diagnostics.ERROR, 'safe hold: ' + '; '.join(si_text(f) for f in st.faults)
+        elif getattr(self, '_lost_text', ''):
+            level, msg = Diagnostics.ERROR, self._lost_text
         elif self._last_rejection and time.monotonic() - self._t_rejection < REJECTION_WARN_S:
             level, msg = Diagnostics.WARN, self._last_rejection
         elif st.faults:

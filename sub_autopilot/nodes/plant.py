@@ -21,6 +21,12 @@ Time modes (parameter ``time_mode``)
     and a subscriber has joined since the last send (a restarted controller or actuator), it
     sends its last measurement and state again (same stamp; live nodes ignore the copy); a
     merely slow peer never causes a copy (:class:`~sub_autopilot.nodes.lockstep.Redelivery`).
+    Fault breakpoints (``breakpoints_s``): at each the plant holds the clock before publishing
+    that period (diagnostics ``held_s`` at once) until ``release_through_s`` reaches it; the
+    runner kills or restarts a node meanwhile, so a fault lands at its exact simulated time.
+    Nothing is re-sent while held.  A lost actuator (``actuator_lost_s``, set by the runner):
+    from that simulated time the plant keeps the last deflections and steps on the controller's
+    command of each period (``/sub/surfaces/command`` is the tick).
     ``realtime``: a wall timer of ``period_s`` integrates one period with the latest actual
     deflection held and publishes, stamped with the ROS clock.
 
@@ -45,6 +51,7 @@ from .. import graph
 from ..sil.batch import make_plant
 from ..sil.lockstep import integrate_period, sense
 from ..stamps import period_ns_of, set_stamp, stamp_ns
+from ..watchdog import LossSchedule
 from .lockstep import HandshakePublisher
 from .config import PlantConfig
 from .shell import Diagnostics, ManagedNode, RateMeter, run_main, spin_node
@@ -81,7 +88,7 @@ class PlantNode(ManagedNode):
         super().__init__('plant', **kwargs)
         # Structural: the spin loop is chosen from it before configure.
         self.time_mode = graph.check_time_mode(self.get_parameter('time_mode').value)
-        self.sub_actual = None
+        self.sub_actual = self.sub_cmd = None
         self.diagnostics = Diagnostics(self, 'plant', self._diag)
         self.started = False
         self.finished = False
@@ -113,6 +120,12 @@ class PlantNode(ManagedNode):
         self.resend_s = float(c.lockstep_resend_s)
         # Shaft-speed command profile (scenario speed_profile): YAML [[t_s, speed_kt], ...], "" none.
         self.speed_profile = self._parse_profile(c.speed_profile)
+        self.breakpoints = self._parse_breakpoints(c.breakpoints_s)
+        self.release_through_s = float(c.release_through_s)
+        self.actuator_lost = LossSchedule(float(c.actuator_lost_s))
+        self._held = None  # (k, deflection) of the period held at a breakpoint
+        self._cmd_k = -1  # lockstep: the latest period the controller has answered
+        self.held_s = -1.0
         for name, v, lo, hi in (
             ('substeps', self.substeps, 1, 1000),
             ('odom_decimation', self.odom_decimation, 1, 100000),
@@ -176,6 +189,13 @@ class PlantNode(ManagedNode):
                 SurfaceDeflections, graph.ACTUAL.name, self._on_actual, graph.ACTUAL.reader.profile()
             )
         )
+        if self.time_mode == 'lockstep':
+            # The tick of the periods stepped without the actuator (the controller's command).
+            self.sub_cmd = self.own(
+                self.create_subscription(
+                    SurfaceDeflections, graph.COMMAND.name, self._on_command, graph.COMMAND.reader.profile()
+                )
+            )
         self._latest_actual = None  # realtime: (3,) latest actual deflection
         self.rate_in = RateMeter()
         self.stale_actual = 0  # messages with an unexpected stamp (lockstep)
@@ -214,6 +234,21 @@ class PlantNode(ManagedNode):
             speed_profile=prof,
         )
 
+    def _parse_breakpoints(self, text):
+        """The breakpoint times as sorted period indices (a time between periods: the next period)."""
+        import yaml
+
+        if not text or not str(text).strip():
+            return []
+        pts = yaml.safe_load(text)
+        try:
+            times = [float(t) for t in (pts or [])]
+        except (TypeError, ValueError):
+            raise ValueError(f'breakpoints_s must be a YAML list of simulated times, s, got {text!r}') from None
+        if not all(math.isfinite(t) and t > 0.0 for t in times):
+            raise ValueError(f'breakpoints_s must be finite and > 0 s, got {times!r}')
+        return sorted({int(math.ceil(t / self.period_s - 1e-9)) for t in times})
+
     def activate(self):
         """Start simulated time: lockstep publishes ``y_0`` at once (or, resumed, the last
         measurement again); realtime starts the wall timer."""
@@ -228,14 +263,25 @@ class PlantNode(ManagedNode):
             self.pub_state.publish(self._st)
 
     def cleanup(self):
-        self.sub_actual = None
+        self.sub_actual = self.sub_cmd = None
         self.started = self.finished = False
 
     def apply_runtime(self, name, value):
-        """Effective at once: the re-send stall."""
+        """Effective at once: the re-send stall, the release of breakpoints, the lost actuator."""
         if name == 'lockstep_resend_s':
             self.hs_meas.redelivery.stall_s = float(value)
+        elif name == 'release_through_s':
+            self.release_through_s = float(value)
+        elif name == 'actuator_lost_s':
+            self.actuator_lost = LossSchedule(float(value))
         self.get_logger().info(f'parameter {name} = {value!r}: in effect')
+        if self._held is not None and self._held[0] * self.period_s <= self.release_through_s + 1e-9:
+            k, d = self._held
+            self._held, self.held_s = None, -1.0
+            self.get_logger().info(f'breakpoint t = {k * self.period_s:g} s released')
+            self._advance(d)
+        else:
+            self._step_without_actuator()
 
     # ------------------------------------------------------------- lockstep
     def _on_actual(self, msg):
@@ -258,11 +304,44 @@ class PlantNode(ManagedNode):
             self.fault = f'non-finite actual deflection at step {k_msg}: {d.tolist()} rad'
             self.get_logger().error(self.fault)
             return
+        if self.actuator_lost.lost_at(self.k * self.period_s):
+            return  # the actuator is lost for this period: the deflections stay
+        self._advance(d)
+
+    def _on_command(self, msg):
+        """Lockstep: the controller's command of period k (the tick while the actuator is lost)."""
+        ns = stamp_ns(msg.header.stamp)
+        k, rem = divmod(ns, self.period_ns)
+        if not rem and k > self._cmd_k:
+            self._cmd_k = k
+            self._step_without_actuator()
+
+    def _step_without_actuator(self):
+        """Lockstep: advance with the deflections held while the actuator is lost and the controller
+        has answered the present period."""
+        if not (self.active and self.started) or self.finished or self._held is not None:
+            return
+        if self.actuator_lost.lost_at(self.k * self.period_s) and self._cmd_k >= self.k:
+            self._advance(self.delta.copy())
+
+    def _advance(self, d):
+        """Integrate [t_k, t_k+1] towards the deflection ``d`` and publish period k+1, unless a
+        breakpoint holds period k+1 (then it waits for the release)."""
+        if self._held is not None:
+            return  # a copy while held: the held period goes on at the release
+        k_next = self.k + 1
+        if k_next in self.breakpoints and k_next * self.period_s > self.release_through_s + 1e-9:
+            self._held = (k_next, d)
+            self.held_s = k_next * self.period_s
+            self.get_logger().info(f'breakpoint: holding the clock before t = {self.held_s:g} s')
+            self.diagnostics.publish()  # the runner acts on it
+            return
         t = self.k * self.period_s
         self.x = integrate_period(self.plant, t, self.x, self.delta, d, self.period_s, self.substeps)
         self.delta = d
-        self.k += 1
+        self.k = k_next
         self._publish_all(self.k)
+        self._step_without_actuator()
 
     def _publish_all(self, k):
         ns = k * self.period_ns
@@ -330,7 +409,7 @@ class PlantNode(ManagedNode):
         """Fast-loop hook: re-send the last measurement while stalled."""
         if not (self.active and self.started):
             return
-        if not self.finished and self.hs_meas.resend_if_due():
+        if not self.finished and self._held is None and self.hs_meas.resend_if_due():
             self.pub_state.publish(self._st)  # a restarted actuator starts from it
 
     # ------------------------------------------------------------- realtime
@@ -365,6 +444,8 @@ class PlantNode(ManagedNode):
         )
         if self.fault:
             level, msg = Diagnostics.ERROR, self.fault
+        elif self._held is not None:
+            msg = f'held at the breakpoint t = {self.held_s:g} s'
         elif self.started and not self.finished and self.rate_in.age_s() > 2.0:
             level, msg = Diagnostics.WARN, f'no actual deflection for {self.rate_in.age_s():.1f} s (chain stalled)'
         vals = {
@@ -375,6 +456,8 @@ class PlantNode(ManagedNode):
             'measurement_rate_hz': self.hs_meas.rate.rate_hz,
             'actual_rate_hz': self.rate_in.rate_hz,
             'unexpected_actual_stamps': self.stale_actual,
+            'held_s': self.held_s,
+            'actuator_lost_s': self.actuator_lost.lost_from_s,
             'stalled_resends': self.hs_meas.resends,
             # Matched readers of the hand-shake writers (the runner activates the plant
             # once every reader of the graph is matched).
@@ -388,7 +471,9 @@ class PlantNode(ManagedNode):
         return level, msg, vals
 
     def spin(self):
-        spin_node(self, lambda: (self.sub_actual,), lockstep=self.time_mode == 'lockstep', on_idle=self.on_idle)
+        spin_node(
+            self, lambda: (self.sub_actual, self.sub_cmd), lockstep=self.time_mode == 'lockstep', on_idle=self.on_idle
+        )
 
 
 def main(args=None):

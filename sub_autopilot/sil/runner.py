@@ -69,6 +69,8 @@ __all__ = [
     'RunnerError',
     'GraphSession',
     'node_overrides',
+    'fault_actions',
+    'fault_breakpoints',
     'MATCHED_READERS',
     'run',
     'executable',
@@ -121,6 +123,7 @@ class RunResult:
     log_dir: Path
     returncodes: Dict[str, Optional[int]] = field(default_factory=dict)
     events: List[str] = field(default_factory=list)
+    kill_wall_ns: Dict[str, int] = field(default_factory=dict)  # node -> system clock of its SIGKILL, ns
 
 
 # --------------------------------------------------------------------------- locations
@@ -289,7 +292,6 @@ def node_overrides(
     from ..nodes.config import CONFIGS
 
     mode = 'realtime' if realtime else 'lockstep'
-    kills_controller = any(f.kind == 'kill' and f.node == 'controller' for f in sc.faults)
     from .faults import faults_to_yaml, jam_faults, topic_faults
 
     # Topic faults act in the controller's view (measurement, actual feedback) and on the command it
@@ -310,7 +312,6 @@ def node_overrides(
             common,
             period_s=period_s,
             duration_s=sc.duration_s,
-            lockstep_command_timeout_s=0.05 if kills_controller else 0.0,
             faults=faults_actuator,
         ),
         # The batch runner's default schedules: the thesis's own designs for its linear models.
@@ -340,20 +341,51 @@ def node_overrides(
             seed=int(sc.seed),
             odom_decimation=10,
             speed_profile=profile,
+            # Lockstep: the plant holds the clock at every kill and restart until the runner has acted.
+            breakpoints_s='' if realtime else yaml.safe_dump(fault_breakpoints(sc, period_s)),
         ),
     }
     return {node: CONFIGS[node].overrides(**values) for node, values in over.items()}
+
+
+def breakpoint_time(t_s: float, period_s: float) -> float:
+    """The period a fault at ``t_s`` lands on (rounded up to a whole period), s."""
+    return round(int(math.ceil(float(t_s) / period_s - 1e-9)) * period_s, 9)
+
+
+def fault_actions(sc: Scenario, period_s: float) -> Dict[float, List[tuple]]:
+    """Lockstep: ``{breakpoint s: [('kill' | 'restart', node), ...]}``, kills first: the plant holds
+    the clock at each while the runner acts (a kill at ``t``, a restart at ``t + restart_after_s``)."""
+    out: Dict[float, List[tuple]] = {}
+    for f in sorted((f for f in sc.faults if f.kind == 'kill'), key=lambda f: f.t):
+        out.setdefault(breakpoint_time(f.t, period_s), []).append(('kill', f.node))
+        if f.restart_after_s is not None:
+            out.setdefault(breakpoint_time(f.t + f.restart_after_s, period_s), []).append(('restart', f.node))
+    for acts in out.values():
+        acts.sort(key=lambda a: a[0] != 'kill')
+    return out
+
+
+def fault_breakpoints(sc: Scenario, period_s: float) -> List[float]:
+    """The simulated times at which the plant holds the clock for the runner (:func:`fault_actions`)."""
+    return sorted(t for t in fault_actions(sc, period_s) if t > 0.0)
 
 
 #: Readers of each hand-shake writer in a full graph: (node, diagnostics key) -> count.  The
 #: session activates the plant (which starts the lockstep chain) only once every one is matched,
 #: so that no first message is lost and no copy is ever sent (identical bags run to run).
 MATCHED_READERS = {
-    ('plant', 'measurement_subscribers'): 2,  # controller, recorder
+    ('plant', 'measurement_subscribers'): 3,  # controller, recorder, actuator (its tick without a controller)
     ('plant', 'state_subscribers'): 2,  # actuator, recorder
     ('plant', 'clock_subscribers'): 2,  # the runner, the recorder (lockstep only)
     ('actuator', 'actual_subscribers'): 3,  # plant, controller, recorder
-    ('controller', 'command_subscribers'): 2,  # actuator, recorder
+    ('controller', 'command_subscribers'): 3,  # actuator, recorder, plant (its tick without an actuator)
+}
+#: Lockstep: who is told when a node is lost, and by which parameter (the runner sees the exit).
+LOST_PARAMETERS = {
+    'controller': (('actuator', 'controller_lost_s'),),
+    'actuator': (('plant', 'actuator_lost_s'), ('controller', 'actuator_lost_s')),
+    'recorder': (),
 }
 
 
@@ -391,6 +423,9 @@ class GraphSession:
         self.events: List[str] = []
         self.state = {'clock_ns': -1, 'rec_counts': {}, 'diag': {}}
         self._bringing_up: Dict[str, list] = {}
+        self._param_clients: Dict[str, object] = {}
+        #: Node -> system-clock time of its last SIGKILL, ns (the recorder's loss is checked against it).
+        self.kill_wall_ns: Dict[str, int] = {}
         self.domain = _Domain(domain_id)
         env = dict(os.environ)
         env['ROS_DOMAIN_ID'] = str(self.domain.id)
@@ -511,6 +546,7 @@ class GraphSession:
 
     def kill(self, node):
         pr = self.procs[node]
+        self.kill_wall_ns[node] = time.time_ns()  # the wall (system) clock of the kill, ns
         pr.signal(signal.SIGKILL)
         pr.wait(5.0)
 
@@ -581,6 +617,33 @@ class GraphSession:
         diag = self.state['diag']
         return all(int(diag.get(n, {}).get(k, -1)) >= c for (n, k), c in expected.items())
 
+    # ---- parameters (the runner's word to the nodes: a lost node, a breakpoint released)
+    def set_parameters(self, node, values: dict, timeout: float = 60.0) -> None:
+        """Set run-time parameters of ``node`` and wait for its answer (RunnerError if refused)."""
+        from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+        from rcl_interfaces.srv import SetParameters
+
+        if node not in self._param_clients:
+            self._param_clients[node] = self.node.create_client(SetParameters, f'/{node}/set_parameters')
+        client = self._param_clients[node]
+        self.spin_until(client.service_is_ready, timeout, f'the parameter service of {node}', watch=(node,))
+        req = SetParameters.Request()
+        for name, v in values.items():
+            pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(v))
+            req.parameters.append(Parameter(name=name, value=pv))
+        fut = client.call_async(req)
+        self.spin_until(fut.done, timeout, f'{node} to set {values}', watch=(node,))
+        bad = [r.reason for r in fut.result().results if not r.successful]
+        if bad:
+            raise RunnerError(f'{node} refused {values}: {"; ".join(bad)}')
+
+    def held_at(self) -> float:
+        """The breakpoint the plant holds the clock at, s (-1: none), from its diagnostics."""
+        try:
+            return float(self.state['diag'].get('plant', {}).get('held_s', -1.0))
+        except ValueError:
+            return -1.0
+
     # ---- orders
     def send_order(self, o, stamp_s):
         from rclpy.duration import Duration
@@ -626,6 +689,35 @@ class GraphSession:
         if not hasattr(self, '_codes'):
             self._codes = self.close()
         return False
+
+
+def _act_at_breakpoint(session: GraphSession, what: str, name: str, t_b: float, timeout: float) -> None:
+    """Lockstep, the plant holding the clock at ``t_b``: kill ``name`` (and tell its peers it is
+    lost from ``t_b``) or bring it up again (and tell them it is back) before the release."""
+    if what == 'kill':
+        session.kill(name)
+        session.events.append(f'kill {name} at t={t_b:.2f}s')
+        session.say(session.events[-1])
+        for peer, param in LOST_PARAMETERS.get(name, ()):
+            if session.alive(peer):
+                session.set_parameters(peer, {param: t_b})
+        return
+    session.bring_up(name)
+    session.events.append(f'restart {name} at t={t_b:.2f}s')
+    session.say(session.events[-1])
+    session.spin_until(lambda: name not in session._bringing_up, timeout, f'{name} to be active again', watch=(name,))
+    # Its writers matched by every reader (fresh counts of the new process), so nothing it sends is lost.
+    want = {
+        'controller': {('controller', 'command_subscribers'): MATCHED_READERS[('controller', 'command_subscribers')]},
+        'actuator': {('actuator', 'actual_subscribers'): MATCHED_READERS[('actuator', 'actual_subscribers')]},
+    }
+    if name in want:
+        session.spin_until(
+            lambda: session.matched(want[name]), timeout, f'the readers of the restarted {name}', watch=(name,)
+        )
+    for peer, param in LOST_PARAMETERS.get(name, ()):
+        if session.alive(peer):
+            session.set_parameters(peer, {param: -1.0})
 
 
 def _raise_stop(signum, frame):
@@ -819,6 +911,11 @@ def run(
         session.transition(['plant'], 'activate', startup_timeout_s)
         kills = sorted((f for f in sc.faults if f.kind == 'kill'), key=lambda f: f.t)
         restart_at = []
+        # Lockstep: each kill and restart happens while the plant holds the clock at its breakpoint.
+        breakpoints = [] if realtime else fault_breakpoints(sc, period_s)
+        at_breakpoint = fault_actions(sc, period_s)
+        if not realtime:
+            kills = []
         end_ns = n_steps * period_ns
 
         def sim_s():
@@ -852,6 +949,11 @@ def run(
             while pending and now_sim >= pending[0][0] - 1e-9:
                 t_o, _, o = pending.pop(0)
                 session.send_order(o, 0.0 if realtime else t_o)
+            if breakpoints and abs(session.held_at() - breakpoints[0]) < 1e-6:
+                t_b = breakpoints.pop(0)
+                for what, name in at_breakpoint[t_b]:
+                    _act_at_breakpoint(session, what, name, t_b, startup_timeout_s)
+                session.set_parameters('plant', {'release_through_s': t_b})
             while kills and now_sim >= kills[0].t - 1e-9:
                 f = kills.pop(0)
                 session.kill(f.node)
@@ -924,4 +1026,5 @@ def run(
         log_dir=log_dir,
         returncodes=codes,
         events=events,
+        kill_wall_ns=dict(session.kill_wall_ns),
     )

@@ -165,26 +165,44 @@ def test_measurement_timeout_and_safe_state_take_effect_at_once(controller, ros_
     assert [v.string_value for v in fut.result().values][:1] == ['hold']
 
 
-def test_actuator_command_timeout_set_at_run_time_advances_a_stalled_lockstep_chain(ros_process, ros_node, wait_for):
+def test_actuator_told_the_controller_is_lost_steps_the_safe_state_on_the_plant_tick(ros_process, ros_node, wait_for):
+    """Lockstep: without a command the chain waits; once ``controller_lost_s`` is set, each period
+    from it is stepped with the safe state as soon as the plant's measurement of that period is out."""
+    from sub_interfaces.msg import Measurement
+
+    from sub_autopilot.stamps import set_stamp, stamp_ns
+
     n = ros_node
     state = n.publisher(graph.STATE.name, VehicleState, graph.STREAM_WRITER.profile())
+    meas = n.publisher(graph.MEASUREMENT.name, Measurement, graph.STREAM_WRITER.profile())
+    cmd = n.publisher(graph.COMMAND.name, SurfaceDeflections, graph.STREAM_WRITER.profile())
     act = n.collect(graph.ACTUAL.name, SurfaceDeflections, graph.STREAM_READER.profile())
     proc = ros_process('actuator_node', params_file=PARAMS / 'actuator.yaml', params={'autostart': True})
-    n.wait_for_subscribers(state, proc=proc, timeout=60)
+    for p in (state, meas, cmd):
+        n.wait_for_subscribers(p, proc=proc, timeout=60)
     client = AsyncParameterClient(n.node, 'actuator')
     wait_for(client.services_are_ready, timeout=60, what='parameter services', proc=proc)
-    state.publish(VehicleState())
+    s0 = VehicleState()
+    s0.surfaces.rudder = 0.1
+    state.publish(s0)
     wait_for(lambda: act, timeout=30, what='delta_0', proc=proc)
-    # no controller: with the shipped timeout 0 the chain waits (delta_0 only) ...
-    assert len(act) == 1
-    ok, reason = _set(n, wait_for, client, 'lockstep_command_timeout_s', -1.0, proc)
+    # One command for period 0, with the trim the controller would send (rudder -0.05 rad).
+    c = SurfaceDeflections(rudder=0.2, safe_sternplane=0.0, safe_fairwater=0.0, safe_rudder=-0.05)
+    cmd.publish(c)
+    wait_for(lambda: len(act) >= 2, timeout=30, what='delta_1', proc=proc)
+    for k in (0, 1, 2):  # the plant's ticks: nothing happens while the controller is present
+        m = Measurement()
+        set_stamp(m.header.stamp, k * 100_000_000)
+        meas.publish(m)
+    ok, reason = _set(n, wait_for, client, 'controller_lost_s', -2.0, proc)
     assert not ok and 'out of range' in reason, reason
-    assert _set(n, wait_for, client, 'lockstep_command_timeout_s', 0.05, proc)[0]
-    # ... with 0.05 s it advances with the last command held, period after period
-    wait_for(lambda: len(act) >= 5, timeout=30, what='the chain advancing without commands', proc=proc)
-    from sub_autopilot.stamps import stamp_ns
-
-    assert [stamp_ns(m.header.stamp) for m in act[:5]] == [k * 100_000_000 for k in range(5)]
+    assert len(act) == 2
+    assert _set(n, wait_for, client, 'controller_lost_s', 0.1, proc)[0]
+    # Periods 1 and 2 (the plant has published both) are stepped with the trim, then it waits.
+    wait_for(lambda: len(act) >= 4, timeout=30, what='the safe state stepped', proc=proc)
+    assert [stamp_ns(m.header.stamp) for m in act] == [k * 100_000_000 for k in range(4)]
+    assert act[2].rudder < act[1].rudder  # turning towards the trim at -0.05 rad
+    assert all(math.isnan(m.safe_rudder) for m in act)  # an actual deflection carries no safe state
 
 
 def test_an_unknown_parameter_in_a_params_file_fails_configure_with_one_line(ros_env, tmp_path):
@@ -289,3 +307,38 @@ def test_the_recorder_size_cap_stops_writing_and_raising_it_at_run_time_resumes(
         proc=rec,
     )
     assert rec.stop() == 0 and bagio.is_complete(bag)
+
+
+def test_realtime_actuator_drives_the_surfaces_to_the_trim_when_the_commands_stop(ros_process, ros_node, wait_for):
+    """Realtime watchdog: no command for command_timeout_s -> the trim sent with the last command,
+    reported on /diagnostics as ERROR."""
+    n = ros_node
+    state = n.publisher(graph.STATE.name, VehicleState, graph.STREAM_WRITER.profile())
+    cmd = n.publisher(graph.COMMAND.name, SurfaceDeflections, graph.STREAM_WRITER.profile())
+    act = n.collect(graph.ACTUAL.name, SurfaceDeflections, graph.STREAM_READER.profile())
+    diag = n.collect(graph.DIAGNOSTICS.name, DiagnosticArray, graph.DIAGNOSTICS.reader.profile())
+    proc = ros_process(
+        'actuator_node',
+        params_file=PARAMS / 'actuator.yaml',
+        params={'autostart': True, 'time_mode': 'realtime', 'use_sim_time': False, 'command_timeout_s': 0.3},
+    )
+    for p in (state, cmd):
+        n.wait_for_subscribers(p, proc=proc, timeout=60)
+    state.publish(VehicleState())  # surfaces at 0
+    wait_for(lambda: act, timeout=30, what='the actuator running', proc=proc)
+    # A command to 0.3 rad rudder with the trim at -0.1 rad, then silence.
+    cmd.publish(SurfaceDeflections(rudder=0.3, safe_sternplane=0.0, safe_fairwater=0.0, safe_rudder=-0.1))
+
+    def errors():
+        return [
+            st.message
+            for d in diag
+            for st in d.status
+            if st.name.startswith('actuator') and st.level == DiagnosticStatus.ERROR
+        ]
+
+    wait_for(lambda: errors(), timeout=60, what='the watchdog ERROR', proc=proc)
+    assert 'no command for' in errors()[0] and 'trim' in errors()[0], errors()
+    # The surfaces turned back towards the trim: the rudder ends below its largest deflection.
+    wait_for(lambda: act[-1].rudder < max(m.rudder for m in act) - 1e-6, timeout=60, what='towards trim', proc=proc)
+    assert max(m.rudder for m in act) > 0.0

@@ -38,9 +38,17 @@ def test_checks_name_type_range_and_choices_with_a_reason():
 def test_structural_parameters_are_read_only_and_run_time_ones_are_few():
     runtime = {n: sorted(k for k, (_, s) in cls.specs().items() if s.runtime) for n, cls in CONFIGS.items()}
     assert runtime == {
-        'plant': ['lockstep_resend_s'],
-        'controller': ['lockstep_resend_s', 'max_depth_m', 'measurement_timeout_s', 'min_depth_m', 'safe_state'],
-        'actuator': ['lockstep_command_timeout_s', 'lockstep_resend_s'],
+        'plant': ['actuator_lost_s', 'lockstep_resend_s', 'release_through_s'],
+        'controller': [
+            'actual_timeout_s',
+            'actuator_lost_s',
+            'lockstep_resend_s',
+            'max_depth_m',
+            'measurement_timeout_s',
+            'min_depth_m',
+            'safe_state',
+        ],
+        'actuator': ['command_timeout_s', 'controller_lost_s', 'lockstep_resend_s', 'safe_state'],
         'recorder': ['max_bag_size_mb'],
     }
 
