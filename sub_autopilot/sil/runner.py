@@ -902,6 +902,8 @@ def run(
             pending = raw
         session.transition(['actuator', 'controller'], 'activate', startup_timeout_s)
         expected = {k: v for k, v in MATCHED_READERS.items() if not (realtime and k[1] == 'clock_subscribers')}
+        if realtime:  # no lockstep ticks of a lost peer (the actuator's measurement, the plant's command)
+            expected.update({('plant', 'measurement_subscribers'): 2, ('controller', 'command_subscribers'): 2})
         session.spin_until(
             lambda: session.matched(expected),
             startup_timeout_s,
