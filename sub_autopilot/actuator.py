@@ -54,6 +54,8 @@ __all__ = [
     "ActuatorStatus",
     "ActuatorModel",
     "surface_index",
+    "lag_rate_step_array",
+    "ActuatorBank",
 ]
 
 #: Surface order of every deflection vector.
@@ -355,3 +357,98 @@ class ActuatorModel:
                     x, travel_lim[i] = -T, True
                     v = max(v, 0.0)
             lag[i], pos[i], vel[i] = d, x, v
+
+
+def lag_rate_step_array(d, u, a, rate, h):
+    """:func:`lag_rate_step` elementwise on arrays (finite ``a`` and ``rate``): ``(d_end, rate_limited)``.
+
+    The same three cases (unsaturated lag, rate phase, rate phase then lag) with the same
+    formulas, selected per element.
+    """
+    d = np.asarray(d, dtype=float)
+    e = u - d
+    ae = np.abs(e)
+    s = np.where(e > 0.0, 1.0, -1.0)
+    lag = d - e * np.expm1(-a * h)
+    e_knee = rate / a
+    t_knee = (ae - e_knee) / rate
+    ramp = d + s * rate * h
+    after = (u - s * e_knee) - s * e_knee * np.expm1(-a * np.maximum(h - t_knee, 0.0))
+    limited = a * ae > rate
+    out = np.where(limited, np.where(h <= t_knee, ramp, after), lag)
+    out = np.where(e == 0.0, d, out)
+    return out, limited & (e != 0.0)
+
+
+class ActuatorBank:
+    """The actuator of N vehicles at once (lag, rate and travel limits; no servo): (N, 3) arrays.
+
+    Row ``i`` moves as an :class:`ActuatorModel` with the same limits would (the same exact
+    lag/rate solution, :func:`lag_rate_step_array`); a non-finite command component holds that
+    surface; :meth:`jam` / :meth:`release` act on a surface of every vehicle (a scenario's
+    jam fault), with the interface :meth:`sub_autopilot.sil.faults.FaultInjector.apply_jams` uses.
+    """
+
+    def __init__(
+        self,
+        initial_rad,
+        lag_rad_s=DEFAULT_LAG_RAD_S,
+        rate_limit_rad_s=DEFAULT_RATE_LIMIT_RAD_S,
+        travel_rad=DEFAULT_TRAVEL_RAD,
+    ):
+        self.lag_rad_s = np.array(_per_surface("lag_rad_s", lag_rad_s, 0.0, 100.0))
+        self.rate_limit_rad_s = np.array(_per_surface("rate_limit_rad_s", rate_limit_rad_s, 0.0, 10.0))
+        self.travel_rad = np.array(_per_surface("travel_rad", travel_rad, 0.0, math.pi / 2))
+        a = np.array(initial_rad, dtype=float)
+        if a.ndim != 2 or a.shape[1] != 3 or not np.all(np.isfinite(a)) or np.any(np.abs(a) > self.travel_rad):
+            raise ValueError(f"initial_rad must be (N, 3) finite deflections within the travel, got shape {a.shape}")
+        self._lag = a
+        self._jam = [None, None, None]
+        self.rejected_count = 0
+
+    @property
+    def actual(self) -> np.ndarray:
+        """Present deflections (N, 3), rad."""
+        return self._lag.copy()
+
+    lag_output = actual
+
+    @property
+    def jams(self) -> tuple:
+        """Jam angle per surface, rad, or None (3,)."""
+        return tuple(self._jam)
+
+    def jam(self, surface, angle_rad):
+        """Jam ``surface`` of every vehicle at ``angle_rad`` from now on."""
+        i = surface_index(surface)
+        a = float(angle_rad)
+        if not (math.isfinite(a) and abs(a) <= self.travel_rad[i]):
+            raise ValueError(
+                f"jam angle of {SURFACES[i]} must be within +-{self.travel_rad[i]:.6g} rad, got {angle_rad!r}"
+            )
+        self._jam[i] = a
+        self._lag[:, i] = a
+
+    def release(self, surface):
+        """Free a jammed surface."""
+        self._jam[surface_index(surface)] = None
+
+    def step(self, command, dt) -> np.ndarray:
+        """Advance ``dt`` s with ``command`` (N, 3) rad held; the deflections (N, 3) at the end."""
+        h = float(dt)
+        if not (math.isfinite(h) and h >= 0.0):
+            raise ValueError(f"actuator step dt must be finite and >= 0 s, got {dt!r}")
+        u = np.asarray(command, dtype=float)
+        if u.shape != self._lag.shape:
+            raise ValueError(f"command must be {self._lag.shape}, got {u.shape}")
+        ok = np.isfinite(u)
+        self.rejected_count += int(u.size - np.count_nonzero(ok))
+        uu = np.where(ok, u, self._lag)
+        d, _ = lag_rate_step_array(self._lag, uu, self.lag_rad_s, self.rate_limit_rad_s, h)
+        d = np.clip(d, -self.travel_rad, self.travel_rad)
+        d = np.where(ok, d, self._lag)
+        for i, j in enumerate(self._jam):
+            if j is not None:
+                d[:, i] = j
+        self._lag = d
+        return d.copy()

@@ -62,7 +62,7 @@ from threadpoolctl import threadpool_limits
 
 from .schedule import GainSchedule
 
-__all__ = ["DiscreteMBC", "discretize"]
+__all__ = ["DiscreteMBC", "MBCBank", "discretize", "cache_dir", "schedule_key", "CACHE_ENV"]
 
 
 def discretize(A, B, C, G, H, period_s: float):
@@ -103,6 +103,94 @@ def discretize(A, B, C, G, H, period_s: float):
     return K
 
 
+#: Environment variable naming the compensator cache directory (tests point it at a temp dir).
+CACHE_ENV = "SUB_AUTOPILOT_CACHE_DIR"
+_CACHE_FORMAT = 1
+
+
+def cache_dir():
+    """The compensator cache directory: ``$SUB_AUTOPILOT_CACHE_DIR``, else
+    ``$XDG_CACHE_HOME/sub_autopilot``, else ``~/.cache/sub_autopilot`` (works after a pip install)."""
+    import os  # noqa: PLC0415
+    from pathlib import Path  # noqa: PLC0415
+
+    d = os.environ.get(CACHE_ENV)
+    if d:
+        return Path(d)
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return (Path(xdg) if xdg else Path.home() / ".cache") / "sub_autopilot"
+
+
+def schedule_key(schedule, period_s, grid_kt) -> str:
+    """SHA-256 of everything the discretized grid depends on: each design's (A, G, H), B, C,
+    the speeds, the period, the grid and the versions of the code that computes it."""
+    import hashlib  # noqa: PLC0415
+
+    import scipy  # noqa: PLC0415
+
+    h = hashlib.sha256()
+    h.update(f"format {_CACHE_FORMAT} numpy {np.__version__} scipy {scipy.__version__}".encode())
+    h.update(np.asarray([period_s, *grid_kt], dtype=float).tobytes())
+    h.update(np.ascontiguousarray(schedule.B, dtype=float).tobytes())
+    h.update(np.ascontiguousarray(schedule.C, dtype=float).tobytes())
+    for s in schedule.speeds_kt:
+        h.update(np.float64(s).tobytes())
+        for m in schedule.at(s):
+            h.update(np.ascontiguousarray(m, dtype=float).tobytes())
+    return h.hexdigest()
+
+
+def _cache_file(schedule, period_s, grid_kt):
+    key = schedule_key(schedule, period_s, grid_kt)
+    return cache_dir() / f"compensator-{key[:40]}.npz", key
+
+
+def _checksum(K) -> str:
+    import hashlib  # noqa: PLC0415
+
+    return hashlib.sha256(np.ascontiguousarray(K, dtype=float).tobytes()).hexdigest()
+
+
+def _cached_grid(schedule, period_s, grid_kt, cache):
+    """The cached grid matrices (list of arrays), or None (no cache, no entry, or a bad entry)."""
+    if not cache:
+        return None
+    try:
+        path, key = _cache_file(schedule, period_s, grid_kt)
+        if not path.exists():
+            return None
+        with np.load(path, allow_pickle=False) as z:
+            K = np.array(z["K"], dtype=float)
+            ok = (
+                str(z["key"]) == key
+                and str(z["checksum"]) == _checksum(K)
+                and K.shape == (len(grid_kt), 2 + schedule.n_states, schedule.n_states + 2)
+                and bool(np.all(np.isfinite(K)))
+            )
+    except Exception:  # noqa: BLE001  (a corrupt entry of any kind is rebuilt, never trusted)
+        return None
+    return list(K) if ok else None
+
+
+def _store_grid(schedule, period_s, grid_kt, mats, cache):
+    """Write the grid atomically (temp file + rename); any failure leaves no entry."""
+    if not cache:
+        return
+    import os  # noqa: PLC0415
+    import tempfile  # noqa: PLC0415
+
+    try:
+        path, key = _cache_file(schedule, period_s, grid_kt)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        K = np.array(mats, dtype=float)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, K=K, key=np.array(key), checksum=np.array(_checksum(K)))
+        os.replace(tmp, path)
+    except OSError:
+        return
+
+
 class DiscreteMBC:
     """Gain-scheduled discrete model-based compensator with anti-windup lag states.
 
@@ -115,6 +203,11 @@ class DiscreteMBC:
         once per period.
     grid_step_kt : float
         Largest spacing of the speed grid on which the discretized matrices are cached, kt.
+    cache : bool
+        Keep the discretized grid in the user's cache directory (:func:`cache_dir`), keyed by a
+        hash of the schedule's contents, the period and the grid, and reuse it (default True).
+        An entry that does not read back whole (wrong key, shape, non-finite or checksum) is
+        rebuilt and replaced, never used; an unwritable directory just means no cache.
 
     Attributes
     ----------
@@ -126,7 +219,7 @@ class DiscreteMBC:
         ``(y - r) - C z`` at the last update: psi rad, z ft.
     """
 
-    def __init__(self, schedule: GainSchedule, period_s: float = 0.1, grid_step_kt: float = 0.05):
+    def __init__(self, schedule: GainSchedule, period_s: float = 0.1, grid_step_kt: float = 0.05, cache=True):
         ts = float(period_s)
         if not math.isfinite(ts) or ts <= 0.0:
             raise ValueError(f"period_s must be a positive finite period in s, got {period_s!r}")
@@ -146,13 +239,16 @@ class DiscreteMBC:
             nodes.extend(a + (b - a) * np.arange(1, k + 1) / k)
         nodes[-1] = sp[-1]
         self.grid_kt = tuple(float(s) for s in nodes)
-        mats = []
-        # 12x12 matrix exponentials: one BLAS thread is fastest, and several threads on a
-        # loaded 2-core machine spin for tens of ms per call (measured 80 ms vs 1-10 s for the grid).
-        with threadpool_limits(limits=1, user_api="blas"):
-            for s in self.grid_kt:
-                A, G, H = schedule.at(s)
-                mats.append(discretize(A, schedule.B, C, G, H, ts))
+        mats = _cached_grid(schedule, ts, self.grid_kt, cache)
+        if mats is None:
+            mats = []
+            # 12x12 matrix exponentials: one BLAS thread is fastest, and several threads on a
+            # loaded 2-core machine spin for tens of ms per call (measured 80 ms vs 1-10 s for the grid).
+            with threadpool_limits(limits=1, user_api="blas"):
+                for s in self.grid_kt:
+                    A, G, H = schedule.at(s)
+                    mats.append(discretize(A, schedule.B, C, G, H, ts))
+            _store_grid(schedule, ts, self.grid_kt, mats, cache)
         self._K = mats
         self._dK = [mats[i + 1] - mats[i] for i in range(len(mats) - 1)]
         self._v = np.zeros(self.n + 2)
@@ -320,3 +416,109 @@ class DiscreteMBC:
         self.z = z[: self.n].copy()
         self.xi = [float(z[self.n]), float(z[self.n + 1])]
         self.ff_lag = [float(z[self.n + 2]), float(z[self.n + 3])]
+
+
+class MBCBank:
+    """N compensators of one :class:`DiscreteMBC` design advanced together (per-vehicle states).
+
+    Shares the prototype's discretized grid (the same matrices, not a second discretization)
+    and applies :meth:`DiscreteMBC.update` to every row: the gain-schedule interpolation at each
+    vehicle's own speed, the anti-windup lag states, the integrators (hold and clamp per row) and
+    the feedforward lag.  Rows in the same grid cell share one matrix product.
+
+    Parameters
+    ----------
+    prototype : DiscreteMBC
+    n_vehicles : int
+    """
+
+    def __init__(self, prototype: DiscreteMBC, n_vehicles: int):
+        self.proto = prototype
+        self.nv = int(n_vehicles)
+        self.n = prototype.n
+        self.period_s = prototype.period_s
+        self.integral = prototype.integral
+        self._grid = np.asarray(prototype.grid_kt, dtype=float)
+        self._K = np.array(prototype._K)
+        self._dK = np.array(prototype._dK) if prototype._dK else np.zeros((0,) + self._K.shape[1:])
+        self._wi = np.asarray(prototype._wi, dtype=float)
+        self._C = prototype._C
+        self._ff_decay = prototype._ff_decay
+        self.reset(np.zeros((self.nv, 2)))
+
+    def reset(self, delta_actual, rows=None):
+        """:meth:`DiscreteMBC.reset` of the ``rows`` (default all) with lag states ``delta_actual`` (N, 2)."""
+        d = np.asarray(delta_actual, dtype=float)
+        if rows is None:
+            self.z = np.zeros((self.nv, self.n))
+            self.xi = np.zeros((self.nv, 2))
+            self.ff_lag = np.zeros((self.nv, 2))
+            self.innovation = np.zeros((self.nv, 2))
+            self.z[:, self.n - 2 :] = d
+            return
+        self.z[rows] = 0.0
+        self.z[rows, self.n - 2 :] = d[rows]
+        self.xi[rows] = 0.0
+        self.ff_lag[rows] = 0.0
+        self.innovation[rows] = 0.0
+
+    def update(
+        self, ep, ez, delta_actual, speed_kt, feedforward=None, ff_on=None, hold_h=False, hold_z=False, limit=None
+    ):
+        """One period of every row; the arguments are :meth:`DiscreteMBC.update`'s as (N,) / (N, 2) arrays.
+
+        ``ff_on`` (N,) marks the rows given a feedforward this period (the others: ``None``);
+        ``limit`` (N, 2) the integrator limits.  Returns the commands (N, 2), rad.
+        """
+        n = self.n
+        lo, hi = self.proto.schedule.speed_range_kt
+        s = np.clip(np.asarray(speed_kt, dtype=float), lo, hi)
+        d = np.asarray(delta_actual, dtype=float)
+        z = self.z
+        fl = self.ff_lag
+        z[:, n - 2] = d[:, 0] - fl[:, 0]
+        z[:, n - 1] = d[:, 1] - fl[:, 1]
+        V = np.empty((self.nv, n + 2))
+        V[:, :n] = z
+        V[:, n] = ep + self.xi[:, 0]
+        V[:, n + 1] = ez + self.xi[:, 1]
+        grid = self._grid
+        if grid.size == 1:
+            i = np.zeros(self.nv, dtype=int)
+            w = np.zeros(self.nv)
+            out = V @ self._K[0].T
+        else:
+            i = np.clip(np.searchsorted(grid, s, side="right") - 1, 0, grid.size - 2)
+            w = (s - grid[i]) / (grid[i + 1] - grid[i])
+            out = np.empty((self.nv, n + 2))
+            for cell in np.unique(i):
+                rows = np.flatnonzero(i == cell)
+                Vr = V[rows]
+                out[rows] = Vr @ self._K[cell].T + w[rows, None] * (Vr @ self._dK[cell].T)
+        yhat = z @ self._C.T
+        self.innovation = np.stack([-V[:, n] - yhat[:, 0], -V[:, n + 1] - yhat[:, 1]], axis=1)
+        self.z = out[:, 2:].copy()
+        if self.integral:
+            wi = np.where(
+                w == 0.0, self._wi[i], (1.0 - w) * self._wi[i] + w * self._wi[np.minimum(i + 1, grid.size - 1)]
+            )
+            k = self.period_s * wi
+            lim = np.broadcast_to(np.inf if limit is None else np.asarray(limit, dtype=float), (self.nv, 2))
+            xh = np.clip(self.xi[:, 0] + k * ep, -lim[:, 0], lim[:, 0])
+            xz = np.clip(self.xi[:, 1] + k * ez, -lim[:, 1], lim[:, 1])
+            self.xi[:, 0] = np.where(hold_h, self.xi[:, 0], xh)
+            self.xi[:, 1] = np.where(hold_z, self.xi[:, 1], xz)
+        u = out[:, :2].copy()
+        if feedforward is not None:
+            on = np.ones(self.nv, dtype=bool) if ff_on is None else np.asarray(ff_on, dtype=bool)
+            f = np.where(on[:, None], np.asarray(feedforward, dtype=float), 0.0)
+            upd = on | (fl[:, 0] != 0.0) | (fl[:, 1] != 0.0)
+            a = self._ff_decay
+            self.ff_lag = np.where(upd[:, None], a * fl + (1.0 - a) * f, fl)
+            u = u + f
+        elif np.any(fl):
+            upd = (fl[:, 0] != 0.0) | (fl[:, 1] != 0.0)
+            a = self._ff_decay
+            self.ff_lag = np.where(upd[:, None], a * fl + (1.0 - a) * 0.0, fl)
+            u = u + 0.0
+        return u

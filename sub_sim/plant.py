@@ -30,7 +30,15 @@ from .trim import Trim, check_speed, trim_nonlinear
 from .units import fps_to_kt, kt_to_fps
 from .vehicle import DEFAULT_VEHICLE_PATH, Vehicle, load_vehicle
 
-__all__ = ["NonlinearPlant", "LinearPlant", "Trim", "N_COMMON_STATES", "STATE_NAMES", "DEFAULT_VORTEX_VEHICLE_PATH"]
+__all__ = [
+    "NonlinearPlant",
+    "NonlinearFleet",
+    "LinearPlant",
+    "Trim",
+    "N_COMMON_STATES",
+    "STATE_NAMES",
+    "DEFAULT_VORTEX_VEHICLE_PATH",
+]
 
 N_COMMON_STATES = 12
 STATE_NAMES = ("u", "v", "w", "p", "q", "r", "phi", "theta", "psi", "z", "x", "y")
@@ -186,3 +194,101 @@ class LinearPlant(_PlantBase):
         x = np.zeros(N_COMMON_STATES)
         x[:10] = self._x0
         return Trim(x=x, delta=self._u0.copy(), speed_kt=label, residual=0.0)
+
+
+class NonlinearFleet:
+    """N nonlinear vehicles advanced together: states (N, n), deflections (N, 3).
+
+    Row ``i`` evolves exactly as ``NonlinearPlant(vehicles[i], Environment(current of row i))``
+    would (the same equations, :func:`sub_sim.dynamics.make_fleet_derivatives`), so a
+    Monte Carlo campaign of perturbed vehicles runs as one array computation.
+
+    Parameters
+    ----------
+    vehicles : sequence of Vehicle
+        One per row (they share the crossflow stations).
+    vortex : bool
+        Include the fairwater vortex memory.
+    current_fps : (N, 2) array or None
+        Current (north, east) per vehicle, ft/s.
+    drift_period_s : float or None
+        Reversing-current period common to all, s.
+    """
+
+    def __init__(self, vehicles, vortex=False, current_fps=None, drift_period_s=None):
+        self.vehicles = list(vehicles)
+        self.vortex = bool(vortex)
+        self._f = dynamics.make_fleet_derivatives(
+            self.vehicles, vortex=self.vortex, current_fps=current_fps, drift_period_s=drift_period_s
+        )
+        self.n_states = self._f.n_states
+        self.n_vehicles = len(self.vehicles)
+
+    def derivatives(self, t, x, delta):
+        """State derivatives (N, n) at time ``t`` s of states ``x`` (N, n), deflections ``delta`` (N, 3) rad."""
+        return self._f(t, x, delta)
+
+    def initial_state(self, u_fps):
+        """Straight-flight states (N, n) at ``u_fps`` ft/s with the shaft speed set for it."""
+        x = np.zeros((self.n_vehicles, self.n_states))
+        x[:, 0] = u_fps
+        x[:, dynamics.IDX_SHAFT] = u_fps
+        return x
+
+    def trim(self, speed_kt, tol=1e-13, max_iter=30):
+        """Straight, level trims of all vehicles at ``speed_kt``: ``(x (N, n), delta (N, 3))``.
+
+        The unknowns and equations of :func:`sub_sim.trim.trim_nonlinear`, solved for all rows at
+        once by Newton's method (central-difference Jacobians of the fleet derivatives) from the
+        first vehicle's trim; raises ValueError when a row does not converge.
+        """
+        s = check_speed(speed_kt)
+        base = NonlinearPlant(self.vehicles[0], vortex=self.vortex).trim(s)
+        nv = self.n_vehicles
+        x = np.tile(base.x, (nv, 1))
+        y = np.zeros((nv, 10))
+        y[:, :8] = base.x[:8]
+        y[:, 8] = base.delta[0]
+        y[:, 9] = base.delta[2]
+
+        def resid(yy):
+            xx = x.copy()
+            xx[:, :8] = yy[:, :8]
+            d = np.zeros((nv, 3))
+            d[:, 0] = yy[:, 8]
+            d[:, 2] = yy[:, 9]
+            xd = self._f(0.0, xx, d)
+            return np.concatenate([xd[:, :8], xd[:, 8:10]], axis=1)
+
+        r = resid(y)
+        for _ in range(max_iter):
+            if np.max(np.abs(r)) < tol:
+                break
+            J = np.empty((nv, 10, 10))
+            for j in range(10):
+                hj = 1e-6 * np.maximum(1.0, np.abs(y[:, j]))
+                yp, ym = y.copy(), y.copy()
+                yp[:, j] += hj
+                ym[:, j] -= hj
+                J[:, :, j] = (resid(yp) - resid(ym)) / (2.0 * hj)[:, None]
+            y = y - np.linalg.solve(J, r[:, :, None])[:, :, 0]
+            r = resid(y)
+        res = np.max(np.abs(r), axis=1)
+        if not np.all(res < 1e-8):
+            bad = np.flatnonzero(~(res < 1e-8))
+            raise ValueError(
+                f"no trim found at speed_kt={s} for vehicles {bad[:10].tolist()}: residual {res[bad[0]]:.3g}"
+            )
+        x[:, :8] = y[:, :8]
+        delta = np.zeros((nv, 3))
+        delta[:, 0] = y[:, 8]
+        delta[:, 2] = y[:, 9]
+        return x, delta
+
+    @staticmethod
+    def set_speed_command(x, speed_kt):
+        """A copy of ``x`` (N, n) with every shaft speed set for ``speed_kt`` (5..30 kt)."""
+        s = check_speed(speed_kt)
+        y = np.array(x, dtype=float)
+        y[:, dynamics.IDX_SHAFT] = kt_to_fps(s)
+        return y

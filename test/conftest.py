@@ -108,6 +108,8 @@ def pytest_configure(config):
     os.environ.setdefault('HOME', str(_session_tmp / 'home'))
     Path(os.environ['HOME']).mkdir(parents=True, exist_ok=True)
     os.environ['ROS_LOG_DIR'] = str(_session_tmp / 'ros_log')
+    # The compensator cache (sub_autopilot.mbc.cache_dir) of the session: never the user's.
+    os.environ['SUB_AUTOPILOT_CACHE_DIR'] = str(_session_tmp / 'cache')
     os.environ.setdefault('RCUTILS_LOGGING_BUFFERED_STREAM', '0')
     # Installed packages: merge scripts/env.sh's environment if we were not started from it.
     if str(INSTALL) not in os.environ.get('AMENT_PREFIX_PATH', ''):

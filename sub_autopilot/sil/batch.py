@@ -28,7 +28,7 @@ from sub_sim.units import FT, ft_to_m, kt_to_fps
 
 from ..actuator import ActuatorModel
 from ..analysis.run import OrderEvent, Run
-from ..autopilot import Autopilot, Measurement
+from ..autopilot import Autopilot
 from ..orders import DepthOrder, Envelope
 from .faults import FaultInjector
 from .lockstep import LockstepStep

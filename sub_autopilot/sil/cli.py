@@ -176,7 +176,12 @@ def main(argv=None) -> int:
     r.add_argument('--quiet', action='store_true', help='no progress lines on stderr')
     sub.add_parser('list', help='list the scenarios')
     sub.add_parser('matrix', help="the thesis's test cases over 5-30 kt (sub-sil matrix --help)", add_help=False)
+    from .campaign import add_parser as add_campaign_parser
+
+    add_campaign_parser(sub)
     args = ap.parse_args(argv)
+    if args.cmd == 'campaign':
+        return args.func(args)
     if args.cmd == 'run':
         from ..ros_entry import ros_missing
 

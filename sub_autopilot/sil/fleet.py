@@ -1,0 +1,270 @@
+"""The batch runner for N vehicles at once: one scenario, one speed, N (perturbed) vehicles.
+
+:func:`run_fleet` is :func:`sub_autopilot.sil.batch.run` with every per-vehicle quantity an
+array over the vehicles: the plant (:class:`sub_sim.plant.NonlinearFleet`, the same equations),
+the lockstep period (:func:`sub_autopilot.sil.lockstep.integrate_period`, the same RK4 code on
+(N, n) states), the actuator (:class:`sub_autopilot.actuator.ActuatorBank`), the autopilot
+(:class:`sub_autopilot.fleet.FleetAutopilot`) and the scenario's faults
+(:class:`~sub_autopilot.sil.faults.FaultInjector`, the same object, on (3, N) deflections).
+Row ``i`` equals ``batch.run`` of vehicle ``i`` alone (``test/unit/test_fleet.py``, 1e-9).
+
+Per-vehicle inputs: the vehicle (coefficients), the current (north, east) and the seed of the
+sensor noise; the scenario gives the orders, faults, noise levels and speed.  Node kills are
+the scalar batch's business (they restart one process); the nonlinear plant only.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from sub_sim.units import FT, fps_to_kt, kt_to_fps, wrap_angle
+
+from ..analysis.run import Run
+from ..fleet import MODE_CODES, FleetAutopilot, FleetMeasurement
+from ..orders import Envelope
+from .batch import _order_event, _schedule, compensator_prototype
+from .faults import FaultInjector
+from .lockstep import integrate_period
+from .scenarios import Scenario, ScenarioError, load_scenario
+
+__all__ = ["FleetRun", "run_fleet", "NoiseStream"]
+
+_MODES = {v: k for k, v in MODE_CODES.items()}
+
+
+class NoiseStream:
+    """Per-vehicle seeded sensor noise, drawn in blocks: the numbers each vehicle's own
+    :class:`sub_sim.environment.Environment` (seed, noise levels) would draw, call by call."""
+
+    def __init__(self, seeds, noise_psi_rad, noise_z_ft, block=256):
+        self.sp, self.sz = float(noise_psi_rad), float(noise_z_ft)
+        self.k = int(self.sp > 0.0) + int(self.sz > 0.0)
+        self.rngs = [np.random.default_rng(int(s)) for s in seeds]
+        self.block = int(block)
+        self._buf = None
+        self._pos = self.block
+
+    def next(self):
+        """(N, 2) noise (heading rad, depth ft) of the next measurement."""
+        n = len(self.rngs)
+        out = np.zeros((n, 2))
+        if self.k == 0:
+            return out
+        if self._pos >= self.block:
+            self._buf = np.stack([g.standard_normal((self.block, self.k)) for g in self.rngs], axis=1)
+            self._pos = 0
+        draw = self._buf[self._pos]
+        self._pos += 1
+        j = 0
+        if self.sp > 0.0:
+            out[:, 0] = self.sp * draw[:, j]
+            j += 1
+        if self.sz > 0.0:
+            out[:, 1] = self.sz * draw[:, j]
+        return out
+
+
+@dataclass
+class FleetRun:
+    """Time series of N runs, thesis units: (K,) times and (K, N[, 3]) arrays."""
+
+    t: np.ndarray
+    heading_rad: np.ndarray
+    depth_ft: np.ndarray
+    speed_fps: np.ndarray
+    pitch_rad: np.ndarray
+    surfaces: np.ndarray
+    commands: np.ndarray
+    heading_reference: np.ndarray
+    depth_reference_ft: np.ndarray
+    mode: np.ndarray
+    orders: list
+    meta: dict
+
+    @property
+    def n_vehicles(self) -> int:
+        return self.heading_rad.shape[1]
+
+    def run(self, i) -> Run:
+        """Vehicle ``i`` as a :class:`~sub_autopilot.analysis.run.Run` (SI), like ``batch.run`` returns."""
+        meta = dict(self.meta)
+        meta["mode"] = [_MODES[int(m)] for m in self.mode[:, i]]
+        return Run(
+            t=self.t.copy(),
+            heading=np.unwrap(self.heading_rad[:, i]),
+            depth=self.depth_ft[:, i] * FT,
+            speed=self.speed_fps[:, i] * FT,
+            surfaces=self.surfaces[:, i].copy(),
+            commands_t=self.t.copy(),
+            commands=self.commands[:, i].copy(),
+            heading_reference=self.heading_reference[:, i].copy(),
+            depth_reference=self.depth_reference_ft[:, i] * FT,
+            orders=list(self.orders),
+            meta=meta,
+            pitch=self.pitch_rad[:, i].copy(),
+        )
+
+
+def run_fleet(
+    scenario,
+    vehicles,
+    speed_kt=None,
+    current_fps=None,
+    seeds=None,
+    period_s=0.1,
+    substeps=1,
+    schedule=None,
+    order_mode="shaped",
+    autopilot_options=None,
+    actuator_options=None,
+    vortex=False,
+) -> FleetRun:
+    """Run ``scenario`` for every vehicle of ``vehicles`` at once (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario, str or path
+    vehicles : sequence of Vehicle
+        N vehicles (e.g. perturbed copies of the project's vehicle).
+    speed_kt : float or None
+        Initial speed (default the scenario's); every vehicle starts trimmed at it.
+    current_fps : (N, 2) array or None
+        Current (north, east) per vehicle, ft/s; None: the scenario's, for all.
+    seeds : (N,) ints or None
+        Sensor-noise seed per vehicle; None: the scenario's seed, for all.
+    period_s, substeps, schedule, order_mode, autopilot_options, actuator_options
+        As :func:`sub_autopilot.sil.batch.run` (``schedule`` default ``"plant"``).
+    """
+    from sub_sim.plant import NonlinearFleet  # noqa: PLC0415
+
+    from ..actuator import ActuatorBank  # noqa: PLC0415
+
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    spd = float(sc.speed_kt if speed_kt is None else speed_kt)
+    if not (5.0 <= spd <= 30.0):
+        raise ValueError(f"speed_kt must be in [5, 30] kt, got {speed_kt!r}")
+    n_steps = int(round(sc.duration_s / period_s))
+    if not math.isclose(n_steps * period_s, sc.duration_s, rel_tol=1e-9, abs_tol=1e-9):
+        raise ValueError(f"scenario duration {sc.duration_s} s is not a whole number of periods {period_s} s")
+    bad = [f for f in sc.faults if not f.batch_supported or f.kind == "kill"]
+    if bad:
+        raise ScenarioError(
+            f"{sc.source or sc.name}: the fleet runner cannot inject {[(f.kind, f.node or f.topic) for f in bad]}; "
+            "use the scalar batch (sub-sil batch) or the ROS runner"
+        )
+    vehicles = list(vehicles)
+    nv = len(vehicles)
+    if current_fps is None:
+        current_fps = np.tile([kt_to_fps(sc.current_north_kt), kt_to_fps(sc.current_east_kt)], (nv, 1))
+    current_fps = np.asarray(current_fps, dtype=float).reshape(nv, 2)
+    seeds = np.full(nv, sc.seed, dtype=np.int64) if seeds is None else np.asarray(seeds, dtype=np.int64)
+    p = NonlinearFleet(vehicles, vortex=vortex, current_fps=current_fps)
+    schedule = _schedule("plant" if schedule is None else schedule)
+    x0, d0 = p.trim(spd)
+    x0[:, 8] = sc.initial_heading_rad
+    x0[:, 9] = sc.initial_depth_ft
+    ap_opts = dict(autopilot_options or {})
+    mode = ap_opts.pop("order_mode", order_mode)
+    envelope = Envelope(min_depth_ft=sc.min_depth_ft, max_depth_ft=sc.max_depth_ft)
+    proto = compensator_prototype(schedule, period_s)
+    ap = FleetAutopilot(
+        nv, schedule, period_s=period_s, envelope=envelope, order_mode=mode, mbc=copy.deepcopy(proto), **ap_opts
+    )
+    act = ActuatorBank(d0, **dict(actuator_options or {}))
+    noise = NoiseStream(seeds, sc.noise_heading_rad, sc.noise_depth_ft)
+    Ts = period_s
+    K = n_steps + 1
+    ts = np.arange(K) * Ts
+    H = np.empty((K, nv))
+    Z = np.empty((K, nv))
+    U = np.empty((K, nv))
+    TH = np.empty((K, nv))
+    D = np.empty((K, nv, 3))
+    C = np.empty((K, nv, 3))
+    RH = np.empty((K, nv))
+    RZ = np.empty((K, nv))
+    M = np.empty((K, nv), dtype=np.int8)
+    orders = sorted(sc.orders, key=lambda o: o.t)
+    injected = sorted((f for f in sc.faults if f.kind == "order"), key=lambda f: f.t)
+    oi = ii = 0
+    accepted, rejections = [], []
+    x = x0
+    delta = act.actual
+    inj = FaultInjector(sc.faults, Ts, initial_actual=delta.T.copy(), initial_command=delta.T.copy())
+    eps = 1e-9
+    wall0 = time.perf_counter()
+    for k in range(K):
+        t = k * Ts
+        if sc.speed_profile:
+            x = p.set_speed_command(x, sc.speed_command_kt(t))
+        due = []
+        while oi < len(orders) and orders[oi].t <= t + eps:
+            due.append(orders[oi])
+            oi += 1
+        while ii < len(injected) and injected[ii].t <= t + eps:
+            due.append(injected[ii].order)
+            ii += 1
+        for o in due:
+            res = ap.submit(o, t)
+            if res.accepted:
+                accepted.append(_order_event(o))
+            else:
+                rejections.append((t, res.reason))
+        # (1) sense
+        nz = noise.next()
+        y = FleetMeasurement(
+            t=t,
+            heading_rad=wrap_angle(x[:, 8] + nz[:, 0]),
+            depth_ft=x[:, 9] + nz[:, 1],
+            speed_kt=fps_to_kt(x[:, 0]),
+        )
+        y_seen, d_seen = inj.controller_view(t, y, delta.T)
+        # (2) control, command faults
+        u, st = ap.step(t, y_seen, None if d_seen is None else np.asarray(d_seen).T)
+        u_seen = np.asarray(inj.command_view(t, u.T)).T
+        H[k], Z[k], U[k], TH[k] = x[:, 8], x[:, 9], x[:, 0], x[:, 7]
+        D[k] = delta
+        C[k] = u_seen
+        RH[k], RZ[k] = st.heading_reference_unwrapped_rad, st.depth_reference_ft
+        M[k] = st.mode
+        if k == n_steps:
+            break
+        # (3) actuate (jams from the period that starts at t), (4) integrate
+        inj.apply_jams(t, act)
+        d_next = act.step(u_seen, Ts)
+        x = integrate_period(p, t, x, delta, d_next, Ts, substeps)
+        delta = d_next
+    wall = time.perf_counter() - wall0
+    meta = {
+        "scenario": sc.name,
+        "speed_kt": spd,
+        "plant": "nonlinear",
+        "period_s": Ts,
+        "substeps": substeps,
+        "order_mode": mode,
+        "source": "sub_autopilot.sil.fleet",
+        "n_vehicles": nv,
+        "wall_s": wall,
+        "x_real_time_aggregate": nv * sc.duration_s / wall if wall else math.inf,
+        "actuator_rejected": act.rejected_count,
+        "order_rejections": rejections,
+    }
+    return FleetRun(
+        t=ts,
+        heading_rad=H,
+        depth_ft=Z,
+        speed_fps=U,
+        pitch_rad=TH,
+        surfaces=D,
+        commands=C,
+        heading_reference=RH,
+        depth_reference_ft=RZ,
+        mode=M,
+        orders=accepted,
+        meta=meta,
+    )
