@@ -166,7 +166,8 @@ def bag_messages(path, topics=None):
         "/sub/orders/heading",
         "/sub/orders/depth",
     }
-    for m in bagio.iter_messages(path):
+    storage, files = bagio.bag_files(path)  # a bag directory (every split file) or one .mcap
+    for m in (m for f in files for m in bagio.iter_messages(f)):
         if topics is not None and m.topic not in topics:
             continue
         d = m.message.data

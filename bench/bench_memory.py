@@ -14,7 +14,7 @@ times of the measurements (from the bag).  Printed per node:
 
 ``--bag-out PATH`` keeps the bag (bench_analysis.py can then measure on it: one 1-hour run
 serves both).  Run:  source scripts/env.sh && python bench/bench_memory.py [--hours 1]
-[--sample 1.0] [--bag-out bags/bench_1h.mcap] [--json]
+[--sample 1.0] [--bag-out bags/bench_1h] [--json]
 """
 
 from __future__ import annotations

@@ -173,7 +173,7 @@ def main(argv=None):
         "rtf_at_floor": 1e3 * a.period / floor_ms,
         "node_cpu": node_cpu,
         "children_cpu_s": children_cpu,
-        "bag_bytes": Path(res.bag).stat().st_size,
+        "bag_bytes": sum(f.stat().st_size for f in [Path(res.bag), *Path(res.bag).rglob("*")] if f.is_file()),
         "bag_messages": sum(timing["counts"].values()),
         "returncodes": res.returncodes,
         "loadavg_before": load0,

@@ -64,7 +64,12 @@ def _nodes(context):
         chain.append(
             node(
                 'recorder',
-                {'use_sim_time': sim, 'bag_dir': arg('bag_dir'), 'max_bag_size_mb': float(arg('max_bag_size_mb'))},
+                {
+                    'use_sim_time': sim,
+                    'bag_dir': arg('bag_dir'),
+                    'max_bag_size_mb': float(arg('max_bag_size_mb')),
+                    'foxglove_port': int(arg('foxglove_port')),
+                },
             )
         )
     chain += [
@@ -123,6 +128,12 @@ def generate_launch_description():
                 'max_bag_size_mb',
                 default_value='100.0',
                 description='the recorder stops writing (and says so) at this bag size, MB',
+            ),
+            DeclareLaunchArgument(
+                'foxglove_port',
+                default_value='-1',
+                description='live view: the recorder streams every topic over the Foxglove WebSocket '
+                'protocol on this port (docs/foxglove.md; -1: off; needs record:=true)',
             ),
             OpaqueFunction(function=_nodes),
         ]

@@ -62,6 +62,8 @@ from typing import Dict, Iterable, Iterator, List, Mapping, Optional, Sequence, 
 
 import yaml
 
+from . import graph as _graph
+
 __all__ = [
     'BagError',
     'BagWriteError',
@@ -97,8 +99,8 @@ PathLike = Union[str, os.PathLike]
 MAGIC = b'\x89MCAP0\r\n'
 RUN_METADATA_NAME = 'sub_autopilot_run'
 #: The run's description as a topic (latched): it survives conversions that drop MCAP metadata.
-RUN_INFO_TOPIC = '/sub/run_info'
-RUN_INFO_TYPE = 'sub_interfaces/msg/RunInfo'
+RUN_INFO_TOPIC = _graph.RUN_INFO.name
+RUN_INFO_TYPE = _graph.RUN_INFO.type_name
 ROSBAG2_METADATA_NAME = 'rosbag2'
 ROSBAG2_METADATA_VERSION = 9
 LIBRARY = 'sub_autopilot.bagio'
@@ -326,7 +328,11 @@ def qos_profile(
 
 
 #: How /sub/run_info is offered: latched, one sample.
-RUN_INFO_QOS = qos_profile(depth=1, durability='transient_local')
+RUN_INFO_QOS = qos_profile(
+    reliability=_graph.RUN_INFO.writer.reliability,
+    durability=_graph.RUN_INFO.writer.durability,
+    depth=_graph.RUN_INFO.writer.depth,
+)
 
 
 def _yaml(data) -> str:
@@ -526,6 +532,8 @@ class BagWriter:
         self.warnings: List[str] = []
         self._done_files: List[Tuple[str, int, int, int]] = []  # finished files of a directory
         self._run_record: Optional[Dict[str, str]] = None
+        self._last_run_info: Optional[bytes] = None  # CDR of the last /sub/run_info written
+        self._repeat_run_info: Optional[bytes] = None
         self._worker = _Uninterruptible()
         try:
             self._start_file()
@@ -562,7 +570,9 @@ class BagWriter:
                 assert cid == t.channel_id
             if self._run_record is not None:
                 self._writer.add_metadata(RUN_METADATA_NAME, self._run_record)
-                self._run_info = self._run_record  # its /sub/run_info before the next message
+            # The last /sub/run_info (the graph's or ours) again before the next message, so
+            # that every file of a split bag carries the run description.
+            self._repeat_run_info = self._last_run_info
         self._sync()
 
     def _split(self) -> None:
@@ -669,15 +679,20 @@ class BagWriter:
         speed_kt: float,
         parameters: Union[str, Mapping, None] = None,
         git_revision: Optional[str] = None,
+        *,
+        message: bool = True,
         **extra: str,
     ) -> None:
         """Write the run description: the ``sub_autopilot_run`` Metadata record (all values
-        are strings) at once, and a ``/sub/run_info`` message before the next message.
+        are strings) at once, and (``message``) a ``/sub/run_info`` message before the next
+        message.
 
         ``parameters``: the run's parameters as YAML text or a mapping (dumped to YAML).
         ``git_revision``: default :func:`git_revision` of the source tree.  May be called
         again, e.g. with the parameters the nodes report once they are active: readers take
-        the last record and the last ``/sub/run_info`` message.
+        the last record and the last ``/sub/run_info`` message.  ``message=False``: the
+        caller writes ``/sub/run_info`` itself (the recorder records the graph's own,
+        latched one), so the writer does not add a second one.
         """
         if parameters is None:
             params = ''
@@ -694,7 +709,8 @@ class BagWriter:
         record.update({str(k): str(v) for k, v in extra.items()})
         self.add_metadata(RUN_METADATA_NAME, record)
         self.custom_data.update({k: v for k, v in record.items() if k != 'parameters'})
-        self._run_info = self._run_record = record
+        self._run_record = record
+        self._run_info = record if message else None
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """Write a Metadata record (string keys and values), at once."""
@@ -712,6 +728,12 @@ class BagWriter:
         if t is None:
             raise KeyError(f'topic {topic} is not registered (call add_topic first)')
         log_time_ns = int(log_time_ns)
+        if topic == RUN_INFO_TOPIC:
+            self._last_run_info, self._repeat_run_info = bytes(data), None
+        elif self._repeat_run_info is not None:
+            repeat, self._repeat_run_info = self._repeat_run_info, None
+            self._own_run_infos += 1  # a copy: does not count as the graph's own
+            self.write(RUN_INFO_TOPIC, repeat, log_time_ns)
         if self._run_info is not None and topic != RUN_INFO_TOPIC:
             self._write_run_info(log_time_ns)
         t.count += 1

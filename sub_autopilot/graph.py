@@ -21,6 +21,8 @@ topic                     type                                        writer / r
 /sub/controller/status    sub_interfaces/msg/ControllerStatus         stream / status
 /diagnostics              diagnostic_msgs/msg/DiagnosticArray         status
 /clock                    rosgraph_msgs/msg/Clock                     clock (lockstep only)
+/sub/run_info             sub_interfaces/msg/RunInfo                  run info (latched)
+/parameter_events         rcl_interfaces/msg/ParameterEvent           parameter events
 ========================  ==========================================  ======================
 
 QoS (all reliable):
@@ -34,6 +36,11 @@ QoS (all reliable):
   /sub/orders/depth sub_interfaces/msg/DepthOrder "{depth: 40.0}"`` (docs/ros.md).
 * status: volatile, keep_last 10.
 * clock: volatile, keep_last :data:`WRITER_DEPTH` (rclpy's best-effort time source matches).
+* run info: transient_local, keep_last 1: the run's description (scenario, speed, the nodes'
+  parameters, git revision), published by the recorder, so that any recording of the graph
+  (and any conversion of the bag) keeps it.
+* parameter events: rclpy's own ``/parameter_events`` (every node publishes its parameter
+  changes there; reliable, volatile, keep_last 1000 as rclpy's ``qos_profile_parameter_events``).
 """
 
 from __future__ import annotations
@@ -66,6 +73,8 @@ __all__ = [
     'CONTROLLER_STATUS',
     'DIAGNOSTICS',
     'CLOCK',
+    'RUN_INFO',
+    'PARAMETER_EVENTS',
     'ORDER_ACTION',
     'ORDER_ACTION_TYPE',
     'TOPICS',
@@ -156,6 +165,13 @@ ACTUAL = Topic('/sub/surfaces/actual', 'sub_interfaces/msg/SurfaceDeflections', 
 CONTROLLER_STATUS = Topic('/sub/controller/status', 'sub_interfaces/msg/ControllerStatus', STREAM_WRITER, STATUS)
 DIAGNOSTICS = Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', STATUS, STATUS)
 CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', CLOCK_WRITER, Qos('reliable', 'volatile', 10))
+RUN_INFO = Topic('/sub/run_info', 'sub_interfaces/msg/RunInfo', Qos('reliable', 'transient_local', 1), ORDER_READER)
+PARAMETER_EVENTS = Topic(
+    '/parameter_events',
+    'rcl_interfaces/msg/ParameterEvent',
+    Qos('reliable', 'volatile', 1000),
+    Qos('reliable', 'volatile', 1000),
+)
 
 #: The order action (heading, depth or both; feedback and result): name and type.
 ORDER_ACTION = '/sub/order'
@@ -176,10 +192,12 @@ TOPICS: Dict[str, Topic] = {
         CONTROLLER_STATUS,
         DIAGNOSTICS,
         CLOCK,
+        RUN_INFO,
+        PARAMETER_EVENTS,
     )
 }
 #: The order topics (latched).
-ORDER_TOPICS: Tuple[str, ...] = tuple(t.name for t in TOPICS.values() if t.latched)
+ORDER_TOPICS: Tuple[str, ...] = (HEADING_ORDER.name, DEPTH_ORDER.name)
 #: The topics the analysis decodes from a bag (sub_autopilot.analysis.bag.TOPICS).
 ANALYSIS_TOPICS: Dict[str, str] = {
     t.name: t.type_name for t in (STATE, MEASUREMENT, HEADING_ORDER, DEPTH_ORDER, ACTUAL, COMMAND, CONTROLLER_STATUS)

@@ -1,7 +1,8 @@
 # recorder_node (sub_autopilot/nodes/recorder.py): every topic of a run into one MCAP bag.
 recorder:
   ros__parameters:
-    # Output: bag_path if set, else <bag_dir>/<run_name>.mcap (run_name empty: run_<UTC time>).
+    # Output: bag_path if set, else the bag directory <bag_dir>/<run_name> (metadata.yaml +
+    # <run_name>_0.mcap, as ros2 bag record writes it; run_name empty: run_<UTC time>).
     bag_path: ""
     bag_dir: bags
     run_name: ""
@@ -18,6 +19,8 @@ recorder:
       - /sub/controller/status
       - /diagnostics
       - /clock
+      - /sub/run_info
+      - /parameter_events
     # Reliable keep_last history of each subscription (orders: transient_local, depth 10).
     depth: 10000
     # At most this much wall time of data is unwritten (what a SIGKILL loses), s.
@@ -27,3 +30,7 @@ recorder:
     # Stop writing (WARN on /diagnostics; the bag is still closed properly) once the bag holds
     # this many MB; 0: no cap.  The launch file passes 100 (a bounded default for interactive use).
     max_bag_size_mb: 0.0
+    # Live view in Foxglove (docs/foxglove.md; sub-sil run --foxglove PORT): every recorded
+    # topic over the Foxglove WebSocket protocol on this port (0: any free port; -1: off).
+    foxglove_port: -1
+    foxglove_host: 127.0.0.1

@@ -13,7 +13,14 @@ gains), feeds it, at every recorded command time ``t_k``,
 and compares its command with the recorded ``/sub/surfaces/command`` at ``t_k``.
 In a lockstep run the controller saw exactly these inputs, so the largest
 difference is zero (to rounding); anything else is a regression in the core or a
-difference in the parameters.  A controller restarted in the middle of the run
+difference in the parameters.
+
+The parameters are the run description's (``/sub/run_info`` or the ``sub_autopilot_run``
+record: what the nodes reported through their parameter services at activation).  Run-time
+changes of the controller's parameters during the run, recorded on ``/parameter_events``
+(:func:`parameter_changes`), are applied at their times as ``controller_node`` applies them:
+a change stamped ``s`` takes effect from the first step after ``s`` (:data:`REPLAYED_CHANGES`;
+a change of the depth envelope is reported, not reproduced).  A controller restarted in the middle of the run
 (fault scenarios) is not reproduced (its estimator restart is not in the bag).
 
 Units: commands compared in degrees; inputs converted from SI (m, m/s) to the
@@ -24,6 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -33,7 +41,23 @@ from sub_sim.units import m_to_ft, mps_to_kt
 from ..errors import ReplayError
 from .metrics import SURFACES
 
-__all__ = ["ReplayError", "ReplayResult", "autopilot_from_parameters", "replay_run", "load_schedule"]
+__all__ = [
+    "ReplayError",
+    "ReplayResult",
+    "autopilot_from_parameters",
+    "replay_run",
+    "load_schedule",
+    "parameter_changes",
+    "REPLAYED_CHANGES",
+]
+
+#: Run-time controller parameters whose changes the replay applies to the core, as
+#: ``controller_node.apply_runtime`` does (``lockstep_resend_s`` is the node's, not the core's).
+REPLAYED_CHANGES = {
+    "safe_state": lambda ap, v: setattr(ap, "safe_state", str(v)),
+    "measurement_timeout_s": lambda ap, v: setattr(ap, "measurement_timeout_s", float(v)),
+    "lockstep_resend_s": lambda ap, v: None,
+}
 
 _EPS_S = 1e-9
 
@@ -255,6 +279,40 @@ def _recorded_faults(meta, period_s):
     return FaultInjector(faults, period_s) if faults else None
 
 
+_PARAMETER_TYPES = {  # rcl_interfaces/msg/ParameterType -> the ParameterValue field
+    1: "bool_value",
+    2: "integer_value",
+    3: "double_value",
+    4: "string_value",
+    5: "byte_array_value",
+    6: "bool_array_value",
+    7: "integer_array_value",
+    8: "double_array_value",
+    9: "string_array_value",
+}
+
+
+def parameter_changes(path, node="controller", t_origin_s=0.0):
+    """``[(t_s, name, value)]``: the run-time changes of ``node``'s parameters recorded on
+    ``/parameter_events`` in the bag ``path``, in time order (``t_s``: the event's stamp, the
+    node's own clock, minus ``t_origin_s``).  Empty for a bag without that topic."""
+    from .. import bagio, graph
+
+    topic = graph.PARAMETER_EVENTS.name
+    bc = bagio.scan(path, {topic})
+    out = []
+    for _, ev in bc.messages.get(topic, []):
+        if str(ev.node).lstrip("/") != node:
+            continue
+        t = ev.stamp.sec + ev.stamp.nanosec * 1e-9 - float(t_origin_s)
+        for p in ev.changed_parameters:
+            field = _PARAMETER_TYPES.get(int(p.value.type))
+            if field is not None:
+                value = getattr(p.value, field)
+                out.append((t, str(p.name), list(value) if isinstance(value, (list, tuple, bytes)) else value))
+    return sorted(out, key=lambda c: c[0])
+
+
 def _core_time(t, period_s):
     """``k * period_s`` when ``t`` is the k-th period to the nanosecond (as the controller node
     converts its stamps, ``sub_autopilot.stamps.stamp_time_s``), else ``t``."""
@@ -280,7 +338,7 @@ def _orders_for_replay(run):
     return out
 
 
-def replay_run(run, schedule=None, overrides=None, parameters=None):
+def replay_run(run, schedule=None, overrides=None, parameters=None, changes=None):
     """Run the controller core again on a run's recorded inputs (see the module docstring).
 
     Parameters
@@ -295,6 +353,10 @@ def replay_run(run, schedule=None, overrides=None, parameters=None):
         for a bag read from a file without run description (no ``/sub/run_info`` and no
         ``sub_autopilot_run`` record, e.g. after a conversion that dropped it): replaying
         it with guessed parameters would compare against the wrong controller.
+    changes : list of (t_s, name, value), optional
+        Run-time changes of the controller's parameters to apply at their times; default
+        those recorded on ``/parameter_events`` in the bag (``run.meta['source']``,
+        :func:`parameter_changes`); ``[]``: none.
 
     Returns
     -------
@@ -353,6 +415,21 @@ def replay_run(run, schedule=None, overrides=None, parameters=None):
         warnings.append("the run had a controller restart; the replay does not reproduce it")
 
     ap, used = autopilot_from_parameters(meta, schedule, overrides)
+    if changes is None:
+        source = (run.meta or {}).get("source")  # a bag's path (a batch run names its module)
+        is_bag = isinstance(source, (str, os.PathLike)) and os.path.exists(source)
+        changes = parameter_changes(source, t_origin_s=(run.meta or {}).get("t_origin_s", 0.0)) if is_bag else []
+    changes = [c for c in changes if not (overrides and c[1] in overrides)]
+    for t_c, name, value in changes:
+        if name not in REPLAYED_CHANGES:
+            warnings.append(
+                f"controller parameter {name} was set to {value!r} at {t_c:.2f} s during the run; "
+                "the replay does not reproduce that change"
+            )
+    changes = [c for c in changes if c[1] in REPLAYED_CHANGES]
+    if changes:
+        used["changes"] = [{"t_s": t_c, "name": n, "value": v} for t_c, n, v in changes]
+    ci = 0
     orders = _orders_for_replay(run)
     ps = used["period_s"]
     injector = _recorded_faults(meta, ps)
@@ -381,6 +458,10 @@ def replay_run(run, schedule=None, overrides=None, parameters=None):
         i = int(np.searchsorted(ta, t + _EPS_S, side="right")) - 1
         d = ya[i] if i >= 0 else None
         tk = _core_time(float(t), ps)
+        # Changes made before this step (the node applies them between steps).
+        while ci < len(changes) and changes[ci][0] < float(t) - _EPS_S:
+            REPLAYED_CHANGES[changes[ci][1]](ap, changes[ci][2])
+            ci += 1
         if injector and d is not None:
             # The controller node saw its inputs through the run's injected faults (sil.faults).
             m, d = injector.controller_view(tk, m, np.asarray(d, dtype=float))

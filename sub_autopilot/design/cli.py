@@ -390,7 +390,14 @@ def _parser():
     r.add_argument("--no-grid", action="store_true", help="skip the 0.5 kt grid table")
     r.set_defaults(func=_cmd_reproduce)
     s = sub.add_parser("schedule", help="design a schedule and write the records")
-    s.add_argument("--from", dest="source", choices=("thesis", "plant", "model"), default="thesis")
+    s.add_argument(
+        "--from",
+        dest="source",
+        choices=("thesis", "plant", "model"),
+        default="thesis",
+        help="design models: thesis (the corrected thesis models, default), plant (linearized "
+        "nonlinear plant) or model (the --model files)",
+    )
     s.add_argument("--model", nargs="+", help="linear model files (LinearModel.to_dict layout, YAML/JSON)")
     s.add_argument("--speeds", nargs="+", type=float, help="design speeds, kt")
     s.add_argument("--q", type=float, default=None, help="recovery weight q (default: thesis values, interpolated)")
@@ -429,20 +436,26 @@ def _parser():
     pl.set_defaults(func=_cmd_plots)
     g = sub.add_parser("grid", help="stability and margins of a schedule on a fine speed grid")
     g.add_argument("--records", nargs="+", help="record files or one schedule file (default: default schedule)")
-    g.add_argument("--lo", type=float, default=5.0)
-    g.add_argument("--hi", type=float, default=30.0)
-    g.add_argument("--step", type=float, default=0.5)
+    g.add_argument("--lo", type=float, default=5.0, help="lowest speed of the grid, kt (default 5)")
+    g.add_argument("--hi", type=float, default=30.0, help="highest speed of the grid, kt (default 30)")
+    g.add_argument("--step", type=float, default=0.5, help="grid step, kt (default 0.5)")
     g.add_argument(
         "--against",
         choices=("scheduled", "plant"),
         default="scheduled",
         help="close the loop on the scheduled model or on the plant's linearization at each speed",
     )
-    g.add_argument("--json", action="store_true")
+    g.add_argument("--json", action="store_true", help="machine-readable output")
     g.set_defaults(func=_cmd_grid)
     v = sub.add_parser("verify", help="thesis step on the nonlinear plant at several speeds")
     v.add_argument("--records", nargs="+", help="record files or one schedule file (default: default schedule)")
-    v.add_argument("--speeds", nargs="+", type=float, default=[5, 7, 7.5, 10, 12.5, 15, 17.5, 20, 25, 30])
+    v.add_argument(
+        "--speeds",
+        nargs="+",
+        type=float,
+        default=[5, 7, 7.5, 10, 12.5, 15, 17.5, 20, 25, 30],
+        help="speeds flown, kt (default 5 7 7.5 10 12.5 15 17.5 20 25 30)",
+    )
     v.add_argument("--no-ramps", action="store_true", help="steps only")
     v.add_argument(
         "--rate-limit-deg-s",
@@ -450,7 +463,7 @@ def _parser():
         default=12.0,
         help="surface rate limit, deg/s (inf: none, as in the thesis's simulations)",
     )
-    v.add_argument("--json", action="store_true")
+    v.add_argument("--json", action="store_true", help="machine-readable output")
     v.set_defaults(func=_cmd_verify)
     return p
 

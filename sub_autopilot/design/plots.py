@@ -15,7 +15,7 @@ import numpy as np
 
 from . import analysis as an
 
-__all__ = ["FIGURES", "plot_sv", "plot_schedule", "write_all"]
+__all__ = ["FIGURES", "plot_sv", "plot_step", "plot_schedule", "write_all"]
 
 #: Figure number -> (speed kt, what, title).
 FIGURES = {
@@ -101,39 +101,81 @@ def plot_sv(design, what, title, path, omega=None):
     return path
 
 
-def _plot_step(design, path):
+#: The thesis's entry (config/criteria/thesis_figures.yaml) that the 20 kt step figure twins.
+STEP_TWIN = "20kt_step_linear"
+#: Settling band: within 10 % of the ordered change (Table 3.2's settle times).
+SETTLE_BAND = 0.10
+
+
+def _step_marks(speed_kt):
+    """``(spec settle time s, {kind: thesis settle s})`` for the step figure: the chapter 3
+    specification (config/criteria/thesis.yaml, Table 3.2) and the thesis's own values
+    (config/criteria/thesis_figures.yaml, :data:`STEP_TWIN`)."""
+    from ..analysis.criteria import load_criteria  # noqa: PLC0415
+    from ..analysis.thesis_figures import load_thesis_figures  # noqa: PLC0415
+
+    spec = float(load_criteria().tables["settle_time_s"](speed_kt))
+    entry = [e for e in load_thesis_figures()["entries"] if e["id"] == STEP_TWIN][0]
+    thesis = {f["kind"]: float(f["value"]) for f in entry["figures"] if f["quantity"] == "settle_s"}
+    return spec, thesis
+
+
+def plot_step(res, path, title, speed_kt=20.0):
+    """The step response ``res`` (:class:`~sub_autopilot.design.closed_loop.StepResult`) as a PNG:
+    heading and depth with their references and the +-10 % settle bands, the thesis's settle
+    times and the chapter 3 spec time marked; the deflections (lag outputs) and the commands
+    (lag inputs, which reach far beyond the travel) on axes of their own.  Returns the figure's
+    path and its axes (for tests)."""
     import matplotlib  # noqa: PLC0415
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt  # noqa: PLC0415
-    from ..schedule import error_limits  # noqa: PLC0415
-    from . import closed_loop as cl  # noqa: PLC0415
 
-    res = cl.continuous_step(design.A, design.B, design.C, design.G, design.H, limits=error_limits(20.0))
-    m = cl.step_metrics(res)
-    fig, axes = plt.subplots(3, 1, figsize=(7.0, 7.5), dpi=110, sharex=True)
-    axes[0].plot(res.t, np.degrees(res.psi_rad))
-    axes[0].axhline(10.0, color="0.5", lw=0.7)
-    axes[0].set_ylabel("psi, deg")
-    axes[0].set_title(
-        f"20 kt linear step 10 deg / 30 ft, error limits 10 deg / 10 ft: settle "
-        f"{m['heading_settle_s']:.0f} s / {m['depth_settle_s']:.0f} s",
-        fontsize=9,
+    spec_s, thesis = _step_marks(speed_kt)
+    fig, axes = plt.subplots(4, 1, figsize=(7.0, 9.5), dpi=110, sharex=True)
+    rows = (
+        ("heading", np.degrees(res.psi_rad), float(np.degrees(res.psi_step_rad)), "psi, deg"),
+        ("depth", res.z_ft, float(res.z_step_ft), "z, ft (down)"),
     )
-    axes[1].plot(res.t, res.z_ft)
-    axes[1].axhline(30.0, color="0.5", lw=0.7)
-    axes[1].set_ylabel("z, ft (down)")
+    for ax, (kind, y, ref, label) in zip(axes, rows):
+        ax.plot(res.t, y, label=kind)
+        ax.axhline(ref, color="0.3", lw=0.8, ls="--", label="reference")
+        band = SETTLE_BAND * abs(ref)
+        ax.axhspan(ref - band, ref + band, color="tab:green", alpha=0.12, label="+-10 % settle band")
+        ax.axvline(spec_s, color="tab:red", lw=0.9, ls=":", label=f"spec settle time {spec_s:g} s (Table 3.2)")
+        if kind in thesis:
+            ax.axvline(thesis[kind], color="k", lw=0.9, ls="-.", label=f"thesis settle {thesis[kind]:g} s (4.7.4)")
+        ax.set_ylabel(label)
+        ax.legend(fontsize=7, loc="lower right")
     axes[2].plot(res.t, np.degrees(res.sternplane_rad), label="sternplane")
     axes[2].plot(res.t, np.degrees(res.rudder_rad), label="rudder")
-    axes[2].set_ylabel("deflection, deg")
-    axes[2].set_xlabel("time, s")
-    axes[2].legend(fontsize=8)
+    axes[2].set_ylabel("deflection (lag output), deg")
+    axes[2].legend(fontsize=7)
+    axes[3].plot(res.t, np.degrees(res.command_rad[:, 0]), label="sternplane command")
+    axes[3].plot(res.t, np.degrees(res.command_rad[:, 1]), label="rudder command")
+    axes[3].set_ylabel("command (lag input), deg")
+    axes[3].set_xlabel("time, s")
+    axes[3].legend(fontsize=7)
+    axes[0].set_title(title, fontsize=9)
     for a in axes:
         a.grid(True, lw=0.3)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
-    return path
+    return path, axes
+
+
+def _plot_step(design, path):
+    from ..schedule import error_limits  # noqa: PLC0415
+    from . import closed_loop as cl  # noqa: PLC0415
+
+    res = cl.continuous_step(design.A, design.B, design.C, design.G, design.H, limits=error_limits(20.0))
+    m = cl.step_metrics(res)
+    title = (
+        f"20 kt linear step 10 deg / 30 ft, error limits 10 deg / 10 ft: settle "
+        f"{m['heading_settle_s']:.0f} s / {m['depth_settle_s']:.0f} s (thesis 4.7.4: marked)"
+    )
+    return plot_step(res, path, title, speed_kt=20.0)[0]
 
 
 def plot_schedule(schedules, path, step_kt=0.5, lo=5.0, hi=30.0):

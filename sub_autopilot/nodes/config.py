@@ -280,9 +280,13 @@ class RecorderConfig(NodeConfig):
     """Every topic of a run into one MCAP bag (``recorder_node``)."""
 
     NODE = 'recorder'
-    bag_path: str = par('', 'output file; "": <bag_dir>/<run_name>.mcap')
-    bag_dir: str = par('bags', 'directory of the bag when bag_path is ""')
-    run_name: str = par('', 'bag file stem; "": run_<UTC date-time>')
+    bag_path: str = par(
+        '',
+        'output: a bag directory (metadata.yaml + <name>_0.mcap), or a file if it ends in .mcap; '
+        '"": the bag directory <bag_dir>/<run_name>',
+    )
+    bag_dir: str = par('bags', 'where the bag goes when bag_path is ""')
+    run_name: str = par('', 'bag name; "": run_<UTC date-time>')
     topics: list = par(list(TOPICS), 'topics to record (default: every topic of the graph)')
     depth: int = par(10000, 'history of each subscription (reliable keep_last)', 1, 1000000)
     flush_interval_s: float = par(
@@ -294,8 +298,21 @@ class RecorderConfig(NodeConfig):
     )
     scenario: str = par('', 'run metadata: scenario name')
     speed_kt: float = par(0.0, 'run metadata: speed, kt (0: not given)', 0.0, 40.0)
-    run_parameters: str = par('', 'run metadata: the effective parameters of every node (YAML)')
+    run_parameters: str = par(
+        '',
+        'run metadata: the parameters of every node (YAML {node: {name: value}}; the runner sets it '
+        'from the running nodes at activation, and /sub/run_info is published and recorded again)',
+        runtime=True,
+    )
     git_revision: str = par('', 'run metadata: source revision ("": taken from the source tree)')
+    foxglove_port: int = par(
+        -1,
+        'live view: stream every recorded topic over the Foxglove WebSocket protocol on this TCP port '
+        '(0: any free port, reported on /diagnostics; -1: off)',
+        -1,
+        65535,
+    )
+    foxglove_host: str = par('127.0.0.1', 'live view: interface the Foxglove WebSocket server listens on')
 
 
 #: Node name -> its config dataclass.

@@ -1,4 +1,4 @@
-"""Recorder node: every topic of a run into ``bags/<run>.mcap`` (rosbag2 MCAP layout).
+"""Recorder node: every topic of a run into the bag directory ``bags/<run>/`` (rosbag2 MCAP layout).
 
 A thin rclpy shell around :class:`sub_autopilot.bagio.BagWriter`: it subscribes with
 ``raw=True`` (the CDR bytes go to the file untouched) to a configured list of topics,
@@ -10,7 +10,9 @@ timestamp as ``publish_time``.
 Parameters (``config/params/recorder.yaml``)
 --------------------------------------------
 ``bag_path`` (string)
-    Output file.  Empty: ``<bag_dir>/<run_name>.mcap``.
+    Output: a bag directory as ``ros2 bag record`` writes it (``metadata.yaml`` and
+    ``<name>_0.mcap``, split into ``<name>_1.mcap``, ... on long runs), or one file if it ends
+    in ``.mcap``.  Empty: the directory ``<bag_dir>/<run_name>``.
 ``bag_dir`` (string, ``bags``), ``run_name`` (string; empty: ``run_<UTC date-time>``)
 ``topics`` (string array)
     Topics to record; default every topic of docs/ARCHITECTURE.md (``/tf`` only where
@@ -24,8 +26,17 @@ Parameters (``config/params/recorder.yaml``)
 ``min_free_mb`` (double, 64)
     Refuse to start (exit 2) when the bag's file system has less free space.
 ``scenario``, ``speed_kt``, ``run_parameters`` (YAML string), ``git_revision``
-    Written at start as the ``sub_autopilot_run`` metadata record (``git_revision``
-    empty: taken from the source tree).
+    The run's description (``git_revision`` empty: taken from the source tree): written as
+    the ``sub_autopilot_run`` metadata record at configure and published on activation as
+    one latched ``/sub/run_info`` message (reliable, transient_local, depth 1), which the
+    recorder also writes into the bag itself, so that any other recording of the graph and
+    any conversion of the bag keep it.  ``run_parameters`` may be set at run time (the SIL
+    runner sets it to the parameters the running nodes report): the record and the message
+    are written again, and readers take the last.
+``foxglove_port`` (int, -1: off), ``foxglove_host`` (string, ``127.0.0.1``)
+    Live view: every recorded message is also sent, as received (CDR, with its ``ros2msg``
+    schema), over Foxglove's WebSocket protocol (:class:`sub_autopilot.live_view.LiveView`);
+    0 takes any free port, reported on ``/diagnostics`` (key ``foxglove``).
 
 QoS: orders are requested reliable + transient_local (their publishers are latched, so a
 recorder started after the order still records it), everything else (``/clock`` too)
@@ -137,6 +148,8 @@ class RecorderNode(ManagedNode):
         self._types: Dict[str, str] = {}
         self._fallback: set = set()
         self._pending: List[str] = []
+        self.live = None  # the Foxglove live view (foxglove_port >= 0)
+        self._run_info_pub = None
         self._diag_pub = self.create_publisher(
             DiagnosticArray, graph.DIAGNOSTICS.name, graph.DIAGNOSTICS.writer.profile()
         )
@@ -148,7 +161,7 @@ class RecorderNode(ManagedNode):
         path = c.bag_path
         if not path:
             run = c.run_name or _dt.datetime.now(_dt.timezone.utc).strftime('run_%Y%m%d_%H%M%S')
-            path = os.path.join(c.bag_dir, run + '.mcap')
+            path = os.path.join(c.bag_dir, run)
         self.depth = int(c.depth)
         max_mb = float(c.max_bag_size_mb)
         if not (math.isfinite(max_mb) and max_mb >= 0.0):
@@ -167,15 +180,17 @@ class RecorderNode(ManagedNode):
             )
         except bagio.BagWriteError as exc:
             raise OSError(f'cannot record: {exc}') from None
-        self.writer.add_run_metadata(
-            scenario=c.scenario,
-            speed_kt=float(c.speed_kt),
-            parameters=c.run_parameters,
-            git_revision=c.git_revision or None,
+        self._add_run_metadata()
+        self._run_info_pub = self.own(
+            self.create_publisher(graph.RUN_INFO.msg_type(), graph.RUN_INFO.name, graph.RUN_INFO.writer.profile())
         )
+        if int(c.foxglove_port) >= 0:
+            self._start_live_view(int(c.foxglove_port), c.foxglove_host)
         self.write_error = None
         self._subs, self._types, self._fallback, self._pending = {}, {}, set(), []
         for topic in topics:
+            if topic == graph.RUN_INFO.name:
+                continue  # published and written by this node itself (_publish_run_info)
             if topic == '/tf' and not _tf_available():
                 self.get_logger().info('not recording /tf: tf2_msgs is not installed here')
                 continue
@@ -190,10 +205,66 @@ class RecorderNode(ManagedNode):
             f'recording {len(self._subs)} topics (+{len(self._pending)} on discovery) to {self.bag_path}'
         )
 
+    def activate(self):
+        self._publish_run_info()
+
+    def _add_run_metadata(self) -> None:
+        """The ``sub_autopilot_run`` record from the parameters (the message is ours: _publish_run_info)."""
+        c = self.cfg
+        self.writer.add_run_metadata(
+            scenario=c.scenario,
+            speed_kt=float(c.speed_kt),
+            parameters=c.run_parameters,
+            git_revision=c.git_revision or None,
+            message=False,
+        )
+
+    def _publish_run_info(self) -> None:
+        """Publish the run's description on /sub/run_info (latched) and write the same bytes into the bag."""
+        from rclpy.serialization import serialize_message
+        from sub_sim.units import kt_to_mps
+
+        rec = self.writer._run_record
+        msg = graph.RUN_INFO.msg_type()(
+            scenario=rec['scenario'],
+            speed=float(kt_to_mps(float(rec['speed_kt']))),
+            parameters=rec['parameters'],
+            git_revision=rec['git_revision'],
+        )
+        now = self.get_clock().now()
+        msg.header.stamp = now.to_msg()
+        data = serialize_message(msg)
+        self._run_info_pub.publish(msg)
+        topic = graph.RUN_INFO.name
+        try:
+            if not self.writer.has_topic(topic):
+                self.writer.add_topic(topic, graph.RUN_INFO.type_name, [bagio.RUN_INFO_QOS])
+            self.writer.write(topic, data, now.nanoseconds)
+        except (bagio.BagWriteError, bagio.DefinitionNotFound) as exc:
+            self._fail(exc)
+        self._live(topic, graph.RUN_INFO.type_name, data, now.nanoseconds)
+
+    def _start_live_view(self, port: int, host: str) -> None:
+        from ..live_view import LiveView
+
+        try:
+            self.live = LiveView(port, host, definitions=self.writer.definitions)
+        except RuntimeError as exc:  # foxglove-sdk missing, or the port is taken
+            raise OSError(f'live view on {host}:{port}: {exc}') from None
+        self.get_logger().info(f'live view: ws://{host}:{self.live.port} (Foxglove WebSocket)')
+
+    def _live(self, topic: str, type_name: str, data, log_time_ns: int) -> None:
+        if self.live is not None:
+            self.live.add_topic(topic, type_name)
+            self.live.log(topic, data, log_time_ns)
+
     def cleanup(self):
         for sub in self._subs.values():
             self.destroy_subscription(sub)
         self._subs = {}
+        if self.live is not None:
+            self.live.close()
+            self.live = None
         if self.writer is not None:
             try:
                 self.close()
@@ -207,6 +278,10 @@ class RecorderNode(ManagedNode):
 
     def apply_runtime(self, name, value):
         """Effective at once: the bag-size cap (raising it above the present size resumes writing)."""
+        if name == 'run_parameters' and self.writer is not None:
+            self._add_run_metadata()
+            if self.active:
+                self._publish_run_info()
         if name == 'max_bag_size_mb':
             self.max_bytes = int(float(value) * 1e6)
             if self.capped and (not self.max_bytes or self._bag_bytes() < self.max_bytes):
@@ -292,7 +367,11 @@ class RecorderNode(ManagedNode):
                     _offered_profiles(self, topic),
                     type_hash=_publisher_type_hash(self, topic),
                 )
-            writer.write(topic, data, clock.now().nanoseconds, info.get('source_timestamp') or None)
+            now_ns = clock.now().nanoseconds
+            writer.write(topic, data, now_ns, info.get('source_timestamp') or None)
+            live = self.live
+            if live is not None:
+                self._live(topic, self._types[topic], data, now_ns)
             # Drain what else is queued on this subscription without a round trip through
             # the executor per message (the executor's per-message cost dominates at the
             # rates of a lockstep run at 50x real time).  Bounded so timers still run.
@@ -305,7 +384,10 @@ class RecorderNode(ManagedNode):
                     if taken is None:
                         break
                     data, info = taken
-                    writer.write(topic, data, clock.now().nanoseconds, info.get('source_timestamp') or None)
+                    now_ns = clock.now().nanoseconds
+                    writer.write(topic, data, now_ns, info.get('source_timestamp') or None)
+                    if live is not None:
+                        live.log(topic, data, now_ns)
         except (bagio.BagWriteError, bagio.DefinitionNotFound) as exc:
             self._fail(exc)
 
@@ -344,6 +426,8 @@ class RecorderNode(ManagedNode):
         st.values = [KeyValue(key='lifecycle_state', value=self.lifecycle_state)]
         if self.writer is not None:
             counts = {t.name: t.count for t in self.writer._topics.values()}
+            if self.live is not None:
+                st.values.append(KeyValue(key='foxglove', value=f'ws://{self.cfg.foxglove_host}:{self.live.port}'))
             st.values += [
                 KeyValue(key='bag', value=str(self.bag_path)),
                 KeyValue(key='messages', value=str(self.writer.message_count)),

@@ -6,15 +6,18 @@ Usage::
                 [--period-s 0.1] [--substeps 1] [--bag-dir bags] [--run-name NAME]
                 [--timeout-s T] [--criteria FILE] [--report-dir DIR] [--quiet]
                 [--schedule plant|thesis|plant-noint|PATH] [--order-mode shaped|thesis]
+                [--foxglove PORT]
     sub-sil list
     sub-sil matrix [--backend graph|batch] [...]   (see ``sub-sil matrix --help``)
 
 ``run`` starts the installed plant, controller, actuator and recorder executables as
-separate processes (:mod:`sub_autopilot.sil.runner`), records ``bags/<run>.mcap``, analyses
+separate processes (:mod:`sub_autopilot.sil.runner`), records the bag directory ``bags/<run>/``
+(``metadata.yaml`` + ``<run>_0.mcap``, as ``ros2 bag record`` writes it), analyses
 it (:mod:`sub_autopilot.analysis`) and prints the report (``--json``: the metrics
 ``heading_settle_s, depth_settle_s, heading_error_pct_end, depth_error_pct_end,
 max_rudder_deg, max_sternplane_deg, max_depth_excursion_ft, max_heading_deviation_deg``
 plus ``bag``, ``verdict``, ``wall_s``, ``x_real_time`` and the run's settings).
+``--foxglove PORT`` also streams every topic live to Foxglove (WebSocket, docs/foxglove.md).
 
 Exit codes: 0 run done and every criterion passed; 1 a criterion failed; 2 usage, scenario
 or parameter error (a node refused to configure: its reason, one line); 3 the graph failed
@@ -79,6 +82,7 @@ def _run(args) -> int:
             log=log,
             schedule=args.schedule,
             order_mode=args.order_mode,
+            foxglove_port=args.foxglove,
         )
     except (ScenarioError, ValueError, FileNotFoundError) as exc:
         print(f'sub-sil: {exc}', file=sys.stderr)
@@ -169,11 +173,19 @@ def main(argv=None) -> int:
     r.add_argument('--period-s', type=float, default=0.1, help='controller period, s (default 0.1)')
     r.add_argument('--substeps', type=int, default=1, help='plant RK4 substeps per period (default 1)')
     r.add_argument('--bag-dir', default=None, help='directory of the bag (default <repo>/bags)')
-    r.add_argument('--run-name', default=None, help='bag file stem (default scenario_speed_plant_mode_time)')
+    r.add_argument('--run-name', default=None, help='bag name (default scenario_speed_plant_mode_time)')
     r.add_argument('--timeout-s', type=float, default=None, help='wall-time limit of the run proper, s')
     r.add_argument('--criteria', default=None, help='criteria YAML (default config/criteria/thesis.yaml)')
     r.add_argument('--report-dir', default=None, help='also write the markdown/JSON/PNG report here')
     r.add_argument('--quiet', action='store_true', help='no progress lines on stderr')
+    r.add_argument(
+        '--foxglove',
+        type=int,
+        default=None,
+        metavar='PORT',
+        help='stream every topic live over the Foxglove WebSocket protocol on this port (open '
+        'ws://localhost:PORT in Foxglove; docs/foxglove.md); 0: any free port',
+    )
     sub.add_parser('list', help='list the scenarios')
     sub.add_parser('matrix', help="the thesis's test cases over 5-30 kt (sub-sil matrix --help)", add_help=False)
     args = ap.parse_args(argv)

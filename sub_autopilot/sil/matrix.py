@@ -275,7 +275,7 @@ def _run_graph(sc, speed_kt, out_dir, run_name, schedule=None, order_mode="shape
 
     bag_dir = Path(out_dir) / "bags"
     base, k = run_name, 1
-    while (bag_dir / f"{run_name}.mcap").exists():  # the recorder never overwrites a bag
+    while (bag_dir / run_name).exists():  # the recorder never overwrites a bag
         k += 1
         run_name = f"{base}_{k}"
     if isinstance(schedule, (list, tuple)):
@@ -599,9 +599,45 @@ def _criteria_for(scenario, crit, large_crit):
     return large_crit if is_large(scenario) else crit
 
 
+def _is_bag_dir(p):
+    """A rosbag2 bag directory: ``metadata.yaml``, or (a killed recorder's) ``<name>_<n>.mcap`` files."""
+    return p.is_dir() and ((p / "metadata.yaml").is_file() or any(p.glob(f"{glob_escape(p.name)}_[0-9]*.mcap")))
+
+
+def glob_escape(name):
+    import glob
+
+    return glob.escape(name)
+
+
+def bag_paths(specs):
+    """The bags named by ``specs`` (paths or glob patterns, a str or a list): a bag directory or a
+    ``.mcap``/``.db3`` file is itself; any other directory stands for the bags in it (a
+    matrix's ``bags/``).  Sorted by name, each once; FileNotFoundError if a spec names nothing."""
+    import glob
+
+    out = {}
+    for spec in [specs] if isinstance(specs, (str, Path)) else list(specs):
+        matches = [Path(m) for m in sorted(glob.glob(str(spec)))] or ([Path(spec)] if Path(spec).exists() else [])
+        if not matches:
+            raise FileNotFoundError(f"--from-bags {spec}: no such bag, directory or matching path")
+        for m in matches:
+            if m.is_file() and m.suffix in (".mcap", ".db3"):
+                out[m.stem] = m
+            elif _is_bag_dir(m):
+                out[m.name] = m
+            elif m.is_dir():
+                for c in sorted(m.iterdir()):
+                    if (c.is_file() and c.suffix in (".mcap", ".db3")) or _is_bag_dir(c):
+                        out.setdefault(c.stem if c.is_file() else c.name, c)
+    return [out[k] for k in sorted(out)]
+
+
 def rejudge_bags(bag_dir, out_dir=None, criteria_path=None, progress=True, large_criteria_path=None):
     """Re-judge the bags of an earlier graph matrix (``<out>/bags/<scenario>_<speed>kt_<variant>
-    [_<label>].mcap``) without running anything: new criteria, or a fixed analysis.
+    [_<label>]``, bag directories or ``.mcap`` files) without running anything: new criteria, or
+    a fixed analysis.  ``bag_dir``: a directory of bags, or paths / glob patterns
+    (:func:`bag_paths`).
 
     Returns ``(MatrixResult, paths)`` like :func:`run_matrix` (backend ``graph``; cells whose
     label starts with ``thesis_`` go to ``thesis_gains``).
@@ -615,18 +651,23 @@ def rejudge_bags(bag_dir, out_dir=None, criteria_path=None, progress=True, large
 
     crit = load_criteria(criteria_path)
     large_crit = _large_criteria(large_criteria_path)
-    bag_dir = Path(bag_dir)
-    out = Path(out_dir) if out_dir is not None else bag_dir.parent
+    files = bag_paths(bag_dir)
+    first = Path(bag_dir if isinstance(bag_dir, (str, Path)) else list(bag_dir)[0])
+    out = (
+        Path(out_dir)
+        if out_dir is not None
+        else (first if first.is_dir() and not _is_bag_dir(first) else first.parent).parent
+    )
     pat = re.compile(
         r"^(?P<sc>[a-z0-9_]+?)_(?P<sp>[0-9.]+)kt_(?P<var>nominal|current|noise)"
         r"(?:_(?P<label>.+?))?(?:_\d+)?$"
     )
-    files = sorted(bag_dir.glob("*.mcap"))
     bar = _Progress(len(files), progress)
     cells, tg, variant = [], [], "nominal"
     t0 = time.perf_counter()
     for f in files:
-        m = pat.match(f.stem)
+        stem = f.stem if f.is_file() else f.name
+        m = pat.match(stem)
         if not m:
             bar.update(f"{f.name} (name not understood, skipped)")
             continue
@@ -647,7 +688,7 @@ def rejudge_bags(bag_dir, out_dir=None, criteria_path=None, progress=True, large
             cr = _criteria_for(c.scenario, crit, large_crit)
             c.results = check(c.metrics, cr)
             c.verdict = verdict(c.results)
-            write_report(run, c.metrics, c.results, out / "cells", stem=f.stem, criteria_name=cr.path)
+            write_report(run, c.metrics, c.results, out / "cells", stem=stem, criteria_name=cr.path)
         except Exception as e:  # an unreadable bag is an ERROR cell
             c.error = f"{type(e).__name__}: {e}"
         if c.vehicle.startswith("thesis_"):
@@ -808,7 +849,17 @@ def summary_markdown(res):
 
 
 def grid_plot(res, path):
-    """PNG grid: one panel per (speed, scenario), heading and depth change against time."""
+    """PNG grid of every cell: heading change (deg, left axis) and depth change (ft, right axis)
+    against time.  Rows: one per speed of the thesis's cases (columns :data:`SCENARIOS`), then
+    the other cells (large orders, the speed ramp, the extra cases) in further rows.  Returns
+    the path and the figure's axes as ``{(scenario, speed): (heading axis, depth axis)}``
+    (:func:`grid_axes`)."""
+    p, _ = grid_axes(res, path)
+    return p
+
+
+def grid_axes(res, path):
+    """:func:`grid_plot` returning ``(path, {(scenario, speed_kt): (heading ax, depth ax)})``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -816,35 +867,50 @@ def grid_plot(res, path):
 
     from sub_sim.units import m_to_ft
 
+    if not res.cells:
+        return None, {}
     scen = [s for s in SCENARIOS if any(c.scenario == s for c in res.cells)]
     speeds = sorted({c.speed_kt for c in res.cells if c.scenario in SCENARIOS})
-    if not scen or not speeds:
-        return None
-    fig, axes = plt.subplots(
-        len(speeds), len(scen), figsize=(4.0 * len(scen), 1.8 * len(speeds)), sharex="col", squeeze=False
-    )
-    for i, sp in enumerate(speeds):
-        for j, s in enumerate(scen):
+    ncol = max(len(scen), 3)
+    slots = [[(s, sp) for s in scen] for sp in speeds]
+    others = [(c.scenario, c.speed_kt) for c in res.cells if c.scenario not in SCENARIOS]
+    for k in range(0, len(others), ncol):
+        slots.append(others[k : k + ncol])
+    fig, axes = plt.subplots(len(slots), ncol, figsize=(4.4 * ncol, 2.0 * len(slots)), squeeze=False)
+    out = {}
+    for i, row in enumerate(slots):
+        for j in range(ncol):
             ax = axes[i][j]
-            cs = [c for c in res.cells if c.scenario == s and c.speed_kt == sp]
-            if not cs or cs[0].run is None:
-                ax.text(0.5, 0.5, cs[0].verdict if cs else "-", ha="center", transform=ax.transAxes)
+            if j >= len(row):
+                ax.set_axis_off()
                 continue
-            c = cs[0]
+            s, sp = row[j]
+            cs = [c for c in res.cells if c.scenario == s and c.speed_kt == sp]
+            c = cs[0] if cs else None
+            title = f"{s} {sp:g} kt: {c.verdict if c else '-'}"
+            ax.set_title(title, fontsize=8, color="k" if c is not None and c.verdict == "PASS" else "r")
+            if c is None or c.run is None or np.size(c.run.t) == 0:
+                ax.text(0.5, 0.5, c.verdict if c else "-", ha="center", transform=ax.transAxes)
+                continue
             r = c.run
-            ax.plot(r.t, np.degrees(r.heading - r.heading[0]), label="heading (deg)")
-            ax.plot(r.t, m_to_ft(r.depth - r.depth[0]), label="depth (ft)")
-            ax.set_title(f"{s} {sp:g} kt: {c.verdict}", fontsize=8, color="k" if c.verdict == "PASS" else "r")
-            ax.tick_params(labelsize=6)
+            ax2 = ax.twinx()
+            ax.plot(r.t, np.degrees(r.heading - r.heading[0]), color="tab:blue", lw=0.9)
+            ax2.plot(r.t, m_to_ft(r.depth - r.depth[0]), color="tab:orange", lw=0.9)
+            ax.set_ylabel("heading change (deg)", fontsize=6, color="tab:blue")
+            ax2.set_ylabel("depth change (ft, down)", fontsize=6, color="tab:orange")
+            ax.set_xlabel("time (s)", fontsize=6)
+            for a in (ax, ax2):
+                a.tick_params(labelsize=6)
             ax.grid(True, alpha=0.3)
-    axes[0][0].legend(fontsize=6)
-    for ax in axes[-1]:
-        ax.set_xlabel("time (s)", fontsize=7)
-    fig.suptitle(f"Scenario matrix ({res.variant}, backend {res.backend})", fontsize=10)
-    fig.tight_layout(rect=(0, 0, 1, 1 - 0.3 / max(len(speeds), 1)))
+            out[(s, sp)] = (ax, ax2)
+    fig.suptitle(
+        f"Scenario matrix ({res.variant}, backend {res.backend}): heading (blue, deg) and depth (orange, ft)",
+        fontsize=10,
+    )
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.3 / max(len(slots), 1)))
     fig.savefig(path, dpi=80)
     plt.close(fig)
-    return Path(path)
+    return Path(path), out
 
 
 def write_outputs(res, out_dir):
@@ -1040,7 +1106,11 @@ def main(argv=None):
         "--no-thesis-gains", action="store_true", help="skip re-running the thesis's cases with the thesis's own gains"
     )
     ap.add_argument(
-        "--from-bags", metavar="DIR", help="run nothing: re-judge the bags of an earlier graph matrix (DIR/*.mcap)"
+        "--from-bags",
+        nargs="+",
+        metavar="BAG",
+        help="run nothing: re-judge the bags of an earlier graph matrix: its bags/ directory, bag "
+        "directories, .mcap files or glob patterns (quoted), e.g. 'OUT/bags/step_*'",
     )
     ap.add_argument(
         "--compare",
@@ -1068,6 +1138,9 @@ def main(argv=None):
             res, paths = rejudge_bags(a.from_bags, a.out, a.criteria, not a.no_progress, a.large_criteria)
         except CriteriaError as e:
             print(f"sub-sil matrix: criteria: {e}", file=sys.stderr)
+            return 2
+        except FileNotFoundError as e:
+            print(f"sub-sil matrix: {e}", file=sys.stderr)
             return 2
         print(summary_markdown(res))
         print("outputs: " + ", ".join(str(p) for p in paths.values()))

@@ -30,8 +30,12 @@ Faults of the scenario that the graph can inject are applied at their simulated 
 brings it up through configure and activate) and ``order`` (a raw, possibly invalid,
 order).  Topic faults go to the controller and jams to the actuator as their ``faults``
 parameter, a speed profile to the plant as ``speed_profile``; the nodes apply them with the
-batch runner's core (:mod:`sub_autopilot.sil.faults`).  The bag's run metadata records the
-full effective parameters of every node (shipped file + overrides).  The run ends when the
+batch runner's core (:mod:`sub_autopilot.sil.faults`).  Before the plant is activated, the
+runner asks every node for its parameters through its parameter services
+(:func:`dump_parameters`) and hands them to the recorder (its ``run_parameters``), which writes
+them into the bag's run description (``/sub/run_info`` and the ``sub_autopilot_run`` record);
+run-time changes during the run (``parameter_changes``) go through the nodes'
+``set_parameters`` services and are recorded on ``/parameter_events``.  The run ends when the
 plant has published its last period and the recorder has counted it; the nodes get SIGINT
 (then SIGTERM, then SIGKILL of their process group), the recorder last.  SIGINT or SIGTERM of
 the runner's own process stops the whole graph the same way (:class:`GraphStopped`).
@@ -73,7 +77,8 @@ __all__ = [
     'run',
     'executable',
     'params_dir',
-    'effective_parameters',
+    'dump_parameters',
+    'set_parameter',
     'GRAPH_FAULTS',
     'NODES',
 ]
@@ -100,15 +105,16 @@ GRAPH_FAULTS = {
     ('bias', '*'),
     ('jam', '*'),
 }
-#: The topics the recorder must be subscribed to before the run starts (/tf is optional).
-TOPICS_RECORDED = tuple(t for t in graph.TOPICS if t != graph.TF.name)
+#: The topics the recorder must be subscribed to before the run starts (/tf is optional;
+#: /sub/run_info is the recorder's own).
+TOPICS_RECORDED = tuple(t for t in graph.TOPICS if t not in (graph.TF.name, graph.RUN_INFO.name))
 
 
 @dataclass
 class RunResult:
     """What a graph run produced."""
 
-    bag: Path
+    bag: Path  # the bag directory (metadata.yaml + <name>_0.mcap, ...)
     scenario: str
     speed_kt: float
     plant: str
@@ -121,6 +127,7 @@ class RunResult:
     log_dir: Path
     returncodes: Dict[str, Optional[int]] = field(default_factory=dict)
     events: List[str] = field(default_factory=list)
+    parameters: Dict[str, dict] = field(default_factory=dict)  # what the nodes reported at activation
 
 
 # --------------------------------------------------------------------------- locations
@@ -246,16 +253,61 @@ def _clean_shm():
         subprocess.run([exe, 'shm', 'clean'], capture_output=True, timeout=60)
 
 
-# --------------------------------------------------------------------------- parameter files
-def effective_parameters(node: str, overrides: dict, pdir=None) -> dict:
-    """``config/params/<node>.yaml``'s ``ros__parameters`` with ``overrides`` on top (what the node runs with)."""
-    path = Path(pdir if pdir is not None else params_dir()) / f'{node}.yaml'
-    shipped = {}
-    if path.is_file():
-        data = yaml.safe_load(path.read_text()) or {}
-        shipped = dict((data.get(node) or {}).get('ros__parameters') or {})
-    shipped.update(overrides or {})
-    return shipped
+# --------------------------------------------------------------------------- parameter services
+def _parameter_client(session, node):
+    from rclpy.parameter_client import AsyncParameterClient
+
+    clients = session.__dict__.setdefault('_parameter_clients', {})
+    if node not in clients:
+        clients[node] = AsyncParameterClient(session.node, node)
+    return clients[node]
+
+
+def _await(session, future, timeout, what, node):
+    session.spin_until(future.done, timeout, what, watch=(node,))
+    return future.result()
+
+
+def dump_parameters(session, nodes, timeout) -> Dict[str, dict]:
+    """``{node: {name: value}}``: every parameter of each running node, asked through its
+    parameter services (``list_parameters`` then ``get_parameters``), i.e. what the node
+    actually runs with, not what the parameter files say."""
+    from rclpy.parameter import parameter_value_to_python
+
+    out = {}
+    for node in nodes:
+        client = _parameter_client(session, node)
+        session.spin_until(client.services_are_ready, timeout, f'the parameter services of {node}', watch=(node,))
+        names = sorted(
+            _await(session, client.list_parameters(), timeout, f'{node}: list_parameters', node).result.names
+        )
+        values = _await(session, client.get_parameters(names), timeout, f'{node}: get_parameters', node).values
+        out[node] = {n: parameter_value_to_python(v) for n, v in zip(names, values)}
+    return out
+
+
+def set_parameter(session, node, name, value, timeout) -> None:
+    """Set one parameter of a running node through its ``set_parameters`` service (RunnerError
+    with the node's reason if it refuses)."""
+    from rclpy.parameter import Parameter
+
+    client = _parameter_client(session, node)
+    session.spin_until(client.services_are_ready, timeout, f'the parameter services of {node}', watch=(node,))
+    res = _await(session, client.set_parameters([Parameter(name, value=value)]), timeout, f'set {node}.{name}', node)
+    r = res.results[0]
+    if not r.successful:
+        raise RunnerError(f'{node} refused {name} = {value!r}: {r.reason}')
+
+
+def _record_running_parameters(session, run_settings, timeout) -> Dict[str, dict]:
+    """The parameter dump at activation: every node's parameters from its parameter services
+    (plus the runner's own settings) into the recorder's ``run_parameters``, which writes the
+    run description into the bag again and publishes it on ``/sub/run_info``."""
+    params = dump_parameters(session, ('actuator', 'controller', 'plant'), timeout)
+    params['runner'] = dict(run_settings)
+    set_parameter(session, 'recorder', 'run_parameters', yaml.safe_dump(params, sort_keys=True), timeout)
+    session.events.append('parameters of actuator, controller, plant recorded from their parameter services')
+    return params
 
 
 def _git_revision() -> str:
@@ -649,6 +701,8 @@ def run(
     log=None,
     schedule=None,
     order_mode='shaped',
+    foxglove_port=None,
+    parameter_changes=(),
 ) -> RunResult:
     """Run ``scenario`` through the node graph; see the module docstring.
 
@@ -661,7 +715,8 @@ def run(
     realtime : bool
         Wall-clock mode instead of lockstep.
     bag_dir : path or None
-        Default ``<repo>/bags``; the bag is ``<bag_dir>/<run_name>.mcap``.
+        Default ``<repo>/bags``; the bag is the directory ``<bag_dir>/<run_name>``
+        (``metadata.yaml`` and ``<run_name>_0.mcap``, as ``ros2 bag record`` writes it).
     run_name : str or None
         Default ``<scenario>_<speed>kt_<plant>_<UTC time>``.
     period_s, substeps : float, int
@@ -681,6 +736,12 @@ def run(
         default ``thesis`` for the linear plant (the thesis's own models), ``plant`` otherwise.
     order_mode : {"shaped", "thesis"}
         The controller's order handling.
+    foxglove_port : int or None
+        Stream every recorded topic live over Foxglove's WebSocket protocol on this port (the
+        recorder serves it; 0: any free port, reported on /diagnostics); None: off.
+    parameter_changes : sequence of (t_s, node, name, value)
+        Run-time parameters set through the node's ``set_parameters`` service once the
+        simulated time reaches ``t_s`` (recorded on ``/parameter_events``; replay applies them).
 
     Returns
     -------
@@ -729,7 +790,7 @@ def run(
     if run_name is None:
         stamp = _dt.datetime.now(_dt.timezone.utc).strftime('%Y%m%dT%H%M%S%f')[:-3]
         run_name = f'{sc.name}_{spd:g}kt_{plant}_{mode}_{stamp}'
-    bag = bag_dir / f'{run_name}.mcap'
+    bag = bag_dir / run_name
     log_dir = bag_dir / f'{run_name}.logs'
     log_dir.mkdir(parents=True, exist_ok=True)
 
@@ -742,10 +803,16 @@ def run(
         if node not in CONFIGS:
             raise ConfigError(f'overrides: unknown node {node!r} (known: {", ".join(CONFIGS)})')
         over.setdefault(node, {}).update(CONFIGS[node].overrides(**extra))
-    pdir = params_dir()
-    # The full effective parameters of each node (shipped file merged with the overrides), so
-    # that a bag alone rebuilds the run (sub-analyze replay).
-    run_params = {n: effective_parameters(n, v, pdir) for n, v in over.items() if n != 'recorder'}
+    if foxglove_port is not None:
+        over['recorder'].update(CONFIGS['recorder'].overrides(foxglove_port=int(foxglove_port)))
+    changes = sorted((float(c[0]), str(c[1]), str(c[2]), c[3]) for c in parameter_changes)
+    for _, node, name, value in changes:
+        if node not in CONFIGS or name not in CONFIGS[node].specs() or not CONFIGS[node].specs()[name][1].runtime:
+            raise ConfigError(f'parameter_changes: {node}.{name} is not a run-time parameter')
+        CONFIGS[node].overrides(**{name: value})  # the value is checked before anything starts
+    # The runner's own settings; the nodes' parameters are asked from the running nodes at
+    # activation (_record_running_parameters), so that a bag alone rebuilds the run.
+    run_params = {}
     run_params['runner'] = {
         'scenario': sc.name,
         'speed_kt': spd,
@@ -759,6 +826,7 @@ def run(
     over['recorder']['run_parameters'] = yaml.safe_dump(run_params, sort_keys=True)
 
     t_start = time.monotonic()
+    reported: Dict[str, dict] = {}
     # SIGINT / SIGTERM of this process stop the whole graph (close() in the finally below).
     old_handlers = {}
     import threading
@@ -816,6 +884,7 @@ def run(
             'every reader of the hand-shake topics to be matched',
             watch=live,
         )
+        reported = _record_running_parameters(session, run_params['runner'], startup_timeout_s)
         session.transition(['plant'], 'activate', startup_timeout_s)
         kills = sorted((f for f in sc.faults if f.kind == 'kill'), key=lambda f: f.t)
         restart_at = []
@@ -852,6 +921,11 @@ def run(
             while pending and now_sim >= pending[0][0] - 1e-9:
                 t_o, _, o = pending.pop(0)
                 session.send_order(o, 0.0 if realtime else t_o)
+            while changes and now_sim >= changes[0][0] - 1e-9:
+                t_c, node_c, name_c, value_c = changes.pop(0)
+                set_parameter(session, node_c, name_c, value_c, startup_timeout_s)
+                events.append(f'set {node_c}.{name_c} = {value_c!r} at t={sim_s():.2f}s (requested for t={t_c:g}s)')
+                say(events[-1])
             while kills and now_sim >= kills[0].t - 1e-9:
                 f = kills.pop(0)
                 session.kill(f.node)
@@ -906,7 +980,7 @@ def run(
         finally:
             for sig, h in old_handlers.items():
                 signal.signal(sig, h)
-    if ended_ok and not bag.is_file():
+    if ended_ok and not bag.exists():
         rec = session.procs['recorder']
         raise RunnerError(f'the recorder left no bag at {bag}; log {rec.log_path}:\n{rec.tail()}')
     wall = (t_run1 - t_run0) if (t_run0 is not None and t_run1 is not None) else math.nan
@@ -924,4 +998,5 @@ def run(
         log_dir=log_dir,
         returncodes=codes,
         events=events,
+        parameters=reported,
     )

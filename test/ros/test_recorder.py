@@ -43,7 +43,7 @@ def _diag_count(diags, topic=None):
 
 def _start_recorder(ros_process, bag: Path, **params):
     p = {
-        'bag_path': str(bag),
+        'bag_path': str(bag) if bag is not None else '',
         'topics': RECORDED,
         'scenario': 'unit',
         'speed_kt': 20.0,
@@ -284,3 +284,114 @@ def test_recorder_adapts_to_best_effort_publishers_and_discovers_unknown_topics(
         notes = [d.data for _, ch, _, d in r.iter_decoded_messages(topics=['/extra/note'])]
     assert 'std_msgs/msg/String' in schemas
     assert notes[:5] == [f'note {i}' for i in range(5)]
+
+
+def _diag_value(diags, key):
+    for arr in reversed(diags):
+        for st in arr.status:
+            if st.name == 'recorder':
+                for kv in st.values:
+                    if kv.key == key:
+                        return kv.value
+    return None
+
+
+def test_recorder_bag_directory_live_run_info_parameter_events_and_foxglove(ros_process, ros_node, wait_for, tmp_path):
+    """Default output is a rosbag2 bag directory; the run description is a latched /sub/run_info
+    that a late subscriber receives, written once per change (never twice); a run-time
+    run_parameters change is on /parameter_events and in the bag; the live view serves the
+    recorded topics over Foxglove's WebSocket protocol, decodable with the advertised schema."""
+    import json
+    import struct
+
+    from mcap.records import Schema
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+    from sub_interfaces.msg import RunInfo
+
+    from sub_autopilot import graph
+
+    websockets_client = pytest.importorskip('websockets.sync.client')
+    pytest.importorskip('foxglove', reason='foxglove-sdk not installed')
+    node = ros_node
+    meas_pub = node.publisher('/sub/measurement', Measurement, node.qos(depth=1000))
+    diags = node.collect('/diagnostics', DiagnosticArray)
+    rec = _start_recorder(
+        ros_process,
+        None,
+        bag_path='',
+        bag_dir=str(tmp_path),
+        run_name='r1',
+        topics=['/sub/measurement', '/parameter_events', '/sub/run_info'],
+        foxglove_port=0,
+    )
+    node.wait_for_subscribers(meas_pub, proc=rec)
+    # A subscriber that comes after the publication still gets the description (latched).
+    infos = node.collect(graph.RUN_INFO.name, RunInfo, graph.RUN_INFO.reader.profile())
+    wait_for(lambda: len(infos) >= 1, timeout=30, proc=rec, what='the latched /sub/run_info')
+    assert infos[0].scenario == 'unit' and infos[0].git_revision == 'test-rev'
+    wait_for(lambda: _diag_value(diags, 'foxglove') is not None, timeout=30, proc=rec, what='the live view port')
+    url = _diag_value(diags, 'foxglove')
+    assert url.startswith('ws://127.0.0.1:')
+
+    m = Measurement(depth=42.5)
+    m.header.stamp.sec = 1
+    meas_pub.publish(m)  # the first message advertises the channel
+    with websockets_client.connect(url, subprotocols=['foxglove.sdk.v1'], open_timeout=30) as ws:
+        channels = {}
+        deadline = time.monotonic() + 60
+        while '/sub/measurement' not in channels:
+            assert time.monotonic() < deadline, f'no /sub/measurement channel advertised: {sorted(channels)}'
+            frame = ws.recv(timeout=30)
+            if isinstance(frame, str) and json.loads(frame).get('op') == 'advertise':
+                channels.update({c['topic']: c for c in json.loads(frame)['channels']})
+        ch = channels['/sub/measurement']
+        assert ch['encoding'] == 'cdr' and ch['schemaEncoding'] == 'ros2msg'
+        assert '/sub/run_info' in channels
+        ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [{'id': 7, 'channelId': ch['id']}]}))
+        decode = DecoderFactory().decoder_for(
+            'cdr', Schema(id=1, name=ch['schemaName'], encoding='ros2msg', data=ch['schema'].encode())
+        )
+        got = None
+        k = 2
+        while got is None:  # publish until one arrives after the subscription took effect
+            assert time.monotonic() < deadline, 'no message streamed'
+            m = Measurement(depth=40.0 + k)
+            m.header.stamp.sec = k
+            meas_pub.publish(m)
+            try:
+                frame = ws.recv(timeout=1.0)
+            except TimeoutError:
+                k += 1
+                continue
+            if isinstance(frame, bytes):
+                op, sub_id, _ = struct.unpack_from('<BIQ', frame)
+                assert op == 1 and sub_id == 7
+                got = decode(frame[13:])
+            k += 1
+    assert got.depth == 40.0 + got.header.stamp.sec
+
+    client = AsyncParameterClient(node.node, 'recorder')
+    wait_for(client.services_are_ready, timeout=60, proc=rec, what='parameter services')
+    new = yaml.safe_dump({'controller': {'period_s': 0.1, 'safe_state': 'hold'}})
+    fut = client.set_parameters([Parameter('run_parameters', value=new)])
+    wait_for(fut.done, timeout=30, proc=rec, what='set run_parameters')
+    assert fut.result().results[0].successful
+    wait_for(lambda: len(infos) >= 2, timeout=30, proc=rec, what='the new /sub/run_info')
+    assert yaml.safe_load(infos[-1].parameters)['controller']['safe_state'] == 'hold'
+    assert rec.stop() == 0, rec.output()
+
+    bag = tmp_path / 'r1'
+    assert sorted(p.name for p in bag.iterdir()) == ['metadata.yaml', 'r1_0.mcap']
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    ref = yaml.safe_load((SAMPLES / 'mcap_cdr_test' / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    # rosbag2's own (version 7) keys, plus version 9's ros_distro (as test_bagio checks in detail).
+    assert set(info) == set(ref) | {'ros_distro'} and info['version'] == 9
+    assert info['relative_file_paths'] == ['r1_0.mcap'] and info['storage_identifier'] == 'mcap'
+    bc = bagio.scan(bag, {'/sub/run_info', '/parameter_events'})
+    runs = [d for _, d in bc.messages['/sub/run_info']]
+    assert len(runs) == 2, 'the run description is written once per change, not duplicated by the writer'
+    assert yaml.safe_load(runs[-1].parameters)['controller']['safe_state'] == 'hold'
+    assert yaml.safe_load(bc.metadata['sub_autopilot_run']['parameters'])['controller']['safe_state'] == 'hold'
+    changed = [(e.node, p.name) for _, e in bc.messages['/parameter_events'] for p in e.changed_parameters]
+    assert ('/recorder', 'run_parameters') in changed

@@ -82,3 +82,30 @@ def test_rejudge_bags_of_an_earlier_graph_matrix(tmp_path):
     # 30 kt: tau 60 s settles at 138 s > 100 s (Table 3.2 at 30 kt).
     assert got == {("step", 20.0): "PASS", ("step", 30.0): "FAIL"}, got
     assert "backend: **graph" in paths["summary"].read_text()
+
+
+def test_rejudge_takes_bag_directories_files_and_globs(tmp_path):
+    from analysis_bagfactory import first_order_run, write_bag
+
+    d = tmp_path / "bags"
+    d.mkdir()
+    meta = {"scenario": "step", "speed_kt": 20}
+    # A bag directory as the recorder writes it by default (rewritten by bagio's writer), and a
+    # single .mcap file.
+    from sub_autopilot import bagio
+
+    write_bag(tmp_path / "one.mcap", *first_order_run(tau_h=30.0, tau_z=40.0), meta=meta)
+    bagio.recover(tmp_path / "one.mcap", d / "step_20kt_nominal")
+    assert (d / "step_20kt_nominal" / "metadata.yaml").is_file()
+    write_bag(
+        d / "step_30kt_nominal.mcap",
+        *first_order_run(tau_h=60.0, tau_z=40.0, speed_kt=30.0),
+        meta=dict(meta, speed_kt=30),
+    )
+    want = {("step", 20.0): "PASS", ("step", 30.0): "FAIL"}
+    for spec in (d, [str(d / "step_*")], [str(d / "step_20kt_nominal"), str(d / "step_30kt_nominal.mcap")]):
+        res, _ = matrix.rejudge_bags(spec, tmp_path / "out", progress=False)
+        assert {(c.scenario, c.speed_kt): c.verdict for c in res.cells} == want, spec
+    assert [p.name for p in matrix.bag_paths(str(d / "step_2*"))] == ["step_20kt_nominal"]
+    with pytest.raises(FileNotFoundError, match="no such bag"):
+        matrix.bag_paths([str(tmp_path / "nothing_*")])

@@ -641,3 +641,34 @@ def test_sigint_in_the_middle_of_a_chunk_leaves_the_writer_whole(tmp_path, monke
     with open(path, 'rb') as f:
         secs = [m.log_time for _, _, m in make_reader(f).iter_messages(topics=['/sub/measurement'])]
     assert len(secs) == 15
+
+
+def test_a_recorded_run_info_is_not_duplicated_and_is_repeated_in_every_split_file(tmp_path, monkeypatch):
+    """The recorder writes the graph's own /sub/run_info (add_run_metadata(message=False)): the
+    writer adds none of its own, and each file of a split bag starts with a copy of the last one."""
+    now = [0.0]
+    monkeypatch.setattr(bagio.time, 'monotonic', lambda: now[0])
+    defs = _definitions()
+    bag = tmp_path / 'graph'
+    w = bagio.BagWriter(bag, defs, min_free_bytes=0, max_chunks_per_file=2)
+    w.add_run_metadata('step', 20.0, {'controller': {'safe_state': 'neutral'}}, 'rev', message=False)
+    w.add_topic('/sub/measurement', 'sub_interfaces/msg/Measurement', [bagio.qos_profile()])
+    w.add_topic(bagio.RUN_INFO_TOPIC, bagio.RUN_INFO_TYPE, [bagio.RUN_INFO_QOS])
+    first = bagio.run_info_cdr(defs, 'step', 20.0, 'controller: {safe_state: neutral}\n', 'rev')
+    w.write(bagio.RUN_INFO_TOPIC, first, 1_000_000_000)
+    later = bagio.run_info_cdr(defs, 'step', 20.0, 'controller: {safe_state: hold}\n', 'rev')
+    for i in range(100):
+        if i == 50:  # a new description (the parameter dump), again written by the caller
+            w.add_run_metadata('step', 20.0, {'controller': {'safe_state': 'hold'}}, 'rev', message=False)
+            w.write(bagio.RUN_INFO_TOPIC, later, 1_000_000_000 + i * 10_000_000)
+        w.write('/sub/measurement', cdr_measurement(i, 0.0), 1_000_000_000 + i * 10_000_000)
+        now[0] += 0.1
+    w.close()
+    files = sorted(bag.glob('*.mcap'), key=lambda f: int(f.stem.rsplit('_', 1)[1]))
+    assert len(files) >= 6
+    per_file = [bagio.scan(f, {bagio.RUN_INFO_TOPIC}).messages.get(bagio.RUN_INFO_TOPIC, []) for f in files]
+    # the file holding the change has its copy and the new one; every other file exactly one
+    assert sorted(len(m) for m in per_file)[:-1] == [1] * (len(files) - 1) and max(len(m) for m in per_file) <= 2
+    assert per_file[0][0][1].parameters.endswith('neutral}\n') and per_file[-1][-1][1].parameters.endswith('hold}\n')
+    whole = bagio.scan(bag, {bagio.RUN_INFO_TOPIC})
+    assert len(whole.messages[bagio.RUN_INFO_TOPIC]) == len(files) + 1  # the copies + the change

@@ -1,5 +1,5 @@
-"""Every option of sub-sim, sub-analyze (and replay), sub-sil run and sub-foxglove has help text, and
-usage errors are one line without traceback."""
+"""Every option of sub-sim, sub-design, sub-analyze (and replay), sub-sil (run, matrix), sub-order and
+sub-foxglove has help text, and usage errors are one line without traceback."""
 
 from __future__ import annotations
 
@@ -31,7 +31,11 @@ def _options_without_help(monkeypatch, main, argv):
         ("sub_sim.cli", ["--help"]),
         ("sub_autopilot.analysis.cli", ["--help"]),
         ("sub_autopilot.analysis.cli", ["replay", "--help"]),
+        ("sub_autopilot.sil.cli", ["--help"]),
         ("sub_autopilot.sil.cli", ["run", "--help"]),
+        ("sub_autopilot.sil.cli", ["matrix", "--help"]),
+        ("sub_autopilot.design.cli", ["--help"]),
+        ("sub_autopilot.order_cli", ["--help"]),
         ("sub_autopilot.live_view", ["--help"]),
     ],
 )

@@ -25,8 +25,9 @@ def test_order_topics_are_latched_reliable_with_a_depth_one_writer():
         t = graph.TOPICS[name]
         assert (t.writer.reliability, t.writer.durability, t.writer.depth) == ('reliable', 'transient_local', 1)
         assert (t.reader.reliability, t.reader.durability) == ('reliable', 'transient_local')
-    others = [t for t in graph.TOPICS.values() if t.name not in graph.ORDER_TOPICS]
-    assert all(not t.latched for t in others)
+    # The run's description is the one other latched topic.
+    others = [t for t in graph.TOPICS.values() if t.name not in graph.ORDER_TOPICS + (graph.RUN_INFO.name,)]
+    assert all(not t.latched for t in others) and graph.RUN_INFO.latched
 
 
 def test_the_shipped_recorder_parameters_list_every_topic_of_the_contract():

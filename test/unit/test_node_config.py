@@ -41,7 +41,7 @@ def test_structural_parameters_are_read_only_and_run_time_ones_are_few():
         'plant': ['lockstep_resend_s'],
         'controller': ['lockstep_resend_s', 'max_depth_m', 'measurement_timeout_s', 'min_depth_m', 'safe_state'],
         'actuator': ['lockstep_command_timeout_s', 'lockstep_resend_s'],
-        'recorder': ['max_bag_size_mb'],
+        'recorder': ['max_bag_size_mb', 'run_parameters'],
     }
 
 
