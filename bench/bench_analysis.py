@@ -77,7 +77,7 @@ def main(argv=None):
         bag = Path(res.bag)
         made = wall
         source = f"recorded now: {a.hours:g} h lockstep graph run ({wall:.0f} s of wall time)"
-    size_mb = bag.stat().st_size / 1e6
+    size_mb = sum(f.stat().st_size for f in [bag, *bag.rglob("*")] if f.is_file()) / 1e6  # file or directory
     n_msgs = 0
     stamps = []
     for tp, _log, _pub, st, _size in _graph.bag_messages(bag):

@@ -635,6 +635,11 @@ class BagWriter:
     def message_count(self) -> int:
         return self._count
 
+    @property
+    def run_record(self) -> Optional[Dict[str, str]]:
+        """The last run description given to :meth:`add_run_metadata` (strings), or None."""
+        return None if self._run_record is None else dict(self._run_record)
+
     def has_topic(self, topic: str) -> bool:
         return topic in self._topics
 

@@ -220,21 +220,25 @@ class RecorderNode(ManagedNode):
         )
 
     def _publish_run_info(self) -> None:
-        """Publish the run's description on /sub/run_info (latched) and write the same bytes into the bag."""
-        from rclpy.serialization import serialize_message
-        from sub_sim.units import kt_to_mps
+        """Publish the run's description on /sub/run_info (latched) and write the same bytes into the bag.
 
-        rec = self.writer._run_record
-        msg = graph.RUN_INFO.msg_type()(
-            scenario=rec['scenario'],
-            speed=float(kt_to_mps(float(rec['speed_kt']))),
-            parameters=rec['parameters'],
-            git_revision=rec['git_revision'],
-        )
+        The CDR bytes are rosbags' (:func:`bagio.run_info_cdr`: padding zeroed, so two runs give
+        identical bags; rclpy's serializer leaves the alignment padding uninitialised), published
+        as a serialized message."""
+        rec = self.writer.run_record
         now = self.get_clock().now()
-        msg.header.stamp = now.to_msg()
-        data = serialize_message(msg)
-        self._run_info_pub.publish(msg)
+        try:
+            data = bagio.run_info_cdr(
+                self.writer.definitions,
+                rec['scenario'],
+                float(rec['speed_kt']),
+                rec['parameters'],
+                rec['git_revision'],
+                stamp_ns=now.nanoseconds,
+            )
+        except bagio.DefinitionNotFound as exc:
+            self._fail(exc)
+        self._run_info_pub.publish(data)
         topic = graph.RUN_INFO.name
         try:
             if not self.writer.has_topic(topic):

@@ -374,11 +374,19 @@ def test_recorder_bag_directory_live_run_info_parameter_events_and_foxglove(ros_
     client = AsyncParameterClient(node.node, 'recorder')
     wait_for(client.services_are_ready, timeout=60, proc=rec, what='parameter services')
     new = yaml.safe_dump({'controller': {'period_s': 0.1, 'safe_state': 'hold'}})
+    events_before = _diag_count(diags, '/parameter_events')
     fut = client.set_parameters([Parameter('run_parameters', value=new)])
     wait_for(fut.done, timeout=30, proc=rec, what='set run_parameters')
     assert fut.result().results[0].successful
     wait_for(lambda: len(infos) >= 2, timeout=30, proc=rec, what='the new /sub/run_info')
     assert yaml.safe_load(infos[-1].parameters)['controller']['safe_state'] == 'hold'
+    # rclpy publishes the parameter event after the change took effect: wait until it is recorded.
+    wait_for(
+        lambda: _diag_count(diags, '/parameter_events') > events_before,
+        timeout=30,
+        proc=rec,
+        what='the recorder to record the parameter event',
+    )
     assert rec.stop() == 0, rec.output()
 
     bag = tmp_path / 'r1'

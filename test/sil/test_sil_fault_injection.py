@@ -24,6 +24,8 @@ pytest.importorskip('rclpy', reason='rclpy not installed: run scripts/setup.sh')
 pytest.importorskip('sub_interfaces', reason='sub_interfaces not built: run scripts/setup.sh')
 
 from mcap.reader import make_reader  # noqa: E402
+
+from sub_autopilot import bagio  # noqa: E402
 from mcap_ros2.decoder import DecoderFactory  # noqa: E402
 
 from sub_autopilot.analysis.bag import read_bag  # noqa: E402
@@ -100,9 +102,10 @@ def _t(msg):
 def _decoded(bag):
     """topic -> [(raw CDR bytes, decoded message)] in log order."""
     out = defaultdict(list)
-    with open(bag, 'rb') as f:
-        for _, channel, message, d in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
-            out[channel.topic].append((bytes(message.data), d))
+    for path in bagio.bag_files(bag)[1]:  # every file of the bag directory, in order
+        with open(path, 'rb') as f:
+            for _, channel, message, d in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+                out[channel.topic].append((bytes(message.data), d))
     return out
 
 

@@ -16,6 +16,8 @@ pytest.importorskip('rclpy', reason='rclpy not installed: run scripts/setup.sh')
 pytest.importorskip('sub_interfaces', reason='sub_interfaces not built: run scripts/setup.sh')
 
 from mcap.reader import make_reader  # noqa: E402
+
+from sub_autopilot import bagio  # noqa: E402
 from mcap_ros2.decoder import DecoderFactory  # noqa: E402
 
 from sub_autopilot.analysis.bag import read_bag  # noqa: E402
@@ -28,11 +30,12 @@ RATE_LIMIT = math.radians(12.0)
 
 def _decoded(bag, topic):
     out = []
-    with open(bag, 'rb') as f:
-        for _, channel, _, d in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
-            topics=[topic]
-        ):
-            out.append(d)
+    for path in bagio.bag_files(bag)[1]:  # every file of the bag directory, in order
+        with open(path, 'rb') as f:
+            for _, channel, _, d in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+                topics=[topic]
+            ):
+                out.append(d)
     return out
 
 

@@ -22,6 +22,8 @@ pytest.importorskip('rclpy', reason='rclpy not installed: run scripts/setup.sh')
 pytest.importorskip('sub_interfaces', reason='sub_interfaces not built: run scripts/setup.sh')
 
 from mcap.reader import make_reader  # noqa: E402
+
+from sub_autopilot import bagio  # noqa: E402
 from mcap_ros2.decoder import DecoderFactory  # noqa: E402
 
 from sub_autopilot import graph  # noqa: E402
@@ -52,10 +54,11 @@ SHORT = {
 def _messages(bag):
     """topic -> list of (schema name, raw CDR bytes, decoded message), in log order."""
     out = defaultdict(list)
-    with open(bag, 'rb') as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        for schema, channel, message, decoded in reader.iter_decoded_messages():
-            out[channel.topic].append((schema.name, bytes(message.data), decoded))
+    for path in bagio.bag_files(bag)[1]:  # every file of the bag directory, in order
+        with open(path, 'rb') as f:
+            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            for schema, channel, message, decoded in reader.iter_decoded_messages():
+                out[channel.topic].append((schema.name, bytes(message.data), decoded))
     return out
 
 
