@@ -16,6 +16,8 @@ pytest.importorskip('sub_interfaces', reason='sub_interfaces not built: run scri
 
 from mcap.exceptions import McapError  # noqa: E402
 from mcap.reader import NonSeekingReader, make_reader  # noqa: E402
+
+from sub_autopilot import bagio  # noqa: E402
 from mcap_ros2.decoder import DecoderFactory  # noqa: E402
 
 from sub_autopilot.analysis.bag import read_bag  # noqa: E402
@@ -28,11 +30,12 @@ RATE_LIMIT = math.radians(12.0)
 
 def _decoded(bag, topic):
     out = []
-    with open(bag, 'rb') as f:
-        for _, channel, _, d in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
-            topics=[topic]
-        ):
-            out.append(d)
+    for path in bagio.bag_files(bag)[1]:  # every file of the bag directory, in order
+        with open(path, 'rb') as f:
+            for _, channel, _, d in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+                topics=[topic]
+            ):
+                out.append(d)
     return out
 
 
@@ -200,16 +203,17 @@ def test_recorder_killed_loses_at_most_its_flush_interval(tmp_path):
     bound_ns = int((FLUSH_INTERVAL_S + FLUSH_TIMER_S) * 1e9)
     lost = {}
     sent = {}
-    with open(r.bag, 'rb') as f:
-        # The non-seeking reader reads a killed recorder's bag up to its last whole chunk (bagio).
-        reader = NonSeekingReader(f, decoder_factories=[DecoderFactory()])
-        try:
-            for _, channel, message, d in reader.iter_decoded_messages(log_time_order=False):
-                if channel.topic in ('/sub/measurement', '/sub/state'):
-                    ns = d.header.stamp.sec * 1_000_000_000 + d.header.stamp.nanosec
-                    sent.setdefault(channel.topic, {})[ns] = message.publish_time
-        except McapError:
-            pass  # the cut end of the file
+    for path in bagio.bag_files(r.bag)[1]:  # every file of the bag directory, in order
+        with open(path, 'rb') as f:
+            # The non-seeking reader reads a killed recorder's file up to its last whole chunk (bagio).
+            reader = NonSeekingReader(f, decoder_factories=[DecoderFactory()])
+            try:
+                for _, channel, message, d in reader.iter_decoded_messages(log_time_order=False):
+                    if channel.topic in ('/sub/measurement', '/sub/state'):
+                        ns = d.header.stamp.sec * 1_000_000_000 + d.header.stamp.nanosec
+                        sent.setdefault(channel.topic, {})[ns] = message.publish_time
+            except McapError:
+                pass  # the cut end of the file
     for topic, by_stamp in sent.items():
         # The messages the graph published before the kill: every period before 100 s.
         stamps = sorted(by_stamp)

@@ -5,6 +5,7 @@ without its ``/sub/orders/accepted`` topic (a bag from before it existed)."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -14,6 +15,7 @@ pytest.importorskip('sub_interfaces', reason='sub_interfaces not built: run scri
 from mcap.reader import make_reader  # noqa: E402
 from mcap.writer import Writer  # noqa: E402
 
+from sub_autopilot import bagio  # noqa: E402
 from sub_autopilot.analysis import cli  # noqa: E402
 from sub_autopilot.analysis.bag import read_bag  # noqa: E402
 from sub_autopilot.sil import runner  # noqa: E402
@@ -25,6 +27,12 @@ pytestmark = [pytest.mark.sil, pytest.mark.ros]
 def nan_bag(tmp_path_factory):
     d = tmp_path_factory.mktemp('verdicts')
     return runner.run('nan_order', plant='linear', bag_dir=d, run_name='nan_order').bag
+
+
+def _mcap(bag):
+    """The one MCAP file of the bag directory ``bag``."""
+    (path,) = bagio.bag_files(bag)[1]
+    return Path(path)
 
 
 def rewrite(src, dst, keep):
@@ -72,7 +80,7 @@ def test_the_nan_order_run_is_judged_on_the_orders_the_controller_accepted(nan_b
 
 def test_a_bag_without_the_accepted_orders_falls_back_to_the_order_topics_and_says_so(nan_bag, tmp_path):
     old = tmp_path / 'old.mcap'
-    rewrite(nan_bag, old, lambda ch, m: ch.topic != '/sub/orders/accepted')
+    rewrite(_mcap(nan_bag), old, lambda ch, m: ch.topic != '/sub/orders/accepted')
     run = read_bag(old)
     assert run.meta['orders_from'].startswith('/sub/orders/heading')
     assert any('no /sub/orders/accepted' in w for w in run.meta['warnings'])
@@ -82,9 +90,9 @@ def test_a_bag_without_the_accepted_orders_falls_back_to_the_order_topics_and_sa
 def test_a_bag_cut_to_30_percent_is_incomplete_never_a_pass(nan_bag, tmp_path, how):
     cut = tmp_path / f'cut_{how}.mcap'
     if how == 'closed':  # a run stopped early, bag closed properly: data to 90 of 300 s
-        rewrite(nan_bag, cut, lambda ch, m: m.log_time < 90 * 10**9 or ch.topic == '/sub/run_info')
+        rewrite(_mcap(nan_bag), cut, lambda ch, m: m.log_time < 90 * 10**9 or ch.topic == '/sub/run_info')
     else:  # the file cut at 30 % of its bytes (no summary, no footer)
-        data = nan_bag.read_bytes()
+        data = _mcap(nan_bag).read_bytes()
         cut.write_bytes(data[: int(0.3 * len(data))])
     run = read_bag(cut)
     assert not run.meta['complete'], run.meta['completeness']

@@ -29,8 +29,9 @@ def test_order_topics_are_latched_reliable_with_a_depth_one_writer():
     acc = graph.ACCEPTED_ORDER
     assert acc.writer == acc.reader == graph.Qos('reliable', 'transient_local', graph.ACCEPTED_DEPTH)
     assert graph.ACCEPTED_DEPTH > 2 + 16  # one per axis + Envelope().max_pending waiting
-    others = [t for t in graph.TOPICS.values() if t.name not in graph.ORDER_TOPICS]
-    assert all(not t.latched for t in others)
+    # The run's description is the one other latched topic.
+    others = [t for t in graph.TOPICS.values() if t.name not in graph.ORDER_TOPICS + (graph.RUN_INFO.name,)]
+    assert all(not t.latched for t in others) and graph.RUN_INFO.latched
 
 
 def test_the_shipped_recorder_parameters_list_every_topic_of_the_contract():

@@ -49,7 +49,7 @@ def test_structural_parameters_are_read_only_and_run_time_ones_are_few():
             'safe_state',
         ],
         'actuator': ['command_timeout_s', 'controller_lost_s', 'lockstep_resend_s', 'safe_state'],
-        'recorder': ['max_bag_size_mb'],
+        'recorder': ['max_bag_size_mb', 'run_parameters'],
     }
 
 
