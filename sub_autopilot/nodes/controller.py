@@ -217,6 +217,8 @@ class ControllerNode(ManagedNode):
             self._try_step()
 
     def cleanup(self):
+        if getattr(self, 'order_log', None) is None:  # configure failed before the core was built
+            return
         self._flush_order_log(force=True)
         self._end_goal('aborted', 'the controller was cleaned up')
         if getattr(self, '_action', None) is not None:

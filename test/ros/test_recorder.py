@@ -170,7 +170,10 @@ def test_recorder_starts_from_its_parameter_file_and_closes_on_sigterm(ros_proce
     channels = {c.topic: c.id for c in summary.channels.values()}
     assert summary.statistics.channel_message_counts[channels['/sub/measurement']] == 20
     # The file's topic list is the default: every topic of ARCHITECTURE.md is subscribed.
-    assert 'recording 10 topics' in rec.output() or 'recording 11 topics' in rec.output(), rec.output()
+    from sub_autopilot.nodes.recorder import default_topics
+
+    n = len([t for t in default_topics() if t != '/sub/run_info'])  # run info: the recorder's own
+    assert f'recording {n} topics' in rec.output(), rec.output()
 
 
 def test_sigkilled_recorder_loses_at_most_the_last_second(ros_process, ros_node, wait_for, tmp_path):

@@ -147,6 +147,24 @@ def test_bag_has_every_topic_with_its_schema(graph_runs):
     assert statuses[-1].scheduled_speed == pytest.approx(20 * 1852 / 3600, rel=0.05)
 
 
+def _order_fields(m):
+    """An accepted order without its wall-clock identity (the ``accepted`` time, and the DDS
+    source timestamp in a topic order's ``source_id``)."""
+    return (
+        m.header.stamp.sec,
+        m.header.stamp.nanosec,
+        m.source,
+        m.set_heading,
+        m.heading,
+        m.heading_ramp,
+        m.heading_rate,
+        m.set_depth,
+        m.depth,
+        m.depth_ramp,
+        m.depth_rate,
+    )
+
+
 def _short_run(tmp_path, name):
     sc = scenario_from_dict(SHORT, origin='test', name=SHORT['name'])
     return runner.run(sc, plant='linear', bag_dir=tmp_path, run_name=name)
@@ -161,8 +179,11 @@ def test_two_lockstep_runs_record_identical_data_and_match_the_batch_runner(tmp_
     for topic in ma:
         if topic == '/diagnostics':  # wall-clock rates and ages: not simulation data
             continue
-        da = [d for _, d, _ in ma[topic]]
-        db = [d for _, d, _ in mb[topic]]
+        if topic == '/sub/orders/accepted':  # when and from which DDS sample: wall-clock identity
+            da, db = ([_order_fields(m) for _, _, m in mm[topic]] for mm in (ma, mb))
+        else:
+            da = [d for _, d, _ in ma[topic]]
+            db = [d for _, d, _ in mb[topic]]
         assert len(da) == len(db), f'{topic}: {len(da)} vs {len(db)} messages'
         diff = [i for i, (x, y) in enumerate(zip(da, db)) if x != y]
         assert not diff, f'{topic}: {len(diff)} messages differ, first at index {diff[0]}'
