@@ -39,7 +39,18 @@ Modes (``Status.mode``)
     "neutral"``, default; ``"hold"`` keeps the last tracking command) and the
     compensator is not updated.  docs/safety.md argues the choice with numbers.
     Until the timeout, a repeated (not yet stale) measurement is used as it is
-    (the sensor's zero-order hold).
+    (the sensor's zero-order hold).  A sample that :mod:`sub_autopilot.monitor` gates as
+    physically impossible (depth outside [surface, crush depth], a depth or heading jump
+    beyond the vehicle's rates, a stamp earlier than the last one) or finds stuck (values
+    bit-identical, fresh stamps, while the references move) takes the same path.
+    ``sensor_fault`` the depth innovation stepped (a step in the depth reading): latched
+    alarm, tracking continues on the reading (a 3 ft bias costs 3 ft; flying at trim without
+    depth feedback cost 169 ft in 100 s, docs/safety.md).
+    ``recovery`` the depth passed the order envelope's ``max_depth_ft`` plus the allowed
+    overshoot, or the estimated pitch passed the pitch limit (``config/criteria/envelope.yaml``):
+    the sternplane and fairwater rise (sternplane command at its rate limit, through the
+    lag), the rudder stays on the compensator (heading held); back to ``tracking`` (bumpless
+    re-initialization) when the depth is within the envelope and the pitch is 5 deg inside.
 
 Resumption.  When a valid, fresh measurement returns, the estimator is
 re-initialized from the actual deflections: :meth:`DiscreteMBC.reset` (state
@@ -81,12 +92,14 @@ from sub_sim.units import wrap_angle
 
 from .actuator import DEFAULT_LAG_RAD_S, DEFAULT_RATE_LIMIT_RAD_S, DEFAULT_TRAVEL_RAD, SURFACES, lag_rate_step
 from .mbc import DiscreteMBC
+from .monitor import BIT as MONITOR_BIT
+from .monitor import MonitorState, default_monitor_config, fault_names, monitor_step
 from .orders import Envelope, ReferenceGenerator
 from .schedule import error_limits as thesis_error_limits
 
 __all__ = ["MODES", "ORDER_MODES", "Measurement", "Status", "Autopilot"]
 
-MODES = ("waiting", "tracking", "safe_hold")
+MODES = ("waiting", "tracking", "safe_hold", "sensor_fault", "recovery")
 #: Order handling (see the module docstring); ``shaped`` is the default.
 ORDER_MODES = ("shaped", "thesis")
 #: A surface this close to its travel limit (rad) holds its channel's integrator (anti-windup).
@@ -139,6 +152,7 @@ class Status:
     rudder_saturated: bool = False
     speed_clamped: bool = False
     faults: tuple = ()
+    monitor_faults: tuple = ()  # names of sub_autopilot.monitor.FAULTS acting this step
     measurement_age_s: float = math.inf
     rejected_orders: int = 0
     last_order_rejection: str = ""
@@ -211,6 +225,9 @@ class Autopilot:
         Use the schedule's turn feedforward in the shaped mode (default True).
     mbc : DiscreteMBC or None
         A ready compensator (otherwise built from ``schedule`` and ``period_s``).
+    monitor : MonitorConfig or None
+        Plausibility gates, detectors and envelope (:mod:`sub_autopilot.monitor`); default the
+        shipped ``config/monitor.yaml`` + ``config/criteria/envelope.yaml``.
     """
 
     def __init__(
@@ -234,6 +251,7 @@ class Autopilot:
         surface_check_s=2.0,
         feedforward=True,
         mbc=None,
+        monitor=None,
     ):
         self.period_s = _check_range("period_s", period_s, 1e-4, 1.0, "s")
         self.measurement_timeout_s = _check_range("measurement_timeout_s", measurement_timeout_s, 1e-3, 60.0, "s")
@@ -308,6 +326,13 @@ class Autopilot:
         self._rejected = 0
         self._last_rejection = ""
         self._resets = 0
+        self.monitor = MonitorState(monitor if monitor is not None else default_monitor_config())
+        self._mon_code = 0
+        self._monitor_text = []
+        self._monitor_names = ()
+        self._in_recovery = False
+        self._since_reset = 0  # compensator updates since its last re-initialization
+        self._climb_angle = math.nan
 
     # ------------------------------------------------------------------ orders
     def submit(self, order, t_now=None):
@@ -423,27 +448,35 @@ class Autopilot:
         faults = []
         st = Status(t=t, rejected_orders=self._rejected, last_order_rejection=self._last_rejection)
 
+        problem = self._measurement_problem(t, measurement)
+        mon = self._monitor_step(problem, measurement, delta_actual, faults)
         # Actual deflections: measured, or the exact actuator model of our own commands.
-        actual = self._actual_ok(delta_actual)
+        # (Frozen feedback, found by the monitor, counts as missing.)
+        actual = self._actual_ok(delta_actual) if mon.use_feedback else None
         if actual is None:
             if self._last_cmd is not None and self._last_actual is not None:
                 actual = self._predict_actual(self._last_actual, self._last_cmd)
             elif self._last_actual is not None:
                 actual = self._last_actual
-            else:
-                actual = None
-            faults.append("actual deflections missing or non-finite; estimator uses the actuator model")
+            if mon.use_feedback:
+                faults.append("actual deflections missing or non-finite; estimator uses the actuator model")
         else:
             self._check_following(actual, faults)
+        if problem is None and not mon.use_measurement:
+            problem = "measurement not used: " + "; ".join(self._monitor_text)
         # Speed for the schedule.
-        problem = self._measurement_problem(t, measurement)
         spd = None
         if measurement is not None:
             try:
                 spd = float(measurement.speed_kt)
             except (TypeError, ValueError, AttributeError):
                 spd = None
-        if spd is not None and math.isfinite(spd) and problem is None:
+        if spd is not None and math.isfinite(spd) and not mon.use_speed and problem is None:
+            if self._speed_kt is None:
+                problem = f"speed {spd:g} kt implausible and no valid speed seen yet"
+            else:
+                faults.append(f"speed {spd:g} kt implausible; schedule held at {self._speed_kt:.3f} kt")
+        elif spd is not None and math.isfinite(spd) and problem is None:
             self._speed_kt = spd
         elif problem is None:
             if self._speed_kt is None:
@@ -521,7 +554,14 @@ class Autopilot:
                     sched_speed, rs, as_, rudder_turn=ref.heading_motion(t + self.shaping.rudder_preview_s)
                 )
                 st.feedforward_rad = ff
+        if self._in_recovery and not mon.recovery:  # recovery over: bumpless re-initialization
+            self._in_recovery = False
+            self._needs_reset = True
+        if mon.recovery:
+            hold_z = True  # the depth channel is not in charge
+        self._since_reset += 1
         if self._needs_reset:
+            self._since_reset = 0
             self._reinitialize((dev[0], dev[2]), ff)
             self._needs_reset = False
             self._resets += 1
@@ -544,9 +584,114 @@ class Autopilot:
         st.heading_innovation_rad, st.depth_innovation_ft = float(inn[0]), float(inn[1])
         st.integrators = (mbc.xi[0], mbc.xi[1])
         cmd = (trim[0] + float(du[0]), trim[1], trim[2] + float(du[1]))
-        st.mode = "tracking"
+        st.mode = "sensor_fault" if self._mon_code & MONITOR_BIT["innovation_step"] else "tracking"
+        if mon.recovery:
+            cmd = self._recovery_command(cmd, actual)
+            st.mode = "recovery"
+            self._in_recovery = True
         self._last_track_cmd = cmd
         return self._finish(st, cmd, actual, faults)
+
+    # ------------------------------------------------------------------ monitor
+    def _monitor_step(self, problem, m, delta_actual, faults):
+        """One :func:`sub_autopilot.monitor.monitor_step` on this period's inputs; appends the
+        detectors' named faults to ``faults`` (the gates' go into the safe-hold reason) and
+        returns the :class:`~sub_autopilot.monitor.MonitorResult`."""
+        nan = math.nan
+        prev = self.status
+        fresh = problem is None
+        mt = psi = z = 0.0
+        spd = nan
+        if fresh:
+            mt, psi, z = float(m.t), float(m.heading_rad), float(m.depth_ft)
+            try:
+                spd = float(m.speed_kt)
+            except (TypeError, ValueError, AttributeError):
+                spd = nan
+        d = self._actual_ok(delta_actual)
+        motion = (0.0, 0.0, 0.0)
+        if self._last_cmd is not None and self._last_actual is not None:
+            pred = self._predict_actual(self._last_actual, self._last_cmd)
+            motion = tuple(abs(pred[i] - self._last_actual[i]) for i in range(3))
+        started = self.reference is not None
+        ms = self.monitor
+        z_ok, psi_ok, t_ok = float(ms.z_ok), float(ms.psi_ok), float(ms.t_ok)
+        res = monitor_step(
+            ms,
+            mt,
+            psi,
+            z,
+            spd,
+            fresh=fresh,
+            ref=(prev.heading_reference_unwrapped_rad, prev.depth_reference_ft) if started else (nan, nan),
+            innovation_ft=prev.depth_innovation_ft,
+            tracking=prev.mode == "tracking",
+            delta=d if d is not None else (nan, nan, nan),
+            expected_motion_rad=motion,
+            pitch_rad=None,
+            max_depth_ft=self.envelope.max_depth_ft,
+        )
+        code = int(res.code)
+        self._mon_code = code
+        self._climb_angle = float(res.climb_angle_rad)
+        names = fault_names(code)
+        cfg = ms.cfg
+        gate_text, texts = [], []
+        for n in names:
+            if n == "depth_range":
+                gate_text.append(
+                    f"depth_range: measured depth {z:.1f} ft outside [-{cfg.surface_tolerance_ft:g}, "
+                    f"{cfg.crush_depth_ft:g}] ft (surface, crush depth)"
+                )
+            elif n == "depth_jump":
+                gate_text.append(
+                    f"depth_jump: measured depth {z:.1f} ft, {z - z_ok:+.1f} ft from the last plausible one"
+                )
+            elif n == "heading_jump":
+                gate_text.append(
+                    f"heading_jump: measured heading {math.degrees(wrap_angle(psi - psi_ok)):+.1f} deg "
+                    "from the last plausible one"
+                )
+            elif n == "stamp_backwards":
+                gate_text.append(f"stamp_backwards: measurement stamped {mt:.3f} s, before the last one {t_ok:.3f} s")
+            elif n == "stuck":
+                gate_text.append(
+                    f"stuck: heading and depth unchanged for {int(ms.stuck_n)} fresh samples while the references move"
+                )
+            elif n == "frozen_feedback":
+                texts.append(
+                    "frozen_feedback: actual deflections unchanged while the actuator model moves them; "
+                    "estimator uses the actuator model"
+                )
+            elif n == "innovation_step":
+                texts.append("innovation_step: depth innovation stepped: depth sensor suspect (latched alarm)")
+            elif n == "envelope":
+                texts.append(
+                    f"envelope: depth {float(ms.z_ok):.1f} ft beyond {self.envelope.max_depth_ft:g} + "
+                    f"{cfg.depth_overshoot_ft:g} ft or diving steeper than {math.degrees(cfg.pitch_limit_rad):g} deg; "
+                    "emergency rise, heading held"
+                )
+            # "speed" is reported where the speed is handled (Autopilot.step)
+        faults.extend(texts)
+        self._monitor_text = gate_text
+        self._monitor_names = names
+        return res
+
+    def _recovery_command(self, cmd, actual):
+        """Emergency rise: sternplane and fairwater lag inputs that would take each surface to its
+        rise angle in one period (the actuator's rate limit makes it move at 12 deg/s); the rudder
+        keeps the compensator's command (heading held)."""
+        cfg = self.monitor.cfg
+        g = 1.0 / -math.expm1(-self.lag_rad_s * self.period_s)
+        s0, f0 = actual[0], actual[1]
+        climb = self._climb_angle if math.isfinite(self._climb_angle) else 0.0
+        # Rise at the recovery climb angle: sternplane proportional to the path-angle shortfall,
+        # within [rise, -rise] (no climb steeper than asked for, no broach).
+        lim = abs(cfg.rise_sternplane_rad)
+        target = min(max(-cfg.recovery_gain * (cfg.recovery_climb_rad - climb), -lim), lim)
+        us = s0 + (target - s0) * g
+        uf = f0 + (cfg.rise_fairwater_rad - f0) * g
+        return (us, uf, cmd[2])
 
     def _shaping_at(self, sched_speed):
         """The shaping limits at ``sched_speed`` (None in the thesis mode), on a 0.5 kt grid."""
@@ -622,6 +767,7 @@ class Autopilot:
         st.sternplane_saturated = abs(cmd[0]) > self.travel_rad[0]
         st.rudder_saturated = abs(cmd[2]) > self.travel_rad[2]
         st.faults = tuple(faults)
+        st.monitor_faults = self._monitor_names
         st.estimator_resets = self._resets
         st.command_rad = cmd
         self._last_cmd = cmd

@@ -18,7 +18,7 @@ description: >
   Issue 10 targets for large turns and depth changes over the 5-30 kt envelope, per order
   and per run, with the default settings.
 
-include_tables: [thesis.yaml]     # settle_time_s (Table 3.2), depth_excursion_ft (Table 3.3)
+include_tables: [thesis.yaml, envelope.yaml]     # settle_time_s (Table 3.2), depth_excursion_ft (Table 3.3)
 
 tables:
   # The same two tables give the deadline of every change (metric settle_deadline_s:
@@ -70,7 +70,7 @@ criteria:
   - id: pitch_limit
     description: largest |pitch| over the run, deg
     metric: max_pitch_deg
-    max: 15.0
+    max: {table: pitch_limit_deg}     # config/criteria/envelope.yaml
     if_missing: fail          # no pitch recorded: undecided, not a pass
     source: "issue 10 item 3 (limits for every case): pitch within +-15 deg"
   - id: heading_overshoot
@@ -84,7 +84,7 @@ criteria:
     description: depth overshoot beyond the ordered depth, ft
     order: {kind: depth, shape: [step, ramp]}
     metric: overshoot
-    max: 20.0
+    max: {table: depth_overshoot_ft}  # config/criteria/envelope.yaml
     if_missing: fail
     source: "issue 10 item 3 (limits): overshoot at most 20 ft (section 3.3)"
   - id: heading_error_end_abs

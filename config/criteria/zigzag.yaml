@@ -9,7 +9,7 @@ description: >
   Issue 10 zig-zag: each heading change within the 5 deg overshoot limit, depth held within
   Table 3.3, pitch within 15 deg.
 
-include_tables: [thesis.yaml]     # depth_excursion_ft (Table 3.3)
+include_tables: [thesis.yaml, envelope.yaml]     # depth_excursion_ft (Table 3.3)
 
 criteria:
   - id: heading_overshoot
@@ -29,6 +29,6 @@ criteria:
   - id: pitch_limit
     description: largest |pitch| over the run, deg
     metric: max_pitch_deg
-    max: 15.0
+    max: {table: pitch_limit_deg}     # config/criteria/envelope.yaml
     if_missing: fail
     source: "issue 10 item 3 (limits for every case): pitch within +-15 deg"

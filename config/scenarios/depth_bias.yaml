@@ -1,7 +1,8 @@
 description: >-
   The depth sensor reads 5 ft shallow (bias -5 ft) from t = 100 s during a held depth.
-  Not detectable without a second sensor: the autopilot holds the biased depth, so
-  the boat settles 5 ft deeper than ordered.  Shows the limit of single-sensor checks.
+  The step is detected by the step test on the MBC's depth innovation (innovation_step,
+  latched alarm, mode sensor_fault); tracking continues on the reading, so the boat settles
+  5 ft deeper than ordered.  A bias present since the start could not be detected at all.
 duration_s: 300
 speed_kt: 20
 initial: {heading_deg: 0.0, depth_ft: 100.0}

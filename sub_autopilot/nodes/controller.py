@@ -542,6 +542,7 @@ class ControllerNode(ManagedNode):
         s.rudder_saturated = bool(st.rudder_saturated)
         s.speed_clamped = bool(st.speed_clamped)
         s.faults = [si_text(f) for f in st.faults]
+        s.monitor_faults = list(st.monitor_faults)
         if self._last_rejection:
             s.faults.append(self._last_rejection)
         self._window[0] += 1
@@ -571,6 +572,9 @@ class ControllerNode(ManagedNode):
         level, msg = Diagnostics.OK, st.mode
         if st.mode == 'safe_hold':
             level, msg = Diagnostics.ERROR, 'safe hold: ' + '; '.join(si_text(f) for f in st.faults)
+        elif st.mode in ('sensor_fault', 'recovery') or st.monitor_faults:
+            # A detected sensor fault or the envelope recovery (sub_autopilot.monitor).
+            level, msg = Diagnostics.ERROR, f'{st.mode}: ' + '; '.join(si_text(f) for f in st.faults)
         elif self._last_rejection and time.monotonic() - self._t_rejection < REJECTION_WARN_S:
             level, msg = Diagnostics.WARN, self._last_rejection
         elif st.faults:
@@ -595,6 +599,7 @@ class ControllerNode(ManagedNode):
             'orders_rejected': self.orders_rejected,
             'last_order_rejection': self._last_rejection,
             'estimator_resets': st.estimator_resets,
+            'monitor_faults': ','.join(st.monitor_faults),
             'stalled_resends': self.hs_cmd.resends,
             'command_subscribers': self.hs_cmd.pub.get_subscription_count(),
         }

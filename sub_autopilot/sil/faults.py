@@ -5,7 +5,8 @@ scenario's topic faults with the same object, so that a graph run and a batch ru
 same fault scenario agree sample for sample:
 
 * :meth:`FaultInjector.controller_view` -- what the controller receives at ``t_k``: the
-  measurement (``drop``/``freeze``/``stuck``/``nan``/``bias`` on ``measurement``) and the
+  measurement (``drop``/``freeze``/``stuck``/``nan``/``bias``/``drift``/``scale``/``stamp`` on
+  ``measurement``) and the
   actual-deflection feedback (``drop``/``freeze``/``nan`` on ``surfaces/actual``).  The
   plant always moves with the physical deflection, and the recorded ``/sub/measurement`` and
   ``/sub/surfaces/actual`` topics stay the truth; the controller node calls this on the pair
@@ -39,14 +40,14 @@ from .scenarios import Fault
 __all__ = ["FaultInjector", "TOPIC_KINDS", "faults_to_yaml", "faults_from_yaml", "topic_faults", "jam_faults"]
 
 #: Fault kinds this module applies (the rest -- kill, order -- are the runners' business).
-TOPIC_KINDS = ("drop", "freeze", "stuck", "nan", "bias")
+TOPIC_KINDS = ("drop", "freeze", "stuck", "nan", "bias", "drift", "scale", "stamp")
 SURFACES = ("sternplane", "fairwater", "rudder")
 _FIELDS = ("t", "kind", "topic", "field", "duration_s", "value", "surface")
 EPS = 1e-9
 
 
 def topic_faults(faults):
-    """The topic faults of ``faults`` (drop, freeze, stuck, nan, bias), in their order."""
+    """The topic faults of ``faults`` (:data:`TOPIC_KINDS`), in their order."""
     return [f for f in faults if f.kind in TOPIC_KINDS]
 
 
@@ -170,6 +171,28 @@ class FaultInjector:
                         speed_kt=y_seen.speed_kt,
                         heading_rad=y_seen.heading_rad + (f.value if f.field == "heading" else 0.0),
                         depth_ft=y_seen.depth_ft + (f.value if f.field == "depth" else 0.0),
+                    )
+                elif f.kind == "drift" and y_seen is not None:
+                    off = f.value * (t - f.t)  # grows from 0 at the fault's start
+                    y_seen = Measurement(
+                        t=y_seen.t,
+                        speed_kt=y_seen.speed_kt,
+                        heading_rad=y_seen.heading_rad + (off if f.field == "heading" else 0.0),
+                        depth_ft=y_seen.depth_ft + (off if f.field == "depth" else 0.0),
+                    )
+                elif f.kind == "scale" and y_seen is not None:
+                    y_seen = Measurement(
+                        t=y_seen.t,
+                        speed_kt=y_seen.speed_kt * (f.value if f.field == "speed" else 1.0),
+                        heading_rad=y_seen.heading_rad * (f.value if f.field == "heading" else 1.0),
+                        depth_ft=y_seen.depth_ft * (f.value if f.field == "depth" else 1.0),
+                    )
+                elif f.kind == "stamp" and y_seen is not None:
+                    y_seen = Measurement(
+                        t=y_seen.t + f.value,
+                        speed_kt=y_seen.speed_kt,
+                        heading_rad=y_seen.heading_rad,
+                        depth_ft=y_seen.depth_ft,
                     )
             elif f.topic == "surfaces/actual":
                 if f.kind in ("drop", "freeze"):

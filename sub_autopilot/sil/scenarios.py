@@ -40,6 +40,12 @@ Fault kinds (``duration_s`` omitted = one control period; ``jam`` lasts to the e
 ``nan``    topic ``measurement`` (``field`` heading | depth | speed | all) or ``surfaces/command``
            / ``surfaces/actual`` (``field`` sternplane | fairwater | rudder | all).
 ``bias``   topic ``measurement``, ``field`` heading (``value`` deg) or depth (``value`` ft).
+``drift``  topic ``measurement``, ``field`` heading (``value`` deg/s) or depth (``value`` ft/s):
+           an error growing at that rate from ``t_s`` (a drifting sensor).
+``scale``  topic ``measurement``, ``field`` heading | depth | speed: the value multiplied by
+           ``value`` (``-1`` on speed: the boat at 20 kt read as -20 kt).
+``stamp``  topic ``measurement``: ``value`` s added to the sample's stamp (negative: stamps
+           that go backwards).
 ``jam``    ``surface`` sternplane | fairwater | rudder at ``angle_deg`` (within its travel).
 ``kill``   ``node`` controller | actuator | plant | recorder; ``restart_after_s`` optional.
 ``order``  an order sent raw at ``t_s`` (``heading_deg``/``depth_ft`` with optional
@@ -84,6 +90,9 @@ FAULT_KINDS = {
     "stuck": ("measurement",),
     "nan": ("measurement", "surfaces/command", "surfaces/actual"),
     "bias": ("measurement",),
+    "drift": ("measurement",),
+    "scale": ("measurement",),
+    "stamp": ("measurement",),
     "jam": (),
     "kill": (),
     "order": (),
@@ -96,6 +105,9 @@ BATCH_FAULTS = {
     ("stuck", "*"),
     ("nan", "*"),
     ("bias", "*"),
+    ("drift", "*"),
+    ("scale", "*"),
+    ("stamp", "*"),
     ("jam", "*"),
     ("order", "*"),
     ("kill", "controller"),
@@ -319,6 +331,9 @@ def _fault(ctx, key, f, duration, prev):
         "stuck": {"topic"},
         "nan": {"topic"},
         "bias": {"topic", "field", "value"},
+        "drift": {"topic", "field", "value"},
+        "scale": {"topic", "field", "value"},
+        "stamp": {"topic", "value"},
         "jam": {"surface", "angle_deg"},
         "kill": {"node"},
         "order": {"order"},
@@ -334,15 +349,21 @@ def _fault(ctx, key, f, duration, prev):
     if "topic" in needs:
         topic = ctx.choice(f"{key}.topic", f["topic"], FAULT_KINDS[kind])
         kw["topic"] = topic
-        if kind in ("nan", "bias"):
+        if kind in ("nan", "bias", "drift", "scale"):
             fields = MEAS_FIELDS if topic == "measurement" else SURF_FIELDS
-            if kind == "bias":
+            if kind in ("bias", "drift"):
                 fields = ("heading", "depth")
+            elif kind == "scale":
+                fields = ("heading", "depth", "speed")
             fld = ctx.choice(f"{key}.field", f.get("field", "all"), fields)
             kw["field"] = fld
-            if kind == "bias":
+            if kind in ("bias", "drift"):
                 v = ctx.number(f"{key}.value", f["value"])
                 kw["value"] = math.radians(v) if fld == "heading" else v
+            elif kind == "scale":
+                kw["value"] = ctx.number(f"{key}.value", f["value"])
+        if kind == "stamp":
+            kw["value"] = ctx.number(f"{key}.value", f["value"], -1e6, 1e6)
     if kind == "jam":
         surf = ctx.choice(f"{key}.surface", f["surface"], tuple(TRAVEL_DEG))
         a = ctx.number(f"{key}.angle_deg", f["angle_deg"], -TRAVEL_DEG[surf], TRAVEL_DEG[surf])

@@ -232,10 +232,18 @@ def test_measurement_faults_safe_hold_at_trim_and_bumpless_resume(graph):
     assert _modes_between(g, 44.9, 44.9) == {'tracking'}
     assert _modes_between(g, 45.0, 47.9) == {'safe_hold'}
     assert any('depth' in f.lower() for f in g.at('/sub/controller/status', 45.0).faults)
-    assert _modes_between(g, 48.0, 90.0) == {'tracking'}
-    # Stuck (fresh stamps) and bias are not detectable from one sensor: no fault, the boat follows
-    # the biased depth (-5 ft reading: it goes 5 ft deeper than ordered).
-    assert all(not s.faults for s in g.msgs['/sub/controller/status'] if 55.0 <= _t(s) <= 90.0)
+    assert _modes_between(g, 48.0, 56.2) == {'tracking'}
+    # Stuck values with fresh stamps 55-60 s while the references still move (the step response):
+    # found by the monitor after 1.3 s (bit-identical values, references moving), safe hold until
+    # the values move again.
+    assert _modes_between(g, 56.3, 59.9) == {'safe_hold'}
+    assert list(g.at('/sub/controller/status', 57.0).monitor_faults) == ['stuck']
+    # Bias -5 ft from 65 s: it begins inside the step test's settling time after the estimator's
+    # re-initialization at 60 s (docs/safety.md), so it is not seen: tracking, no fault, and the
+    # boat follows the biased depth (-5 ft reading: it goes 5 ft deeper than ordered).  The
+    # same step on a settled estimator is found in 0.7 s (test/unit/test_monitor.py).
+    assert _modes_between(g, 60.0, 90.0) == {'tracking'}
+    assert all(not s.faults for s in g.msgs['/sub/controller/status'] if 60.0 <= _t(s) <= 90.0)
     unbiased = batch.run(dataclasses.replace(g.sc, faults=g.sc.faults[:4]), plant='linear')
     assert (g.run.depth[-1] - unbiased.depth[-1]) / FT > 4.0  # 4.2 ft of the 5 ft after 25 s
 

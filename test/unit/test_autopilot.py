@@ -1,6 +1,7 @@
 """Autopilot: error limits, schedule clamping, safe state, resume, restart, bad input (issues 4 and 6)."""
 
 import copy
+import dataclasses
 import math
 from pathlib import Path
 
@@ -9,6 +10,7 @@ import pytest
 
 from sub_autopilot.autopilot import MODES, Autopilot, Measurement
 from sub_autopilot.mbc import DiscreteMBC
+from sub_autopilot.monitor import default_monitor_config
 from sub_autopilot.orders import DepthOrder, HeadingOrder
 from sub_autopilot.schedule import GainSchedule
 
@@ -36,8 +38,15 @@ def fresh_mbc(schedule):
     return copy.deepcopy(_PROTO["mbc"])
 
 
+#: These tests feed bit-identical synthetic samples and deflections while the references and
+#: commands move, which the monitor rightly calls a stuck sensor and frozen feedback (tested in
+#: test_monitor.py); those two tests are off here, the gates stay on.
+NO_STUCK = dataclasses.replace(default_monitor_config(), stuck_samples=10**9, frozen_samples=10**9)
+
+
 def make(schedule, **kw):
     kw.setdefault("mbc", fresh_mbc(schedule))
+    kw.setdefault("monitor", NO_STUCK)
     return Autopilot(schedule, **kw)
 
 

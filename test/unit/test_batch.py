@@ -326,10 +326,16 @@ def test_every_shipped_scenario_runs_in_batch_or_says_why_not(schedule, thesis_s
     ), "rate limit"
 
 
-def test_undetectable_depth_bias_settles_the_boat_off_by_the_bias(thesis_schedule):
+def test_depth_bias_step_is_detected_and_tracking_goes_on_off_by_the_bias(thesis_schedule):
+    # The step of the reading is found by the innovation step test (sub_autopilot.monitor):
+    # latched alarm (mode sensor_fault); tracking continues on the reading, so the boat still
+    # settles off by the bias -- what a single sensor cannot correct.
     r = batch.run("depth_bias", plant="linear", schedule=thesis_schedule)
     assert ft(r)[-1] == pytest.approx(105.0, abs=0.3), f"true depth {ft(r)[-1]:.2f} ft with a -5 ft sensor bias"
-    assert set(r.meta["mode"]) == {"tracking"}
+    modes = np.array(r.meta["mode"])
+    assert set(modes[r.t < 100.0 - 1e-9]) == {"tracking"}
+    found = r.t[modes == "sensor_fault"]
+    assert found.size and 100.0 < found[0] <= 101.5 and set(modes[r.t >= found[0]]) == {"sensor_fault"}
 
 
 def test_nan_actual_feedback_is_reported_and_costs_nothing(thesis_schedule):

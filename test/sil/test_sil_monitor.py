@@ -1,0 +1,63 @@
+"""A sensor that lies, through the real node graph: the +1000 ft depth jump (issue 11 item 3).
+
+The jump is applied by the controller node's fault injector (the core the batch runner uses);
+the monitor gates it in the controller's core.  The graph run equals the batch run sample for
+sample and the status names the fault on every gated sample.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip('rclpy', reason='rclpy not installed: run scripts/setup.sh')
+pytest.importorskip('sub_interfaces', reason='sub_interfaces not built: run scripts/setup.sh')
+
+from mcap.reader import make_reader  # noqa: E402
+from mcap_ros2.decoder import DecoderFactory  # noqa: E402
+
+from sub_autopilot.analysis.bag import read_bag  # noqa: E402
+from sub_autopilot.sil import batch, runner  # noqa: E402
+from sub_autopilot.sil.scenarios import scenario_from_dict  # noqa: E402
+
+pytestmark = [pytest.mark.sil, pytest.mark.ros]
+FT = 0.3048
+
+SCENARIO = {
+    'name': 'mon_depth_jump',
+    'duration_s': 30,
+    'speed_kt': 20,
+    'initial': {'heading_deg': 0.0, 'depth_ft': 100.0},
+    'orders': [{'t_s': 0, 'heading_deg': 10.0}, {'t_s': 0, 'depth_ft': 130.0}],
+    'faults': [
+        {'t_s': 10, 'kind': 'bias', 'topic': 'measurement', 'field': 'depth', 'value': 1000.0, 'duration_s': 10}
+    ],
+}
+
+
+def _t(msg):
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+@pytest.mark.timeout(600)
+def test_depth_jump_is_gated_in_the_graph_as_in_the_batch_run(tmp_path):
+    sc = scenario_from_dict(SCENARIO, origin='test', name=SCENARIO['name'])
+    res = runner.run(sc, plant='linear', bag_dir=tmp_path, run_name=sc.name)
+    ref = batch.run(sc, plant='linear')
+    run = read_bag(res.bag)
+    np.testing.assert_allclose(run.depth, ref.depth, atol=1e-9)
+    status = {}
+    with open(res.bag, 'rb') as f:
+        for _, ch, _, m in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            if ch.topic == '/sub/controller/status':
+                status[round(_t(m), 6)] = m
+    modes = [status[k].mode for k in sorted(status)]
+    assert modes == ref.meta['mode']
+    for k in sorted(status):
+        s = status[k]
+        if 10.0 - 1e-6 <= k < 20.0 - 1e-6:  # every jumped sample gated, in safe hold
+            assert s.mode == 'safe_hold' and list(s.monitor_faults) == ['depth_jump'], (k, s.mode, s.faults)
+        elif k >= 20.0 - 1e-6:
+            assert s.mode == 'tracking' and not s.monitor_faults, (k, s.mode)
+    # Before the gates the boat went 66 ft off its ordered depth (issue 11); now a few feet.
+    assert np.max(run.depth) / FT < 140.0
