@@ -763,6 +763,7 @@ class ControllerNode(ManagedNode):
         s.rudder_saturated = bool(st.rudder_saturated)
         s.speed_clamped = bool(st.speed_clamped)
         s.faults = [si_text(f) for f in st.faults]
+        s.monitor_faults = list(st.monitor_faults)
         if self._last_rejection:
             s.faults.append(self._last_rejection)
         self._window[0] += 1
@@ -793,6 +794,9 @@ class ControllerNode(ManagedNode):
         level, msg = Diagnostics.OK, st.mode
         if st.mode == 'safe_hold':
             level, msg = Diagnostics.ERROR, 'safe hold: ' + '; '.join(si_text(f) for f in st.faults)
+        elif st.mode in ('sensor_fault', 'recovery') or st.monitor_faults:
+            # A detected sensor fault or the envelope recovery (sub_autopilot.monitor).
+            level, msg = Diagnostics.ERROR, f'{st.mode}: ' + '; '.join(si_text(f) for f in st.faults)
         elif getattr(self, '_lost_text', ''):
             level, msg = Diagnostics.ERROR, self._lost_text
         elif self._last_rejection and time.monotonic() - self._t_rejection < REJECTION_WARN_S:
@@ -820,6 +824,7 @@ class ControllerNode(ManagedNode):
             'orders_resumed': self.orders_resumed,
             'last_order_rejection': self._last_rejection,
             'estimator_resets': st.estimator_resets,
+            'monitor_faults': ','.join(st.monitor_faults),
             'stalled_resends': self.hs_cmd.resends,
             'command_subscribers': self.hs_cmd.pub.get_subscription_count(),
         }
