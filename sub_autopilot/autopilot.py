@@ -363,6 +363,26 @@ class Autopilot:
             self._last_rejection = res.reason
         return res
 
+    def set_envelope(self, envelope):
+        """Validate orders against ``envelope`` from now on, and check the orders still waiting
+        (for the first measurement, or for their future stamp) against it again: those now
+        outside are dropped.  Returns the :class:`~sub_autopilot.orders.OrderResult` of each
+        dropped order (its reason).  The orders in force are the caller's to re-check
+        (``reference.active``), as :meth:`ReferenceGenerator.set_envelope` says."""
+        from .orders import Envelope, recheck_orders  # noqa: PLC0415
+
+        if not isinstance(envelope, Envelope):
+            raise ValueError(f"set_envelope: envelope must be an Envelope, got {envelope!r}")
+        self.envelope = envelope
+        if self.reference is None:
+            self._pending_orders, dropped = recheck_orders(self._pending_orders, envelope)
+        else:
+            dropped = self.reference.set_envelope(envelope)
+        for res in dropped:
+            self._rejected += 1
+            self._last_rejection = res.reason
+        return dropped
+
     # ------------------------------------------------------------------ helpers
     def trim_at(self, speed_kt) -> np.ndarray:
         """Trim deflections (3,) rad at ``speed_kt`` (after clamping to the schedule)."""

@@ -258,14 +258,9 @@ class ControllerNode(ManagedNode):
         ap = self.autopilot
         # Only the depth limits change (the envelope's other bounds stay as configured).
         env = dataclasses.replace(ap.envelope, min_depth_ft=m_to_ft(lo_m), max_depth_ft=m_to_ft(hi_m))
-        ap.envelope = env
+        # The orders waiting (for the first measurement or their future stamp) are checked again.
+        dropped = ap.set_envelope(env)
         ref = ap.reference
-        if ref is None:
-            # Before the first measurement: the orders waiting for it are checked again.
-            ap._pending_orders, dropped = core_orders.recheck_orders(ap._pending_orders, env)
-        else:
-            # Future-stamped orders waiting for their time are checked again (the orders core).
-            dropped = ref.set_envelope(env)
         for res in dropped:
             self._reject(
                 f'order rejected: {si_text(res.reason)} (the envelope is now [{lo_m:g}, {hi_m:g}] m)',

@@ -330,3 +330,25 @@ def test_heading_error_is_wrapped_when_the_sensor_changes_branch(schedule, order
     ref = st.heading_reference_unwrapped_rad
     assert abs(st.heading_error_rad) <= math.pi
     assert st.heading_error_rad == pytest.approx(ref - 350 * DEG, abs=1e-9), st.heading_error_rad / DEG
+
+
+def test_set_envelope_drops_the_waiting_orders_now_outside_it(schedule):
+    from sub_autopilot.orders import Envelope
+
+    # Before the first measurement: the orders waiting for it.
+    ap = make(schedule)
+    assert ap.submit(DepthOrder(depth_ft=400.0, t=0.0)).accepted
+    assert ap.submit(DepthOrder(depth_ft=150.0, t=0.0)).accepted
+    dropped = ap.set_envelope(Envelope(max_depth_ft=300.0))
+    assert [r.order.depth_ft for r in dropped] == [400.0] and "300" in dropped[0].reason
+    assert ap.envelope.max_depth_ft == 300.0 and not ap.submit(DepthOrder(depth_ft=350.0, t=0.0)).accepted
+    drive(ap, 3)
+    assert ap.reference.active["depth"].depth_ft == 150.0
+    # While flying: a future-stamped order waiting for its time.
+    assert ap.submit(DepthOrder(depth_ft=280.0, t=50.0), 0.3).accepted
+    dropped = ap.set_envelope(Envelope(max_depth_ft=200.0))
+    assert [r.order.depth_ft for r in dropped] == [280.0]
+    drive(ap, 5, t0=50.0)
+    assert ap.reference.active["depth"].depth_ft == 150.0
+    with pytest.raises(ValueError, match="Envelope"):
+        ap.set_envelope({"max_depth_ft": 1.0})
