@@ -35,26 +35,38 @@ def _fields(type_name, defs):
     return {name for name, _ in fields}
 
 
+def _panels(node):
+    """The panels of a foxglove.layouts layout (its JSON), depth first."""
+    if node.get("type") == "panel":
+        return [node]
+    return [p for item in node.get("items", []) for p in _panels(item["content"])]
+
+
+def test_the_shipped_layout_is_the_one_built_in_code():
+    from sub_autopilot.foxglove_layout import layout_json
+
+    shipped = (REPO / "config" / "foxglove" / "sub_autopilot.json").read_text()
+    assert shipped == layout_json(), "regenerate: python -m sub_autopilot.foxglove_layout"
+
+
 def test_layout_names_only_topics_and_fields_that_exist():
     from sub_autopilot.analysis.bag import TOPICS
+    from sub_autopilot.foxglove_layout import message_paths
 
     layout = json.loads((REPO / "config" / "foxglove" / "sub_autopilot.json").read_text())
-    cfg = layout["configById"]
-
-    def leaves(node):
-        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
-
-    assert sorted(leaves(layout["layout"])) == sorted(cfg)
-    kinds = {pid.split("!")[0] for pid in cfg}
-    assert {"Plot", "StateTransitions", "RawMessages"} <= kinds
+    assert layout["version"] == 1
+    panels = _panels(layout["content"])
+    kinds = [p["panelType"] for p in panels]
+    assert kinds.count("Plot") == 4 and {"StateTransitions", "RawMessages", "DiagnosticsSummary"} <= set(kinds), kinds
+    paths = [s["value"] for p in panels for s in p["config"].get("paths", [])]
+    paths += [p["config"]["topicPath"] for p in panels if "topicPath" in p["config"]]
+    assert sorted(paths) == sorted(message_paths())
     defs = _definitions()
-    paths = [p["value"] for c in cfg.values() for p in c.get("paths", [])]
-    paths += [c["topicPath"] for c in cfg.values() if "topicPath" in c]
     for path in paths:
         topic, field = path.split(".", 1)
         assert topic in TOPICS, path
         assert field in _fields(TOPICS[topic], defs), path
-    text = json.dumps(cfg)
+    text = json.dumps(layout)
     for wanted in ("heading_reference", "depth_reference", "/sub/surfaces/command", "pitch", "mode", "faults"):
         assert wanted in text
 
