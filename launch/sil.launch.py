@@ -12,18 +12,22 @@ arguments below override a few parameters.  The nodes are ``launch_ros`` Lifecyc
 brought up one after the other by event handlers, each configured once the previous one is
 active and activated once configured: recorder, actuator, controller, plant.  The plant
 comes last: activating it starts simulated time (lockstep) or its wall timer (realtime).
-A node whose ``configure`` fails (a bad parameter, an unwritable bag) stays unconfigured and
-says why in its log; the chain stops there.  The default is real time, the interactive use;
+A shipped parameter file that is missing, malformed or names an unknown parameter or a
+value of the wrong type stops the launch before any node starts: one line on stderr, exit 2.
+A node whose ``configure`` fails later (an unwritable bag, a missing design record) logs the
+reason in one line and the launch shuts the graph down (``ros2 launch`` then exits 0: launch
+has no action that sets its exit code; ``sub-sil run`` exits 2).  The default is real time, the interactive use;
 ``time_mode:=lockstep`` runs as fast as the graph allows, so give the orders first (they are
 transient-local) and set ``duration_s``.  ``sub-sil run`` does all of this (and the analysis)
 without ``ros2 launch``.
 """
 
 import os
+import sys
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
+from launch.actions import DeclareLaunchArgument, EmitEvent, LogInfo, OpaqueFunction, RegisterEventHandler, Shutdown
 from launch.events import matches_action
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import LifecycleNode
@@ -34,6 +38,20 @@ from lifecycle_msgs.msg import Transition
 
 def _change(node, transition_id):
     return EmitEvent(event=ChangeState(lifecycle_node_matcher=matches_action(node), transition_id=transition_id))
+
+
+def _check_params(params, names):
+    """Each node's parameter file read and checked as the node will: one line and exit 2
+    before any node starts (sub_autopilot.nodes.config)."""
+    from sub_autopilot.errors import ConfigError
+    from sub_autopilot.nodes.config import check_params_file
+
+    for name in names:
+        try:
+            check_params_file(os.path.join(params, f'{name}.yaml'), name)
+        except ConfigError as exc:
+            print(f'sil.launch.py: {exc}', file=sys.stderr)
+            raise SystemExit(2) from None
 
 
 def _nodes(context):
@@ -49,7 +67,10 @@ def _nodes(context):
     duration = float(arg('duration_s'))
     common = {'time_mode': mode, 'use_sim_time': sim}
 
+    names = []  # the nodes' names, in the order of the chain
+
     def node(name, extra):
+        names.append(name)
         return LifecycleNode(
             package='sub_autopilot',
             executable=f'{name}_node',
@@ -77,8 +98,23 @@ def _nodes(context):
         node('controller', dict(common, duration_s=duration)),
         node('plant', dict(common, plant=arg('plant'), speed_kt=float(arg('speed_kt')), duration_s=duration)),
     ]
+    _check_params(params, names)
     actions = list(chain)
-    for i, n in enumerate(chain):
+    for i, (n, name) in enumerate(zip(chain, names)):
+        # configure failed (the node says why, on its log and /diagnostics) -> stop the graph
+        actions.append(
+            RegisterEventHandler(
+                OnStateTransition(
+                    target_lifecycle_node=n,
+                    start_state='configuring',
+                    goal_state='unconfigured',
+                    entities=[
+                        LogInfo(msg=f'{name}: configure failed (its log says why); stopping the graph'),
+                        Shutdown(reason=f'{name} failed to configure'),
+                    ],
+                )
+            )
+        )
         # configured -> activate it
         actions.append(
             RegisterEventHandler(

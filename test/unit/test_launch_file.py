@@ -8,6 +8,7 @@ previous one is active, activated once configured, the plant last).
 from __future__ import annotations
 
 import importlib.util
+import shutil
 import sys
 import types
 from pathlib import Path
@@ -44,12 +45,24 @@ def _stub_modules(monkeypatch, share):
             'LifecycleNode',
             'OnStateTransition',
             'ChangeState',
+            'LogInfo',
+            'Shutdown',
         )
     }
     mod('launch', LaunchDescription=classes['LaunchDescription'])
     mod(
         'launch.actions',
-        **{k: classes[k] for k in ('DeclareLaunchArgument', 'EmitEvent', 'OpaqueFunction', 'RegisterEventHandler')},
+        **{
+            k: classes[k]
+            for k in (
+                'DeclareLaunchArgument',
+                'EmitEvent',
+                'LogInfo',
+                'OpaqueFunction',
+                'RegisterEventHandler',
+                'Shutdown',
+            )
+        },
     )
     mod('launch.events', matches_action=lambda action: ('matches', action))
     mod('launch.substitutions', LaunchConfiguration=classes['LaunchConfiguration'])
@@ -66,6 +79,9 @@ def _stub_modules(monkeypatch, share):
 
 
 def _load(monkeypatch, tmp_path):
+    # The package share directory: the shipped parameter files, as colcon installs them.
+    if not (tmp_path / 'config' / 'params').is_dir():
+        shutil.copytree(REPO / 'config' / 'params', tmp_path / 'config' / 'params')
     classes = _stub_modules(monkeypatch, tmp_path)
     spec = importlib.util.spec_from_file_location('sil_launch_under_test', REPO / 'launch' / 'sil.launch.py')
     m = importlib.util.module_from_spec(spec)
@@ -117,6 +133,8 @@ def test_managed_nodes_are_brought_up_one_after_the_other_plant_last(monkeypatch
     chain = {}
     for h in (a for a in actions if isinstance(a, classes['RegisterEventHandler'])):
         ev = h.args[0].kwargs
+        if ev['goal_state'] == 'unconfigured':  # configure failed: test_a_failed_configure_...
+            continue
         (emit,) = ev['entities']
         chain[(by_id[id(ev['target_lifecycle_node'])], ev['goal_state'])] = (target(emit), transition(emit))
     first = [a for a in actions if isinstance(a, classes['EmitEvent'])]
@@ -125,3 +143,47 @@ def test_managed_nodes_are_brought_up_one_after_the_other_plant_last(monkeypatch
         assert chain[(a, 'inactive')] == (a, 3)  # configured -> activate
         assert chain[(a, 'active')] == (b, 1)  # active -> configure the next
     assert chain[('plant', 'inactive')] == ('plant', 3) and ('plant', 'active') not in chain
+
+
+def test_a_failed_configure_logs_one_line_and_shuts_the_graph_down(monkeypatch, tmp_path):
+    _, actions, classes = _build(monkeypatch, tmp_path)
+    nodes = [a for a in actions if isinstance(a, classes['LifecycleNode'])]
+    failed = {}
+    for h in (a for a in actions if isinstance(a, classes['RegisterEventHandler'])):
+        ev = h.args[0].kwargs
+        if (ev['start_state'], ev['goal_state']) == ('configuring', 'unconfigured'):
+            failed[id(ev['target_lifecycle_node'])] = ev['entities']
+    assert set(failed) == {id(n) for n in nodes}
+    for n in nodes:
+        log, stop = failed[id(n)]
+        assert isinstance(log, classes['LogInfo']) and n.kwargs['name'] in log.kwargs['msg']
+        assert isinstance(stop, classes['Shutdown']) and 'configure' in stop.kwargs['reason']
+
+
+@pytest.mark.parametrize(
+    'text, words',
+    [
+        ('controller:\n  ros__parameters:\n    measurment_timeout_s: 2.0\n', 'measurment_timeout_s'),
+        ('controller:\n  ros__parameters:\n    measurement_timeout_s: fast\n', 'measurement_timeout_s'),
+        ('controller: [unclosed\n', 'not valid YAML'),
+        (None, 'no such file'),
+    ],
+)
+def test_a_bad_parameter_file_stops_the_launch_with_one_line_and_exit_2(monkeypatch, tmp_path, capsys, text, words):
+    m, classes = _load(monkeypatch, tmp_path)
+    bad = tmp_path / 'config' / 'params' / 'controller.yaml'
+    if text is None:
+        bad.unlink()
+    else:
+        bad.write_text(text)
+    ld = m.generate_launch_description()
+    declared = {
+        a.args[0]: a.kwargs['default_value'] for a in ld.args[0] if isinstance(a, classes['DeclareLaunchArgument'])
+    }
+    classes['LaunchConfiguration'].perform = lambda self, context: declared[self.args[0]]
+    opaque = [a for a in ld.args[0] if isinstance(a, classes['OpaqueFunction'])][0]
+    with pytest.raises(SystemExit) as exc:
+        opaque.kwargs['function'](None)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith('sil.launch.py: ') and words in err[0], err
