@@ -325,7 +325,7 @@ def run_cell(
     Cell
         ``verdict`` PASS / FAIL, or ERROR with ``error`` set (the run could not be made).
     """
-    from ..analysis.criteria import check
+    from ..analysis.criteria import check, mark_incomplete
     from ..analysis.metrics import run_metrics
     from ..analysis.report import verdict, write_report
     from .scenarios import load_scenario
@@ -369,7 +369,7 @@ def run_cell(
         run.meta["variant"] = variant
         cell.run = run
         cell.metrics = run_metrics(run)
-        cell.results = check(cell.metrics, criteria)
+        cell.results = mark_incomplete(check(cell.metrics, criteria), cell.metrics, run.meta)
         cell.verdict = verdict(cell.results)
         if out_dir is not None:
             stem = (
@@ -645,7 +645,7 @@ def rejudge_bags(bag_dir, out_dir=None, criteria_path=None, progress=True, large
     import re
 
     from ..analysis.bag import read_bag
-    from ..analysis.criteria import check, load_criteria
+    from ..analysis.criteria import check, load_criteria, mark_incomplete
     from ..analysis.metrics import run_metrics
     from ..analysis.report import verdict, write_report
 
@@ -686,7 +686,7 @@ def rejudge_bags(bag_dir, out_dir=None, criteria_path=None, progress=True, large
             c.run, c.duration_s = run, float(run.t[-1] - run.t[0])
             c.metrics = run_metrics(run)
             cr = _criteria_for(c.scenario, crit, large_crit)
-            c.results = check(c.metrics, cr)
+            c.results = mark_incomplete(check(c.metrics, cr), c.metrics, run.meta)  # a cut bag: INCOMPLETE
             c.verdict = verdict(c.results)
             write_report(run, c.metrics, c.results, out / "cells", stem=stem, criteria_name=cr.path)
         except Exception as e:  # an unreadable bag is an ERROR cell

@@ -106,3 +106,16 @@ def test_a_bag_cut_to_30_percent_is_incomplete_never_a_pass(nan_bag, tmp_path, h
     code, rep = _analyze(cut, tmp_path, '--allow-incomplete')
     assert code == cli.EXIT_PASS and rep['verdict'] == 'PASS' and rep['allow_incomplete']
     assert sum(c['status'] == 'undecided' for c in rep['criteria']) == statuses.count('undecided')
+
+
+def test_the_matrix_rejudges_a_cut_bag_as_incomplete(nan_bag, tmp_path):
+    from sub_autopilot.sil import matrix
+
+    bags = tmp_path / 'bags'
+    bags.mkdir()
+    rewrite(_mcap(nan_bag), bags / 'nan_order_20kt_nominal.mcap', lambda ch, m: True)
+    cut = bags / 'nan_order_20kt_nominal_cut.mcap'
+    rewrite(_mcap(nan_bag), cut, lambda ch, m: m.log_time < 90 * 10**9 or ch.topic == '/sub/run_info')
+    res, _ = matrix.rejudge_bags(bags, tmp_path / 'out', None, False, None)
+    verdicts = sorted((Path(c.bag).name, c.verdict) for c in res.cells)
+    assert verdicts == [('nan_order_20kt_nominal.mcap', 'PASS'), ('nan_order_20kt_nominal_cut.mcap', 'INCOMPLETE')]
