@@ -34,6 +34,18 @@ def mbc():
 angles = st.floats(min_value=-1e4, max_value=1e4, allow_nan=False)
 
 
+def test_wrap_angle_maps_both_ends_of_the_circle_to_plus_pi():
+    # The exact edge: (-pi, pi], so -pi (and every odd multiple of pi) is +pi, for a scalar and
+    # for an array alike; just inside the edge stays where it is.
+    for a in (math.pi, -math.pi, 3 * math.pi, -3 * math.pi):
+        assert wrap_angle(a) == math.pi, a
+        assert np.all(wrap_angle(np.array([a, a])) == math.pi), a
+    inside = math.nextafter(-math.pi, 0.0)
+    assert wrap_angle(inside) == inside and wrap_angle(np.array([inside]))[0] == inside
+    # 180 deg turned either way from 0 is the same half turn, +pi.
+    assert wrap_angle(math.radians(180.0) - 0.0) == wrap_angle(0.0 - math.radians(180.0)) == math.pi
+
+
 @settings(max_examples=500, deadline=None)
 @given(angles)
 def test_property_wrap_is_in_minus_pi_pi_and_congruent(a):
