@@ -66,6 +66,7 @@ from sub_sim.units import FT, ft_to_m, kt_to_mps
 from .. import graph
 from ..errors import ConfigError, GraphStopped, RunnerError, ScenarioError
 from ..stamps import period_ns_of, set_stamp
+from .faults import TOPIC_KINDS
 from .scenarios import Scenario, load_scenario
 
 __all__ = [
@@ -94,19 +95,15 @@ NODES = {
     'controller': 'controller_node',
     'plant': 'plant_node',
 }
-#: Fault kinds the graph runner injects (kind, node-or-"*").
+#: Fault kinds the graph runner injects (kind, node-or-"*"): kills of the nodes it can restart,
+#: orders, every topic fault of the shared injector (sub_autopilot.sil.faults) and jams.
 GRAPH_FAULTS = {
     ('kill', 'controller'),
     ('kill', 'actuator'),
     ('kill', 'recorder'),
     ('order', '*'),
-    ('drop', '*'),
-    ('freeze', '*'),
-    ('stuck', '*'),
-    ('nan', '*'),
-    ('bias', '*'),
     ('jam', '*'),
-}
+} | {(kind, '*') for kind in TOPIC_KINDS}
 #: The topics the recorder must be subscribed to before the run starts (/tf is optional;
 #: /sub/run_info is the recorder's own).
 TOPICS_RECORDED = tuple(t for t in graph.TOPICS if t not in (graph.TF.name, graph.RUN_INFO.name))

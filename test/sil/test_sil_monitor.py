@@ -1,11 +1,15 @@
-"""A sensor that lies, through the real node graph: the +1000 ft depth jump (issue 11 item 3).
+"""Sensors that lie, through the real node graph (issue 11 item 3).
 
-The jump is applied by the controller node's fault injector (the core the batch runner uses);
-the monitor gates it in the controller's core.  The graph run equals the batch run sample for
-sample and the status names the fault on every gated sample.
+The faults are applied by the controller node's fault injector (the core the batch runner
+uses); the monitor gates or detects them in the controller's core.  The +1000 ft jump: the
+graph run equals the batch run sample for sample and the status names the fault on every
+gated sample.  Every shipped sensor-fault scenario (``config/scenarios/``): the graph flies
+the batch run's modes, sample for sample, and its status names the fault the monitor reports.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import pytest
@@ -16,9 +20,10 @@ pytest.importorskip('sub_interfaces', reason='sub_interfaces not built: run scri
 from mcap.reader import make_reader  # noqa: E402
 from mcap_ros2.decoder import DecoderFactory  # noqa: E402
 
+from sub_autopilot import bagio  # noqa: E402
 from sub_autopilot.analysis.bag import read_bag  # noqa: E402
 from sub_autopilot.sil import batch, runner  # noqa: E402
-from sub_autopilot.sil.scenarios import scenario_from_dict  # noqa: E402
+from sub_autopilot.sil.scenarios import load_scenario, scenario_from_dict  # noqa: E402
 
 pytestmark = [pytest.mark.sil, pytest.mark.ros]
 FT = 0.3048
@@ -39,6 +44,17 @@ def _t(msg):
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
 
+def _status(bag):
+    """``{t: ControllerStatus}`` of every file of the bag directory."""
+    status = {}
+    for path in bagio.bag_files(bag)[1]:
+        with open(path, 'rb') as f:
+            for _, ch, _, m in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+                if ch.topic == '/sub/controller/status':
+                    status[round(_t(m), 6)] = m
+    return status
+
+
 @pytest.mark.timeout(600)
 def test_depth_jump_is_gated_in_the_graph_as_in_the_batch_run(tmp_path):
     sc = scenario_from_dict(SCENARIO, origin='test', name=SCENARIO['name'])
@@ -46,11 +62,7 @@ def test_depth_jump_is_gated_in_the_graph_as_in_the_batch_run(tmp_path):
     ref = batch.run(sc, plant='linear')
     run = read_bag(res.bag)
     np.testing.assert_allclose(run.depth, ref.depth, atol=1e-9)
-    status = {}
-    with open(res.bag, 'rb') as f:
-        for _, ch, _, m in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
-            if ch.topic == '/sub/controller/status':
-                status[round(_t(m), 6)] = m
+    status = _status(res.bag)
     modes = [status[k].mode for k in sorted(status)]
     assert modes == ref.meta['mode']
     for k in sorted(status):
@@ -61,3 +73,34 @@ def test_depth_jump_is_gated_in_the_graph_as_in_the_batch_run(tmp_path):
             assert s.mode == 'tracking' and not s.monitor_faults, (k, s.mode)
     # Before the gates the boat went 66 ft off its ordered depth (issue 11); now a few feet.
     assert np.max(run.depth) / FT < 140.0
+
+
+#: Each shipped sensor-fault scenario and the monitor fault its status must name (docs/safety.md,
+#: "Sensors that lie"); None: the 0.2 ft/s drift, not detected (its status names no fault).
+SHIPPED = {
+    'depth_above_surface': 'depth_range',
+    'negative_speed': 'speed',
+    'stamps_backwards': 'stamp_backwards',
+    'depth_bias_3ft': 'innovation_step',
+    'stuck_measurement': 'stuck',
+    'frozen_feedback': 'frozen_feedback',
+    'envelope_recovery': 'envelope',
+    'depth_drift': None,
+}
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize('name', sorted(SHIPPED))
+def test_each_shipped_sensor_fault_scenario_is_flown_in_the_graph_as_in_the_batch_run(tmp_path, name):
+    sc = load_scenario(name)
+    # Flown until 50 s after its fault begins: every detection of docs/safety.md lies inside
+    # (the comparison needs no more; a short suite).
+    sc = dataclasses.replace(sc, duration_s=min(sc.duration_s, min(f.t for f in sc.faults) + 50.0))
+    res = runner.run(sc, plant='linear', bag_dir=tmp_path, run_name=name)
+    ref = batch.run(sc, plant='linear')
+    run = read_bag(res.bag)
+    np.testing.assert_allclose(run.depth, ref.depth, atol=1e-6)
+    status = _status(res.bag)
+    assert [status[k].mode for k in sorted(status)] == ref.meta['mode']
+    named = {f for k in status for f in status[k].monitor_faults}
+    assert named == set() if SHIPPED[name] is None else SHIPPED[name] in named, (name, named)
