@@ -51,6 +51,7 @@ import fcntl
 import math
 import os
 import random
+import shutil
 import signal
 import subprocess
 import tempfile
@@ -197,13 +198,22 @@ class _Domain:
 
 
 # --------------------------------------------------------------------------- processes
+#: A node process gets SIGTERM when the runner dies, even by SIGKILL (Linux's parent-death
+#: signal, set by util-linux's setpriv before the node's exec): no orphaned graph.
+_SETPRIV = shutil.which('setpriv')
+
+
+def _die_with_runner(argv):
+    return [_SETPRIV, '--pdeathsig', 'TERM', '--', *argv] if _SETPRIV else list(argv)
+
+
 class _Proc:
     def __init__(self, name, argv, env, log_path):
         self.name = name
         self.log_path = log_path
         self._log = open(log_path, 'ab')
         self.p = subprocess.Popen(
-            argv,
+            _die_with_runner(argv),
             env=env,
             cwd=str(REPO),
             stdin=subprocess.DEVNULL,

@@ -62,6 +62,42 @@ def test_sub_sil_run_stops_every_node_on_a_signal(sig, tmp_path, ros_env):
             os.killpg(p.pid, signal.SIGKILL)
 
 
+def test_the_nodes_end_when_sub_sil_run_is_killed(tmp_path, ros_env):
+    """SIGKILL cannot be handled: the nodes get SIGTERM from the kernel (parent-death signal)
+    and end cleanly instead of running on as orphans."""
+    exe = REPO / '.venv' / 'bin' / 'sub-sil'
+    if not exe.is_file():
+        pytest.skip(f'{exe} missing: run scripts/setup.sh')
+    err = tmp_path / 'stderr.log'
+    with open(err, 'wb') as f:
+        p = subprocess.Popen(
+            [str(exe), 'run', '--scenario', 'step', '--plant', 'linear', '--realtime', '--bag-dir', str(tmp_path)],
+            env=dict(ros_env),
+            stdout=subprocess.DEVNULL,
+            stderr=f,
+            start_new_session=True,
+        )
+    pids = []
+    try:
+        deadline = time.monotonic() + 180
+        while 'activate: plant' not in err.read_text(errors='replace'):
+            assert p.poll() is None, err.read_text(errors='replace')
+            assert time.monotonic() < deadline, 'the run did not start:\n' + err.read_text(errors='replace')
+            time.sleep(0.1)
+        pids = [int(x) for x in re.findall(r'started \w+ \(pid (\d+)\)', err.read_text())]
+        assert len(pids) == 4 and all(_alive(x) for x in pids)
+        p.kill()
+        assert p.wait(timeout=60) == -signal.SIGKILL
+        deadline = time.monotonic() + 60
+        while [x for x in pids if _alive(x)] and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert not [x for x in pids if _alive(x)], 'node processes left running after the runner was killed'
+    finally:
+        for x in pids:
+            if _alive(x):
+                os.kill(x, signal.SIGKILL)
+
+
 def test_a_node_that_refuses_its_parameters_fails_the_run_with_its_reason_in_one_line(tmp_path):
     from sub_autopilot.errors import ConfigError
     from sub_autopilot.sil import runner
