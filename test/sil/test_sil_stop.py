@@ -30,8 +30,8 @@ def _alive(pid: int) -> bool:
         return False
 
 
-@pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGINT])
-def test_sub_sil_run_stops_every_node_on_a_signal(sig, tmp_path, ros_env):
+def _start_run(tmp_path, ros_env):
+    """``(process, stderr path, node pids)`` of a real-time ``sub-sil run`` once its plant is active."""
     exe = REPO / '.venv' / 'bin' / 'sub-sil'
     if not exe.is_file():
         pytest.skip(f'{exe} missing: run scripts/setup.sh')
@@ -52,6 +52,16 @@ def test_sub_sil_run_stops_every_node_on_a_signal(sig, tmp_path, ros_env):
             time.sleep(0.1)
         pids = [int(x) for x in re.findall(r'started \w+ \(pid (\d+)\)', err.read_text())]
         assert len(pids) == 4 and all(_alive(x) for x in pids)
+    except BaseException:
+        os.killpg(p.pid, signal.SIGKILL)
+        raise
+    return p, err, pids
+
+
+@pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGINT])
+def test_sub_sil_run_stops_every_node_on_a_signal(sig, tmp_path, ros_env):
+    p, err, pids = _start_run(tmp_path, ros_env)
+    try:
         p.send_signal(sig)  # to sub-sil only, not its process group
         code = p.wait(timeout=60)
         assert code == 128 + sig, err.read_text(errors='replace')
@@ -65,27 +75,8 @@ def test_sub_sil_run_stops_every_node_on_a_signal(sig, tmp_path, ros_env):
 def test_the_nodes_end_when_sub_sil_run_is_killed(tmp_path, ros_env):
     """SIGKILL cannot be handled: the nodes get SIGTERM from the kernel (parent-death signal)
     and end cleanly instead of running on as orphans."""
-    exe = REPO / '.venv' / 'bin' / 'sub-sil'
-    if not exe.is_file():
-        pytest.skip(f'{exe} missing: run scripts/setup.sh')
-    err = tmp_path / 'stderr.log'
-    with open(err, 'wb') as f:
-        p = subprocess.Popen(
-            [str(exe), 'run', '--scenario', 'step', '--plant', 'linear', '--realtime', '--bag-dir', str(tmp_path)],
-            env=dict(ros_env),
-            stdout=subprocess.DEVNULL,
-            stderr=f,
-            start_new_session=True,
-        )
-    pids = []
+    p, _, pids = _start_run(tmp_path, ros_env)
     try:
-        deadline = time.monotonic() + 180
-        while 'activate: plant' not in err.read_text(errors='replace'):
-            assert p.poll() is None, err.read_text(errors='replace')
-            assert time.monotonic() < deadline, 'the run did not start:\n' + err.read_text(errors='replace')
-            time.sleep(0.1)
-        pids = [int(x) for x in re.findall(r'started \w+ \(pid (\d+)\)', err.read_text())]
-        assert len(pids) == 4 and all(_alive(x) for x in pids)
         p.kill()
         assert p.wait(timeout=60) == -signal.SIGKILL
         deadline = time.monotonic() + 60
