@@ -16,10 +16,16 @@ nonlinear plant, recording on.  Prints:
   ``--floor-ms`` is given (target: cost <= 2 x floor);
 * CPU time of each node during the stepping (``/proc/<pid>/stat``, sampled every 0.5 s),
   per period in microseconds, CPU of all the run's processes (``RUSAGE_CHILDREN``), the load
-  average before and after, and the bag's size.
+  average before and after, and the bag's size;
+* issue 14: the whole run over its stepping (target <= 1.5) with a cold and/or a warm compensator
+  cache (``--cache``; each run gets a fresh ``SUB_AUTOPILOT_CACHE_DIR``, empty for ``cold``,
+  filled beforehand by the controller's own ``build_autopilot`` for ``warm``), the runner's
+  start-up and shut-down phases (:attr:`RunResult.phases`), and the period cost over the
+  in-process core's (``bench/bench_batch.py``'s ``step_us_best``, run right after the graph
+  unless ``--core-us`` is given; target <= 9).
 
 Run:  source scripts/env.sh && python bench/bench_sil.py [--duration 600] [--floor-ms X]
-      [--plant nonlinear] [--keep-bag] [--json]
+      [--cache warm|cold|both] [--core-us X] [--plant nonlinear] [--keep-bag] [--json]
 """
 
 from __future__ import annotations
@@ -53,6 +59,65 @@ def dds_floor(count=2000):
     if out.returncode != 0:
         raise RuntimeError(f"bench_dds.py failed: {out.stderr[-2000:]}")
     return json.loads(out.stdout)
+
+
+def in_process_core(duration_s=600.0, period_s=0.1, plant="nonlinear", repeat=3):
+    """Run bench_batch.py (a fresh process) and return its JSON figures (``step_us_best``: the
+    in-process core's wall cost of one period, us)."""
+    out = subprocess.run(
+        [
+            sys.executable,
+            str(Path(__file__).with_name("bench_batch.py")),
+            "--duration",
+            str(duration_s),
+            "--period",
+            str(period_s),
+            "--plant",
+            plant,
+            "--repeat",
+            str(repeat),
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    if out.returncode != 0:
+        raise RuntimeError(f"bench_batch.py failed: {out.stderr[-2000:]}")
+    return json.loads(out.stdout)
+
+
+class compensator_cache:
+    """A fresh ``SUB_AUTOPILOT_CACHE_DIR`` for one graph run: empty (``cold``) or holding the
+    controller's grid already (``warm``: built here by the node's own ``build_autopilot``)."""
+
+    def __init__(self, kind, schedule, period_s):
+        self.kind, self.schedule, self.period_s = kind, schedule, period_s
+
+    def __enter__(self):
+        from sub_autopilot.mbc import CACHE_ENV
+
+        self.saved = os.environ.get(CACHE_ENV)
+        self.dir = tempfile.mkdtemp(prefix=f"bench_sil_cache_{self.kind}_")
+        os.environ[CACHE_ENV] = self.dir
+        if self.kind == "warm":
+            from sub_autopilot.nodes.config import ControllerConfig
+            from sub_autopilot.nodes.controller import build_autopilot
+
+            build_autopilot(ControllerConfig(schedule=self.schedule, period_s=self.period_s))
+            if not os.listdir(self.dir):
+                raise RuntimeError(f"the compensator cache {self.dir} stayed empty")
+        return self
+
+    def __exit__(self, *exc):
+        from sub_autopilot.mbc import CACHE_ENV
+
+        if self.saved is None:
+            os.environ.pop(CACHE_ENV, None)
+        else:
+            os.environ[CACHE_ENV] = self.saved
+        shutil.rmtree(self.dir, ignore_errors=True)
+        return False
 
 
 def run_graph(
@@ -114,6 +179,19 @@ def main(argv=None):
         help="extra node parameter for the runner (YAML value), e.g. plant.odom_decimation=10; "
         "the figures then describe that variant, not the default graph",
     )
+    ap.add_argument(
+        "--cache",
+        choices=("warm", "cold", "both"),
+        default="warm",
+        help="compensator cache of the run: warm, cold, or both (two graph runs, cold first; the "
+        "other figures are the warm run's)",
+    )
+    ap.add_argument(
+        "--core-us",
+        type=float,
+        default=None,
+        help="in-process core's period cost, us (default: run bench_batch.py now)",
+    )
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     import yaml
@@ -131,13 +209,31 @@ def main(argv=None):
     if bag_dir is None:
         tmp = bag_dir = tempfile.mkdtemp(prefix="bench_sil_")
     load0 = _graph.loadavg()
-    res, sampler, wall, children_cpu = run_graph(
-        a.scenario, a.speed_kt, a.duration, a.period, a.plant, bag_dir, overrides=overrides or None
-    )
+    schedule = (overrides or {}).get("controller", {}).get("schedule") or ("thesis" if a.plant == "linear" else "plant")
+    whole = {}
+    for kind in ("cold", "warm") if a.cache == "both" else (a.cache,):
+        with compensator_cache(kind, schedule, a.period):
+            res, sampler, wall, children_cpu = run_graph(
+                a.scenario, a.speed_kt, a.duration, a.period, a.plant, bag_dir, overrides=overrides or None
+            )
+        timing = _graph.bag_timing(res.bag, a.period)
+        phases = dict(getattr(res, "phases", None) or {})
+        whole[kind] = {
+            "wall_total_s": wall,
+            "stepping_wall_s": timing["span_s"],
+            "whole_over_stepping": wall / timing["span_s"],
+            "start_up_s": phases.get("first period", float("nan")),
+            "shut_down_s": wall - phases.get("last period", float("nan")),
+            "period_cost_ms": timing["period_cost_ms"],
+            "phases_s": phases,
+            "loadavg_after": _graph.loadavg(),
+        }
     load1 = _graph.loadavg()
-    timing = _graph.bag_timing(res.bag, a.period)
     floor = {"lockstep_period_floor_ms": a.floor_ms} if a.floor_ms else dds_floor()
     load2 = _graph.loadavg()
+    core = {"step_us_best": a.core_us} if a.core_us else in_process_core(a.duration, a.period, a.plant)
+    core_us = float(core["step_us_best"])
+    load3 = _graph.loadavg()
     floor_ms = floor["lockstep_period_floor_ms"]
     n = timing["n_periods"]
     node_cpu = {}
@@ -180,6 +276,13 @@ def main(argv=None):
         "loadavg_after_run": load1,
         "loadavg_after_dds": load2,
         "cpu_count": os.cpu_count(),
+        # issue 14
+        "cache_runs": whole,
+        "whole_over_stepping": wall / timing["span_s"],
+        "core_step_us": core_us,
+        "core_x_real_time_best": core.get("x_real_time_best"),
+        "period_over_core": 1e3 * timing["period_cost_ms"] / core_us,
+        "loadavg_after_core": load3,
     }
     if a.keep_bag or a.bag_dir:
         out["bag"] = str(res.bag)
@@ -224,6 +327,18 @@ def main(argv=None):
         )
     print(f"  CPU of all the run's processes (RUSAGE_CHILDREN): {children_cpu:.1f} s")
     print(f"  bag {out['bag_bytes'] / 1e6:.2f} MB, {out['bag_messages']} messages; exit codes {res.returncodes}")
+    for kind, w in whole.items():
+        print(
+            f"  {kind} compensator cache: whole {w['wall_total_s']:.2f} s / stepping {w['stepping_wall_s']:.2f} s = "
+            f"{w['whole_over_stepping']:.2f} (target <= 1.5); start-up {w['start_up_s']:.2f} s, "
+            f"shut-down {w['shut_down_s']:.2f} s, period {w['period_cost_ms']:.3f} ms"
+        )
+        ph = w["phases_s"]
+        print("    phases (s from the call): " + ", ".join(f"{k} {v:.2f}" for k, v in ph.items()))
+    print(
+        f"  in-process core (bench_batch, load {load3}): {core_us:.1f} us per period -> graph period / core = "
+        f"{out['period_over_core']:.1f} (target <= 9)"
+    )
     return 0
 
 

@@ -145,7 +145,8 @@ def read_yaml(path, what: str, error=ValueError):
     p = os.fspath(path)
     try:
         with open(p, encoding="utf-8") as fh:
-            return yaml.safe_load(fh)
+            # libyaml's parser when PyYAML has it (the design records load ~10x faster), same documents.
+            return yaml.load(fh, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
     except FileNotFoundError:
         raise error(f"{what} {p}: no such file") from None
     except IsADirectoryError:

@@ -11,7 +11,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import optimize
 
 from .units import kt_to_fps
 
@@ -78,6 +77,8 @@ def trim_nonlinear(plant, speed_kt, tol=1e-10):
 
     y0 = np.zeros(10)
     y0[0] = uc
+    from scipy import optimize  # noqa: PLC0415  (imported when a trim is solved, not with the module)
+
     sol = optimize.root(resid, y0, method="hybr", tol=tol)
     res = float(np.max(np.abs(resid(sol.x))))
     if not sol.success and res > 1e-8:

@@ -45,9 +45,12 @@ The Riccati equations are solved by :func:`control.lqe` and
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-import control as ct
+
+if TYPE_CHECKING:  # python-control is imported where it is used: loading a schedule needs only Design
+    import control as ct
 
 __all__ = [
     "INPUT_COLUMNS",
@@ -161,6 +164,8 @@ class Design:
 
     def plant(self) -> ct.StateSpace:
         """The augmented plant ``G(s) = C (sI - A)^-1 B`` of eq. 4.23."""
+        import control as ct  # noqa: PLC0415
+
         return ct.ss(self.A, self.B, self.C, np.zeros((2, 2)))
 
 
@@ -283,6 +288,8 @@ def design_from_matrices(
     integrator_rad_s : float or None
         PI corner of the integral action, rad/s (None or 0: the thesis's design, no integral action).
     """
+    import control as ct  # noqa: PLC0415
+
     mu = float(mu)
     q = float(q)
     if not np.isfinite(mu) or mu <= 0.0:
@@ -378,6 +385,8 @@ def compensator(A, B, C, G, H) -> ct.StateSpace:
     the negative of the thesis's ``z`` of eq. 4.4, which leaves the transfer
     matrix unchanged.
     """
+    import control as ct  # noqa: PLC0415
+
     A = np.asarray(A, float)
     B = np.asarray(B, float)
     C = np.asarray(C, float)
@@ -392,6 +401,8 @@ def integral_compensator(A, B, C, G, H, integrator_rad_s) -> ct.StateSpace:
     States: the ``n`` estimator states (sign as in :func:`compensator`), then ``xi`` (2) with
     ``xi' = wi e``; the estimator is driven by ``e + xi``.
     """
+    import control as ct  # noqa: PLC0415
+
     K = compensator(A, B, C, G, H)
     wi = float(integrator_rad_s)
     n = K.nstates

@@ -11,12 +11,15 @@ Two parts:
   test harness; discovery ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, ``SUB_SIL_DISCOVERY_RANGE``
   overrides it), driven through their lifecycle services.
 
-:func:`run` starts the four processes and brings the managed nodes up in this order:
+:func:`run` starts the four processes (before its own ROS context, so that their start-up
+overlaps it) and brings the managed nodes up in this order:
 
-1. the recorder: configure (the bag is created; a bad parameter or an unwritable bag fails
-   here with the node's reason, raised as ConfigError) and activate;
-2. the actuator, the controller (building its compensator) and the plant: configure;
-   once the controller's and the recorder's order subscriptions are matched, the orders are
+1. every node: configure, each as soon as its lifecycle service is up (the recorder creates the
+   bag, the plant trims, the controller builds or reads its compensator, all at the same time;
+   a bad parameter or an unwritable bag fails here with the node's reason, raised as
+   ConfigError, the recorder's first); then the recorder: activate.  Nothing is published
+   before: the nodes publish only once active;
+2. once the controller's and the recorder's order subscriptions are matched, the orders are
    published (reliable, transient_local) and acknowledged;
 3. the actuator and the controller: activate; then, once the nodes' diagnostics show every
    reader of the hand-shake writers matched (:data:`MATCHED_READERS`), the plant: activate,
@@ -33,7 +36,9 @@ parameter, a speed profile to the plant as ``speed_profile``; the nodes apply th
 batch runner's core (:mod:`sub_autopilot.sil.faults`).  The bag's run metadata records the
 full effective parameters of every node (shipped file + overrides).  The run ends when the
 plant has published its last period and the recorder has counted it; the nodes get SIGINT
-(then SIGTERM, then SIGKILL of their process group), the recorder last.  SIGINT or SIGTERM of
+(then SIGTERM, then SIGKILL of their process group), the plant, controller and actuator together,
+the recorder last (:attr:`RunResult.phases` times each phase of the start-up and shut-down).
+SIGINT or SIGTERM of
 the runner's own process stops the whole graph the same way (:class:`GraphStopped`).
 
 Realtime mode (``realtime=True``) runs the same graph on wall-clock timers for the
@@ -124,6 +129,8 @@ class RunResult:
     returncodes: Dict[str, Optional[int]] = field(default_factory=dict)
     events: List[str] = field(default_factory=list)
     kill_wall_ns: Dict[str, int] = field(default_factory=dict)  # node -> system clock of its SIGKILL, ns
+    #: Wall s from the call of :func:`run` to the end of each start-up and shut-down phase, in order.
+    phases: Dict[str, float] = field(default_factory=dict)
 
 
 # --------------------------------------------------------------------------- locations
@@ -232,13 +239,80 @@ class _Proc:
 
     def stop(self, grace_s=10.0):
         """SIGINT, then SIGTERM, then SIGKILL of the process group; returns the exit code."""
-        for sig, wait_s in ((signal.SIGINT, grace_s), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
-            if not self.alive():
-                break
-            self.signal(sig)
-            self.wait(wait_s)
-        self._log.close()
-        return self.p.poll()
+        return _stop_together([self], grace_s)[self.name]
+
+
+#: Stop escalation: (signal, wall s to wait for the processes to exit after it).
+STOP_SIGNALS = ((signal.SIGINT, None), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0))
+
+
+def _stop_together(procs, grace_s=10.0) -> Dict[str, Optional[int]]:
+    """Stop ``procs`` at the same time: SIGINT to every one, wait up to ``grace_s`` for all of them,
+    then SIGTERM to those still alive, then SIGKILL; ``{name: exit code}``.  (One after the other,
+    each process's own shutdown, about 0.3 s of rclpy and DDS tear-down, would add up.)"""
+    procs = list(procs)
+    for sig, wait_s in STOP_SIGNALS:
+        alive = [pr for pr in procs if pr.alive()]
+        if not alive:
+            break
+        for pr in alive:
+            pr.signal(sig)
+        deadline = time.monotonic() + (grace_s if wait_s is None else wait_s)
+        for pr in alive:
+            pr.wait(max(0.0, deadline - time.monotonic()))
+    codes = {}
+    for pr in procs:
+        pr._log.close()
+        codes[pr.name] = pr.p.poll()
+    return codes
+
+
+#: Fast DDS participant profile of the graph's processes (the default RMW, rmw_fastrtps_cpp).  The
+#: graph is 5 participants (the runner and 4 nodes) on localhost; with
+#: ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` the RMW makes 127.0.0.1 the only initial peer, to
+#: which Fast DDS sends its announcements for participant ids 0-3 only (``maxInitialPeersRange``,
+#: default 4), and it sends 5 initial announcements 100 ms apart (``initialAnnouncements``), then one
+#: every 3 s.  On the loaded 2-core machine a participant was then found only at the next 3 s
+#: announcement in 10 of 13 runs (a node's lifecycle service ready 4.1-4.5 s after start instead of
+#: about 2 s).  Here: peers up to id 11 and 40 initial announcements (4 s); the transports are the
+#: default ones (shared memory, UDPv4) declared explicitly so that the UDP one takes the range.
+#: Measured: every service ready within 2.2 s in 4 of 4 runs (neither setting alone was enough).
+#: Written to the session's log directory; not used when ``FASTDDS_DEFAULT_PROFILES_FILE`` is set
+#: already (the user's own profile wins).
+FASTDDS_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
+<dds xmlns="http://www.eprosima.com">
+  <profiles>
+    <transport_descriptors>
+      <transport_descriptor>
+        <transport_id>sil_shm</transport_id>
+        <type>SHM</type>
+      </transport_descriptor>
+      <transport_descriptor>
+        <transport_id>sil_udp</transport_id>
+        <type>UDPv4</type>
+        <maxInitialPeersRange>12</maxInitialPeersRange>
+      </transport_descriptor>
+    </transport_descriptors>
+    <participant profile_name="sub_autopilot_sil" is_default_profile="true">
+      <rtps>
+        <userTransports>
+          <transport_id>sil_shm</transport_id>
+          <transport_id>sil_udp</transport_id>
+        </userTransports>
+        <useBuiltinTransports>false</useBuiltinTransports>
+        <builtin>
+          <discovery_config>
+            <initialAnnouncements>
+              <count>40</count>
+              <period><nanosec>100000000</nanosec></period>
+            </initialAnnouncements>
+          </discovery_config>
+        </builtin>
+      </rtps>
+    </participant>
+  </profiles>
+</dds>
+"""
 
 
 def _clean_shm():
@@ -412,7 +486,9 @@ class GraphSession:
         ``say(str)`` for progress lines.
     """
 
-    def __init__(self, overrides: Dict[str, dict], log_dir: Path, domain_id: Optional[int] = None, say=None):
+    def __init__(
+        self, overrides: Dict[str, dict], log_dir: Path, domain_id: Optional[int] = None, say=None, start=(), t0=None
+    ):
         self.over = overrides
         self.log_dir = Path(log_dir)
         self.pdir = params_dir()
@@ -433,8 +509,20 @@ class GraphSession:
         env.setdefault('HOME', tempfile.gettempdir())
         env['ROS_LOG_DIR'] = str(self.log_dir / 'ros_log')
         env.setdefault('RCUTILS_LOGGING_BUFFERED_STREAM', '0')
+        if 'FASTDDS_DEFAULT_PROFILES_FILE' not in env:
+            profile = self.log_dir / 'fastdds_profile.xml'
+            profile.write_text(FASTDDS_PROFILE)
+            env['FASTDDS_DEFAULT_PROFILES_FILE'] = str(profile)
         self.env = env
+        #: (phase, wall s since ``t0``) in the order they ended (:meth:`mark`).
+        self.t0 = time.monotonic() if t0 is None else t0
+        self.phases: Dict[str, float] = {}
+        # The node processes first: their interpreter start and imports overlap the runner's own
+        # ROS context (``start``: nodes started before it opens).
+        for name in start:
+            self.start(name)
         self._open_ros()
+        self.mark('runner ROS context')
 
     # ---- ROS side of the runner
     def _open_ros(self):
@@ -449,16 +537,20 @@ class GraphSession:
         self._ChangeState = ChangeState
         self._Clock = Clock
         self.ctx = Context()
-        saved = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')
-        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = self.env['ROS_AUTOMATIC_DISCOVERY_RANGE']
+        keys = ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'FASTDDS_DEFAULT_PROFILES_FILE')
+        saved = {k: os.environ.get(k) for k in keys}
+        for k in keys:
+            os.environ[k] = self.env[k]
         try:
+            # (The participant of the context is made with its first node: the variables stay set till then.)
             rclpy.init(context=self.ctx, domain_id=self.domain.id)
+            self.node = rclpy.create_node('sil_runner', context=self.ctx)
         finally:
-            if saved is None:
-                os.environ.pop('ROS_AUTOMATIC_DISCOVERY_RANGE', None)
-            else:
-                os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = saved
-        self.node = rclpy.create_node('sil_runner', context=self.ctx)
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
         self.ex = SingleThreadedExecutor(context=self.ctx)
         self.ex.add_node(self.node)
         # /clock arrives at hundreds of Hz: it lives on a second node that no executor serves and
@@ -477,6 +569,10 @@ class GraphSession:
             DepthOrderMsg, graph.DEPTH_ORDER.name, graph.DEPTH_ORDER.writer.profile()
         )
         self._clients = {name: self.node.create_client(ChangeState, f'/{name}/change_state') for name in NODES}
+
+    def mark(self, phase: str) -> None:
+        """Note the end of a start-up or shut-down phase (wall s since the session's ``t0``)."""
+        self.phases[phase] = time.monotonic() - self.t0
 
     def _on_clock(self, m):
         self.state['clock_ns'] = max(self.state['clock_ns'], m.clock.sec * 1_000_000_000 + m.clock.nanosec)
@@ -570,15 +666,21 @@ class GraphSession:
         any other failure or a timeout.
         """
         nodes = list(nodes)
-        self.spin_until(
-            lambda: all(self._clients[n].service_is_ready() for n in nodes),
-            timeout,
-            f'the lifecycle services of {nodes}',
-            watch=nodes,
-        )
-        futures = {n: self._request(n, label) for n in nodes}
+        futures = {}
+
+        def requested():
+            # Each node's request goes out as soon as its own service is ready (the nodes start
+            # at different speeds: the recorder's configure overlaps the controller's start).
+            for n in nodes:
+                if n not in futures and self._clients[n].service_is_ready():
+                    futures[n] = self._request(n, label)
+                    self.mark(f'{label} {n} requested')
+            return len(futures) == len(nodes)
+
+        self.spin_until(requested, timeout, f'the lifecycle services of {nodes}', watch=nodes)
         self.spin_until(lambda: all(f.done() for f in futures.values()), timeout, f'{label} of {nodes}', watch=nodes)
-        for n, f in futures.items():
+        for n in nodes:
+            f = futures[n]
             if not f.result().success:
                 reason = self._reason(n, label)
                 if label == 'configure':
@@ -664,10 +766,12 @@ class GraphSession:
     # ---- the end
     def close(self) -> Dict[str, Optional[int]]:
         """Stop every process (the recorder last), end the ROS context, release the domain; exit codes."""
-        codes = {}
-        for name in ('plant', 'controller', 'actuator', 'recorder'):
-            if name in self.procs:
-                codes[name] = self.procs[name].stop()
+        # The chain's nodes together, then the recorder (it closes the bag last).
+        codes = _stop_together([self.procs[n] for n in ('plant', 'controller', 'actuator') if n in self.procs])
+        self.mark('chain stopped')
+        if 'recorder' in self.procs:
+            codes.update(_stop_together([self.procs['recorder']]))
+        self.mark('nodes stopped')
         try:
             self.ex.shutdown(timeout_sec=2.0)
             self.clock_node.destroy_node()
@@ -678,7 +782,11 @@ class GraphSession:
 
                 rclpy.shutdown(context=self.ctx)
             self.domain.release()
-            _clean_shm()
+            # Shared-memory segments outlive only a process that did not exit by itself (a kill, or
+            # a stop that needed SIGKILL); after a clean run there is nothing to clean (0.25 s saved).
+            if self.kill_wall_ns or any(c is None or c < 0 for c in codes.values()):
+                _clean_shm()
+        self.mark('closed')
         return codes
 
     def __enter__(self):
@@ -787,6 +895,7 @@ def run(
         A node died, a wait timed out, or the run was stopped by SIGINT/SIGTERM (the message
         carries the node's log tail).
     """
+    t_start = time.monotonic()
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     spd = float(sc.speed_kt if speed_kt is None else speed_kt)
     if not (5.0 <= spd <= 30.0):
@@ -849,7 +958,6 @@ def run(
     }
     over['recorder']['run_parameters'] = yaml.safe_dump(run_params, sort_keys=True)
 
-    t_start = time.monotonic()
     # SIGINT / SIGTERM of this process stop the whole graph (close() in the finally below).
     old_handlers = {}
     import threading
@@ -857,20 +965,21 @@ def run(
     if threading.current_thread() is threading.main_thread():
         for sig in (signal.SIGINT, signal.SIGTERM):
             old_handlers[sig] = signal.signal(sig, _raise_stop)
-    session = GraphSession(over, log_dir, domain_id, say)
+    live = ('recorder', 'actuator', 'controller', 'plant')
+    session = GraphSession(over, log_dir, domain_id, say, start=live, t0=t_start)
     events = session.events
     state = session.state
-    live = ('recorder', 'actuator', 'controller', 'plant')
     ended_ok = False
     t_run0 = t_run1 = None
     codes: Dict[str, Optional[int]] = {}
     try:
-        for name in live:
-            session.start(name)
-        # The recorder first, so that it records the graph from its first message.
-        session.transition(['recorder'], 'configure', startup_timeout_s)
+        # Every node configures at once (the recorder's bag, the plant's trim and the controller's
+        # compensator overlap); a failure is reported for the first node in this order.  Nothing
+        # is published before the recorder is active: the orders wait for its subscriptions below,
+        # the plant starts the run last.
+        session.transition(list(live), 'configure', startup_timeout_s)
+        session.mark('configured')
         session.transition(['recorder'], 'activate', startup_timeout_s)
-        session.transition(['actuator', 'controller', 'plant'], 'configure', startup_timeout_s)
         own = (graph.CLOCK.name, graph.DIAGNOSTICS.name)  # the runner subscribes to these itself
         node = session.node
         topics_recorded = [t for t in TOPICS_RECORDED if t != graph.CLOCK.name or not realtime]
@@ -899,6 +1008,7 @@ def run(
             for t_o, _, o in valid:
                 session.send_order(o, t_o)
             pending = raw
+        session.mark('orders sent')
         session.transition(['actuator', 'controller'], 'activate', startup_timeout_s)
         expected = {k: v for k, v in MATCHED_READERS.items() if not (realtime and k[1] == 'clock_subscribers')}
         if realtime:  # no lockstep ticks of a lost peer (the actuator's measurement, the plant's command)
@@ -909,6 +1019,7 @@ def run(
             'every reader of the hand-shake topics to be matched',
             watch=live,
         )
+        session.mark('readers matched')
         session.transition(['plant'], 'activate', startup_timeout_s)
         kills = sorted((f for f in sc.faults if f.kind == 'kill'), key=lambda f: f.t)
         restart_at = []
@@ -938,6 +1049,7 @@ def run(
             watch=live,
         )
         t_run0 = time.monotonic()
+        session.mark('first period')
         limit = timeout_s if timeout_s is not None else 120.0 + sc.duration_s * (1.5 if realtime else 1.0)
         deadline = t_run0 + limit
         while True:
@@ -983,6 +1095,7 @@ def run(
                 )
             session.pump()
         t_run1 = time.monotonic()
+        session.mark('last period')
         say(f'run complete: {sc.duration_s:g} s simulated in {t_run1 - t_run0:.2f} s of wall time')
         # Let the recorder take what is still queued: wait until it has counted the last period
         # of every lockstep stream (under load it drains its topics unevenly: stopping it once
@@ -1002,6 +1115,7 @@ def run(
                 )
             except RunnerError as exc:
                 events.append(f'warning: {exc}')
+        session.mark('recorder drained')
         ended_ok = True
     finally:
         try:
@@ -1028,4 +1142,5 @@ def run(
         returncodes=codes,
         events=events,
         kill_wall_ns=dict(session.kill_wall_ns),
+        phases=dict(session.phases),
     )
