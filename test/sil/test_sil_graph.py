@@ -179,8 +179,11 @@ def test_two_lockstep_runs_record_identical_data_and_match_the_batch_runner(tmp_
     for topic in ma:
         if topic == '/diagnostics':  # wall-clock rates and ages: not simulation data
             continue
-        if topic == '/sub/orders/accepted':  # when and from which DDS sample: wall-clock identity
-            da, db = ([_order_fields(m) for _, _, m in mm[topic]] for mm in (ma, mb))
+        if topic == '/sub/orders/accepted':
+            # Each accepted order, once: the recorder's keeper re-publishes the history (at least
+            # once, as often as discovery makes it), and when and from which DDS sample it was
+            # accepted is wall-clock identity.
+            da, db = (sorted(set(_order_fields(m) for _, _, m in mm[topic])) for mm in (ma, mb))
         else:
             da = [d for _, d, _ in ma[topic]]
             db = [d for _, d, _ in mb[topic]]
