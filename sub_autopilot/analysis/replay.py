@@ -20,7 +20,8 @@ record: what the nodes reported through their parameter services at activation).
 changes of the controller's parameters during the run, recorded on ``/parameter_events``
 (:func:`parameter_changes`), are applied at their times as ``controller_node`` applies them:
 a change stamped ``s`` takes effect from the first step after ``s`` (:data:`REPLAYED_CHANGES`;
-a change of the depth envelope is reported, not reproduced).  A controller restarted in the middle of the run
+a change of the depth envelope re-checks the orders waiting, and the hold of the present depth
+it may cause is among the accepted orders the bag holds).  A controller restarted in the middle of the run
 (fault scenarios) is not reproduced (its estimator restart is not in the bag).
 
 Units: commands compared in degrees; inputs converted from SI (m, m/s) to the
@@ -57,6 +58,11 @@ REPLAYED_CHANGES = {
     "safe_state": lambda ap, v: setattr(ap, "safe_state", str(v)),
     "measurement_timeout_s": lambda ap, v: setattr(ap, "measurement_timeout_s", float(v)),
     "lockstep_resend_s": lambda ap, v: None,
+    # The depth envelope: the core re-checks the orders waiting (Autopilot.set_envelope); the
+    # hold of the present depth that replaced an order in force now outside it is an order the
+    # controller accepted, so it is in the bag's /sub/orders/accepted and replayed with them.
+    "min_depth_m": lambda ap, v: ap.set_envelope(dataclasses.replace(ap.envelope, min_depth_ft=m_to_ft(float(v)))),
+    "max_depth_m": lambda ap, v: ap.set_envelope(dataclasses.replace(ap.envelope, max_depth_ft=m_to_ft(float(v)))),
 }
 
 _EPS_S = 1e-9
