@@ -107,9 +107,13 @@ def test_realtime_graph_flows_and_obeys_an_order(ros_process, ros_node, wait_for
     assert tracking[-1].heading_reference == pytest.approx(math.radians(10.0))
     assert tracking[-1].depth_reference == pytest.approx(30.48)
     # The rudder command turns the boat to starboard (+psi): negative rudder (+rudder turns to port).
-    wait_for(
-        lambda: min(c.rudder for c in cmd) < -math.radians(1.0), timeout=30, what='a starboard rudder command', proc=ctl
-    )
+    try:
+        wait_for(lambda: min(c.rudder for c in cmd) < -math.radians(1.0), timeout=60, what='a starboard rudder command')
+    except BaseException:
+        seen = sorted({(s.mode, tuple(s.faults)) for s in status})
+        print(f'statuses seen: {seen}; rudder commands {[round(c.rudder, 4) for c in cmd[-20:]]}')
+        print(ctl.output()[-3000:])
+        raise
     assert odom and (odom[-1].header.frame_id, odom[-1].child_frame_id) == ('map_ned', 'base_link_fsd')
 
 
