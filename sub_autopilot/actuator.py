@@ -54,8 +54,6 @@ __all__ = [
     "ActuatorStatus",
     "ActuatorModel",
     "surface_index",
-    "lag_rate_step_array",
-    "ActuatorBank",
 ]
 
 #: Surface order of every deflection vector.
@@ -100,23 +98,43 @@ def _per_surface(name, value, lo, hi, allow_inf=False):
 
 
 def lag_rate_step(d, u, a, rate, h):
-    """Exact solution over ``h`` s of ``d' = clip(a (u - d), -rate, rate)``, ``u`` constant.
+    """Exact solution over ``h`` s of ``d' = clip(a (u - d), -rate, rate)``, ``u`` constant,
+    elementwise (floats or arrays that broadcast).
 
-    Returns ``(d_end, rate_limited)``.  ``a`` may be ``inf`` (pure rate-limited
-    tracking) and ``rate`` may be ``inf`` (pure lag).
+    Returns ``(d_end, rate_limited)`` (floats for float inputs).  Three cases per element:
+    the unsaturated lag; the rate phase; the rate phase, then the lag from the knee on.  ``a``
+    may be ``inf`` (pure rate-limited tracking) and ``rate`` may be ``inf`` (pure lag).
     """
+    scalar = np.ndim(d) == 0 and np.ndim(u) == 0
+    if np.ndim(a) == 0 and np.ndim(rate) == 0:
+        finite = math.isfinite(a) and math.isfinite(rate)
+    else:
+        scalar = False
+        finite = bool(np.all(np.isfinite(a)) and np.all(np.isfinite(rate)))
+    if finite:
+        out, limited = _lag_rate(np.asarray(d, dtype=float), u, a, rate, h)
+    else:
+        with np.errstate(invalid="ignore", over="ignore"):  # inf lag or rate: unselected branches
+            out, limited = _lag_rate(np.asarray(d, dtype=float), u, a, rate, h)
+    if scalar:
+        return float(out), bool(limited)
+    return out, limited
+
+
+def _lag_rate(d, u, a, rate, h):
+    """:func:`lag_rate_step` on arrays (finite ``a`` and ``rate`` raise no floating-point warning)."""
     e = u - d
-    if e == 0.0:
-        return d, False
-    ae = abs(e)
-    if a * ae <= rate:
-        return d - e * math.expm1(-a * h), False  # = u - e exp(-a h), exact at h = 0
-    s = 1.0 if e > 0.0 else -1.0
+    ae = np.abs(e)
+    limited = (a * ae > rate) & (e != 0.0)
+    if not limited.any():
+        return np.where(e == 0.0, d, d - e * np.expm1(-a * h)), limited  # the lag: u - e exp(-a h)
+    s = np.where(e > 0.0, 1.0, -1.0)
     e_knee = rate / a  # |u - d| at which the lag rate falls to the limit
     t_knee = (ae - e_knee) / rate
-    if h <= t_knee:
-        return d + s * rate * h, True
-    return (u - s * e_knee) - s * e_knee * math.expm1(-a * (h - t_knee)), True
+    lag = d - e * np.expm1(-a * h)  # = u - e exp(-a h), exact at h = 0
+    ramp = d + s * rate * h
+    after = (u - s * e_knee) - s * e_knee * np.expm1(-a * np.maximum(h - t_knee, 0.0))
+    return np.where(limited, np.where(h <= t_knee, ramp, after), np.where(e == 0.0, d, lag)), limited
 
 
 @dataclass
@@ -148,7 +166,11 @@ class ActuatorStatus:
 
 
 class ActuatorModel:
-    """Lag, rate limit, travel limit and optional servo for the three surfaces.
+    """Lag, rate limit, travel limit and optional servo for the three surfaces of one vehicle,
+    or of N vehicles advanced together (``initial_rad`` (N, 3): commands and deflections (N, 3)).
+
+    The state is array-valued, one row per vehicle; one :meth:`step` for every N (the
+    one-vehicle form takes and returns (3,) arrays).  A jam acts on that surface of every row.
 
     Parameters
     ----------
@@ -164,8 +186,8 @@ class ActuatorModel:
         Add the Table 4.1 second-order servos in series after the lag.
     servo_substep_s : float
         Longest internal substep of the servo integration, s, in (0, 0.1].
-    initial_rad : (3,) floats
-        Initial deflections, rad (inside the travel limits).
+    initial_rad : (3,) or (N, 3) floats
+        Initial deflections, rad (inside the travel limits); (N, 3): N actuators.
     """
 
     def __init__(
@@ -180,6 +202,10 @@ class ActuatorModel:
         self.lag_rad_s = _per_surface("lag_rad_s", lag_rad_s, 0.0, 100.0, allow_inf=True)
         self.rate_limit_rad_s = _per_surface("rate_limit_rad_s", rate_limit_rad_s, 0.0, 10.0, allow_inf=True)
         self.travel_rad = _per_surface("travel_rad", travel_rad, 0.0, math.pi / 2)
+        self._a = np.array(self.lag_rad_s)
+        self._R = np.array(self.rate_limit_rad_s)
+        self._T = np.array(self.travel_rad)
+        self._finite = bool(np.all(np.isfinite(self._a)) and np.all(np.isfinite(self._R)))
         self.servo = bool(servo)
         h = float(servo_substep_s)
         if not (0.0 < h <= 0.1):
@@ -187,41 +213,53 @@ class ActuatorModel:
         self.servo_substep_s = h
         self._servo_cache = {}
         self._jam = [None, None, None]
+        self.single = np.ndim(initial_rad) < 2
         self.reset(initial_rad)
 
     # ------------------------------------------------------------------ state
     def reset(self, actual_rad=(0.0, 0.0, 0.0)):
-        """Set every stage to rest at ``actual_rad`` (3,) rad and clear the fault counters.
+        """Set every stage to rest at ``actual_rad`` ((3,) or (N, 3)) rad and clear the fault counters.
 
         Jams stay in force (a reset of the software does not free a stuck surface).
         """
-        a = [float(v) for v in np.asarray(actual_rad, dtype=float).reshape(-1)]
-        if len(a) != 3:
-            raise ValueError(f"actual_rad must have 3 values {SURFACES}, got {actual_rad!r}")
-        for i, v in enumerate(a):
-            if not (math.isfinite(v) and abs(v) <= self.travel_rad[i]):
-                raise ValueError(
-                    f"deflections {actual_rad!r} rad: {SURFACES[i]} must be finite and within "
-                    f"+-{self.travel_rad[i]:.6g} rad, got {v!r}"
-                )
-        self._lag = list(a)
-        self._pos = list(a)
-        self._vel = [0.0, 0.0, 0.0]
+        try:
+            a = np.array(actual_rad, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"actual_rad must have 3 values {SURFACES}, got {actual_rad!r}") from None
+        if a.ndim < 2:
+            a = a.reshape(1, -1)
+        if a.ndim != 2 or a.shape[1] != 3 or (self.single and a.shape[0] != 1):
+            raise ValueError(f"actual_rad must have 3 values {SURFACES} (or (N, 3)), got {actual_rad!r}")
+        T = self._T
+        bad = ~(np.isfinite(a) & (np.abs(a) <= T))
+        if np.any(bad):
+            r, i = (int(v) for v in np.argwhere(bad)[0])
+            raise ValueError(
+                f"deflections {actual_rad!r} rad: {SURFACES[i]} must be finite and within "
+                f"+-{self.travel_rad[i]:.6g} rad, got {a[r, i]!r}"
+            )
+        self.n_vehicles = a.shape[0]
+        self._lag = a
+        self._pos = a.copy()
+        self._vel = np.zeros_like(a)
         for i, j in enumerate(self._jam):
             if j is not None:
-                self._lag[i] = self._pos[i] = j
+                self._lag[:, i] = self._pos[:, i] = j
         self.status = ActuatorStatus(jammed=[j is not None for j in self._jam])
         self._refresh_faults()
 
+    def _out_rows(self, x):
+        return x[0].copy() if self.single else x.copy()
+
     @property
     def actual(self) -> np.ndarray:
-        """Present physical deflections (3,), rad."""
-        return np.array(self._pos if self.servo else self._lag)
+        """Present physical deflections (3,) (or (N, 3)), rad."""
+        return self._out_rows(self._pos if self.servo else self._lag)
 
     @property
     def lag_output(self) -> np.ndarray:
-        """Output of the lag stage (3,), rad (equals :attr:`actual` without the servo)."""
-        return np.array(self._lag)
+        """Output of the lag stage (3,) (or (N, 3)), rad (equals :attr:`actual` without the servo)."""
+        return self._out_rows(self._lag)
 
     # ------------------------------------------------------------------ faults
     @property
@@ -239,8 +277,8 @@ class ActuatorModel:
                 f"rad, got {angle_rad!r}"
             )
         self._jam[i] = a
-        self._lag[i] = self._pos[i] = a
-        self._vel[i] = 0.0
+        self._lag[:, i] = self._pos[:, i] = a
+        self._vel[:, i] = 0.0
         self.status.jammed[i] = True
         self._refresh_faults()
 
@@ -254,33 +292,36 @@ class ActuatorModel:
     def _refresh_faults(self):
         st = self.status
         f = []
+        out = self._pos if self.servo else self._lag
+        rej = np.asarray(st.rejected, dtype=bool).reshape(-1, 3)
         for i, name in enumerate(SURFACES):
             if self._jam[i] is not None:
                 f.append(f"{name} jammed at {math.degrees(self._jam[i]):.2f} deg")
-            if st.rejected[i]:
-                f.append(f"{name} command non-finite, rejected; holding {math.degrees(self._out(i)):.2f} deg")
+            if np.any(rej[:, i]):
+                r = int(np.flatnonzero(rej[:, i])[0])
+                more = "" if self.single else f" (vehicle {r}, {int(rej[:, i].sum())} of {self.n_vehicles})"
+                f.append(f"{name} command non-finite, rejected; holding {math.degrees(out[r, i]):.2f} deg{more}")
         st.faults = f
 
-    def _out(self, i):
-        return self._pos[i] if self.servo else self._lag[i]
-
     # ------------------------------------------------------------------ servo
-    def _servo_discrete(self, i, h):
-        key = (i, h)
-        m = self._servo_cache.get(key)
+    def _servo_discrete(self, h):
+        m = self._servo_cache.get(h)
         if m is None:
             from scipy.linalg import expm  # noqa: PLC0415  (only with servo=True)
 
-            wn, zeta = SERVO_TABLE_4_1[SURFACES[i]]
-            Ac = np.array([[0.0, 1.0, 0.0], [-wn * wn, -2.0 * zeta * wn, wn * wn], [0.0, 0.0, 0.0]])
-            E = expm(Ac * h)  # ZOH: demand held over the substep
-            m = (E[0, 0], E[0, 1], E[0, 2], E[1, 0], E[1, 1], E[1, 2])
-            self._servo_cache[key] = m
+            rows = []
+            for name in SURFACES:
+                wn, zeta = SERVO_TABLE_4_1[name]
+                Ac = np.array([[0.0, 1.0, 0.0], [-wn * wn, -2.0 * zeta * wn, wn * wn], [0.0, 0.0, 0.0]])
+                E = expm(Ac * h)  # ZOH: demand held over the substep
+                rows.append((E[0, 0], E[0, 1], E[0, 2], E[1, 0], E[1, 1], E[1, 2]))
+            m = tuple(np.array(c) for c in zip(*rows))  # six (3,) arrays, one entry per surface
+            self._servo_cache[h] = m
         return m
 
     # ------------------------------------------------------------------ step
     def step(self, command, dt) -> np.ndarray:
-        """Advance ``dt`` s with ``command`` (3,) rad held; return the deflections (3,) rad at the end.
+        """Advance ``dt`` s with ``command`` ((3,) or (N, 3)) rad held; return the deflections at the end.
 
         Non-finite components are rejected (that surface holds); see the module docstring.
         """
@@ -288,167 +329,85 @@ class ActuatorModel:
         if not (math.isfinite(h) and h >= 0.0):
             raise ValueError(f"actuator step dt must be finite and >= 0 s, got {dt!r}")
         try:
-            c0, c1, c2 = command
+            u = np.array(command, dtype=float)
+            u = u.reshape(self._lag.shape)
         except (TypeError, ValueError):
-            raise ValueError(f"command must have 3 values {SURFACES}, got {command!r}") from None
-        cmd = [float(c0), float(c1), float(c2)]
+            raise ValueError(f"command must have 3 values {SURFACES} per vehicle, got {command!r}") from None
         st = self.status
-        rejected = [not math.isfinite(c) for c in cmd]
-        if any(rejected):
-            st.rejected_count += sum(rejected)
-        rate_lim = [False, False, False]
-        travel_lim = [False, False, False]
-        lag, pos, vel = self._lag, self._pos, self._vel
-        for i in range(3):
-            if self._jam[i] is not None or rejected[i]:
-                vel[i] = 0.0
-                continue
-            T = self.travel_rad[i]
-            u = cmd[i]
-            if self.servo:
-                continue
-            d, rl = lag_rate_step(lag[i], u, self.lag_rad_s[i], self.rate_limit_rad_s[i], h)
-            if d > T:
-                d, travel_lim[i] = T, True
-            elif d < -T:
-                d, travel_lim[i] = -T, True
-            elif abs(u) > T and abs(d) == T:
-                travel_lim[i] = True
-            lag[i] = d
-            rate_lim[i] = rl
-        if self.servo and h > 0.0:
-            self._step_servo(cmd, rejected, h, rate_lim, travel_lim)
-        st.rejected = rejected
-        st.rate_limited = rate_lim
-        st.travel_limited = travel_lim
+        ok = np.isfinite(u)
+        rejected = ~ok
+        n_rej = int(rejected.sum())
+        if n_rej:
+            st.rejected_count += n_rej
+        free = ok
+        if self._jam != [None, None, None]:
+            free = ok.copy()
+            for i, j in enumerate(self._jam):
+                if j is not None:
+                    free[:, i] = False
+        all_free = bool(free.all())
+        lag = self._lag
+        if not all_free:
+            self._vel[~free] = 0.0
+        T = self._T
+        travel_lim = np.zeros(u.shape, dtype=bool)
+        # A command beyond +-1e9 rad acts as +-1e9 rad: the same rate-limited ramp over any
+        # period shorter than 1e9 / R s, and no overflow in the lag formulas.
+        uu = np.minimum(np.maximum(u, -1e9), 1e9)
+        if self.servo:
+            rate_lim = np.zeros(u.shape, dtype=bool)
+            if h > 0.0:
+                self._step_servo(np.where(free, uu, lag), free, h, rate_lim, travel_lim)
+        else:
+            if not all_free:
+                uu = np.where(free, uu, lag)
+            if self._finite:
+                d, rate_lim = _lag_rate(lag, uu, self._a, self._R, h)
+            else:
+                d, rate_lim = lag_rate_step(lag, uu, self._a, self._R, h)
+            ad = np.abs(d)
+            travel_lim = (ad > T) | ((np.abs(uu) > T) & (ad == T))
+            d = np.minimum(np.maximum(d, -T), T)
+            if not all_free:
+                travel_lim &= free
+                rate_lim = rate_lim & free
+                d = np.where(free, d, lag)
+            self._lag = lag = d
+        if self.single:
+            st.rejected = rejected[0].tolist()
+            st.rate_limited = rate_lim[0].tolist()
+            st.travel_limited = travel_lim[0].tolist()
+        else:
+            st.rejected, st.rate_limited, st.travel_limited = rejected, rate_lim, travel_lim
         st.jammed = [j is not None for j in self._jam]
-        if any(rejected) or any(st.jammed) or st.faults:
+        if n_rej or any(st.jammed) or st.faults:
             self._refresh_faults()
-        return np.array(pos if self.servo else lag)
+        return self._out_rows(self._pos if self.servo else self._lag)
 
-    def _step_servo(self, cmd, rejected, h, rate_lim, travel_lim):
+    def _step_servo(self, cmd, free, h, rate_lim, travel_lim):
         n = max(1, math.ceil(h / self.servo_substep_s - 1e-9))
         hs = h / n
-        lag, pos, vel = self._lag, self._pos, self._vel
-        for i in range(3):
-            if self._jam[i] is not None or rejected[i]:
-                continue
-            T, R, a = self.travel_rad[i], self.rate_limit_rad_s[i], self.lag_rad_s[i]
-            e00, e01, e02, e10, e11, e12 = self._servo_discrete(i, hs)
-            d, x, v = lag[i], pos[i], vel[i]
-            for _ in range(n):
-                d_new, rl = lag_rate_step(d, cmd[i], a, R, hs)
-                d_new = min(max(d_new, -T), T)
-                rate_lim[i] |= rl
-                dem = 0.5 * (d + d_new)  # demand over the substep (lag output, averaged)
-                d = d_new
-                x_old = x
-                x, v = e00 * x + e01 * v + e02 * dem, e10 * x + e11 * v + e12 * dem
-                if abs(x - x_old) > R * hs:  # the rate limit holds on the position too
-                    x, rate_lim[i] = x_old + math.copysign(R * hs, x - x_old), True
-                if v > R:
-                    v, rate_lim[i] = R, True
-                elif v < -R:
-                    v, rate_lim[i] = -R, True
-                if x >= T:
-                    x, travel_lim[i] = T, True
-                    v = min(v, 0.0)
-                elif x <= -T:
-                    x, travel_lim[i] = -T, True
-                    v = max(v, 0.0)
-            lag[i], pos[i], vel[i] = d, x, v
-
-
-def lag_rate_step_array(d, u, a, rate, h):
-    """:func:`lag_rate_step` elementwise on arrays (finite ``a`` and ``rate``): ``(d_end, rate_limited)``.
-
-    The same three cases (unsaturated lag, rate phase, rate phase then lag) with the same
-    formulas, selected per element.
-    """
-    d = np.asarray(d, dtype=float)
-    e = u - d
-    ae = np.abs(e)
-    s = np.where(e > 0.0, 1.0, -1.0)
-    lag = d - e * np.expm1(-a * h)
-    e_knee = rate / a
-    t_knee = (ae - e_knee) / rate
-    ramp = d + s * rate * h
-    after = (u - s * e_knee) - s * e_knee * np.expm1(-a * np.maximum(h - t_knee, 0.0))
-    limited = a * ae > rate
-    out = np.where(limited, np.where(h <= t_knee, ramp, after), lag)
-    out = np.where(e == 0.0, d, out)
-    return out, limited & (e != 0.0)
-
-
-class ActuatorBank:
-    """The actuator of N vehicles at once (lag, rate and travel limits; no servo): (N, 3) arrays.
-
-    Row ``i`` moves as an :class:`ActuatorModel` with the same limits would (the same exact
-    lag/rate solution, :func:`lag_rate_step_array`); a non-finite command component holds that
-    surface; :meth:`jam` / :meth:`release` act on a surface of every vehicle (a scenario's
-    jam fault), with the interface :meth:`sub_autopilot.sil.faults.FaultInjector.apply_jams` uses.
-    """
-
-    def __init__(
-        self,
-        initial_rad,
-        lag_rad_s=DEFAULT_LAG_RAD_S,
-        rate_limit_rad_s=DEFAULT_RATE_LIMIT_RAD_S,
-        travel_rad=DEFAULT_TRAVEL_RAD,
-    ):
-        self.lag_rad_s = np.array(_per_surface("lag_rad_s", lag_rad_s, 0.0, 100.0))
-        self.rate_limit_rad_s = np.array(_per_surface("rate_limit_rad_s", rate_limit_rad_s, 0.0, 10.0))
-        self.travel_rad = np.array(_per_surface("travel_rad", travel_rad, 0.0, math.pi / 2))
-        a = np.array(initial_rad, dtype=float)
-        if a.ndim != 2 or a.shape[1] != 3 or not np.all(np.isfinite(a)) or np.any(np.abs(a) > self.travel_rad):
-            raise ValueError(f"initial_rad must be (N, 3) finite deflections within the travel, got shape {a.shape}")
-        self._lag = a
-        self._jam = [None, None, None]
-        self.rejected_count = 0
-
-    @property
-    def actual(self) -> np.ndarray:
-        """Present deflections (N, 3), rad."""
-        return self._lag.copy()
-
-    lag_output = actual
-
-    @property
-    def jams(self) -> tuple:
-        """Jam angle per surface, rad, or None (3,)."""
-        return tuple(self._jam)
-
-    def jam(self, surface, angle_rad):
-        """Jam ``surface`` of every vehicle at ``angle_rad`` from now on."""
-        i = surface_index(surface)
-        a = float(angle_rad)
-        if not (math.isfinite(a) and abs(a) <= self.travel_rad[i]):
-            raise ValueError(
-                f"jam angle of {SURFACES[i]} must be within +-{self.travel_rad[i]:.6g} rad, got {angle_rad!r}"
-            )
-        self._jam[i] = a
-        self._lag[:, i] = a
-
-    def release(self, surface):
-        """Free a jammed surface."""
-        self._jam[surface_index(surface)] = None
-
-    def step(self, command, dt) -> np.ndarray:
-        """Advance ``dt`` s with ``command`` (N, 3) rad held; the deflections (N, 3) at the end."""
-        h = float(dt)
-        if not (math.isfinite(h) and h >= 0.0):
-            raise ValueError(f"actuator step dt must be finite and >= 0 s, got {dt!r}")
-        u = np.asarray(command, dtype=float)
-        if u.shape != self._lag.shape:
-            raise ValueError(f"command must be {self._lag.shape}, got {u.shape}")
-        ok = np.isfinite(u)
-        self.rejected_count += int(u.size - np.count_nonzero(ok))
-        uu = np.where(ok, u, self._lag)
-        d, _ = lag_rate_step_array(self._lag, uu, self.lag_rad_s, self.rate_limit_rad_s, h)
-        d = np.clip(d, -self.travel_rad, self.travel_rad)
-        d = np.where(ok, d, self._lag)
-        for i, j in enumerate(self._jam):
-            if j is not None:
-                d[:, i] = j
-        self._lag = d
-        return d.copy()
+        T, R, a = self._T, self._R, self._a
+        e00, e01, e02, e10, e11, e12 = self._servo_discrete(hs)
+        d, x, v = self._lag.copy(), self._pos.copy(), self._vel.copy()
+        for _ in range(n):
+            d_new, rl = lag_rate_step(d, cmd, a, R, hs)
+            d_new = np.minimum(np.maximum(d_new, -T), T)
+            rate_lim |= rl
+            dem = 0.5 * (d + d_new)  # demand over the substep (lag output, averaged)
+            d = d_new
+            x_old = x
+            x, v = e00 * x + e01 * v + e02 * dem, e10 * x + e11 * v + e12 * dem
+            fast = np.abs(x - x_old) > R * hs  # the rate limit holds on the position too
+            x = np.where(fast, x_old + np.copysign(R * hs, x - x_old), x)
+            rate_lim |= fast | (v > R) | (v < -R)
+            v = np.minimum(np.maximum(v, -R), R)
+            hi, lo = x >= T, x <= -T
+            travel_lim |= hi | lo
+            x = np.where(hi, T, np.where(lo, -T, x))
+            v = np.where(hi, np.minimum(v, 0.0), np.where(lo, np.maximum(v, 0.0), v))
+        self._lag = np.where(free, d, self._lag)
+        self._pos = np.where(free, x, self._pos)
+        self._vel = np.where(free, v, self._vel)
+        rate_lim &= free
+        travel_lim &= free

@@ -79,12 +79,19 @@ the previous actual deflection by the actuator's exact model, tolerance
 in force and are reported (``last_order_rejection``).
 
 Deterministic: no clock, no randomness; the same inputs give the same outputs.
+
+Array-valued.  :class:`FleetAutopilot` is the one implementation: N vehicles that fly the same
+orders advance together, every per-vehicle quantity (and every mode, fault path and detector
+above) an array over the vehicles, each row taking its own path by masks; :class:`Autopilot` is
+its case N = 1 (a scalar :class:`Measurement` in, a :class:`Status` out), used by the controller
+node and the scalar batch.  Fault texts name the first vehicle concerned when N > 1.
 """
 
 from __future__ import annotations
 
+import copy
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -93,13 +100,27 @@ from sub_sim.units import wrap_angle
 from .actuator import DEFAULT_LAG_RAD_S, DEFAULT_RATE_LIMIT_RAD_S, DEFAULT_TRAVEL_RAD, SURFACES, lag_rate_step
 from .mbc import DiscreteMBC
 from .monitor import BIT as MONITOR_BIT
+from .monitor import FAULTS as MONITOR_FAULTS
 from .monitor import MonitorState, default_monitor_config, fault_names, monitor_step
 from .orders import Envelope, ReferenceGenerator
 from .schedule import error_limits as thesis_error_limits
 
-__all__ = ["MODES", "ORDER_MODES", "Measurement", "Status", "Autopilot"]
+__all__ = [
+    "MODES",
+    "MODE_CODES",
+    "ORDER_MODES",
+    "Measurement",
+    "Status",
+    "Autopilot",
+    "FleetMeasurement",
+    "FleetStatus",
+    "FleetAutopilot",
+]
 
 MODES = ("waiting", "tracking", "safe_hold", "sensor_fault", "recovery")
+#: Mode codes of :attr:`FleetStatus.mode` (index into :data:`MODES`).
+MODE_CODES = {m: i for i, m in enumerate(MODES)}
+_WAIT, _TRACK, _SAFE, _SENSOR, _RECOVERY = range(5)
 #: Order handling (see the module docstring); ``shaped`` is the default.
 ORDER_MODES = ("shaped", "thesis")
 #: A surface this close to its travel limit (rad) holds its channel's integrator (anti-windup).
@@ -164,6 +185,50 @@ class Status:
     integrators: tuple = (0.0, 0.0)
 
 
+@dataclass(frozen=True)
+class FleetMeasurement:
+    """One sensor sample of N vehicles: a common stamp ``t`` s and (N,) arrays (rad, ft, kt)."""
+
+    t: float
+    heading_rad: np.ndarray
+    depth_ft: np.ndarray
+    speed_kt: np.ndarray
+
+
+@dataclass
+class FleetStatus:
+    """Per-vehicle arrays of the last :meth:`FleetAutopilot.step` (the fields of :class:`Status`;
+    ``mode`` as codes :data:`MODE_CODES`, ``monitor_code`` the bits of
+    :data:`sub_autopilot.monitor.FAULTS`, ``not_following`` (N, 3) the surface check)."""
+
+    t: float
+    mode: np.ndarray
+    scheduled_speed_kt: np.ndarray
+    heading_reference_unwrapped_rad: np.ndarray
+    depth_reference_ft: np.ndarray
+    heading_error_rad: np.ndarray
+    depth_error_ft: np.ndarray
+    heading_innovation_rad: np.ndarray
+    depth_innovation_ft: np.ndarray
+    heading_error_limited: np.ndarray
+    depth_error_limited: np.ndarray
+    sternplane_saturated: np.ndarray
+    rudder_saturated: np.ndarray
+    speed_clamped: np.ndarray
+    not_following: np.ndarray
+    integrators: np.ndarray
+    command_rad: np.ndarray
+    feedforward_rad: np.ndarray
+    heading_rate_reference_rad_s: np.ndarray
+    depth_rate_reference_ft_s: np.ndarray
+    monitor_code: np.ndarray
+    estimator_resets: np.ndarray
+    measurement_age_s: float = math.inf
+    rejected_orders: int = 0
+    last_order_rejection: str = ""
+    faults: tuple = field(default_factory=tuple)
+
+
 _SHAPING = []
 
 
@@ -176,6 +241,16 @@ def _default_shaping():
     return _SHAPING[0]
 
 
+def _vec(value, n):
+    """``value`` as an (n,) float array (a scalar is every vehicle's)."""
+    a = np.asarray(value, dtype=float)
+    if a.shape == (n,):
+        return a
+    if a.ndim == 0 and n == 1:
+        return a.reshape(1)
+    return np.broadcast_to(a, (n,))
+
+
 def _check_range(name, value, lo, hi, unit):
     v = float(value)
     if not (math.isfinite(v) and lo <= v <= hi):
@@ -183,11 +258,21 @@ def _check_range(name, value, lo, hi, unit):
     return v
 
 
-class Autopilot:
-    """References, error limits, the scheduled discrete MBC and the safe state.
+class FleetAutopilot:
+    """References, error limits, the scheduled discrete MBC, the monitor and the safe state of
+    N vehicles flying the same orders (``n_vehicles``; :class:`Autopilot` is the case N = 1).
+
+    THE autopilot: every per-vehicle quantity (scheduled speed, trim, errors, limits, integrator
+    holds and clamps, feedforward, compensator state, monitor, surface check, recovery, safe
+    state) is an array over the vehicles.  Vehicles whose reference generators would hold the
+    same state share one :class:`~sub_autopilot.orders.ReferenceGenerator` (a *group*, see
+    :attr:`groups`); a group splits when its vehicles' shaping limits (0.5 kt speed keys) part,
+    and vehicles whose first valid measurements differ start in different groups.
 
     Parameters
     ----------
+    n_vehicles : int
+        N (>= 1).
     schedule : GainSchedule
         The compensator designs (:class:`sub_autopilot.schedule.GainSchedule`).
     period_s : float
@@ -232,6 +317,7 @@ class Autopilot:
 
     def __init__(
         self,
+        n_vehicles,
         schedule,
         period_s=0.1,
         *,
@@ -253,6 +339,10 @@ class Autopilot:
         mbc=None,
         monitor=None,
     ):
+        nv = int(n_vehicles)
+        if nv < 1:
+            raise ValueError(f"n_vehicles must be >= 1, got {n_vehicles!r}")
+        self.nv = nv
         self.period_s = _check_range("period_s", period_s, 1e-4, 1.0, "s")
         self.measurement_timeout_s = _check_range("measurement_timeout_s", measurement_timeout_s, 1e-3, 60.0, "s")
         if order_mode not in ORDER_MODES:
@@ -270,7 +360,11 @@ class Autopilot:
         self.estimator_input = estimator_input
         self.schedule = schedule
         self.envelope = envelope
-        self.mbc = mbc if mbc is not None else DiscreteMBC(schedule, period_s=self.period_s)
+        if mbc is None:
+            mbc = DiscreteMBC(schedule, period_s=self.period_s, n_vehicles=nv)
+        elif mbc.nv != nv:
+            mbc = mbc.rows(nv)
+        self.mbc = mbc
         if abs(self.mbc.period_s - self.period_s) > 1e-12:
             raise ValueError(f"mbc.period_s {self.mbc.period_s} differs from period_s {self.period_s}")
         if order_mode == "shaped":
@@ -278,23 +372,28 @@ class Autopilot:
         else:
             self.shaping = None
         self._feedforward = bool(feedforward) and order_mode == "shaped" and schedule.has_feedforward
+        self._const_limits = None
         if error_limits is None:
             if order_mode == "thesis":
                 self._limits = thesis_error_limits
             else:
-                self._limits = lambda _s, _l=self.shaping.error_limits: _l
+                self._const_limits = tuple(float(v) for v in self.shaping.error_limits)
         elif callable(error_limits):
             self._limits = error_limits
         else:
             lp, lz = (float(v) for v in error_limits)
             if not (lp > 0 and lz > 0 and math.isfinite(lp) and math.isfinite(lz)):
                 raise ValueError(f"error_limits must be positive finite (rad, ft), got {error_limits!r}")
-            self._limits = lambda _s, _l=(lp, lz): _l
-        self._trim_checked = trim is not None
-        if trim is None:
-            self._trim = schedule.trim_deflections
+            self._const_limits = (lp, lz)
+        sp = np.asarray(schedule.speeds_kt, dtype=float)
+        self._sp = sp
+        self._trim_fn = None  # a callable trim, evaluated per vehicle
+        self._fixed_trim = None
+        if trim is None:  # the designs' trims, interpolated in speed like the gains
+            self._u0 = np.array([schedule.trim_deflections(s) for s in sp], dtype=float).reshape(sp.size, 3)
         elif callable(trim):
-            self._trim = trim
+            self._trim_fn = trim
+            self._trim_cache = {}
         else:
             try:
                 t = np.asarray(trim, dtype=float).reshape(-1)
@@ -302,48 +401,62 @@ class Autopilot:
                 t = np.zeros(0)
             if t.shape != (3,) or not np.all(np.isfinite(t)):
                 raise ValueError(f"trim must be 3 finite deflections {SURFACES} rad, got {trim!r}")
-            self._trim = lambda _s, _t=t.copy(): _t
-        self._trim_cache = (None, None)
-        self._shaping_key = None
+            self._fixed_trim = t.copy()
         self.travel_rad = tuple(float(v) for v in travel_rad)
+        self._travel = np.asarray(self.travel_rad)
         self.rate_limit_rad_s = float(rate_limit_rad_s)
         self.lag_rad_s = float(lag_rad_s)
         self.surface_check_tol_rad = surface_check_tol_rad
         self.surface_check_s = float(surface_check_s)
         self._lag_decay = math.exp(-self.lag_rad_s * self.period_s)
-        self.reference = None  # ReferenceGenerator, created at the first valid measurement
+        self._free = [i for i in range(self.mbc.n - 2) if not np.any(schedule.C[:, i])]
+        self.groups = []  # [(ReferenceGenerator, rows, shaping key)]: vehicles sharing a reference
         self._pending_orders = []  # orders submitted before the first valid measurement
         self._t = -math.inf
-        self._speed_kt = None  # last valid speed
-        self._needs_reset = True
-        self._reinit_speed = None
-        self._last_cmd = None  # last command issued (3,)
-        self._last_track_cmd = None
-        self._last_actual = None  # last valid actual deflections (3,)
-        self._naive_lag = None  # naive variant's lag states (2,), deviations
-        self._follow_bad_s = [0.0, 0.0, 0.0]
-        self.status = Status()
         self._rejected = 0
         self._last_rejection = ""
-        self._resets = 0
-        self.monitor = MonitorState(monitor if monitor is not None else default_monitor_config())
-        self._mon_code = 0
-        self._monitor_text = []
-        self._monitor_names = ()
-        self._in_recovery = False
-        self._since_reset = 0  # compensator updates since its last re-initialization
-        self._climb_angle = math.nan
+        z = np.zeros(nv)
+        f = np.zeros(nv, dtype=bool)
+        self._has_ref = f.copy()
+        self._speed = z.copy()  # last valid speed, kt
+        self._has_speed = f.copy()
+        self._needs_reset = np.ones(nv, dtype=bool)
+        self._last_cmd = None  # (N, 3) last command issued
+        self._last_track_cmd = np.zeros((nv, 3))
+        self._has_track = f.copy()
+        self._last_actual = np.zeros((nv, 3))  # last valid actual deflections
+        self._has_actual = f.copy()
+        self._naive_lag = np.zeros((nv, 2))  # naive variant's lag states, deviations
+        self._follow_bad = np.zeros((nv, 3))
+        self._resets = np.zeros(nv, dtype=np.int64)
+        self.monitor = MonitorState(monitor if monitor is not None else default_monitor_config(), shape=(nv,))
+        self._in_recovery = f.copy()
+        # What the monitor judges from the previous step (Status fields of the previous step).
+        self._prev_ref = np.full((nv, 2), np.nan)
+        self._prev_inn = z.copy()
+        self._prev_tracking = f.copy()
 
     # ------------------------------------------------------------------ orders
+    @property
+    def reference(self):
+        """The reference generator (one vehicle, or every vehicle in one group), or None
+        before the first valid measurement."""
+        if not self.groups:
+            return None
+        if len(self.groups) > 1:
+            raise ValueError(f"{len(self.groups)} reference groups; use FleetAutopilot.groups")
+        return self.groups[0][0]
+
     def submit(self, order, t_now=None):
-        """Validate and queue an order (:class:`HeadingOrder` or :class:`DepthOrder`).
+        """Validate and queue an order (:class:`HeadingOrder` or :class:`DepthOrder`) for every vehicle.
 
         Returns :class:`sub_autopilot.orders.OrderResult`; a rejected order leaves the
         previous order in force and is reported in the next :class:`Status`.
         """
         from .orders import OrderResult, validate_order  # noqa: PLC0415
 
-        if self.reference is None:
+        res = None
+        if not np.all(self._has_ref):  # some vehicles have no reference yet: queue it for them
             now = self._t if t_now is None else float(t_now)
             reason = validate_order(order, self.envelope, now if math.isfinite(now) else None)
             if reason is None and len(self._pending_orders) >= self.envelope.max_pending:
@@ -356,8 +469,10 @@ class Autopilot:
                 res = OrderResult(True, None, order)
             else:
                 res = OrderResult(False, reason, order)
-        else:
-            res = self.reference.submit(order, t_now)
+        for g, (ref, _, _) in enumerate(self.groups):
+            r = ref.submit(order, t_now)
+            if g == 0:
+                res = r
         if not res.accepted:
             self._rejected += 1
             self._last_rejection = res.reason
@@ -367,60 +482,692 @@ class Autopilot:
     def trim_at(self, speed_kt) -> np.ndarray:
         """Trim deflections (3,) rad at ``speed_kt`` (after clamping to the schedule)."""
         s, _ = self.schedule.clamp(speed_kt)
-        return np.array(self._trim_floats(s))
+        return self._trims(np.full(1, s))[0].copy()
 
-    def _trim_floats(self, sched_speed):
-        if sched_speed != self._trim_cache[0]:
-            v = self._trim(sched_speed)
-            out = (float(v[0]), float(v[1]), float(v[2]))
-            if self._trim_checked and (len(v) != 3 or not all(math.isfinite(x) for x in out)):
-                raise ValueError(f"trim at {sched_speed} kt must be 3 finite deflections rad, got {v!r}")
-            self._trim_cache = (sched_speed, out)
-        return self._trim_cache[1]
+    def _bracket(self, s):
+        """Design bracket (i, w) of the scheduled speeds ``s`` (N,) (clamped already)."""
+        sp = self._sp
+        if sp.size == 1:
+            return np.zeros(s.shape, dtype=np.intp), np.zeros(s.shape)
+        i = np.searchsorted(sp, s, side="right") - 1
+        i = np.minimum(np.maximum(i, 0), sp.size - 2)
+        w = (s - sp[i]) / (sp[i + 1] - sp[i])
+        return i, w
 
-    def _measurement_problem(self, t, m):
-        if m is None:
-            return "no measurement received"
-        try:
-            mt, psi, z = float(m.t), float(m.heading_rad), float(m.depth_ft)
-        except (TypeError, ValueError, AttributeError):
-            return f"malformed measurement {m!r}"
-        if not math.isfinite(mt):
-            return f"measurement stamp non-finite ({mt!r} s)"
-        age = t - mt
-        if age > self.measurement_timeout_s:
-            return f"measurement stale: {age:.3f} s old > timeout {self.measurement_timeout_s:g} s"
-        if age < -self.period_s:
-            return f"measurement stamped {-age:.3f} s in the future"
-        bad = [n for n, v in (("heading", psi), ("depth", z)) if not math.isfinite(v)]
-        if bad:
-            return f"measurement {' and '.join(bad)} non-finite (heading {psi!r} rad, depth {z!r} ft)"
-        return None
+    def _trims(self, sched):
+        """Trim deflections (N, 3) at the scheduled speeds."""
+        if self._fixed_trim is not None:
+            return np.broadcast_to(self._fixed_trim, (sched.size, 3))
+        if self._trim_fn is not None:
+            out = np.empty((sched.size, 3))
+            cache = self._trim_cache
+            for r, s in enumerate(sched.tolist()):
+                v = cache.get(s)
+                if v is None:
+                    raw = self._trim_fn(s)
+                    try:
+                        v = np.asarray(raw, dtype=float).reshape(3)
+                    except (TypeError, ValueError):
+                        v = np.full(3, np.nan)
+                    if not np.all(np.isfinite(v)):
+                        raise ValueError(f"trim at {s} kt must be 3 finite deflections rad, got {raw!r}")
+                    if len(cache) > 64:
+                        cache.clear()
+                    cache[s] = v
+                out[r] = v
+            return out
+        if self._sp.size == 1:
+            return np.broadcast_to(self._u0[0], (sched.size, 3))
+        i, w = self._bracket(sched)
+        u0 = self._u0
+        return u0[i] + w[:, None] * (u0[i + 1] - u0[i])
 
-    @staticmethod
-    def _actual_ok(delta_actual):
-        """The deflections as a (3,) float array, or None if missing, malformed or non-finite."""
-        if delta_actual is None:
+    def _error_limits(self, sched):
+        """Error limits (N,), (N,) (psi rad, z ft) at the scheduled speeds."""
+        if self._const_limits is not None:
+            return self._const_limits
+        lp = np.empty(sched.size)
+        lz = np.empty(sched.size)
+        for r, s in enumerate(sched.tolist()):
+            lp[r], lz[r] = self._limits(s)
+        return lp, lz
+
+    def _predict(self, prev, cmd):
+        """Exact lag/rate/travel prediction (N, 3) of the deflections one period after ``prev``."""
+        d, _ = lag_rate_step(prev, cmd, self.lag_rad_s, self.rate_limit_rad_s, self.period_s)
+        T = self._travel
+        return np.minimum(np.maximum(d, -T), T)
+
+    def _shaping_at(self, sched_speed):
+        """The shaping limits at ``sched_speed`` (None in the thesis mode), on a 0.5 kt grid."""
+        if self.shaping is None:
             return None
-        try:
-            a, b, c = (float(v) for v in delta_actual)
-        except (TypeError, ValueError):
-            return None
-        if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
-            return None
-        return (a, b, c)
+        return self.shaping.at(round(sched_speed * 2.0) / 2.0)
 
-    def _predict_actual(self, prev, cmd):
-        """Exact lag/rate/travel prediction of the deflections one period after ``prev`` under ``cmd``."""
-        out = []
-        a, R, h = self.lag_rad_s, self.rate_limit_rad_s, self.period_s
-        for i in range(3):
-            d, _ = lag_rate_step(prev[i], cmd[i], a, R, h)
-            T = self.travel_rad[i]
-            out.append(T if d > T else (-T if d < -T else d))
-        return tuple(out)
+    def _new_references(self, t, rows, psi, z, sched):
+        """Reference generators for ``rows`` (their first valid measurement): one per distinct
+        measured (heading, depth), with the orders that waited for it."""
+        if rows.size == 1:
+            parts = [rows]
+        else:
+            pairs = np.stack([psi[rows], z[rows]], axis=1)
+            _, inv = np.unique(pairs, axis=0, return_inverse=True)
+            inv = np.asarray(inv).reshape(-1)
+            parts = [rows[inv == g] for g in range(int(inv.max()) + 1)]
+        for sub in parts:
+            r0 = int(sub[0])
+            ref = ReferenceGenerator(
+                float(psi[r0]), float(z[r0]), t=t, envelope=self.envelope, shaping=self._shaping_at(float(sched[r0]))
+            )
+            for o in self._pending_orders:
+                ref.submit(o, t)
+            self.groups.append((ref, sub, None))
+        self._has_ref[rows] = True
+        if np.all(self._has_ref):
+            self._pending_orders = []
+
+    def _advance_references(self, t, sched):
+        """Advance every group to ``t`` (in the shaped mode re-limit a group whose speed key moved,
+        splitting it when its vehicles' keys part): (N,) heading, depth, heading rate, depth rate.
+
+        The limits follow the scheduled speed on a 0.5 kt grid, so that the small speed changes
+        of a manoeuvre do not replan the references every period.  The rates are 0 in the thesis
+        mode (not used there).
+        """
+        nv = self.nv
+        h, z, hr, zr = np.zeros(nv), np.zeros(nv), np.zeros(nv), np.zeros(nv)
+        sh = self.shaping
+        if sh is None:
+            for ref, rows, _ in self.groups:
+                h[rows], z[rows] = ref.advance(t)
+            return h, z, hr, zr
+        keys = np.round(sched * 2.0) / 2.0
+        groups = []
+        for ref, rows, key in self.groups:
+            ks = keys[rows]
+            if rows.size == 1 or np.all(ks == ks[0]):
+                k = float(ks[0])
+                if k != key:
+                    ref.set_shaping(t, sh.at(k))
+                groups.append((ref, rows, k))
+                continue
+            uk = np.unique(ks)
+            for j, k in enumerate(uk.tolist()):
+                r = ref if j == len(uk) - 1 else copy.deepcopy(ref)
+                if k != key:
+                    r.set_shaping(t, sh.at(k))
+                groups.append((r, rows[ks == k], k))
+        self.groups = groups
+        for ref, rows, _ in groups:
+            h[rows], z[rows], hr[rows], zr[rows] = ref.advance_shaped(t)
+        return h, z, hr, zr
+
+    def _feedforward_at(self, t, sched):
+        """Turn feedforward (N, 2) (the schedule's, at each vehicle's speed) and the rows it applies to."""
+        nv = self.nv
+        ff = np.zeros((nv, 2))
+        on = np.zeros(nv, dtype=bool)
+        if not self._feedforward:
+            return ff, on
+        sch, sh = self.schedule, self.shaping
+        for ref, rows, _ in self.groups:
+            if ref.heading_at_rest(t):
+                continue
+            rs, as_ = ref.heading_motion(t + sh.sternplane_preview_s)
+            rud = ref.heading_motion(t + sh.rudder_preview_s)
+            if rows.size <= self._sp.size:
+                for r in rows.tolist():
+                    ff[r] = sch.feedforward(float(sched[r]), rs, as_, rudder_turn=rud)
+            else:  # linear in speed between the designs: evaluate there and interpolate
+                per = np.array([sch.feedforward(float(s), rs, as_, rudder_turn=rud) for s in self._sp])
+                i, w = self._bracket(sched[rows])
+                ff[rows] = per[i] + w[:, None] * (per[np.minimum(i + 1, self._sp.size - 1)] - per[i])
+            on[rows] = True
+        return ff, on
+
+    def _reinitialize(self, rows, lag_dev, ff, on, sched):
+        """Re-initialize the estimate of ``rows`` from the actual deflections (deviations from trim, rad).
+
+        :meth:`DiscreteMBC.reset` (state deviations and integrators zero, lag states =
+        deflections); the feedforward ``ff`` of this period counts as already applied (its lag
+        state is ``ff``, so the estimator sees ``delta - ff``); then the plant-state part of the
+        estimate that is not measured (all but psi, z and the integrators) is set to the
+        least-norm solution of ``-G z = delta - ff``, so that the first command equals the
+        present deflection (the lag is at rest: no surface motion is commanded by the
+        re-initialization itself; a restart in mid-turn keeps the turn's rudder).
+        """
+        mbc = self.mbc
+        lag = np.where(on[rows, None], lag_dev[rows] - ff[rows], lag_dev[rows])
+        mbc.reset(lag, rows=rows)
+        sel = rows[on[rows]]
+        mbc.FF[sel] = ff[sel]
+        n = mbc.n
+        free = self._free
+        for j, r in enumerate(rows.tolist()):
+            G = self.schedule.at(float(sched[r]))[1]
+            z = mbc.Z[r]
+            rhs = -lag[j] - G[:, n - 2 :] @ z[n - 2 :]
+            sol, *_ = np.linalg.lstsq(G[:, free], rhs, rcond=None)
+            if np.all(np.isfinite(sol)):
+                z[free] = sol
+        self._naive_lag[rows] = lag
+
+    def _recovery_command(self, cmd, actual, climb, rows):
+        """Emergency rise of ``rows``: sternplane and fairwater lag inputs that would take each surface
+        to its rise angle in one period (the actuator's rate limit makes it move at 12 deg/s); the
+        rudder keeps the compensator's command (heading held)."""
+        cfg = self.monitor.cfg
+        g = 1.0 / -math.expm1(-self.lag_rad_s * self.period_s)
+        s0, f0 = actual[rows, 0], actual[rows, 1]
+        c = np.where(np.isfinite(climb[rows]), climb[rows], 0.0)
+        # Rise at the recovery climb angle: sternplane proportional to the path-angle shortfall,
+        # within [rise, -rise] (no climb steeper than asked for, no broach).
+        lim = abs(cfg.rise_sternplane_rad)
+        target = np.minimum(np.maximum(-cfg.recovery_gain * (cfg.recovery_climb_rad - c), -lim), lim)
+        cmd[rows, 0] = s0 + (target - s0) * g
+        cmd[rows, 1] = f0 + (cfg.rise_fairwater_rad - f0) * g
+
+    # ------------------------------------------------------------------ texts
+    def _text(self, faults, mask, fmt):
+        """Append ``fmt(row)`` of the first row of ``mask`` (and how many more) to ``faults``."""
+        rows = np.flatnonzero(mask)
+        if rows.size:
+            r = int(rows[0])
+            txt = fmt(r)
+            if self.nv > 1:
+                txt += f" (vehicle {r}; {rows.size} of {self.nv})"
+            faults.append(txt)
+
+    def _monitor_texts(self, code, mt, psi, z, z_ok, psi_ok, t_ok):
+        """(detector texts for ``faults``, gate text per row) of the monitor's codes."""
+        texts, gate = [], {}
+        if not code.any():
+            return texts, gate
+        ms, cfg = self.monitor, self.monitor.cfg
+        bit = MONITOR_BIT
+        for name in MONITOR_FAULTS:
+            hit = (code & bit[name]) != 0
+            if not hit.any():
+                continue
+            if name == "frozen_feedback":
+                self._text(
+                    texts,
+                    hit,
+                    lambda r: (
+                        "frozen_feedback: actual deflections unchanged while the actuator model moves them; "
+                        "estimator uses the actuator model"
+                    ),
+                )
+            elif name == "innovation_step":
+                self._text(
+                    texts,
+                    hit,
+                    lambda r: "innovation_step: depth innovation stepped: depth sensor suspect (latched alarm)",
+                )
+            elif name == "envelope":
+                self._text(
+                    texts,
+                    hit,
+                    lambda r: (
+                        f"envelope: depth {float(ms.z_ok[r]):.1f} ft beyond {self.envelope.max_depth_ft:g} + "
+                        f"{cfg.depth_overshoot_ft:g} ft or diving steeper than "
+                        f"{math.degrees(cfg.pitch_limit_rad):g} deg; emergency rise, heading held"
+                    ),
+                )
+            elif name != "speed":  # "speed" is reported where the speed is handled
+                for r in np.flatnonzero(hit).tolist():
+                    if name == "depth_range":
+                        txt = (
+                            f"depth_range: measured depth {z[r]:.1f} ft outside [-{cfg.surface_tolerance_ft:g}, "
+                            f"{cfg.crush_depth_ft:g}] ft (surface, crush depth)"
+                        )
+                    elif name == "depth_jump":
+                        txt = (
+                            f"depth_jump: measured depth {z[r]:.1f} ft, {z[r] - z_ok[r]:+.1f} ft from the last "
+                            "plausible one"
+                        )
+                    elif name == "heading_jump":
+                        txt = (
+                            f"heading_jump: measured heading {math.degrees(wrap_angle(psi[r] - psi_ok[r])):+.1f} deg "
+                            "from the last plausible one"
+                        )
+                    elif name == "stamp_backwards":
+                        txt = f"stamp_backwards: measurement stamped {mt:.3f} s, before the last one {t_ok[r]:.3f} s"
+                    else:  # stuck
+                        txt = (
+                            f"stuck: heading and depth unchanged for {int(ms.stuck_n[r])} fresh samples while the "
+                            "references move"
+                        )
+                    gate.setdefault(r, []).append(txt)
+        return texts, gate
 
     # ------------------------------------------------------------------ step
+    def _read_measurement(self, t, m):
+        """(stamp, heading (N,), depth (N,), speed (N,), speed as given, per-row problem texts) of ``m``."""
+        nv = self.nv
+        nan = np.full(nv, np.nan)
+        if m is None:
+            return math.nan, nan, nan, nan, None, "no measurement received"
+        try:
+            mt = float(m.t)
+            psi = _vec(m.heading_rad, nv)
+            z = _vec(m.depth_ft, nv)
+        except (TypeError, ValueError, AttributeError):
+            return math.nan, nan, nan, nan, None, f"malformed measurement {m!r}"
+        raw = None
+        try:
+            spd = _vec(m.speed_kt, nv)
+        except (TypeError, ValueError, AttributeError):
+            spd, raw = nan, getattr(m, "speed_kt", None)
+        if not math.isfinite(mt):
+            return mt, psi, z, spd, raw, f"measurement stamp non-finite ({mt!r} s)"
+        age = t - mt
+        if age > self.measurement_timeout_s:
+            return (
+                mt,
+                psi,
+                z,
+                spd,
+                raw,
+                f"measurement stale: {age:.3f} s old > timeout {self.measurement_timeout_s:g} s",
+            )
+        if age < -self.period_s:
+            return mt, psi, z, spd, raw, f"measurement stamped {-age:.3f} s in the future"
+        return mt, psi, z, spd, raw, None
+
+    def _step(self, t, measurement, delta_actual):
+        """One controller period of every vehicle: commands (N, 3) and a dict of per-vehicle arrays."""
+        t = float(t)
+        if not math.isfinite(t):
+            raise ValueError(f"autopilot time must be finite, got {t!r}")
+        if t < self._t:
+            raise ValueError(f"autopilot time went backwards: {t!r} s < {self._t!r} s")
+        self._t = t
+        nv = self.nv
+        faults = []
+        rejected, last_rejection = self._rejected, self._last_rejection
+        ptexts = []  # problem texts, in the order found
+
+        mt, psi, z, spd, spd_raw, common = self._read_measurement(t, measurement)
+        if common is not None:
+            prob = np.ones(nv, dtype=bool)
+            ptexts.append(common)
+        else:
+            fin_p, fin_z = np.isfinite(psi), np.isfinite(z)
+            prob = ~(fin_p & fin_z)
+            if prob.any():
+                self._text(
+                    ptexts,
+                    prob,
+                    lambda r: (
+                        "measurement "
+                        + " and ".join(n for n, ok in (("heading", fin_p[r]), ("depth", fin_z[r])) if not ok)
+                        + f" non-finite (heading {float(psi[r])!r} rad, depth {float(z[r])!r} ft)"
+                    ),
+                )
+        fresh = ~prob
+        # Actual deflections as received.
+        try:
+            d = np.asarray(delta_actual, dtype=float).reshape(nv, 3) if delta_actual is not None else None
+        except (TypeError, ValueError):
+            d = None
+        d_ok = np.zeros(nv, dtype=bool) if d is None else np.isfinite(d).all(axis=1)
+        if d is None:
+            d = np.full((nv, 3), np.nan)
+        last_cmd = self._last_cmd
+        pred = None
+        if last_cmd is not None and self._has_actual.any():
+            pred = self._predict(self._last_actual, last_cmd)
+        # ---- the monitor (sub_autopilot.monitor), on this period's inputs
+        ms = self.monitor
+        z_ok, psi_ok, t_ok = ms.z_ok.copy(), ms.psi_ok.copy(), ms.t_ok.copy()
+        if pred is not None:
+            motion = np.where(self._has_actual[:, None], np.abs(pred - self._last_actual), 0.0)
+        else:
+            motion = 0.0
+        mon = monitor_step(
+            ms,
+            mt if math.isfinite(mt) else 0.0,
+            np.where(fresh, psi, 0.0),
+            np.where(fresh, z, 0.0),
+            np.where(fresh, spd, np.nan),
+            fresh=fresh,
+            ref=np.where(self._has_ref[:, None], self._prev_ref, np.nan),
+            innovation_ft=self._prev_inn,
+            tracking=self._prev_tracking,
+            delta=np.where(d_ok[:, None], d, np.nan),
+            expected_motion_rad=motion,
+            pitch_rad=None,
+            max_depth_ft=self.envelope.max_depth_ft,
+        )
+        code = mon.code
+        texts, gate = self._monitor_texts(code, mt, psi, z, z_ok, psi_ok, t_ok)
+        faults.extend(texts)
+        # Actual deflections: measured, or the exact actuator model of our own commands.
+        # (Frozen feedback, found by the monitor, counts as missing.)
+        use_fb = mon.use_feedback
+        ok = d_ok & use_fb
+        actual = d
+        have = ok.copy()
+        not_following = np.zeros((nv, 3), dtype=bool)
+        if not ok.all():
+            if pred is not None:
+                fill = np.where(self._has_actual[:, None], pred, np.nan)
+            else:
+                fill = np.where(self._has_actual[:, None], self._last_actual, np.nan)
+            actual = np.where(ok[:, None], d, fill)
+            have = ok | self._has_actual
+            if np.any(~ok & use_fb):
+                faults.append("actual deflections missing or non-finite; estimator uses the actuator model")
+        tol = self.surface_check_tol_rad
+        if tol is not None and pred is not None:
+            chk = ok & self._has_actual
+            if chk.any():
+                bad = np.abs(actual - pred) > tol
+                self._follow_bad = np.where(
+                    chk[:, None], np.where(bad, self._follow_bad + self.period_s, 0.0), self._follow_bad
+                )
+                not_following = chk[:, None] & (self._follow_bad >= self.surface_check_s - 1e-9)
+                for i in range(3):
+                    self._text(
+                        faults,
+                        not_following[:, i],
+                        lambda r, i=i: (
+                            f"{SURFACES[i]} not following its command (at {math.degrees(actual[r, i]):.2f} deg, "
+                            f"expected {math.degrees(pred[r, i]):.2f} deg): jammed?"
+                        ),
+                    )
+        # Gated or stuck samples take the bad-measurement path.
+        unused = ~prob & ~mon.use_measurement
+        if unused.any():
+            self._text(ptexts, unused, lambda r: "measurement not used: " + "; ".join(gate.get(r, [])))
+            prob = prob | unused
+        # ---- speed for the schedule
+        sfin = np.isfinite(spd)
+        if spd_raw is not None:
+            spd_txt = lambda r: repr(spd_raw)  # noqa: E731
+        else:
+            spd_txt = lambda r: repr(float(spd[r]))  # noqa: E731
+        impl = sfin & ~mon.use_speed & ~prob
+        nonfin = ~sfin & ~prob
+        if impl.any():
+            new = impl & ~self._has_speed
+            self._text(ptexts, new, lambda r: f"speed {spd[r]:g} kt implausible and no valid speed seen yet")
+            self._text(
+                faults,
+                impl & self._has_speed,
+                lambda r: f"speed {spd[r]:g} kt implausible; schedule held at {self._speed[r]:.3f} kt",
+            )
+            prob = prob | new
+        good = sfin & mon.use_speed & ~prob
+        if good.all():
+            self._speed = np.array(spd, dtype=float)
+            self._has_speed[:] = True
+        elif good.any():
+            self._speed = np.where(good, spd, self._speed)
+            self._has_speed |= good
+        if nonfin.any():
+            new = nonfin & ~self._has_speed
+            self._text(ptexts, new, lambda r: f"speed non-finite ({spd_txt(r)} kt) and no valid speed seen yet")
+            self._text(
+                faults,
+                nonfin & self._has_speed,
+                lambda r: f"speed non-finite ({spd_txt(r)} kt); schedule held at {self._speed[r]:.3f} kt",
+            )
+            prob = prob | new
+        speed = np.where(self._has_speed, self._speed, self.schedule.speed_range_kt[0])
+        lo, hi = self.operating_range_kt
+        slo, shi = self.schedule.speed_range_kt
+        sched = np.minimum(np.maximum(speed, slo), shi)
+        clamped = (speed < lo) | (speed > hi)
+        if clamped.any():
+            self._text(
+                faults,
+                clamped,
+                lambda r: (
+                    f"speed {speed[r]:.3f} kt outside the operating range [{lo:g}, {hi:g}] kt; "
+                    f"schedule clamped to {sched[r]:g} kt"
+                ),
+            )
+        trim = self._trims(sched)
+        age = t - mt if math.isfinite(mt) else math.inf
+
+        out = {
+            "mode": np.full(nv, _TRACK, dtype=np.int8),
+            "sched": sched,
+            "href": np.zeros(nv),
+            "zref": np.zeros(nv),
+            "e_psi": np.zeros(nv),
+            "e_z": np.zeros(nv),
+            "inn": np.zeros((nv, 2)),
+            "lim_h": np.zeros(nv, dtype=bool),
+            "lim_z": np.zeros(nv, dtype=bool),
+            "clamped": clamped,
+            "not_following": not_following,
+            "xi": np.zeros((nv, 2)),
+            "ff": np.zeros((nv, 2)),
+            "rates": np.zeros((nv, 2)),
+            "code": code,
+            "age": age,
+            "rejected": rejected,
+            "last_rejection": last_rejection,
+        }
+        trk = ~prob
+        href = zref = r_ref = zdot_ref = None
+        if trk.any():
+            new_ref = trk & ~self._has_ref
+            if new_ref.any():
+                self._new_references(t, np.flatnonzero(new_ref), psi, z, sched)
+            at_trim = trk & ~have  # first step ever and no deflections: assume at trim
+            if at_trim.any():
+                actual = np.where(at_trim[:, None], trim, actual)
+                have = have | at_trim
+        if self.groups:
+            href, zref, r_ref, zdot_ref = self._advance_references(t, sched)
+            has = self._has_ref
+            out["href"] = np.where(has, href, 0.0)
+            out["zref"] = np.where(has, zref, 0.0)
+        cmd = np.array(trim, dtype=float)
+        mode = out["mode"]
+        if prob.any():
+            faults.extend(ptexts)
+            waiting = prob & ~self._has_ref
+            safe = prob & self._has_ref
+            mode[waiting] = _WAIT
+            mode[safe] = _SAFE
+            self._needs_reset |= safe
+            if self.safe_state == "hold":
+                keep = safe & self._has_track
+                cmd[keep] = self._last_track_cmd[keep]
+        if trk.any():
+            self._track(
+                t, trk, psi, z, sched, speed, trim, actual, have, href, zref, r_ref, zdot_ref, mon, cmd, out, faults
+            )
+        self._last_cmd = cmd
+        if have.any():
+            self._last_actual = np.where(have[:, None], actual, self._last_actual)
+            self._has_actual |= have
+        # What the monitor judges next step.
+        self._prev_ref[:, 0], self._prev_ref[:, 1] = out["href"], out["zref"]
+        self._prev_inn = out["inn"][:, 1].copy()
+        self._prev_tracking = mode == _TRACK
+        out["faults"] = tuple(faults)
+        return cmd, out
+
+    def _track(
+        self, t, trk, psi, z, sched, speed, trim, actual, have, href, zref, r_ref, zdot_ref, mon, cmd, out, faults
+    ):
+        """The tracking path of the rows ``trk``: errors, limits, integrator holds, feedforward,
+        re-initialization, the compensator update, the recovery; fills ``cmd`` and ``out``."""
+        nv = self.nv
+        all_rows = bool(trk.all())
+        dev = actual - trim
+        e_psi = wrap_angle(href - psi)
+        e_z = zref - z
+        lp, lz = self._error_limits(sched)
+        ep = np.minimum(np.maximum(e_psi, -lp), lp)
+        ez = np.minimum(np.maximum(e_z, -lz), lz)
+        out["e_psi"] = np.where(trk, e_psi, 0.0)
+        out["e_z"] = np.where(trk, e_z, 0.0)
+        out["lim_h"] = trk & (ep != e_psi)
+        out["lim_z"] = trk & (ez != e_z)
+        ff, on = None, None
+        if self.shaping is not None:
+            rates = out["rates"]
+            rates[:, 0], rates[:, 1] = r_ref, zdot_ref
+            if not all_rows:
+                rates[~trk] = 0.0
+            # Anti-windup under shaping: an integrator rests while its own reference moves or
+            # while its error is outside the integration band (conditional integration).
+            band = self.shaping.integrator_band
+            hold_h = (r_ref != 0.0) | (np.abs(ep) > band[0])
+            hold_z = (zdot_ref != 0.0) | (np.abs(ez) > band[1])
+            if self._feedforward:
+                ff, on = self._feedforward_at(t, sched)
+                on &= trk
+                out["ff"] = np.where(on[:, None], ff, 0.0)
+        else:
+            hold_h = np.zeros(nv, dtype=bool)
+            hold_z = np.zeros(nv, dtype=bool)
+        rec = mon.recovery
+        over = trk & self._in_recovery & ~rec  # recovery over: bumpless re-initialization
+        if over.any():
+            self._in_recovery &= ~over
+            self._needs_reset |= over
+        hold_z = hold_z | rec  # in recovery the depth channel is not in charge
+        lag_dev = dev[:, [0, 2]]
+        reset = trk & self._needs_reset
+        if reset.any():
+            rows = np.flatnonzero(reset)
+            self._reinitialize(
+                rows,
+                lag_dev,
+                ff if ff is not None else np.zeros((nv, 2)),
+                on if on is not None else reset & False,
+                sched,
+            )
+            self._needs_reset &= ~reset
+            self._resets[rows] += 1
+        lag_in = lag_dev if self.estimator_input == "actual" else self._naive_lag
+        mbc = self.mbc
+        if mbc.integral:
+            # Anti-windup under saturation: a surface at its travel limit holds its channel.
+            tr = self.travel_rad
+            hold_z = hold_z | (np.abs(actual[:, 0]) >= tr[0] - _AT_TRAVEL_RAD)
+            hold_h = hold_h | (np.abs(actual[:, 2]) >= tr[2] - _AT_TRAVEL_RAD)
+        if self._const_limits is not None:
+            limit = self._const_limits
+        else:
+            limit = np.stack([lp, lz], axis=1)
+        if ff is not None and not on.any():
+            ff = on = None
+        if all_rows:
+            du = mbc.update(ep, ez, lag_in, speed, feedforward=ff, hold=(hold_h, hold_z), ff_on=on, limit=limit)
+        else:
+            rows = np.flatnonzero(trk)
+            du_r = mbc.update(
+                ep[rows],
+                ez[rows],
+                lag_in[rows],
+                speed[rows],
+                feedforward=None if ff is None else ff[rows],
+                hold=(hold_h[rows], hold_z[rows]),
+                ff_on=None if on is None else on[rows],
+                limit=limit if np.ndim(limit) == 1 else limit[rows],
+                rows=rows,
+            )
+            du = np.zeros((nv, 2))
+            du[rows] = du_r
+        fin = np.isfinite(du).all(axis=1)
+        good = trk & fin
+        bad = trk & ~fin
+        if bad.any():  # defensive: never pass on NaN
+            self._text(faults, bad, lambda r: f"compensator output non-finite {du[r]!r}; safe state")
+            out["mode"][bad] = _SAFE
+            self._needs_reset |= bad
+        if self.estimator_input == "commanded":
+            nl = self._lag_decay * self._naive_lag + (1.0 - self._lag_decay) * du
+            self._naive_lag = np.where(good[:, None], nl, self._naive_lag)
+        out["inn"] = np.where(good[:, None], mbc.INN, 0.0)
+        out["xi"] = np.where(good[:, None], mbc.XI, 0.0)
+        cmd[good, 0] = trim[good, 0] + du[good, 0]
+        cmd[good, 2] = trim[good, 2] + du[good, 1]
+        mode = out["mode"]
+        sensor = (out["code"] & MONITOR_BIT["innovation_step"]) != 0
+        mode[good] = np.where(sensor[good], _SENSOR, _TRACK)
+        recover = good & rec
+        if recover.any():
+            rows = np.flatnonzero(recover)
+            self._recovery_command(cmd, actual, mon.climb_angle_rad, rows)
+            mode[rows] = _RECOVERY
+            self._in_recovery |= recover
+        self._last_track_cmd[good] = cmd[good]
+        self._has_track |= good
+
+    def step(self, t, measurement, delta_actual):
+        """One period of every vehicle at time ``t`` s.
+
+        Parameters
+        ----------
+        t : float
+            Controller time, s (non-decreasing).
+        measurement : FleetMeasurement or None
+            Latest sensor samples (one stamp, (N,) arrays or values common to all).
+        delta_actual : (N, 3) array or None
+            Latest actual deflections [sternplane, fairwater, rudder], rad.
+
+        Returns
+        -------
+        command : (N, 3) ndarray
+            Lag-input commands, rad (finite).
+        status : FleetStatus
+        """
+        cmd, o = self._step(t, measurement, delta_actual)
+        tr = self._travel
+        self.status = FleetStatus(
+            t=float(t),
+            mode=o["mode"],
+            scheduled_speed_kt=o["sched"],
+            heading_reference_unwrapped_rad=o["href"],
+            depth_reference_ft=o["zref"],
+            heading_error_rad=o["e_psi"],
+            depth_error_ft=o["e_z"],
+            heading_innovation_rad=o["inn"][:, 0],
+            depth_innovation_ft=o["inn"][:, 1],
+            heading_error_limited=o["lim_h"],
+            depth_error_limited=o["lim_z"],
+            sternplane_saturated=np.abs(cmd[:, 0]) > tr[0],
+            rudder_saturated=np.abs(cmd[:, 2]) > tr[2],
+            speed_clamped=o["clamped"],
+            not_following=o["not_following"],
+            integrators=o["xi"],
+            command_rad=cmd.copy(),
+            feedforward_rad=o["ff"],
+            heading_rate_reference_rad_s=o["rates"][:, 0],
+            depth_rate_reference_ft_s=o["rates"][:, 1],
+            monitor_code=o["code"],
+            estimator_resets=self._resets.copy(),
+            measurement_age_s=o["age"],
+            rejected_orders=o["rejected"],
+            last_order_rejection=o["last_rejection"],
+            faults=o["faults"],
+        )
+        return cmd.copy(), self.status
+
+
+class Autopilot(FleetAutopilot):
+    """The autopilot of one vehicle: :class:`FleetAutopilot` with N = 1, scalar in and out.
+
+    Parameters
+    ----------
+    schedule, period_s, **kwargs
+        As :class:`FleetAutopilot` (every keyword argument).
+    """
+
+    def __init__(self, schedule, period_s=0.1, **kwargs):
+        super().__init__(1, schedule, period_s, **kwargs)
+        self.status = Status()
+
     def step(self, t, measurement, delta_actual):
         """One controller period at time ``t`` s.
 
@@ -439,339 +1186,42 @@ class Autopilot:
             Lag-input command [sternplane, fairwater, rudder], rad (finite).
         status : Status
         """
-        t = float(t)
-        if not math.isfinite(t):
-            raise ValueError(f"autopilot time must be finite, got {t!r}")
-        if t < self._t:
-            raise ValueError(f"autopilot time went backwards: {t!r} s < {self._t!r} s")
-        self._t = t
-        faults = []
-        st = Status(t=t, rejected_orders=self._rejected, last_order_rejection=self._last_rejection)
-
-        problem = self._measurement_problem(t, measurement)
-        mon = self._monitor_step(problem, measurement, delta_actual, faults)
-        # Actual deflections: measured, or the exact actuator model of our own commands.
-        # (Frozen feedback, found by the monitor, counts as missing.)
-        actual = self._actual_ok(delta_actual) if mon.use_feedback else None
-        if actual is None:
-            if self._last_cmd is not None and self._last_actual is not None:
-                actual = self._predict_actual(self._last_actual, self._last_cmd)
-            elif self._last_actual is not None:
-                actual = self._last_actual
-            if mon.use_feedback:
-                faults.append("actual deflections missing or non-finite; estimator uses the actuator model")
-        else:
-            self._check_following(actual, faults)
-        if problem is None and not mon.use_measurement:
-            problem = "measurement not used: " + "; ".join(self._monitor_text)
-        # Speed for the schedule.
-        spd = None
-        if measurement is not None:
-            try:
-                spd = float(measurement.speed_kt)
-            except (TypeError, ValueError, AttributeError):
-                spd = None
-        if spd is not None and math.isfinite(spd) and not mon.use_speed and problem is None:
-            if self._speed_kt is None:
-                problem = f"speed {spd:g} kt implausible and no valid speed seen yet"
-            else:
-                faults.append(f"speed {spd:g} kt implausible; schedule held at {self._speed_kt:.3f} kt")
-        elif spd is not None and math.isfinite(spd) and problem is None:
-            self._speed_kt = spd
-        elif problem is None:
-            if self._speed_kt is None:
-                problem = f"speed non-finite ({spd!r} kt) and no valid speed seen yet"
-            else:
-                faults.append(f"speed non-finite ({spd!r} kt); schedule held at {self._speed_kt:.3f} kt")
-        speed = self._speed_kt if self._speed_kt is not None else self.schedule.speed_range_kt[0]
-        lo, hi = self.operating_range_kt
-        if speed < lo or speed > hi:
-            st.speed_clamped = True
-            faults.append(
-                f"speed {speed:.3f} kt outside the operating range [{lo:g}, {hi:g}] kt; "
-                f"schedule clamped to {self.schedule.clamp(speed)[0]:g} kt"
-            )
-        sched_speed, _ = self.schedule.clamp(speed)
-        st.scheduled_speed_kt = sched_speed
-        trim = self._trim_floats(sched_speed)
-        if measurement is not None:
-            try:
-                st.measurement_age_s = t - float(measurement.t)
-            except (TypeError, ValueError, AttributeError):
-                pass
-
-        if problem is not None:
-            faults.append(problem)
-            if self.reference is None:
-                st.mode = "waiting"
-                cmd = trim
-            else:
-                st.mode = "safe_hold"
-                self._needs_reset = True
-                if self.safe_state == "hold" and self._last_track_cmd is not None:
-                    cmd = self._last_track_cmd
-                else:
-                    cmd = trim
-                h, d, _, _ = self._advance_reference(t, sched_speed)
-                self._fill_reference(st, h, d)
-            return self._finish(st, cmd, actual, faults)
-
-        psi_m, z_m = float(measurement.heading_rad), float(measurement.depth_ft)
-        if self.reference is None:
-            self.reference = ReferenceGenerator(
-                psi_m, z_m, t=t, envelope=self.envelope, shaping=self._shaping_at(sched_speed)
-            )
-            for o in self._pending_orders:
-                self.reference.submit(o, t)
-            self._pending_orders = []
-        if actual is None:  # first step ever and no deflections: assume at trim
-            actual = trim
-        dev = (actual[0] - trim[0], actual[1] - trim[1], actual[2] - trim[2])
-        self._reinit_speed = sched_speed
-        h_ref, z_ref, r_ref, zdot_ref = self._advance_reference(t, sched_speed)
-        self._fill_reference(st, h_ref, z_ref)
-        e_psi = wrap_angle(h_ref - psi_m)
-        e_z = z_ref - z_m
-        lp, lz = self._limits(sched_speed)
-        ep = min(max(e_psi, -lp), lp)
-        ez = min(max(e_z, -lz), lz)
-        st.heading_error_rad, st.depth_error_ft = e_psi, e_z
-        st.heading_error_limited, st.depth_error_limited = ep != e_psi, ez != e_z
-        mbc = self.mbc
-        ff = None
-        hold_h = hold_z = False
-        if self.shaping is not None:
-            st.heading_rate_reference_rad_s, st.depth_rate_reference_ft_s = r_ref, zdot_ref
-            # Anti-windup under shaping: an integrator rests while its own reference moves or
-            # while its error is outside the integration band (conditional integration).
-            band = self.shaping.integrator_band
-            hold_h = r_ref != 0.0 or abs(ep) > band[0]
-            hold_z = zdot_ref != 0.0 or abs(ez) > band[1]
-            if self._feedforward and not self.reference.heading_at_rest(t):
-                ref = self.reference
-                rs, as_ = ref.heading_motion(t + self.shaping.sternplane_preview_s)
-                ff = self.schedule.feedforward(
-                    sched_speed, rs, as_, rudder_turn=ref.heading_motion(t + self.shaping.rudder_preview_s)
-                )
-                st.feedforward_rad = ff
-        if self._in_recovery and not mon.recovery:  # recovery over: bumpless re-initialization
-            self._in_recovery = False
-            self._needs_reset = True
-        if mon.recovery:
-            hold_z = True  # the depth channel is not in charge
-        self._since_reset += 1
-        if self._needs_reset:
-            self._since_reset = 0
-            self._reinitialize((dev[0], dev[2]), ff)
-            self._needs_reset = False
-            self._resets += 1
-        lag_in = (dev[0], dev[2]) if self.estimator_input == "actual" else self._naive_lag
-        if mbc.integral:
-            # Anti-windup under saturation: a surface at its travel limit holds its channel.
-            tr = self.travel_rad
-            hold_z = hold_z or abs(actual[0]) >= tr[0] - _AT_TRAVEL_RAD
-            hold_h = hold_h or abs(actual[2]) >= tr[2] - _AT_TRAVEL_RAD
-            mbc.integrator_limit = (lp, lz)
-        du = mbc.update(ep, ez, lag_in, speed, feedforward=ff, hold=(hold_h, hold_z))
-        if not (math.isfinite(du[0]) and math.isfinite(du[1])):  # defensive: never pass on NaN
-            faults.append(f"compensator output non-finite {du!r}; safe state")
-            st.mode = "safe_hold"
-            self._needs_reset = True
-            return self._finish(st, trim, actual, faults)
-        if self.estimator_input == "commanded":
-            self._naive_lag = self._lag_decay * np.asarray(self._naive_lag) + (1.0 - self._lag_decay) * du
-        inn = mbc.innovation
-        st.heading_innovation_rad, st.depth_innovation_ft = float(inn[0]), float(inn[1])
-        st.integrators = (mbc.xi[0], mbc.xi[1])
-        cmd = (trim[0] + float(du[0]), trim[1], trim[2] + float(du[1]))
-        st.mode = "sensor_fault" if self._mon_code & MONITOR_BIT["innovation_step"] else "tracking"
-        if mon.recovery:
-            cmd = self._recovery_command(cmd, actual)
-            st.mode = "recovery"
-            self._in_recovery = True
-        self._last_track_cmd = cmd
-        return self._finish(st, cmd, actual, faults)
-
-    # ------------------------------------------------------------------ monitor
-    def _monitor_step(self, problem, m, delta_actual, faults):
-        """One :func:`sub_autopilot.monitor.monitor_step` on this period's inputs; appends the
-        detectors' named faults to ``faults`` (the gates' go into the safe-hold reason) and
-        returns the :class:`~sub_autopilot.monitor.MonitorResult`."""
-        nan = math.nan
-        prev = self.status
-        fresh = problem is None
-        mt = psi = z = 0.0
-        spd = nan
-        if fresh:
-            mt, psi, z = float(m.t), float(m.heading_rad), float(m.depth_ft)
-            try:
-                spd = float(m.speed_kt)
-            except (TypeError, ValueError, AttributeError):
-                spd = nan
-        d = self._actual_ok(delta_actual)
-        motion = (0.0, 0.0, 0.0)
-        if self._last_cmd is not None and self._last_actual is not None:
-            pred = self._predict_actual(self._last_actual, self._last_cmd)
-            motion = tuple(abs(pred[i] - self._last_actual[i]) for i in range(3))
-        started = self.reference is not None
-        ms = self.monitor
-        z_ok, psi_ok, t_ok = float(ms.z_ok), float(ms.psi_ok), float(ms.t_ok)
-        res = monitor_step(
-            ms,
-            mt,
-            psi,
-            z,
-            spd,
-            fresh=fresh,
-            ref=(prev.heading_reference_unwrapped_rad, prev.depth_reference_ft) if started else (nan, nan),
-            innovation_ft=prev.depth_innovation_ft,
-            tracking=prev.mode == "tracking",
-            delta=d if d is not None else (nan, nan, nan),
-            expected_motion_rad=motion,
-            pitch_rad=None,
-            max_depth_ft=self.envelope.max_depth_ft,
+        cmd, o = self._step(t, measurement, delta_actual)
+        c = cmd[0]
+        c0, c1, c2 = float(c[0]), float(c[1]), float(c[2])
+        tr = self.travel_rad
+        h = float(o["href"][0])
+        ff = o["ff"][0]
+        rates = o["rates"][0]
+        inn = o["inn"][0]
+        xi = o["xi"][0]
+        st = Status(
+            t=float(t),
+            mode=MODES[int(o["mode"][0])],
+            scheduled_speed_kt=float(o["sched"][0]),
+            heading_reference_rad=wrap_angle(h),
+            heading_reference_unwrapped_rad=h,
+            depth_reference_ft=float(o["zref"][0]),
+            heading_error_rad=float(o["e_psi"][0]),
+            depth_error_ft=float(o["e_z"][0]),
+            heading_innovation_rad=float(inn[0]),
+            depth_innovation_ft=float(inn[1]),
+            heading_error_limited=bool(o["lim_h"][0]),
+            depth_error_limited=bool(o["lim_z"][0]),
+            sternplane_saturated=abs(c0) > tr[0],
+            rudder_saturated=abs(c2) > tr[2],
+            speed_clamped=bool(o["clamped"][0]),
+            faults=o["faults"],
+            monitor_faults=fault_names(o["code"][0]),
+            measurement_age_s=o["age"],
+            rejected_orders=o["rejected"],
+            last_order_rejection=o["last_rejection"],
+            estimator_resets=int(self._resets[0]),
+            command_rad=(c0, c1, c2),
+            heading_rate_reference_rad_s=float(rates[0]),
+            depth_rate_reference_ft_s=float(rates[1]),
+            feedforward_rad=(float(ff[0]), float(ff[1])),
+            integrators=(float(xi[0]), float(xi[1])),
         )
-        code = int(res.code)
-        self._mon_code = code
-        self._climb_angle = float(res.climb_angle_rad)
-        names = fault_names(code)
-        cfg = ms.cfg
-        gate_text, texts = [], []
-        for n in names:
-            if n == "depth_range":
-                gate_text.append(
-                    f"depth_range: measured depth {z:.1f} ft outside [-{cfg.surface_tolerance_ft:g}, "
-                    f"{cfg.crush_depth_ft:g}] ft (surface, crush depth)"
-                )
-            elif n == "depth_jump":
-                gate_text.append(
-                    f"depth_jump: measured depth {z:.1f} ft, {z - z_ok:+.1f} ft from the last plausible one"
-                )
-            elif n == "heading_jump":
-                gate_text.append(
-                    f"heading_jump: measured heading {math.degrees(wrap_angle(psi - psi_ok)):+.1f} deg "
-                    "from the last plausible one"
-                )
-            elif n == "stamp_backwards":
-                gate_text.append(f"stamp_backwards: measurement stamped {mt:.3f} s, before the last one {t_ok:.3f} s")
-            elif n == "stuck":
-                gate_text.append(
-                    f"stuck: heading and depth unchanged for {int(ms.stuck_n)} fresh samples while the references move"
-                )
-            elif n == "frozen_feedback":
-                texts.append(
-                    "frozen_feedback: actual deflections unchanged while the actuator model moves them; "
-                    "estimator uses the actuator model"
-                )
-            elif n == "innovation_step":
-                texts.append("innovation_step: depth innovation stepped: depth sensor suspect (latched alarm)")
-            elif n == "envelope":
-                texts.append(
-                    f"envelope: depth {float(ms.z_ok):.1f} ft beyond {self.envelope.max_depth_ft:g} + "
-                    f"{cfg.depth_overshoot_ft:g} ft or diving steeper than {math.degrees(cfg.pitch_limit_rad):g} deg; "
-                    "emergency rise, heading held"
-                )
-            # "speed" is reported where the speed is handled (Autopilot.step)
-        faults.extend(texts)
-        self._monitor_text = gate_text
-        self._monitor_names = names
-        return res
-
-    def _recovery_command(self, cmd, actual):
-        """Emergency rise: sternplane and fairwater lag inputs that would take each surface to its
-        rise angle in one period (the actuator's rate limit makes it move at 12 deg/s); the rudder
-        keeps the compensator's command (heading held)."""
-        cfg = self.monitor.cfg
-        g = 1.0 / -math.expm1(-self.lag_rad_s * self.period_s)
-        s0, f0 = actual[0], actual[1]
-        climb = self._climb_angle if math.isfinite(self._climb_angle) else 0.0
-        # Rise at the recovery climb angle: sternplane proportional to the path-angle shortfall,
-        # within [rise, -rise] (no climb steeper than asked for, no broach).
-        lim = abs(cfg.rise_sternplane_rad)
-        target = min(max(-cfg.recovery_gain * (cfg.recovery_climb_rad - climb), -lim), lim)
-        us = s0 + (target - s0) * g
-        uf = f0 + (cfg.rise_fairwater_rad - f0) * g
-        return (us, uf, cmd[2])
-
-    def _shaping_at(self, sched_speed):
-        """The shaping limits at ``sched_speed`` (None in the thesis mode), on a 0.5 kt grid."""
-        if self.shaping is None:
-            return None
-        return self.shaping.at(round(sched_speed * 2.0) / 2.0)
-
-    def _advance_reference(self, t, sched_speed):
-        """Advance the references to ``t``: ``(heading, depth, heading rate, depth rate)``; in the
-        shaped mode re-limit them when the speed moved.
-
-        The limits follow the scheduled speed on a 0.5 kt grid, so that the small speed changes
-        of a manoeuvre do not replan the references every period.  The rates are 0 in the thesis
-        mode (not used there).
-        """
-        if self.shaping is None:
-            h, z = self.reference.advance(t)
-            return h, z, 0.0, 0.0
-        key = round(sched_speed * 2.0) / 2.0
-        if key != self._shaping_key:
-            self._shaping_key = key
-            self.reference.set_shaping(t, self.shaping.at(key))
-        return self.reference.advance_shaped(t)
-
-    def _reinitialize(self, lag_dev, ff=None):
-        """Re-initialize the estimate from the actual deflections (deviations from trim, rad).
-
-        :meth:`DiscreteMBC.reset` (state deviations and integrators zero, lag states =
-        deflections); the feedforward ``ff`` of this period counts as already applied (its lag
-        state is ``ff``, so the estimator sees ``delta - ff``); then the plant-state part of the
-        estimate that is not measured (all but psi, z and the integrators) is set to the
-        least-norm solution of ``-G z = delta - ff``, so that the first command equals the
-        present deflection (the lag is at rest: no surface motion is commanded by the
-        re-initialization itself; a restart in mid-turn keeps the turn's rudder).
-        """
-        if ff is not None:
-            lag_dev = (lag_dev[0] - ff[0], lag_dev[1] - ff[1])
-        self.mbc.reset(lag_dev)
-        if ff is not None:
-            self.mbc.ff_lag = [float(ff[0]), float(ff[1])]
-        z = self.mbc.z
-        G = self.schedule.at(self._reinit_speed)[1]
-        n = z.size
-        free = [i for i in range(n - 2) if not np.any(self.schedule.C[:, i])]
-        rhs = -np.asarray(lag_dev, dtype=float) - G[:, n - 2 :] @ z[n - 2 :]
-        sol, *_ = np.linalg.lstsq(G[:, free], rhs, rcond=None)
-        if np.all(np.isfinite(sol)):
-            z[free] = sol
-        self._naive_lag = np.array(lag_dev, dtype=float)
-
-    def _fill_reference(self, st, h, d):
-        st.heading_reference_unwrapped_rad = h
-        st.heading_reference_rad = wrap_angle(h)
-        st.depth_reference_ft = d
-
-    def _check_following(self, actual, faults):
-        tol = self.surface_check_tol_rad
-        if tol is not None and self._last_cmd is not None and self._last_actual is not None:
-            pred = self._predict_actual(self._last_actual, self._last_cmd)
-            for i in range(3):
-                if abs(actual[i] - pred[i]) > tol:
-                    self._follow_bad_s[i] += self.period_s
-                else:
-                    self._follow_bad_s[i] = 0.0
-                if self._follow_bad_s[i] >= self.surface_check_s - 1e-9:
-                    faults.append(
-                        f"{SURFACES[i]} not following its command (at {math.degrees(actual[i]):.2f} deg, "
-                        f"expected {math.degrees(pred[i]):.2f} deg): jammed?"
-                    )
-
-    def _finish(self, st, cmd, actual, faults):
-        """Flags, bookkeeping; ``cmd`` and ``actual`` are 3-tuples of floats."""
-        st.sternplane_saturated = abs(cmd[0]) > self.travel_rad[0]
-        st.rudder_saturated = abs(cmd[2]) > self.travel_rad[2]
-        st.faults = tuple(faults)
-        st.monitor_faults = self._monitor_names
-        st.estimator_resets = self._resets
-        st.command_rad = cmd
-        self._last_cmd = cmd
-        if actual is not None:
-            self._last_actual = (float(actual[0]), float(actual[1]), float(actual[2]))
         self.status = st
-        return np.array(cmd), st
+        return c.copy(), st

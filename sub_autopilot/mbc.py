@@ -55,6 +55,7 @@ from trim; speed in knots; period in seconds.
 from __future__ import annotations
 
 import bisect
+import copy
 import math
 
 import numpy as np
@@ -62,7 +63,7 @@ from threadpoolctl import threadpool_limits
 
 from .schedule import GainSchedule
 
-__all__ = ["DiscreteMBC", "MBCBank", "discretize", "cache_dir", "schedule_key", "CACHE_ENV"]
+__all__ = ["DiscreteMBC", "discretize", "cache_dir", "schedule_key", "CACHE_ENV"]
 
 
 def discretize(A, B, C, G, H, period_s: float):
@@ -192,7 +193,13 @@ def _store_grid(schedule, period_s, grid_kt, mats, cache):
 
 
 class DiscreteMBC:
-    """Gain-scheduled discrete model-based compensator with anti-windup lag states.
+    """Gain-scheduled discrete model-based compensator with anti-windup lag states, for one
+    vehicle or N vehicles of one design (rows) advanced together.
+
+    The state is array-valued, one row per vehicle: the estimate ``Z`` (N, n), the integrators
+    ``XI`` (N, 2), the feedforward lag ``FF`` (N, 2) and the innovation ``INN`` (N, 2).  There is
+    one update, :meth:`update`, on (N,) / (N, 2) arrays; called with scalars it is the N = 1 case
+    (floats in, a (2,) command out).  Rows in the same grid cell share one matrix product.
 
     Parameters
     ----------
@@ -208,18 +215,22 @@ class DiscreteMBC:
         hash of the schedule's contents, the period and the grid, and reuse it (default True).
         An entry that does not read back whole (wrong key, shape, non-finite or checksum) is
         rebuilt and replaced, never used; an unwritable directory just means no cache.
+    n_vehicles : int
+        Rows (default 1).  :meth:`rows` makes a compensator of N rows sharing this one's grid.
 
     Attributes
     ----------
-    scheduled_speed_kt : float
-        Speed used at the last update (after clamping), kt.
-    speed_clamped : bool
+    scheduled_speed_kt : float or (N,) array
+        Speed used at the last update (after clamping), kt (a float after a scalar update).
+    speed_clamped : bool or (N,) array
         True when the last update's speed was outside :attr:`GainSchedule.speed_range_kt`.
     innovation : (2,) ndarray
-        ``(y - r) - C z`` at the last update: psi rad, z ft.
+        ``(y - r) - C z`` at the last update of row 0: psi rad, z ft (all rows: ``INN``).
     """
 
-    def __init__(self, schedule: GainSchedule, period_s: float = 0.1, grid_step_kt: float = 0.05, cache=True):
+    def __init__(
+        self, schedule: GainSchedule, period_s: float = 0.1, grid_step_kt: float = 0.05, cache=True, n_vehicles=1
+    ):
         ts = float(period_s)
         if not math.isfinite(ts) or ts <= 0.0:
             raise ValueError(f"period_s must be a positive finite period in s, got {period_s!r}")
@@ -230,7 +241,6 @@ class DiscreteMBC:
         self.period_s = ts
         self.n = schedule.n_states
         C = schedule.C
-        self._lags = slice(self.n - 2, self.n)
         # Speed grid: each interval between design speeds split evenly, design speeds are nodes.
         sp = schedule.speeds_kt
         nodes = [sp[0]]
@@ -249,21 +259,32 @@ class DiscreteMBC:
                     A, G, H = schedule.at(s)
                     mats.append(discretize(A, schedule.B, C, G, H, ts))
             _store_grid(schedule, ts, self.grid_kt, mats, cache)
-        self._K = mats
-        self._dK = [mats[i + 1] - mats[i] for i in range(len(mats) - 1)]
-        self._v = np.zeros(self.n + 2)
+        self._K = np.array(mats, dtype=float)  # (grid, 2 + n, n + 2)
+        self._dK = np.diff(self._K, axis=0) if len(mats) > 1 else np.zeros((0,) + self._K.shape[1:])
+        self._grid = np.asarray(self.grid_kt, dtype=float)
         self.integral = bool(schedule.integral)
-        self._wi = [schedule.integrator_rad_s(s) for s in self.grid_kt]
+        self._wi = np.array([schedule.integrator_rad_s(s) for s in self.grid_kt], dtype=float)
         self._ff_decay = math.exp(-schedule.lag_rad_s * ts)
+        self._range = tuple(float(v) for v in schedule.speed_range_kt)
         self.integrator_limit = (math.inf, math.inf)
-        self.scheduled_speed_kt = float(sp[0])
-        self.speed_clamped = False
-        self.innovation = np.zeros(2)
         self._C = np.asarray(C, float)
+        self._CT = np.ascontiguousarray(self._C.T)
+        self.nv = _rows(n_vehicles)
         self.reset()
 
-    def reset(self, delta_actual=(0.0, 0.0)):
+    def rows(self, n_vehicles) -> "DiscreteMBC":
+        """A compensator of ``n_vehicles`` rows at rest, sharing this one's discretized grid."""
+        m = copy.copy(self)
+        m.nv = _rows(n_vehicles)
+        m.reset()
+        return m
+
+    # ------------------------------------------------------------------ state
+    def reset(self, delta_actual=(0.0, 0.0), rows=None):
         """Zero the estimate (deviations from trim) and set its lag states to ``delta_actual`` (rad).
+
+        ``delta_actual``: 2 deflections [sternplane, rudder] (or 3 with fairwater) for every row
+        reset, or (N, 2) / (N, 3) per row; ``rows``: index array of the rows reset (default all).
 
         After a restart the compensator thus believes the vehicle is on its reference with
         the surfaces where they actually are; its first command drives the deflections back
@@ -271,22 +292,82 @@ class DiscreteMBC:
         deflection), so the surfaces move at most at the actuator's rate limit.
         """
         d = self._deltas(delta_actual)
-        self.z = np.zeros(self.n)
-        self.z[self._lags] = d
-        self.innovation = np.zeros(2)
-        self.xi = [0.0, 0.0]  # error integrators (psi rad, z ft), integral action only
-        self.ff_lag = [0.0, 0.0]  # the feedforward's lag output (sternplane, rudder), rad
+        n = self.n
+        if rows is None:
+            self.Z = np.zeros((self.nv, n))
+            self.Z[:, n - 2 :] = d
+            self.XI = np.zeros((self.nv, 2))  # error integrators (psi rad, z ft), integral action only
+            self.FF = np.zeros((self.nv, 2))  # the feedforward's lag output (sternplane, rudder), rad
+            self.INN = np.zeros((self.nv, 2))
+            return
+        if d.ndim == 2:
+            d = d[rows]
+        self.Z[rows] = 0.0
+        self.Z[rows, n - 2 :] = d
+        self.XI[rows] = 0.0
+        self.FF[rows] = 0.0
+        self.INN[rows] = 0.0
 
     def _deltas(self, delta_actual):
-        d = np.asarray(delta_actual, dtype=float).ravel()
-        if d.size == 3:  # (sternplane, fairwater, rudder)
-            d = d[[0, 2]]
-        if d.size != 2 or not np.all(np.isfinite(d)):
-            raise ValueError(
-                f"delta_actual must be 2 finite deflections [sternplane, rudder] rad "
-                f"(or 3 with fairwater), got {delta_actual!r}"
-            )
-        return d
+        d = np.asarray(delta_actual, dtype=float)
+        if d.ndim == 2 and d.shape[1] in (2, 3):
+            if d.shape[1] == 3:
+                d = d[:, [0, 2]]
+            if np.all(np.isfinite(d)):
+                return d
+        elif d.ndim <= 1:
+            d = d.ravel()
+            if d.size == 3:  # (sternplane, fairwater, rudder)
+                d = d[[0, 2]]
+            if d.size == 2 and np.all(np.isfinite(d)):
+                return d
+        raise ValueError(
+            f"delta_actual must be 2 finite deflections [sternplane, rudder] rad "
+            f"(or 3 with fairwater), or (N, 2) of them, got {delta_actual!r}"
+        )
+
+    # The one-vehicle view (row 0): what a caller of the scalar update reads and sets.
+    def _one(self):
+        if self.nv != 1:
+            raise ValueError(f"this compensator has {self.nv} rows; use Z, XI, FF, INN")
+
+    @property
+    def z(self) -> np.ndarray:
+        """The estimate (n,) of row 0 (a view: writes go to the compensator)."""
+        self._one()
+        return self.Z[0]
+
+    @z.setter
+    def z(self, value):
+        self._one()
+        self.Z[0] = value
+
+    @property
+    def xi(self) -> list:
+        """The error integrators [psi rad, z ft] of row 0 (a copy)."""
+        self._one()
+        return [float(self.XI[0, 0]), float(self.XI[0, 1])]
+
+    @xi.setter
+    def xi(self, value):
+        self._one()
+        self.XI[0] = value
+
+    @property
+    def ff_lag(self) -> list:
+        """The feedforward's lag output [sternplane, rudder] rad of row 0 (a copy)."""
+        self._one()
+        return [float(self.FF[0, 0]), float(self.FF[0, 1])]
+
+    @ff_lag.setter
+    def ff_lag(self, value):
+        self._one()
+        self.FF[0] = value
+
+    @property
+    def innovation(self) -> np.ndarray:
+        """``(y - r) - C z`` at the last update of row 0: psi rad, z ft."""
+        return self.INN[0].copy()
 
     def matrices_at(self, speed_kt: float) -> np.ndarray:
         """Update matrix (see :func:`discretize`) at ``speed_kt`` after clamping, interpolated on the grid."""
@@ -298,108 +379,162 @@ class DiscreteMBC:
         w = (s - grid[i]) / (grid[i + 1] - grid[i])
         return self._K[i] + w * self._dK[i]
 
+    # ------------------------------------------------------------------ update
     def update(
         self,
-        error_psi_rad: float,
-        error_z_ft: float,
+        error_psi_rad,
+        error_z_ft,
         delta_actual,
-        speed_kt: float,
+        speed_kt,
         feedforward=None,
         hold=(False, False),
+        *,
+        ff_on=None,
+        limit=None,
+        rows=None,
     ) -> np.ndarray:
-        """One controller period.
+        """One controller period of every row (or of ``rows``).
 
         Parameters
         ----------
-        error_psi_rad : float
+        error_psi_rad : float or (M,) array
             Heading error ``reference - measured``, rad, wrapped and already limited by the caller.
-        error_z_ft : float
+        error_z_ft : float or (M,) array
             Depth error ``reference - measured``, ft (positive: go deeper), already limited.
-        delta_actual : (2,) array_like
+        delta_actual : (2,) or (M, 2) array_like
             Actual surface deflections [sternplane, rudder], rad, deviation from trim
-            (a 3-vector [sternplane, fairwater, rudder] is accepted too).
-        speed_kt : float
+            (3 values [sternplane, fairwater, rudder] are accepted too).
+        speed_kt : float or (M,) array
             Vehicle speed for the schedule, kt; clamped to the schedule's range (flagged).
-        feedforward : (2,) or None
+        feedforward : (2,), (M, 2) or None
             Feedforward lag input [sternplane, rudder], rad, added to the command (None: zero).
-        hold : (bool, bool)
+        hold : (bool, bool) or ((M,), (M,))
             Hold the heading and depth integrators this period (anti-windup; integral action only).
+        ff_on : (M,) bool or None
+            Rows given the feedforward this period (None: all).
+        limit : (2,), (M, 2) or None
+            Integrator limits (psi rad, z ft); None: :attr:`integrator_limit`.
+        rows : (M,) index array or None
+            The rows updated (default all, M = N).
 
         Returns
         -------
-        (2,) ndarray
-            Lag input command [sternplane, rudder], rad, deviation from trim (feedforward included).
+        (2,) or (M, 2) ndarray
+            Lag input command [sternplane, rudder], rad, deviation from trim (feedforward included);
+            (2,) when the errors are scalars (one compensator).
         """
-        ep = float(error_psi_rad)
-        ez = float(error_z_ft)
-        if not (math.isfinite(ep) and math.isfinite(ez)):
-            raise ValueError(f"errors must be finite, got psi {error_psi_rad!r} rad, z {error_z_ft!r} ft")
-        d = self._deltas(delta_actual)
-        s = float(speed_kt)
-        if not math.isfinite(s):
-            raise ValueError(f"speed_kt must be finite, got {speed_kt!r}")
-        if feedforward is None:
-            fs = fr = 0.0
-        else:
-            fs, fr = float(feedforward[0]), float(feedforward[1])
-            if not (math.isfinite(fs) and math.isfinite(fr)):
-                raise ValueError(f"feedforward must be finite, got {feedforward!r}")
-        lo, hi = self.schedule.speed_range_kt
-        self.speed_clamped = s < lo or s > hi
-        s = lo if s < lo else (hi if s > hi else s)
-        self.scheduled_speed_kt = s
-        grid = self.grid_kt
+        if np.ndim(error_psi_rad) == 0:  # the N = 1 case: floats in, (2,) out
+            self._one()
+            ep, ez, s = float(error_psi_rad), float(error_z_ft), float(speed_kt)
+            if not (math.isfinite(ep) and math.isfinite(ez)):
+                raise ValueError(f"errors must be finite, got psi {error_psi_rad!r} rad, z {error_z_ft!r} ft")
+            if not math.isfinite(s):
+                raise ValueError(f"speed_kt must be finite, got {speed_kt!r}")
+            d = self._deltas(delta_actual).reshape(1, 2)
+            f = None
+            if feedforward is not None:
+                f = np.asarray(feedforward, dtype=float).reshape(1, 2)
+                if not np.all(np.isfinite(f)):
+                    raise ValueError(f"feedforward must be finite, got {feedforward!r}")
+            u = self._update(np.array([ep]), np.array([ez]), d, np.array([s]), f, None, hold[0], hold[1], limit, None)
+            self.scheduled_speed_kt = float(self.scheduled_speed_kt[0])
+            self.speed_clamped = bool(self.speed_clamped[0])
+            return u[0]
+        ep = np.asarray(error_psi_rad, dtype=float)
+        ez = np.asarray(error_z_ft, dtype=float)
+        s = np.asarray(speed_kt, dtype=float)
+        d = np.asarray(delta_actual, dtype=float)
+        f = None if feedforward is None else np.asarray(feedforward, dtype=float)
+        chk = ep.sum() + ez.sum() + s.sum() + d.sum() + (0.0 if f is None else f.sum())
+        if not math.isfinite(chk):
+            raise ValueError("errors, deflections, speeds and feedforward must be finite")
+        return self._update(ep, ez, d, s, f, ff_on, hold[0], hold[1], limit, rows)
+
+    def _update(self, ep, ez, d, s, f, ff_on, hold_h, hold_z, limit, rows):
         n = self.n
-        v = self._v
-        z = self.z
-        fl = self.ff_lag
-        z[n - 2] = d[0] - fl[0]
-        z[n - 1] = d[1] - fl[1]
-        v[:n] = z
-        xi = self.xi
-        v[n] = ep + xi[0]
-        v[n + 1] = ez + xi[1]
-        if len(grid) == 1:
-            i, w = 0, 0.0
-            out = self._K[0] @ v
+        m = ep.shape[0]
+        lo, hi = self._range
+        self.speed_clamped = (s < lo) | (s > hi)
+        s = np.minimum(np.maximum(s, lo), hi)
+        self.scheduled_speed_kt = s
+        if rows is None:
+            Z, XI, FL = self.Z, self.XI, self.FF
         else:
-            i = bisect.bisect_right(grid, s) - 1
-            i = 0 if i < 0 else (len(grid) - 2 if i > len(grid) - 2 else i)
+            Z, XI, FL = self.Z[rows], self.XI[rows], self.FF[rows]
+        Z[:, n - 2 :] = d - FL
+        V = np.empty((m, n + 2))
+        V[:, :n] = Z
+        V[:, n:] = XI
+        V[:, n] += ep
+        V[:, n + 1] += ez
+        grid = self._grid
+        G = grid.size
+        if G == 1:
+            i = np.zeros(m, dtype=np.intp)
+            w = np.zeros(m)
+            out = V @ self._K[0].T
+        else:
+            i = np.searchsorted(grid, s, side="right") - 1
+            i = np.minimum(np.maximum(i, 0), G - 2)
             w = (s - grid[i]) / (grid[i + 1] - grid[i])
-            out = self._K[i] @ v
-            if w != 0.0:
-                out += w * (self._dK[i] @ v)
-        yhat = self._C @ z
-        self.innovation = np.array([-v[n] - yhat[0], -v[n + 1] - yhat[1]])
-        self.z = out[2:]
+            if m == 1:
+                i0, w0, v = int(i[0]), float(w[0]), V[0]
+                o = self._K[i0] @ v
+                if w0 != 0.0:
+                    o += w0 * (self._dK[i0] @ v)
+                out = o[None, :]
+            else:
+                out = np.empty((m, n + 2))
+                for cell in np.unique(i):
+                    r = np.flatnonzero(i == cell)
+                    Vr = V[r]
+                    out[r] = Vr @ self._K[cell].T + w[r, None] * (Vr @ self._dK[cell].T)
+        inn = -V[:, n:] - Z @ self._CT
+        Znew = out[:, 2:]
         if self.integral:
-            wi = self._wi[i] if w == 0.0 else (1.0 - w) * self._wi[i] + w * self._wi[i + 1]
-            k = self.period_s * wi
-            lim = self.integrator_limit
-            if not hold[0]:
-                x = xi[0] + k * ep
-                xi[0] = lim[0] if x > lim[0] else (-lim[0] if x < -lim[0] else x)
-            if not hold[1]:
-                x = xi[1] + k * ez
-                xi[1] = lim[1] if x > lim[1] else (-lim[1] if x < -lim[1] else x)
-        if feedforward is not None or fl[0] != 0.0 or fl[1] != 0.0:
-            # The feedforward's lag output, exactly (None: no feedforward input, it decays).
+            wi = self._wi
+            j = np.minimum(i + 1, G - 1)
+            wk = self.period_s * np.where(w == 0.0, wi[i], (1.0 - w) * wi[i] + w * wi[j])
+            if limit is None:
+                limit = self.integrator_limit
+            lim = np.asarray(limit, dtype=float)
+            if lim.ndim == 1:
+                lp, lz = lim[0], lim[1]
+            else:
+                lp, lz = lim[:, 0], lim[:, 1]
+            xh = np.minimum(np.maximum(XI[:, 0] + wk * ep, -lp), lp)
+            xz = np.minimum(np.maximum(XI[:, 1] + wk * ez, -lz), lz)
+            XI = XI.copy() if rows is None else XI
+            XI[:, 0] = np.where(hold_h, XI[:, 0], xh)
+            XI[:, 1] = np.where(hold_z, XI[:, 1], xz)
+        u = out[:, :2].copy()
+        if f is not None or FL.any():
+            # The feedforward's lag output, exactly (no feedforward input: it decays).
             a = self._ff_decay
-            fl[0] = a * fl[0] + (1.0 - a) * fs
-            fl[1] = a * fl[1] + (1.0 - a) * fr
-        u = out[:2].copy()
-        u[0] += fs
-        u[1] += fr
+            if f is None:
+                fa = 0.0
+            else:
+                fa = np.broadcast_to(f, (m, 2))
+                if ff_on is not None:
+                    fa = np.where(np.asarray(ff_on, dtype=bool)[:, None], fa, 0.0)
+                u += fa
+            FL = a * FL + (1.0 - a) * fa
+        if rows is None:
+            self.Z, self.XI, self.FF, self.INN = Znew, XI, FL, inn
+        else:
+            self.Z[rows], self.XI[rows], self.FF[rows], self.INN[rows] = Znew, XI, FL, inn
         return u
 
     @property
     def state(self) -> np.ndarray:
         """Copy of the compensator's state at the start of the next update: the estimate ``z``
-        (n,) (lag states predicted), then the integrators ``xi`` (2) and the feedforward lag (2)."""
-        return np.concatenate([self.z, self.xi, self.ff_lag])
+        (n,) (lag states predicted), then the integrators ``xi`` (2) and the feedforward lag (2);
+        (n + 4,) for one vehicle, (N, n + 4) for N rows."""
+        s = np.concatenate([self.Z, self.XI, self.FF], axis=1)
+        return s[0] if self.nv == 1 else s
 
     def restore(self, state) -> None:
-        """Continue from a saved :attr:`state` (n,) -- a warm restart of the same compensator.
+        """Continue from a saved :attr:`state` -- a warm restart of the same compensator.
 
         ``z`` is the compensator's internal state, not an estimate of the vehicle's state
         relative to the orders: with clipped errors the reference it tracks moves with the
@@ -407,118 +542,22 @@ class DiscreteMBC:
         (20 kt linear loop, reset 3 s into the thesis step: 210 ft extra depth excursion);
         saving the state every period and restoring it reproduces the uninterrupted run.
         """
-        z = np.asarray(state, dtype=float).ravel()
-        if z.shape != (self.n + 4,) or not np.all(np.isfinite(z)):
+        z = np.asarray(state, dtype=float)
+        want = (self.n + 4,) if self.nv == 1 else (self.nv, self.n + 4)
+        if z.shape != want or not np.all(np.isfinite(z)):
             raise ValueError(
-                f"state must be {self.n + 4} finite values (estimate, integrators, feedforward lag), "
+                f"state must be {self.n + 4} finite values (estimate, integrators, feedforward lag) per row, "
                 f"got shape {z.shape}"
             )
-        self.z = z[: self.n].copy()
-        self.xi = [float(z[self.n]), float(z[self.n + 1])]
-        self.ff_lag = [float(z[self.n + 2]), float(z[self.n + 3])]
-
-
-class MBCBank:
-    """N compensators of one :class:`DiscreteMBC` design advanced together (per-vehicle states).
-
-    Shares the prototype's discretized grid (the same matrices, not a second discretization)
-    and applies :meth:`DiscreteMBC.update` to every row: the gain-schedule interpolation at each
-    vehicle's own speed, the anti-windup lag states, the integrators (hold and clamp per row) and
-    the feedforward lag.  Rows in the same grid cell share one matrix product.
-
-    Parameters
-    ----------
-    prototype : DiscreteMBC
-    n_vehicles : int
-    """
-
-    def __init__(self, prototype: DiscreteMBC, n_vehicles: int):
-        self.proto = prototype
-        self.nv = int(n_vehicles)
-        self.n = prototype.n
-        self.period_s = prototype.period_s
-        self.integral = prototype.integral
-        self._grid = np.asarray(prototype.grid_kt, dtype=float)
-        self._K = np.array(prototype._K)
-        self._dK = np.array(prototype._dK) if prototype._dK else np.zeros((0,) + self._K.shape[1:])
-        self._wi = np.asarray(prototype._wi, dtype=float)
-        self._C = prototype._C
-        self._ff_decay = prototype._ff_decay
-        self.reset(np.zeros((self.nv, 2)))
-
-    def reset(self, delta_actual, rows=None):
-        """:meth:`DiscreteMBC.reset` of the ``rows`` (default all) with lag states ``delta_actual`` (N, 2)."""
-        d = np.asarray(delta_actual, dtype=float)
-        if rows is None:
-            self.z = np.zeros((self.nv, self.n))
-            self.xi = np.zeros((self.nv, 2))
-            self.ff_lag = np.zeros((self.nv, 2))
-            self.innovation = np.zeros((self.nv, 2))
-            self.z[:, self.n - 2 :] = d
-            return
-        self.z[rows] = 0.0
-        self.z[rows, self.n - 2 :] = d[rows]
-        self.xi[rows] = 0.0
-        self.ff_lag[rows] = 0.0
-        self.innovation[rows] = 0.0
-
-    def update(
-        self, ep, ez, delta_actual, speed_kt, feedforward=None, ff_on=None, hold_h=False, hold_z=False, limit=None
-    ):
-        """One period of every row; the arguments are :meth:`DiscreteMBC.update`'s as (N,) / (N, 2) arrays.
-
-        ``ff_on`` (N,) marks the rows given a feedforward this period (the others: ``None``);
-        ``limit`` (N, 2) the integrator limits.  Returns the commands (N, 2), rad.
-        """
+        z = z.reshape(self.nv, self.n + 4)
         n = self.n
-        lo, hi = self.proto.schedule.speed_range_kt
-        s = np.clip(np.asarray(speed_kt, dtype=float), lo, hi)
-        d = np.asarray(delta_actual, dtype=float)
-        z = self.z
-        fl = self.ff_lag
-        z[:, n - 2] = d[:, 0] - fl[:, 0]
-        z[:, n - 1] = d[:, 1] - fl[:, 1]
-        V = np.empty((self.nv, n + 2))
-        V[:, :n] = z
-        V[:, n] = ep + self.xi[:, 0]
-        V[:, n + 1] = ez + self.xi[:, 1]
-        grid = self._grid
-        if grid.size == 1:
-            i = np.zeros(self.nv, dtype=int)
-            w = np.zeros(self.nv)
-            out = V @ self._K[0].T
-        else:
-            i = np.clip(np.searchsorted(grid, s, side="right") - 1, 0, grid.size - 2)
-            w = (s - grid[i]) / (grid[i + 1] - grid[i])
-            out = np.empty((self.nv, n + 2))
-            for cell in np.unique(i):
-                rows = np.flatnonzero(i == cell)
-                Vr = V[rows]
-                out[rows] = Vr @ self._K[cell].T + w[rows, None] * (Vr @ self._dK[cell].T)
-        yhat = z @ self._C.T
-        self.innovation = np.stack([-V[:, n] - yhat[:, 0], -V[:, n + 1] - yhat[:, 1]], axis=1)
-        self.z = out[:, 2:].copy()
-        if self.integral:
-            wi = np.where(
-                w == 0.0, self._wi[i], (1.0 - w) * self._wi[i] + w * self._wi[np.minimum(i + 1, grid.size - 1)]
-            )
-            k = self.period_s * wi
-            lim = np.broadcast_to(np.inf if limit is None else np.asarray(limit, dtype=float), (self.nv, 2))
-            xh = np.clip(self.xi[:, 0] + k * ep, -lim[:, 0], lim[:, 0])
-            xz = np.clip(self.xi[:, 1] + k * ez, -lim[:, 1], lim[:, 1])
-            self.xi[:, 0] = np.where(hold_h, self.xi[:, 0], xh)
-            self.xi[:, 1] = np.where(hold_z, self.xi[:, 1], xz)
-        u = out[:, :2].copy()
-        if feedforward is not None:
-            on = np.ones(self.nv, dtype=bool) if ff_on is None else np.asarray(ff_on, dtype=bool)
-            f = np.where(on[:, None], np.asarray(feedforward, dtype=float), 0.0)
-            upd = on | (fl[:, 0] != 0.0) | (fl[:, 1] != 0.0)
-            a = self._ff_decay
-            self.ff_lag = np.where(upd[:, None], a * fl + (1.0 - a) * f, fl)
-            u = u + f
-        elif np.any(fl):
-            upd = (fl[:, 0] != 0.0) | (fl[:, 1] != 0.0)
-            a = self._ff_decay
-            self.ff_lag = np.where(upd[:, None], a * fl + (1.0 - a) * 0.0, fl)
-            u = u + 0.0
-        return u
+        self.Z = z[:, :n].copy()
+        self.XI = z[:, n : n + 2].copy()
+        self.FF = z[:, n + 2 :].copy()
+
+
+def _rows(n_vehicles) -> int:
+    n = int(n_vehicles)
+    if n < 1:
+        raise ValueError(f"n_vehicles must be >= 1, got {n_vehicles!r}")
+    return n

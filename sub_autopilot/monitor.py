@@ -278,7 +278,12 @@ def monitor_step(
     if not cfg.enabled:
         ones, zero = np.ones(shp, dtype=bool), np.zeros(shp)
         return MonitorResult(np.zeros(shp, dtype=np.int64), ones, ones, ones, zero, ~ones, zero + np.nan)
-    bc = lambda v, dt=float: np.broadcast_to(np.asarray(v, dtype=dt), shp)  # noqa: E731
+
+    def bc(v, dt=float):
+        if type(v) is np.ndarray and v.shape == shp and v.dtype == dt:
+            return v  # already the state's shape (the autopilot passes (N,) arrays)
+        return np.broadcast_to(np.asarray(v, dtype=dt), shp)
+
     fresh = bc(fresh, bool)
     t = np.where(fresh, bc(t_meas), 0.0)
     psi = np.where(fresh, bc(heading_rad), 0.0)
@@ -359,7 +364,10 @@ def monitor_step(
     # Second difference of three window means: a step shows, a linear trend (a manoeuvre's slow
     # innovation, an oscillation after a re-initialization) does not.
     b = state.buf
-    stat = b[..., 2 * W :].mean(axis=-1) - 2.0 * b[..., W : 2 * W].mean(axis=-1) + b[..., :W].mean(axis=-1)
+    add = np.add.reduce  # the window means as sums over W (what mean computes, without its overhead)
+    stat = (
+        add(b[..., 2 * W :], axis=-1) / W - 2.0 * (add(b[..., W : 2 * W], axis=-1) / W) + add(b[..., :W], axis=-1) / W
+    )
     stat = np.where(state.n_buf >= 3 * W + cfg.settle_samples, stat, 0.0)
     state.step_latched = state.step_latched | (np.abs(stat) > cfg.step_threshold_ft)
     code |= np.where(state.step_latched, BIT["innovation_step"], 0)
@@ -369,7 +377,7 @@ def monitor_step(
     push = lambda b, v: np.where(new[..., None], np.concatenate([b[..., 1:], v[..., None]], axis=-1), b)  # noqa: E731
     state.zbuf, state.tbuf = push(state.zbuf, z), push(state.tbuf, t)
     state.n_z = np.where(new, state.n_z + 1, np.where(fresh & ~accepted, 0, state.n_z))
-    tc = state.tbuf - state.tbuf.mean(axis=-1, keepdims=True)
+    tc = state.tbuf - np.add.reduce(state.tbuf, axis=-1, keepdims=True) / CLIMB_SAMPLES
     den = np.sum(tc * tc, axis=-1)
     zdot = -np.sum(tc * state.zbuf, axis=-1) / np.where(den > 0, den, np.nan)  # ft/s, + climbing
     u = KT_FPS * np.where(np.isfinite(state.spd_ok), np.abs(state.spd_ok), np.nan)

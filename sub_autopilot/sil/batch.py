@@ -17,7 +17,6 @@ command; a dead actuator leaves the surfaces where they are.
 
 from __future__ import annotations
 
-import copy
 import math
 import time
 
@@ -31,10 +30,10 @@ from ..analysis.run import OrderEvent, Run
 from ..autopilot import Autopilot
 from ..orders import DepthOrder, Envelope
 from .faults import FaultInjector
-from .lockstep import LockstepStep
+from .lockstep import integrate_period, sense
 from .scenarios import Scenario, ScenarioError, load_scenario
 
-__all__ = ["run", "make_plant", "default_schedule", "PLANTS", "compensator_prototype"]
+__all__ = ["run", "fly", "make_plant", "default_schedule", "PLANTS", "compensator_prototype"]
 
 PLANTS = ("nonlinear", "linear")
 _PROTOTYPES = []  # [(schedule, period_s, DiscreteMBC)], most recent last
@@ -193,118 +192,34 @@ def run(
             envelope=envelope,
             estimator_input=estimator_input,
             order_mode=mode,
-            mbc=copy.deepcopy(proto),
+            mbc=proto.rows(1),
             **ap_opts,
         )
 
     def new_actuator(initial):
         return ActuatorModel(initial_rad=initial, **act_opts)
 
-    ls = LockstepStep(p, new_autopilot(), new_actuator(tr.delta), x0, period_s=period_s, substeps=substeps)
+    out = fly(
+        sc,
+        p,
+        x0,
+        new_autopilot,
+        lambda: new_actuator(tr.delta),
+        new_actuator,
+        lambda x, t: sense(p, x, t),
+        period_s,
+        substeps,
+        record_status,
+    )
     Ts = period_s
-    N = n_steps + 1
-    ts = np.arange(N) * Ts
-    X = np.empty((N, 4))  # psi, z, u, theta
-    D = np.empty((N, 3))
-    U = np.full((N, 3), np.nan)
-    R = np.full((N, 2), np.nan)
-    modes, fault_log, last_faults = [], [], ()
-    orders = sorted(sc.orders, key=lambda o: o.t)
-    injected = sorted((f for f in sc.faults if f.kind == "order"), key=lambda f: f.t)
-    kills = [f for f in sc.faults if f.kind == "kill"]
-    oi = ii = 0
-    last_order_msg = {"heading": None, "depth": None}
-    accepted_events = []
-    rejections = []  # (t, reason) of every rejected order
-    # Topic faults and jams: the core the graph's nodes use too (sub_autopilot.sil.faults).
-    inj = FaultInjector(sc.faults, Ts, initial_actual=ls.delta.copy(), initial_command=ls.command.copy())
-    u_delivered = ls.command.copy()  # last command delivered to the actuator
-    dead_until = {"controller": None, "actuator": None}
-    eps = 1e-9
-    started = set()  # (what, id(fault)) already triggered
-    wall0 = time.perf_counter()
-    for k in range(N):
-        t = k * Ts
-        # Speed profile: the shaft speed command.
-        if sc.speed_profile:
-            ls.x = p.set_speed_command(ls.x, sc.speed_command_kt(t))
-        # Node kills and restarts.
-        for f in kills:
-            if t >= f.t - eps and ("kill", id(f)) not in started:  # first sample at or after t_s
-                started.add(("kill", id(f)))
-                dead_until[f.node] = math.inf if f.restart_after_s is None else f.t + f.restart_after_s
-                if f.node == "controller":
-                    ls.autopilot = None
-            du = dead_until[f.node]
-            if du is not None and t >= du - eps:
-                dead_until[f.node] = None
-                if f.node == "controller":
-                    ls.autopilot = new_autopilot()
-                    for o in (last_order_msg["heading"], last_order_msg["depth"]):
-                        if o is not None:
-                            res = ls.autopilot.submit(o, t)
-                            if not res.accepted:
-                                rejections.append((t, res.reason))
-                else:
-                    jammed = [(i, a) for i, a in enumerate(ls.actuator.jams) if a is not None]
-                    ls.actuator = new_actuator(ls.actuator.actual)
-                    for i, a in jammed:
-                        ls.actuator.jam(i, a)
-        # Orders (valid scenario orders and injected raw ones) reach the controller.
-        due = []
-        while oi < len(orders) and orders[oi].t <= t + eps:
-            due.append(orders[oi])
-            oi += 1
-        while ii < len(injected) and injected[ii].t <= t + eps:
-            due.append(injected[ii].order)
-            ii += 1
-        for o in due:
-            last_order_msg[o.kind] = o
-            if ls.autopilot is not None:
-                res = ls.autopilot.submit(o, t)
-                if res.accepted:
-                    accepted_events.append(_order_event(o))
-                else:
-                    rejections.append((t, res.reason))
-        # (1) sense, with measurement faults.
-        y = ls.sense()
-        y_seen, d_seen = inj.controller_view(t, y, ls.feedback(), actual_missing=dead_until["actuator"] is not None)
-        # (2) control.
-        u = ls.control(y_seen, d_seen) if ls.autopilot is not None else u_delivered
-        st = ls.status if ls.autopilot is not None else None
-        # Command faults, then (3) actuate.
-        u_seen = inj.command_view(t, u)
-        u_delivered = u_seen
-        # Record sample k.
-        X[k, 0], X[k, 1], X[k, 2], X[k, 3] = ls.x[8], ls.x[9], ls.x[0], ls.x[7]
-        D[k] = ls.delta
-        U[k] = u_seen
-        if st is not None:
-            R[k] = (st.heading_reference_unwrapped_rad, st.depth_reference_ft)
-            if record_status:
-                modes.append(st.mode)
-                if st.faults != last_faults:
-                    fault_log.append((t, st.faults))
-                    last_faults = st.faults
-        elif record_status:
-            modes.append("dead")
-            if last_faults != ("controller dead",):
-                last_faults = ("controller dead",)
-                fault_log.append((t, last_faults))
-        if k == n_steps:
-            break
-        if dead_until["actuator"] is not None:
-            d_next = ls.delta.copy()
-        else:
-            # Jams act from the period that starts at t: the controller's feedback at t is the
-            # physical deflection delta_k (what the plant integrates from); the jammed surface
-            # shows from delta_{k+1} on -- the same instant as in the node graph, where the
-            # actuator node jams before stepping the period (sub_autopilot.sil.faults).
-            inj.apply_jams(t, ls.actuator)
-            d_next = ls.actuate(u_seen)
-        # (4) integrate.
-        ls.integrate(d_next)
-    wall = time.perf_counter() - wall0
+    ts, X, D, U, R = out["t"], out["X"], out["D"], out["U"], out["R"]
+    modes, fault_log, accepted_events, rejections, wall = (
+        out["modes"],
+        out["fault_log"],
+        out["orders"],
+        out["rejections"],
+        out["wall_s"],
+    )
     heading = np.unwrap(X[:, 0])
     meta = {
         "scenario": sc.name,
@@ -318,11 +233,11 @@ def run(
         "source": "sub_autopilot.sil.batch",
         "wall_s": wall,
         "x_real_time": sc.duration_s / wall if wall else math.inf,
-        "actuator_rejected": ls.actuator.status.rejected_count,
+        "actuator_rejected": out["actuator"].status.rejected_count,
         "order_rejections": rejections,
     }
     if record_status:
-        meta["mode"] = modes
+        meta["mode"] = ["dead" if m is None else m for m in modes]
         meta["fault_log"] = fault_log
     return Run(
         t=ts,
@@ -338,3 +253,145 @@ def run(
         meta=meta,
         pitch=X[:, 3].copy(),
     )
+
+
+def fly(sc, plant, x0, new_autopilot, new_actuator, restart_actuator, sense_fn, period_s, substeps, record_status):
+    """THE batch loop, for one vehicle or N vehicles at once (:func:`run`, :func:`~.fleet.run_fleet`).
+
+    One period per sample ``t_k = k Ts`` in the lockstep order (:mod:`.lockstep`): node kills and
+    restarts, order delivery, (1) sense (``sense_fn(x, t)``), the topic faults on the
+    controller's inputs, (2) control, the command faults, (3) actuate (jams from the period
+    that starts at ``t``), (4) integrate (:func:`~.lockstep.integrate_period`).  The state ``x0``
+    is (n,) for one vehicle or (N, n) for N; ``new_autopilot()`` builds the controller (again
+    after a restart), ``new_actuator()`` the first actuator and ``restart_actuator(actual)`` a
+    restarted one.  Returns a dict of the sampled series (thesis units), the accepted orders,
+    the rejections, the modes and the fault log.
+    """
+    Ts = period_s
+    n_steps = int(round(sc.duration_s / Ts))
+    K = n_steps + 1
+    ts = np.arange(K) * Ts
+    x = np.array(x0, dtype=float)
+    bshape = x.shape[:-1]  # () for one vehicle, (N,) for N
+    X = np.empty((K,) + bshape + (4,))  # psi, z, u, theta
+    D = np.empty((K,) + bshape + (3,))
+    U = np.full((K,) + bshape + (3,), np.nan)
+    R = np.full((K,) + bshape + (2,), np.nan)
+    modes, fault_log, last_faults = [], [], ()
+    orders = sorted(sc.orders, key=lambda o: o.t)
+    injected = sorted((f for f in sc.faults if f.kind == "order"), key=lambda f: f.t)
+    kills = [f for f in sc.faults if f.kind == "kill"]
+    oi = ii = 0
+    last_order_msg = {"heading": None, "depth": None}
+    accepted_events = []
+    rejections = []  # (t, reason) of every rejected order
+    autopilot = new_autopilot()
+    actuator = new_actuator()
+    delta = actuator.actual
+    # Topic faults and jams: the core the graph's nodes use too (sub_autopilot.sil.faults), on
+    # (3,) or (3, N) deflections.
+    inj = FaultInjector(sc.faults, Ts, initial_actual=delta.T.copy(), initial_command=delta.T.copy())
+    u_delivered = delta.copy()  # last command delivered to the actuator
+    dead_until = {"controller": None, "actuator": None}
+    eps = 1e-9
+    started = set()  # (what, id(fault)) already triggered
+    wall0 = time.perf_counter()
+    for k in range(K):
+        t = k * Ts
+        # Speed profile: the shaft speed command.
+        if sc.speed_profile:
+            x = plant.set_speed_command(x, sc.speed_command_kt(t))
+        # Node kills and restarts.
+        for f in kills:
+            if t >= f.t - eps and ("kill", id(f)) not in started:  # first sample at or after t_s
+                started.add(("kill", id(f)))
+                dead_until[f.node] = math.inf if f.restart_after_s is None else f.t + f.restart_after_s
+                if f.node == "controller":
+                    autopilot = None
+            du = dead_until[f.node]
+            if du is not None and t >= du - eps:
+                dead_until[f.node] = None
+                if f.node == "controller":
+                    autopilot = new_autopilot()
+                    for o in (last_order_msg["heading"], last_order_msg["depth"]):
+                        if o is not None:
+                            res = autopilot.submit(o, t)
+                            if not res.accepted:
+                                rejections.append((t, res.reason))
+                else:
+                    jammed = [(i, a) for i, a in enumerate(actuator.jams) if a is not None]
+                    actuator = restart_actuator(actuator.actual)
+                    for i, a in jammed:
+                        actuator.jam(i, a)
+        # Orders (valid scenario orders and injected raw ones) reach the controller.
+        due = []
+        while oi < len(orders) and orders[oi].t <= t + eps:
+            due.append(orders[oi])
+            oi += 1
+        while ii < len(injected) and injected[ii].t <= t + eps:
+            due.append(injected[ii].order)
+            ii += 1
+        for o in due:
+            last_order_msg[o.kind] = o
+            if autopilot is not None:
+                res = autopilot.submit(o, t)
+                if res.accepted:
+                    accepted_events.append(_order_event(o))
+                else:
+                    rejections.append((t, res.reason))
+        # (1) sense, with measurement faults; the controller's feedback is the lag output.
+        y = sense_fn(x, t)
+        y_seen, d_seen = inj.controller_view(
+            t, y, actuator.lag_output.T, actual_missing=dead_until["actuator"] is not None
+        )
+        # (2) control.
+        if autopilot is not None:
+            u, st = autopilot.step(t, y_seen, actuator.lag_output if d_seen is None else d_seen.T)
+        else:
+            u, st = u_delivered, None
+        # Command faults, then (3) actuate.
+        u_seen = inj.command_view(t, u.T).T
+        u_delivered = u_seen
+        # Record sample k.
+        X[k, ..., 0], X[k, ..., 1], X[k, ..., 2], X[k, ..., 3] = x[..., 8], x[..., 9], x[..., 0], x[..., 7]
+        D[k] = delta
+        U[k] = u_seen
+        if st is not None:
+            R[k, ..., 0], R[k, ..., 1] = st.heading_reference_unwrapped_rad, st.depth_reference_ft
+            if record_status:
+                modes.append(st.mode)
+                if st.faults != last_faults:
+                    fault_log.append((t, st.faults))
+                    last_faults = st.faults
+        elif record_status:
+            modes.append(None)  # the controller is dead
+            if last_faults != ("controller dead",):
+                last_faults = ("controller dead",)
+                fault_log.append((t, last_faults))
+        if k == n_steps:
+            break
+        if dead_until["actuator"] is not None:
+            d_next = delta.copy()
+        else:
+            # Jams act from the period that starts at t: the controller's feedback at t is the
+            # physical deflection delta_k (what the plant integrates from); the jammed surface
+            # shows from delta_{k+1} on -- the same instant as in the node graph, where the
+            # actuator node jams before stepping the period (sub_autopilot.sil.faults).
+            inj.apply_jams(t, actuator)
+            d_next = actuator.step(u_seen, Ts)
+        # (4) integrate.
+        x = integrate_period(plant, t, x, delta, d_next, Ts, substeps)
+        delta = np.asarray(d_next, dtype=float)
+    return {
+        "t": ts,
+        "X": X,
+        "D": D,
+        "U": U,
+        "R": R,
+        "modes": modes,
+        "fault_log": fault_log,
+        "orders": accepted_events,
+        "rejections": rejections,
+        "wall_s": time.perf_counter() - wall0,
+        "actuator": actuator,
+    }

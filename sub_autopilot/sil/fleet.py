@@ -1,23 +1,23 @@
 """The batch runner for N vehicles at once: one scenario, one speed, N (perturbed) vehicles.
 
-:func:`run_fleet` is :func:`sub_autopilot.sil.batch.run` with every per-vehicle quantity an
-array over the vehicles: the plant (:class:`sub_sim.plant.NonlinearFleet`, the same equations),
-the lockstep period (:func:`sub_autopilot.sil.lockstep.integrate_period`, the same RK4 code on
-(N, n) states), the actuator (:class:`sub_autopilot.actuator.ActuatorBank`), the autopilot
-(:class:`sub_autopilot.fleet.FleetAutopilot`) and the scenario's faults
-(:class:`~sub_autopilot.sil.faults.FaultInjector`, the same object, on (3, N) deflections).
-Row ``i`` equals ``batch.run`` of vehicle ``i`` alone (``test/unit/test_fleet.py``, 1e-9).
+:func:`run_fleet` runs THE batch loop (:func:`sub_autopilot.sil.batch.fly`, the loop
+:func:`~sub_autopilot.sil.batch.run` runs for one vehicle) on (N, n) states with the same cores
+at N: the plant (:class:`sub_sim.plant.NonlinearFleet`, the same equations), the lockstep period
+(:func:`sub_autopilot.sil.lockstep.integrate_period`, the same RK4 code), the actuator
+(:class:`sub_autopilot.actuator.ActuatorModel` with (N, 3) deflections), the autopilot
+(:class:`sub_autopilot.autopilot.FleetAutopilot`, of which the scalar ``Autopilot`` is N = 1) and
+the scenario's faults (:class:`~sub_autopilot.sil.faults.FaultInjector`, on (3, N) deflections;
+a node kill kills that node of every vehicle).  Row ``i`` equals ``batch.run`` of vehicle ``i``
+alone (``test/unit/test_fleet.py``, 1e-9).
 
 Per-vehicle inputs: the vehicle (coefficients), the current (north, east) and the seed of the
-sensor noise; the scenario gives the orders, faults, noise levels and speed.  Node kills are
-the scalar batch's business (they restart one process); the nonlinear plant only.
+sensor noise; the scenario gives the orders, faults, noise levels and speed.  The nonlinear
+plant only (the linear thesis models are the scalar batch's).
 """
 
 from __future__ import annotations
 
-import copy
 import math
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,16 +25,15 @@ import numpy as np
 from sub_sim.units import FT, fps_to_kt, kt_to_fps, wrap_angle
 
 from ..analysis.run import Run
-from ..fleet import MODE_CODES, FleetAutopilot, FleetMeasurement
+from ..autopilot import MODE_CODES, FleetAutopilot, FleetMeasurement
 from ..orders import Envelope
-from .batch import _order_event, _schedule, compensator_prototype
-from .faults import FaultInjector
-from .lockstep import integrate_period
+from .batch import _schedule, compensator_prototype, fly
 from .scenarios import Scenario, ScenarioError, load_scenario
 
 __all__ = ["FleetRun", "run_fleet", "NoiseStream"]
 
 _MODES = {v: k for k, v in MODE_CODES.items()}
+_MODES[-1] = "dead"  # the controller is dead (a kill fault)
 
 
 class NoiseStream:
@@ -142,7 +141,7 @@ def run_fleet(
     """
     from sub_sim.plant import NonlinearFleet  # noqa: PLC0415
 
-    from ..actuator import ActuatorBank  # noqa: PLC0415
+    from ..actuator import ActuatorModel  # noqa: PLC0415
 
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     spd = float(sc.speed_kt if speed_kt is None else speed_kt)
@@ -151,7 +150,7 @@ def run_fleet(
     n_steps = int(round(sc.duration_s / period_s))
     if not math.isclose(n_steps * period_s, sc.duration_s, rel_tol=1e-9, abs_tol=1e-9):
         raise ValueError(f"scenario duration {sc.duration_s} s is not a whole number of periods {period_s} s")
-    bad = [f for f in sc.faults if not f.batch_supported or f.kind == "kill"]
+    bad = [f for f in sc.faults if not f.batch_supported]
     if bad:
         raise ScenarioError(
             f"{sc.source or sc.name}: the fleet runner cannot inject {[(f.kind, f.node or f.topic) for f in bad]}; "
@@ -172,74 +171,30 @@ def run_fleet(
     mode = ap_opts.pop("order_mode", order_mode)
     envelope = Envelope(min_depth_ft=sc.min_depth_ft, max_depth_ft=sc.max_depth_ft)
     proto = compensator_prototype(schedule, period_s)
-    ap = FleetAutopilot(
-        nv, schedule, period_s=period_s, envelope=envelope, order_mode=mode, mbc=copy.deepcopy(proto), **ap_opts
-    )
-    act = ActuatorBank(d0, **dict(actuator_options or {}))
-    noise = NoiseStream(seeds, sc.noise_heading_rad, sc.noise_depth_ft)
-    Ts = period_s
-    K = n_steps + 1
-    ts = np.arange(K) * Ts
-    H = np.empty((K, nv))
-    Z = np.empty((K, nv))
-    U = np.empty((K, nv))
-    TH = np.empty((K, nv))
-    D = np.empty((K, nv, 3))
-    C = np.empty((K, nv, 3))
-    RH = np.empty((K, nv))
-    RZ = np.empty((K, nv))
-    M = np.empty((K, nv), dtype=np.int8)
-    orders = sorted(sc.orders, key=lambda o: o.t)
-    injected = sorted((f for f in sc.faults if f.kind == "order"), key=lambda f: f.t)
-    oi = ii = 0
-    accepted, rejections = [], []
-    x = x0
-    delta = act.actual
-    inj = FaultInjector(sc.faults, Ts, initial_actual=delta.T.copy(), initial_command=delta.T.copy())
-    eps = 1e-9
-    wall0 = time.perf_counter()
-    for k in range(K):
-        t = k * Ts
-        if sc.speed_profile:
-            x = p.set_speed_command(x, sc.speed_command_kt(t))
-        due = []
-        while oi < len(orders) and orders[oi].t <= t + eps:
-            due.append(orders[oi])
-            oi += 1
-        while ii < len(injected) and injected[ii].t <= t + eps:
-            due.append(injected[ii].order)
-            ii += 1
-        for o in due:
-            res = ap.submit(o, t)
-            if res.accepted:
-                accepted.append(_order_event(o))
-            else:
-                rejections.append((t, res.reason))
-        # (1) sense
-        nz = noise.next()
-        y = FleetMeasurement(
-            t=t,
-            heading_rad=wrap_angle(x[:, 8] + nz[:, 0]),
-            depth_ft=x[:, 9] + nz[:, 1],
-            speed_kt=fps_to_kt(x[:, 0]),
+    act_opts = dict(actuator_options or {})
+
+    def new_autopilot():
+        return FleetAutopilot(
+            nv, schedule, period_s=period_s, envelope=envelope, order_mode=mode, mbc=proto.rows(nv), **ap_opts
         )
-        y_seen, d_seen = inj.controller_view(t, y, delta.T)
-        # (2) control, command faults
-        u, st = ap.step(t, y_seen, None if d_seen is None else np.asarray(d_seen).T)
-        u_seen = np.asarray(inj.command_view(t, u.T)).T
-        H[k], Z[k], U[k], TH[k] = x[:, 8], x[:, 9], x[:, 0], x[:, 7]
-        D[k] = delta
-        C[k] = u_seen
-        RH[k], RZ[k] = st.heading_reference_unwrapped_rad, st.depth_reference_ft
-        M[k] = st.mode
-        if k == n_steps:
-            break
-        # (3) actuate (jams from the period that starts at t), (4) integrate
-        inj.apply_jams(t, act)
-        d_next = act.step(u_seen, Ts)
-        x = integrate_period(p, t, x, delta, d_next, Ts, substeps)
-        delta = d_next
-    wall = time.perf_counter() - wall0
+
+    def new_actuator(initial):
+        return ActuatorModel(initial_rad=initial, **act_opts)
+
+    noise = NoiseStream(seeds, sc.noise_heading_rad, sc.noise_depth_ft)
+
+    def sense(x, t):
+        nz = noise.next()
+        return FleetMeasurement(
+            t=t, heading_rad=wrap_angle(x[:, 8] + nz[:, 0]), depth_ft=x[:, 9] + nz[:, 1], speed_kt=fps_to_kt(x[:, 0])
+        )
+
+    out = fly(sc, p, x0, new_autopilot, lambda: new_actuator(d0), new_actuator, sense, period_s, substeps, True)
+    wall = out["wall_s"]
+    Ts = period_s
+    X, M = out["X"], out["modes"]
+    mode_codes = np.array([np.full(nv, -1, dtype=np.int8) if m is None else m for m in M], dtype=np.int8)
+    accepted, rejections = out["orders"], out["rejections"]
     meta = {
         "scenario": sc.name,
         "speed_kt": spd,
@@ -251,20 +206,20 @@ def run_fleet(
         "n_vehicles": nv,
         "wall_s": wall,
         "x_real_time_aggregate": nv * sc.duration_s / wall if wall else math.inf,
-        "actuator_rejected": act.rejected_count,
+        "actuator_rejected": out["actuator"].status.rejected_count,
         "order_rejections": rejections,
     }
     return FleetRun(
-        t=ts,
-        heading_rad=H,
-        depth_ft=Z,
-        speed_fps=U,
-        pitch_rad=TH,
-        surfaces=D,
-        commands=C,
-        heading_reference=RH,
-        depth_reference_ft=RZ,
-        mode=M,
+        t=out["t"],
+        heading_rad=X[:, :, 0],
+        depth_ft=X[:, :, 1],
+        speed_fps=X[:, :, 2],
+        pitch_rad=X[:, :, 3],
+        surfaces=out["D"],
+        commands=out["U"],
+        heading_reference=out["R"][:, :, 0],
+        depth_reference_ft=out["R"][:, :, 1],
+        mode=mode_codes,
         orders=accepted,
         meta=meta,
     )

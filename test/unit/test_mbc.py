@@ -21,11 +21,7 @@ def mbc_factory(sched):
     built = DiscreteMBC(sched, period_s=0.1)
 
     def make():
-        m = DiscreteMBC.__new__(DiscreteMBC)
-        m.__dict__.update(built.__dict__)
-        m._v = np.zeros_like(built._v)
-        m.reset()
-        return m
+        return built.rows(1)  # the same discretized grid, a fresh state
 
     return make
 
@@ -248,7 +244,7 @@ def test_integral_action_rejects_a_constant_input_disturbance(plant_sched, sched
 
 def test_held_integrators_do_not_move(plant_sched):
     _, m = _disturbed(plant_sched, 20.0, math.radians(0.1), t_end=200.0, hold=(True, True))
-    assert m.xi == [0.0, 0.0]
+    assert list(m.xi) == [0.0, 0.0]
 
 
 def test_integrators_are_clamped_to_their_limit(plant_sched):
@@ -256,7 +252,7 @@ def test_integrators_are_clamped_to_their_limit(plant_sched):
     m.integrator_limit = (0.01, 2.0)
     for _ in range(20000):
         m.update(0.3, 40.0, (0.0, 0.0), 20.0)
-    assert m.xi == [0.01, 2.0]
+    assert list(m.xi) == [0.01, 2.0]
 
 
 def test_feedforward_is_not_fought_by_the_feedback(plant_sched):
@@ -280,7 +276,7 @@ def test_thesis_designs_are_unchanged_without_integral_or_feedforward(sched):
         u1 = m1.update(0.01 * k, 0.5 * k, (0.001 * k, -0.002 * k), 12.0)
         u2 = m2.update(0.01 * k, 0.5 * k, (0.001 * k, -0.002 * k), 12.0, feedforward=None, hold=(True, True))
         assert np.array_equal(u1, u2)
-    assert not m1.integral and m1.xi == [0.0, 0.0]
+    assert not m1.integral and list(m1.xi) == [0.0, 0.0]
 
 
 def test_feedforward_lag_keeps_decaying_when_the_feedforward_stops(plant_sched):
