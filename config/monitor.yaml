@@ -57,6 +57,11 @@ stuck:
   samples: 10
   reference_motion_ft: 0.3
   reference_motion_deg: 0.2
+  # ... and the actual surfaces moved by more than this over those samples (the vehicle was
+  # driven): a boat whose surfaces stand still (a plant resting at trim, an actuator not yet
+  # started, the safe hold's trim reached) may read bit-identical values truly.  0.1 deg: a
+  # tenth of one period's rate-limited travel (12 deg/s x 0.1 s), far above rounding.
+  surface_motion_deg: 0.1
 
 frozen_feedback:
   # All three actual deflections bit-identical for `samples` periods while the actuator model

@@ -26,7 +26,8 @@ Detectors (possible but wrong; on the estimator's own residual, the MBC's depth 
   (a step in the depth reading); it restarts whenever the autopilot was not tracking and
   waits ``settle_samples`` after a (re-)initialization, whose innovation decays from ``-e``;
 * ``stuck``: heading and depth bit-identical with advancing stamps for ``samples`` periods
-  while the references moved (a vehicle that follows a moving reference moves);
+  while the references and the actual surfaces moved (a vehicle driven after a moving
+  reference moves);
 * ``frozen_feedback``: the three actual deflections bit-identical for ``samples`` periods while
   the actuator model says they should have moved (``sum min(a Ts |u - d|, R Ts)``).
 
@@ -106,6 +107,7 @@ class MonitorConfig:
     stuck_samples: int = 10
     stuck_reference_motion_ft: float = 0.3
     stuck_reference_motion_rad: float = math.radians(0.2)
+    stuck_surface_motion_rad: float = math.radians(0.1)
     frozen_samples: int = 10
     frozen_expected_motion_rad: float = math.radians(0.5)
     pitch_limit_rad: float = math.radians(15.0)
@@ -170,6 +172,7 @@ def load_monitor_config(path=None, envelope_path=None) -> MonitorConfig:
         stuck_samples=int(_num(d, p, "samples", "stuck")),
         stuck_reference_motion_ft=_num(d, p, "reference_motion_ft", "stuck"),
         stuck_reference_motion_rad=math.radians(_num(d, p, "reference_motion_deg", "stuck")),
+        stuck_surface_motion_rad=math.radians(_num(d, p, "surface_motion_deg", "stuck")),
         frozen_samples=int(_num(d, p, "samples", "frozen_feedback")),
         frozen_expected_motion_rad=math.radians(_num(d, p, "expected_motion_deg", "frozen_feedback")),
         pitch_limit_rad=math.radians(_band_value(env, e, "pitch_limit_deg")),
@@ -213,6 +216,7 @@ class MonitorState:
         self.stuck_n = z()
         self.stuck_ref_z = z()  # reference motion accumulated while stuck, ft
         self.stuck_ref_psi = z()  # rad
+        self.stuck_surf = z()  # actual-deflection motion accumulated while stuck, rad
         self.prev_z = np.full(self.shape, np.nan)
         self.prev_psi = np.full(self.shape, np.nan)
         self.prev_t = np.full(self.shape, np.nan)
@@ -327,8 +331,23 @@ def monitor_step(
         state.stuck_n = np.where(same, state.stuck_n + 1, 0)
         state.stuck_ref_psi = np.where(same, state.stuck_ref_psi + dref[..., 0], 0.0)
         state.stuck_ref_z = np.where(same, state.stuck_ref_z + dref[..., 1], 0.0)
-        stuck = (state.stuck_n >= cfg.stuck_samples) & (
-            (state.stuck_ref_z > cfg.stuck_reference_motion_ft) | (state.stuck_ref_psi > cfg.stuck_reference_motion_rad)
+        # The surfaces moved meanwhile (the vehicle was driven, yet its reading did not answer).
+        # Without it a boat whose surfaces never moved -- a simulated plant resting exactly at
+        # its trim, or one whose actuator has not started -- reads bit-identical values truly,
+        # and the safe hold (trim) this alarm commands would keep it so: the alarm would never clear.
+        if delta is not None:
+            dd = np.abs(np.broadcast_to(np.asarray(delta, dtype=float), shp + (3,)) - state.prev_delta)
+            moved = np.max(np.where(np.isfinite(dd), dd, 0.0), axis=-1)
+        else:
+            moved = np.zeros(shp)
+        state.stuck_surf = np.where(same, state.stuck_surf + moved, 0.0)
+        stuck = (
+            (state.stuck_n >= cfg.stuck_samples)
+            & (
+                (state.stuck_ref_z > cfg.stuck_reference_motion_ft)
+                | (state.stuck_ref_psi > cfg.stuck_reference_motion_rad)
+            )
+            & (state.stuck_surf > cfg.stuck_surface_motion_rad)
         )
         code |= np.where(stuck, BIT["stuck"], 0)
         state.prev_ref = r.copy()
