@@ -44,6 +44,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .masks import all_, any_
+
 __all__ = [
     "SURFACES",
     "DEFAULT_LAG_RAD_S",
@@ -51,6 +53,7 @@ __all__ = [
     "DEFAULT_TRAVEL_RAD",
     "SERVO_TABLE_4_1",
     "lag_rate_step",
+    "lag_rate_arrays",
     "ActuatorStatus",
     "ActuatorModel",
     "surface_index",
@@ -112,21 +115,21 @@ def lag_rate_step(d, u, a, rate, h):
         scalar = False
         finite = bool(np.all(np.isfinite(a)) and np.all(np.isfinite(rate)))
     if finite:
-        out, limited = _lag_rate(np.asarray(d, dtype=float), u, a, rate, h)
+        out, limited = lag_rate_arrays(np.asarray(d, dtype=float), u, a, rate, h)
     else:
         with np.errstate(invalid="ignore", over="ignore"):  # inf lag or rate: unselected branches
-            out, limited = _lag_rate(np.asarray(d, dtype=float), u, a, rate, h)
+            out, limited = lag_rate_arrays(np.asarray(d, dtype=float), u, a, rate, h)
     if scalar:
         return float(out), bool(limited)
     return out, limited
 
 
-def _lag_rate(d, u, a, rate, h):
+def lag_rate_arrays(d, u, a, rate, h):
     """:func:`lag_rate_step` on arrays (finite ``a`` and ``rate`` raise no floating-point warning)."""
     e = u - d
     ae = np.abs(e)
     limited = (a * ae > rate) & (e != 0.0)
-    if not limited.any():
+    if not any_(limited):
         return np.where(e == 0.0, d, d - e * np.expm1(-a * h)), limited  # the lag: u - e exp(-a h)
     s = np.where(e > 0.0, 1.0, -1.0)
     e_knee = rate / a  # |u - d| at which the lag rate falls to the limit
@@ -232,7 +235,7 @@ class ActuatorModel:
             raise ValueError(f"actual_rad must have 3 values {SURFACES} (or (N, 3)), got {actual_rad!r}")
         T = self._T
         bad = ~(np.isfinite(a) & (np.abs(a) <= T))
-        if np.any(bad):
+        if any_(bad):
             r, i = (int(v) for v in np.argwhere(bad)[0])
             raise ValueError(
                 f"deflections {actual_rad!r} rad: {SURFACES[i]} must be finite and within "
@@ -297,7 +300,7 @@ class ActuatorModel:
         for i, name in enumerate(SURFACES):
             if self._jam[i] is not None:
                 f.append(f"{name} jammed at {math.degrees(self._jam[i]):.2f} deg")
-            if np.any(rej[:, i]):
+            if any_(rej[:, i]):
                 r = int(np.flatnonzero(rej[:, i])[0])
                 more = "" if self.single else f" (vehicle {r}, {int(rej[:, i].sum())} of {self.n_vehicles})"
                 f.append(f"{name} command non-finite, rejected; holding {math.degrees(out[r, i]):.2f} deg{more}")
@@ -345,7 +348,7 @@ class ActuatorModel:
             for i, j in enumerate(self._jam):
                 if j is not None:
                     free[:, i] = False
-        all_free = bool(free.all())
+        all_free = all_(free)
         lag = self._lag
         if not all_free:
             self._vel[~free] = 0.0
@@ -362,7 +365,7 @@ class ActuatorModel:
             if not all_free:
                 uu = np.where(free, uu, lag)
             if self._finite:
-                d, rate_lim = _lag_rate(lag, uu, self._a, self._R, h)
+                d, rate_lim = lag_rate_arrays(lag, uu, self._a, self._R, h)
             else:
                 d, rate_lim = lag_rate_step(lag, uu, self._a, self._R, h)
             ad = np.abs(d)

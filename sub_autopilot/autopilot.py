@@ -97,7 +97,15 @@ import numpy as np
 
 from sub_sim.units import wrap_angle
 
-from .actuator import DEFAULT_LAG_RAD_S, DEFAULT_RATE_LIMIT_RAD_S, DEFAULT_TRAVEL_RAD, SURFACES, lag_rate_step
+from .masks import all_, any_
+from .actuator import (
+    DEFAULT_LAG_RAD_S,
+    DEFAULT_RATE_LIMIT_RAD_S,
+    DEFAULT_TRAVEL_RAD,
+    SURFACES,
+    lag_rate_arrays,
+    lag_rate_step,
+)
 from .mbc import DiscreteMBC
 from .monitor import BIT as MONITOR_BIT
 from .monitor import FAULTS as MONITOR_FAULTS
@@ -241,13 +249,20 @@ def _default_shaping():
     return _SHAPING[0]
 
 
+def _filled(shape, value, dtype=float):
+    """``np.full(shape, value, dtype)`` (np.full costs 4.4 us, empty + fill 1.2 us)."""
+    a = np.empty(shape, dtype=dtype)
+    a.fill(value)
+    return a
+
+
 def _vec(value, n):
     """``value`` as an (n,) float array (a scalar is every vehicle's)."""
     a = np.asarray(value, dtype=float)
     if a.shape == (n,):
         return a
-    if a.ndim == 0 and n == 1:
-        return a.reshape(1)
+    if a.ndim == 0:
+        return a.reshape(1) if n == 1 else _filled(n, a)
     return np.broadcast_to(a, (n,))
 
 
@@ -409,6 +424,7 @@ class FleetAutopilot:
         self.surface_check_tol_rad = surface_check_tol_rad
         self.surface_check_s = float(surface_check_s)
         self._lag_decay = math.exp(-self.lag_rad_s * self.period_s)
+        self._lag_finite = math.isfinite(self.lag_rad_s) and math.isfinite(self.rate_limit_rad_s)
         self._free = [i for i in range(self.mbc.n - 2) if not np.any(schedule.C[:, i])]
         self.groups = []  # [(ReferenceGenerator, rows, shaping key)]: vehicles sharing a reference
         self._pending_orders = []  # orders submitted before the first valid measurement
@@ -456,7 +472,7 @@ class FleetAutopilot:
         from .orders import OrderResult, validate_order  # noqa: PLC0415
 
         res = None
-        if not np.all(self._has_ref):  # some vehicles have no reference yet: queue it for them
+        if not all_(self._has_ref):  # some vehicles have no reference yet: queue it for them
             now = self._t if t_now is None else float(t_now)
             reason = validate_order(order, self.envelope, now if math.isfinite(now) else None)
             if reason is None and len(self._pending_orders) >= self.envelope.max_pending:
@@ -554,7 +570,10 @@ class FleetAutopilot:
 
     def _predict(self, prev, cmd):
         """Exact lag/rate/travel prediction (N, 3) of the deflections one period after ``prev``."""
-        d, _ = lag_rate_step(prev, cmd, self.lag_rad_s, self.rate_limit_rad_s, self.period_s)
+        if self._lag_finite:  # the array core of lag_rate_step, without its per-call checks
+            d, _ = lag_rate_arrays(prev, cmd, self.lag_rad_s, self.rate_limit_rad_s, self.period_s)
+        else:
+            d, _ = lag_rate_step(prev, cmd, self.lag_rad_s, self.rate_limit_rad_s, self.period_s)
         T = self._travel
         return np.minimum(np.maximum(d, -T), T)
 
@@ -583,7 +602,7 @@ class FleetAutopilot:
                 ref.submit(o, t)
             self.groups.append((ref, sub, None))
         self._has_ref[rows] = True
-        if np.all(self._has_ref):
+        if all_(self._has_ref):
             self._pending_orders = []
 
     def _advance_references(self, t, sched):
@@ -701,13 +720,13 @@ class FleetAutopilot:
     def _monitor_texts(self, code, mt, psi, z, z_ok, psi_ok, t_ok):
         """(detector texts for ``faults``, gate text per row) of the monitor's codes."""
         texts, gate = [], {}
-        if not code.any():
+        if not any_(code):
             return texts, gate
         ms, cfg = self.monitor, self.monitor.cfg
         bit = MONITOR_BIT
         for name in MONITOR_FAULTS:
             hit = (code & bit[name]) != 0
-            if not hit.any():
+            if not any_(hit):
                 continue
             if name == "frozen_feedback":
                 self._text(
@@ -765,20 +784,21 @@ class FleetAutopilot:
     def _read_measurement(self, t, m):
         """(stamp, heading (N,), depth (N,), speed (N,), speed as given, per-row problem texts) of ``m``."""
         nv = self.nv
-        nan = np.full(nv, np.nan)
         if m is None:
+            nan = np.full(nv, np.nan)
             return math.nan, nan, nan, nan, None, "no measurement received"
         try:
             mt = float(m.t)
             psi = _vec(m.heading_rad, nv)
             z = _vec(m.depth_ft, nv)
         except (TypeError, ValueError, AttributeError):
+            nan = np.full(nv, np.nan)
             return math.nan, nan, nan, nan, None, f"malformed measurement {m!r}"
         raw = None
         try:
             spd = _vec(m.speed_kt, nv)
         except (TypeError, ValueError, AttributeError):
-            spd, raw = nan, getattr(m, "speed_kt", None)
+            spd, raw = np.full(nv, np.nan), getattr(m, "speed_kt", None)
         if not math.isfinite(mt):
             return mt, psi, z, spd, raw, f"measurement stamp non-finite ({mt!r} s)"
         age = t - mt
@@ -815,7 +835,7 @@ class FleetAutopilot:
         else:
             fin_p, fin_z = np.isfinite(psi), np.isfinite(z)
             prob = ~(fin_p & fin_z)
-            if prob.any():
+            if any_(prob):
                 self._text(
                     ptexts,
                     prob,
@@ -836,7 +856,7 @@ class FleetAutopilot:
             d = np.full((nv, 3), np.nan)
         last_cmd = self._last_cmd
         pred = None
-        if last_cmd is not None and self._has_actual.any():
+        if last_cmd is not None and any_(self._has_actual):
             pred = self._predict(self._last_actual, last_cmd)
         # ---- the monitor (sub_autopilot.monitor), on this period's inputs
         ms = self.monitor
@@ -870,25 +890,25 @@ class FleetAutopilot:
         actual = d
         have = ok.copy()
         not_following = np.zeros((nv, 3), dtype=bool)
-        if not ok.all():
+        if not all_(ok):
             if pred is not None:
                 fill = np.where(self._has_actual[:, None], pred, np.nan)
             else:
                 fill = np.where(self._has_actual[:, None], self._last_actual, np.nan)
             actual = np.where(ok[:, None], d, fill)
             have = ok | self._has_actual
-            if np.any(~ok & use_fb):
+            if any_(~ok & use_fb):
                 faults.append("actual deflections missing or non-finite; estimator uses the actuator model")
         tol = self.surface_check_tol_rad
         if tol is not None and pred is not None:
             chk = ok & self._has_actual
-            if chk.any():
+            if any_(chk):
                 bad = np.abs(actual - pred) > tol
                 self._follow_bad = np.where(
                     chk[:, None], np.where(bad, self._follow_bad + self.period_s, 0.0), self._follow_bad
                 )
                 not_following = chk[:, None] & (self._follow_bad >= self.surface_check_s - 1e-9)
-                for i in range(3):
+                for i in range(3) if any_(not_following) else ():
                     self._text(
                         faults,
                         not_following[:, i],
@@ -899,7 +919,7 @@ class FleetAutopilot:
                     )
         # Gated or stuck samples take the bad-measurement path.
         unused = ~prob & ~mon.use_measurement
-        if unused.any():
+        if any_(unused):
             self._text(ptexts, unused, lambda r: "measurement not used: " + "; ".join(gate.get(r, [])))
             prob = prob | unused
         # ---- speed for the schedule
@@ -910,7 +930,7 @@ class FleetAutopilot:
             spd_txt = lambda r: repr(float(spd[r]))  # noqa: E731
         impl = sfin & ~mon.use_speed & ~prob
         nonfin = ~sfin & ~prob
-        if impl.any():
+        if any_(impl):
             new = impl & ~self._has_speed
             self._text(ptexts, new, lambda r: f"speed {spd[r]:g} kt implausible and no valid speed seen yet")
             self._text(
@@ -920,13 +940,13 @@ class FleetAutopilot:
             )
             prob = prob | new
         good = sfin & mon.use_speed & ~prob
-        if good.all():
+        if all_(good):
             self._speed = np.array(spd, dtype=float)
             self._has_speed[:] = True
-        elif good.any():
+        elif any_(good):
             self._speed = np.where(good, spd, self._speed)
             self._has_speed |= good
-        if nonfin.any():
+        if any_(nonfin):
             new = nonfin & ~self._has_speed
             self._text(ptexts, new, lambda r: f"speed non-finite ({spd_txt(r)} kt) and no valid speed seen yet")
             self._text(
@@ -940,7 +960,7 @@ class FleetAutopilot:
         slo, shi = self.schedule.speed_range_kt
         sched = np.minimum(np.maximum(speed, slo), shi)
         clamped = (speed < lo) | (speed > hi)
-        if clamped.any():
+        if any_(clamped):
             self._text(
                 faults,
                 clamped,
@@ -953,7 +973,7 @@ class FleetAutopilot:
         age = t - mt if math.isfinite(mt) else math.inf
 
         out = {
-            "mode": np.full(nv, _TRACK, dtype=np.int8),
+            "mode": _filled(nv, _TRACK, np.int8),
             "sched": sched,
             "href": np.zeros(nv),
             "zref": np.zeros(nv),
@@ -974,12 +994,12 @@ class FleetAutopilot:
         }
         trk = ~prob
         href = zref = r_ref = zdot_ref = None
-        if trk.any():
+        if any_(trk):
             new_ref = trk & ~self._has_ref
-            if new_ref.any():
+            if any_(new_ref):
                 self._new_references(t, np.flatnonzero(new_ref), psi, z, sched)
             at_trim = trk & ~have  # first step ever and no deflections: assume at trim
-            if at_trim.any():
+            if any_(at_trim):
                 actual = np.where(at_trim[:, None], trim, actual)
                 have = have | at_trim
         if self.groups:
@@ -989,7 +1009,7 @@ class FleetAutopilot:
             out["zref"] = np.where(has, zref, 0.0)
         cmd = np.array(trim, dtype=float)
         mode = out["mode"]
-        if prob.any():
+        if any_(prob):
             faults.extend(ptexts)
             waiting = prob & ~self._has_ref
             safe = prob & self._has_ref
@@ -999,12 +1019,12 @@ class FleetAutopilot:
             if self.safe_state == "hold":
                 keep = safe & self._has_track
                 cmd[keep] = self._last_track_cmd[keep]
-        if trk.any():
+        if any_(trk):
             self._track(
                 t, trk, psi, z, sched, speed, trim, actual, have, href, zref, r_ref, zdot_ref, mon, cmd, out, faults
             )
         self._last_cmd = cmd
-        if have.any():
+        if any_(have):
             self._last_actual = np.where(have[:, None], actual, self._last_actual)
             self._has_actual |= have
         # What the monitor judges next step.
@@ -1020,17 +1040,21 @@ class FleetAutopilot:
         """The tracking path of the rows ``trk``: errors, limits, integrator holds, feedforward,
         re-initialization, the compensator update, the recovery; fills ``cmd`` and ``out``."""
         nv = self.nv
-        all_rows = bool(trk.all())
+        all_rows = all_(trk)
         dev = actual - trim
         e_psi = wrap_angle(href - psi)
         e_z = zref - z
         lp, lz = self._error_limits(sched)
         ep = np.minimum(np.maximum(e_psi, -lp), lp)
         ez = np.minimum(np.maximum(e_z, -lz), lz)
-        out["e_psi"] = np.where(trk, e_psi, 0.0)
-        out["e_z"] = np.where(trk, e_z, 0.0)
-        out["lim_h"] = trk & (ep != e_psi)
-        out["lim_z"] = trk & (ez != e_z)
+        if all_rows:  # every row tracks: no masking (the same values)
+            out["e_psi"], out["e_z"] = e_psi, e_z
+            out["lim_h"], out["lim_z"] = ep != e_psi, ez != e_z
+        else:
+            out["e_psi"] = np.where(trk, e_psi, 0.0)
+            out["e_z"] = np.where(trk, e_z, 0.0)
+            out["lim_h"] = trk & (ep != e_psi)
+            out["lim_z"] = trk & (ez != e_z)
         ff, on = None, None
         if self.shaping is not None:
             rates = out["rates"]
@@ -1051,13 +1075,13 @@ class FleetAutopilot:
             hold_z = np.zeros(nv, dtype=bool)
         rec = mon.recovery
         over = trk & self._in_recovery & ~rec  # recovery over: bumpless re-initialization
-        if over.any():
+        if any_(over):
             self._in_recovery &= ~over
             self._needs_reset |= over
         hold_z = hold_z | rec  # in recovery the depth channel is not in charge
         lag_dev = dev[:, [0, 2]]
         reset = trk & self._needs_reset
-        if reset.any():
+        if any_(reset):
             rows = np.flatnonzero(reset)
             self._reinitialize(
                 rows,
@@ -1079,7 +1103,7 @@ class FleetAutopilot:
             limit = self._const_limits
         else:
             limit = np.stack([lp, lz], axis=1)
-        if ff is not None and not on.any():
+        if ff is not None and not any_(on):
             ff = on = None
         if all_rows:
             du = mbc.update(ep, ez, lag_in, speed, feedforward=ff, hold=(hold_h, hold_z), ff_on=on, limit=limit)
@@ -1100,23 +1124,31 @@ class FleetAutopilot:
             du[rows] = du_r
         fin = np.isfinite(du).all(axis=1)
         good = trk & fin
+        all_good = all_(good)
         bad = trk & ~fin
-        if bad.any():  # defensive: never pass on NaN
+        if not all_good and any_(bad):  # defensive: never pass on NaN
             self._text(faults, bad, lambda r: f"compensator output non-finite {du[r]!r}; safe state")
             out["mode"][bad] = _SAFE
             self._needs_reset |= bad
         if self.estimator_input == "commanded":
             nl = self._lag_decay * self._naive_lag + (1.0 - self._lag_decay) * du
             self._naive_lag = np.where(good[:, None], nl, self._naive_lag)
-        out["inn"] = np.where(good[:, None], mbc.INN, 0.0)
-        out["xi"] = np.where(good[:, None], mbc.XI, 0.0)
-        cmd[good, 0] = trim[good, 0] + du[good, 0]
-        cmd[good, 2] = trim[good, 2] + du[good, 1]
         mode = out["mode"]
         sensor = (out["code"] & MONITOR_BIT["innovation_step"]) != 0
-        mode[good] = np.where(sensor[good], _SENSOR, _TRACK)
+        if all_good:  # every row: no masking (the same values)
+            out["inn"], out["xi"] = mbc.INN.copy(), mbc.XI.copy()
+            cmd[:, 0] = trim[:, 0] + du[:, 0]
+            cmd[:, 2] = trim[:, 2] + du[:, 1]
+            if any_(sensor):
+                mode[sensor] = _SENSOR
+        else:
+            out["inn"] = np.where(good[:, None], mbc.INN, 0.0)
+            out["xi"] = np.where(good[:, None], mbc.XI, 0.0)
+            cmd[good, 0] = trim[good, 0] + du[good, 0]
+            cmd[good, 2] = trim[good, 2] + du[good, 1]
+            mode[good] = np.where(sensor[good], _SENSOR, _TRACK)
         recover = good & rec
-        if recover.any():
+        if any_(recover):
             rows = np.flatnonzero(recover)
             self._recovery_command(cmd, actual, mon.climb_angle_rad, rows)
             mode[rows] = _RECOVERY

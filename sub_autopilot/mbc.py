@@ -61,6 +61,7 @@ import math
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from .masks import any_
 from .schedule import GainSchedule
 
 __all__ = ["DiscreteMBC", "discretize", "cache_dir", "schedule_key", "CACHE_ENV"]
@@ -262,6 +263,7 @@ class DiscreteMBC:
         self._K = np.array(mats, dtype=float)  # (grid, 2 + n, n + 2)
         self._dK = np.diff(self._K, axis=0) if len(mats) > 1 else np.zeros((0,) + self._K.shape[1:])
         self._grid = np.asarray(self.grid_kt, dtype=float)
+        self._grid_list = self._grid.tolist()
         self.integral = bool(schedule.integral)
         self._wi = np.array([schedule.integrator_rad_s(s) for s in self.grid_kt], dtype=float)
         self._ff_decay = math.exp(-schedule.lag_rad_s * ts)
@@ -445,8 +447,9 @@ class DiscreteMBC:
         s = np.asarray(speed_kt, dtype=float)
         d = np.asarray(delta_actual, dtype=float)
         f = None if feedforward is None else np.asarray(feedforward, dtype=float)
-        chk = ep.sum() + ez.sum() + s.sum() + d.sum() + (0.0 if f is None else f.sum())
-        if not math.isfinite(chk):
+        # One reduction for the finiteness check (numpy reductions cost microseconds each).
+        chk = np.concatenate((ep.reshape(-1), ez.reshape(-1), s.reshape(-1), d.reshape(-1)))
+        if not math.isfinite(np.add.reduce(chk) if f is None else np.add.reduce(chk) + f.sum()):
             raise ValueError("errors, deflections, speeds and feedforward must be finite")
         return self._update(ep, ez, d, s, f, ff_on, hold[0], hold[1], limit, rows)
 
@@ -457,6 +460,7 @@ class DiscreteMBC:
         self.speed_clamped = (s < lo) | (s > hi)
         s = np.minimum(np.maximum(s, lo), hi)
         self.scheduled_speed_kt = s
+        one = m == 1  # one row: the grid cell found with bisect on a float (the same cell)
         if rows is None:
             Z, XI, FL = self.Z, self.XI, self.FF
         else:
@@ -473,28 +477,35 @@ class DiscreteMBC:
             i = np.zeros(m, dtype=np.intp)
             w = np.zeros(m)
             out = V @ self._K[0].T
+        elif one:
+            s0 = float(s[0])
+            g = self._grid_list
+            i0 = min(max(bisect.bisect_right(g, s0) - 1, 0), G - 2)
+            w0 = (s0 - g[i0]) / (g[i0 + 1] - g[i0])
+            v = V[0]
+            o = self._K[i0] @ v
+            if w0 != 0.0:
+                o += w0 * (self._dK[i0] @ v)
+            out = o[None, :]
         else:
             i = np.searchsorted(grid, s, side="right") - 1
             i = np.minimum(np.maximum(i, 0), G - 2)
             w = (s - grid[i]) / (grid[i + 1] - grid[i])
-            if m == 1:
-                i0, w0, v = int(i[0]), float(w[0]), V[0]
-                o = self._K[i0] @ v
-                if w0 != 0.0:
-                    o += w0 * (self._dK[i0] @ v)
-                out = o[None, :]
-            else:
-                out = np.empty((m, n + 2))
-                for cell in np.unique(i):
-                    r = np.flatnonzero(i == cell)
-                    Vr = V[r]
-                    out[r] = Vr @ self._K[cell].T + w[r, None] * (Vr @ self._dK[cell].T)
+            out = np.empty((m, n + 2))
+            for cell in np.unique(i):
+                r = np.flatnonzero(i == cell)
+                Vr = V[r]
+                out[r] = Vr @ self._K[cell].T + w[r, None] * (Vr @ self._dK[cell].T)
         inn = -V[:, n:] - Z @ self._CT
         Znew = out[:, 2:]
         if self.integral:
             wi = self._wi
-            j = np.minimum(i + 1, G - 1)
-            wk = self.period_s * np.where(w == 0.0, wi[i], (1.0 - w) * wi[i] + w * wi[j])
+            if one and G > 1:
+                j0 = min(i0 + 1, G - 1)
+                wk = self.period_s * (wi[i0] if w0 == 0.0 else (1.0 - w0) * wi[i0] + w0 * wi[j0])
+            else:
+                j = np.minimum(i + 1, G - 1)
+                wk = self.period_s * np.where(w == 0.0, wi[i], (1.0 - w) * wi[i] + w * wi[j])
             if limit is None:
                 limit = self.integrator_limit
             lim = np.asarray(limit, dtype=float)
@@ -508,7 +519,7 @@ class DiscreteMBC:
             XI[:, 0] = np.where(hold_h, XI[:, 0], xh)
             XI[:, 1] = np.where(hold_z, XI[:, 1], xz)
         u = out[:, :2].copy()
-        if f is not None or FL.any():
+        if f is not None or any_(FL):
             # The feedforward's lag output, exactly (no feedforward input: it decays).
             a = self._ff_decay
             if f is None:

@@ -51,6 +51,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from .masks import all_, any_
 import yaml
 
 __all__ = [
@@ -80,6 +82,9 @@ BIT = {n: 1 << i for i, n in enumerate(FAULTS)}
 #: The gates: a sample with one of these is not used.
 GATES = ("depth_range", "depth_jump", "heading_jump", "stamp_backwards")
 GATE_MASK = sum(BIT[n] for n in GATES)
+_I = {n: i for i, n in enumerate(FAULTS)}  # column of each fault in the step's flag array
+_GATE_COLS = [_I[n] for n in GATES]
+_BITS = np.array([BIT[n] for n in FAULTS], dtype=np.int64)
 
 FORMAT = "sub_autopilot.monitor/1"
 KT_FPS = 1852.0 / 3600.0 / 0.3048  # ft/s per kt
@@ -229,6 +234,8 @@ class MonitorState:
         self.n_z = z()
         self.step_latched = np.zeros(self.shape, dtype=bool)
         self.recovery = np.zeros(self.shape, dtype=bool)
+        self.stuck_active = False  # some stuck counter may be non-zero
+        self.frozen_active = False  # some frozen counter may be non-zero
 
 
 @dataclass
@@ -246,6 +253,28 @@ class MonitorResult:
 
 def _wrap(a):
     return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+#: Weights of the step statistic over the innovation ring (oldest first): +1/W on the oldest
+#: window, -2/W on the middle one, +1/W on the newest (one dot product per step).
+_STEP_WEIGHTS = {}
+
+
+def _step_weights(W):
+    w = _STEP_WEIGHTS.get(W)
+    if w is None:
+        w = _STEP_WEIGHTS[W] = np.concatenate([np.full(W, 1.0 / W), np.full(W, -2.0 / W), np.full(W, 1.0 / W)])
+    return w
+
+
+def _push(buf, v, mask, every):
+    """Shift the ring ``buf`` (..., L) one sample left and append ``v`` where ``mask`` (in place)."""
+    if every:
+        buf[..., :-1] = buf[..., 1:]
+        buf[..., -1] = v
+    elif any_(mask):
+        vals = np.broadcast_to(np.asarray(v, dtype=float), mask.shape)[mask]
+        buf[mask] = np.concatenate([buf[mask][..., 1:], vals[..., None]], axis=-1)
 
 
 def monitor_step(
@@ -276,6 +305,10 @@ def monitor_step(
     delta : (..., 3) actual deflections as received, rad; ``expected_motion_rad`` (..., 3):
         how far the actuator model says they move this period from the last ones.
     pitch_rad : estimated pitch, rad; ``max_depth_ft``: the order envelope's deepest depth.
+
+    The per-vehicle arithmetic is elementwise; a detector whose trigger (a repeated reading, a
+    repeated deflection) holds for no vehicle takes its reset path for all at once, which is
+    what the elementwise update gives there (the same numbers, fewer array operations).
     """
     cfg = state.cfg
     shp = state.shape
@@ -283,138 +316,169 @@ def monitor_step(
         ones, zero = np.ones(shp, dtype=bool), np.zeros(shp)
         return MonitorResult(np.zeros(shp, dtype=np.int64), ones, ones, ones, zero, ~ones, zero + np.nan)
 
-    def bc(v, dt=float):
-        if type(v) is np.ndarray and v.shape == shp and v.dtype == dt:
+    def bc(v, dt=float, tail=()):
+        s = shp + tail
+        if type(v) is np.ndarray and v.shape == s and v.dtype == dt:
             return v  # already the state's shape (the autopilot passes (N,) arrays)
-        return np.broadcast_to(np.asarray(v, dtype=dt), shp)
+        a = np.asarray(v, dtype=dt)
+        if a.ndim:
+            return np.broadcast_to(a, s)
+        out = np.empty(s, dtype=dt)  # np.full, at a quarter of its cost
+        out.fill(a)
+        return out
 
     fresh = bc(fresh, bool)
-    t = np.where(fresh, bc(t_meas), 0.0)
-    psi = np.where(fresh, bc(heading_rad), 0.0)
-    z = np.where(fresh, bc(depth_ft), 0.0)
+    all_fresh = all_(fresh)
+    t_in = float(t_meas) if np.ndim(t_meas) == 0 else bc(t_meas)
+    if all_fresh:  # the usual case: no masking of the inputs
+        t, psi, z = t_in, bc(heading_rad), bc(depth_ft)
+    else:
+        t = np.where(fresh, t_in, 0.0)
+        psi = np.where(fresh, bc(heading_rad), 0.0)
+        z = np.where(fresh, bc(depth_ft), 0.0)
     spd = bc(speed_kt)
-    code = np.zeros(shp, dtype=np.int64)
+    flags = np.zeros(shp + (len(FAULTS),), dtype=bool)  # the fault bits of this step
 
     # ---- gates
-    seen = np.isfinite(state.t_ok)
+    seen = state.t_ok > -np.inf
     dt = np.where(seen, t - state.t_ok, 0.0)
     rng = (z < -cfg.surface_tolerance_ft) | (z > cfg.crush_depth_ft)
-    back = seen & (dt < -1e-9)
     dtp = np.maximum(dt, 0.0)
     # |zdot| <= the speed through the water (the last plausible one; unknown: the largest plausible).
-    u_fps = cfg.depth_rate_speed_factor * KT_FPS * np.where(np.isfinite(state.spd_ok), state.spd_ok, cfg.max_speed_kt)
-    zjump = seen & (np.abs(z - state.z_ok) > np.abs(u_fps) * dtp + cfg.depth_jump_margin_ft)
-    hjump = seen & (np.abs(_wrap(psi - state.psi_ok)) > cfg.max_turn_rate_rad_s * dtp + cfg.heading_jump_margin_rad)
-    bad_speed = np.isfinite(spd) & ((spd < cfg.min_speed_kt) | (spd > cfg.max_speed_kt))
-    for name, m in (
-        ("depth_range", rng),
-        ("stamp_backwards", back),
-        ("depth_jump", zjump & ~rng),
-        ("heading_jump", hjump),
-    ):
-        code |= np.where(fresh & m, BIT[name], 0)
-    code |= np.where(bad_speed, BIT["speed"], 0)
-    state.spd_ok = np.where(np.isfinite(spd) & ~bad_speed, spd, state.spd_ok)
-    accepted = fresh & ((code & GATE_MASK) == 0)
-    state.t_ok = np.where(accepted, t, state.t_ok)
-    state.z_ok = np.where(accepted, z, state.z_ok)
-    state.psi_ok = np.where(accepted, psi, state.psi_ok)
+    spd_ok = state.spd_ok
+    u_fps = (cfg.depth_rate_speed_factor * KT_FPS) * np.abs(np.where(spd_ok == spd_ok, spd_ok, cfg.max_speed_kt))
+    zjump = np.abs(z - state.z_ok) > u_fps * dtp + cfg.depth_jump_margin_ft
+    hjump = np.abs(_wrap(psi - state.psi_ok)) > cfg.max_turn_rate_rad_s * dtp + cfg.heading_jump_margin_rad
+    gate = fresh & seen
+    flags[..., _I["depth_range"]] = fresh & rng
+    flags[..., _I["stamp_backwards"]] = gate & (dt < -1e-9)
+    flags[..., _I["depth_jump"]] = gate & zjump & ~rng
+    flags[..., _I["heading_jump"]] = gate & hjump
+    spd_fin = np.isfinite(spd)
+    bad_speed = spd_fin & ((spd < cfg.min_speed_kt) | (spd > cfg.max_speed_kt))
+    flags[..., _I["speed"]] = bad_speed
+    state.spd_ok = np.where(spd_fin & ~bad_speed, spd, spd_ok)
+    accepted = fresh & ~flags[..., _GATE_COLS].any(axis=-1)
+    all_accepted = all_(accepted)
+    if all_accepted:
+        state.t_ok = bc(t).copy() if type(t) is np.ndarray else bc(t)
+        state.z_ok, state.psi_ok = z.copy(), psi.copy()
+    else:
+        state.t_ok = np.where(accepted, t, state.t_ok)
+        state.z_ok = np.where(accepted, z, state.z_ok)
+        state.psi_ok = np.where(accepted, psi, state.psi_ok)
 
     # ---- stuck: bit-identical values, advancing stamp, while the references move
     if ref is not None:
-        r = np.broadcast_to(np.asarray(ref, dtype=float), shp + (2,))
-        dref = np.where(np.isfinite(state.prev_ref), np.abs(r - state.prev_ref), 0.0)
-        dref[..., 0] = np.abs(
-            _wrap(np.where(np.isfinite(state.prev_ref[..., 0]), r[..., 0] - state.prev_ref[..., 0], 0.0))
-        )
+        r = bc(ref, tail=(2,))
         same = accepted & (z == state.prev_z) & (psi == state.prev_psi) & (t > state.prev_t)
-        state.stuck_n = np.where(same, state.stuck_n + 1, 0)
-        state.stuck_ref_psi = np.where(same, state.stuck_ref_psi + dref[..., 0], 0.0)
-        state.stuck_ref_z = np.where(same, state.stuck_ref_z + dref[..., 1], 0.0)
-        # The surfaces moved meanwhile (the vehicle was driven, yet its reading did not answer).
-        # Without it a boat whose surfaces never moved -- a simulated plant resting exactly at
-        # its trim, or one whose actuator has not started -- reads bit-identical values truly,
-        # and the safe hold (trim) this alarm commands would keep it so: the alarm would never clear.
-        if delta is not None:
-            dd = np.abs(np.broadcast_to(np.asarray(delta, dtype=float), shp + (3,)) - state.prev_delta)
-            moved = np.max(np.where(np.isfinite(dd), dd, 0.0), axis=-1)
-        else:
-            moved = np.zeros(shp)
-        state.stuck_surf = np.where(same, state.stuck_surf + moved, 0.0)
-        stuck = (
-            (state.stuck_n >= cfg.stuck_samples)
-            & (
-                (state.stuck_ref_z > cfg.stuck_reference_motion_ft)
-                | (state.stuck_ref_psi > cfg.stuck_reference_motion_rad)
+        if any_(same):
+            pr = state.prev_ref
+            dref = np.where(np.isfinite(pr), np.abs(r - pr), 0.0)
+            dref[..., 0] = np.abs(_wrap(np.where(np.isfinite(pr[..., 0]), r[..., 0] - pr[..., 0], 0.0)))
+            state.stuck_n = np.where(same, state.stuck_n + 1, 0)
+            state.stuck_ref_psi = np.where(same, state.stuck_ref_psi + dref[..., 0], 0.0)
+            state.stuck_ref_z = np.where(same, state.stuck_ref_z + dref[..., 1], 0.0)
+            # The surfaces moved meanwhile (the vehicle was driven, yet its reading did not
+            # answer).  Without it a boat whose surfaces never moved -- a simulated plant resting
+            # exactly at its trim, or one whose actuator has not started -- reads bit-identical
+            # values truly, and the safe hold (trim) this alarm commands would keep it so: the
+            # alarm would never clear.
+            if delta is not None:
+                dd = np.abs(bc(delta, tail=(3,)) - state.prev_delta)
+                moved = np.max(np.where(np.isfinite(dd), dd, 0.0), axis=-1)
+            else:
+                moved = np.zeros(shp)
+            state.stuck_surf = np.where(same, state.stuck_surf + moved, 0.0)
+            flags[..., _I["stuck"]] = (
+                (state.stuck_n >= cfg.stuck_samples)
+                & (
+                    (state.stuck_ref_z > cfg.stuck_reference_motion_ft)
+                    | (state.stuck_ref_psi > cfg.stuck_reference_motion_rad)
+                )
+                & (state.stuck_surf > cfg.stuck_surface_motion_rad)
             )
-            & (state.stuck_surf > cfg.stuck_surface_motion_rad)
-        )
-        code |= np.where(stuck, BIT["stuck"], 0)
+            state.stuck_active = True
+        elif state.stuck_active:  # no repeated reading anywhere: every counter restarts
+            for name in ("stuck_n", "stuck_ref_psi", "stuck_ref_z", "stuck_surf"):
+                setattr(state, name, np.zeros(shp))
+            state.stuck_active = False
         state.prev_ref = r.copy()
-    state.prev_z = np.where(accepted, z, state.prev_z)
-    state.prev_psi = np.where(accepted, psi, state.prev_psi)
-    state.prev_t = np.where(accepted, t, state.prev_t)
-    use_meas = accepted & ((code & BIT["stuck"]) == 0)
+    if all_accepted:
+        state.prev_z, state.prev_psi, state.prev_t = state.z_ok, state.psi_ok, state.t_ok
+    else:
+        state.prev_z = np.where(accepted, z, state.prev_z)
+        state.prev_psi = np.where(accepted, psi, state.prev_psi)
+        state.prev_t = np.where(accepted, t, state.prev_t)
+    use_meas = accepted & ~flags[..., _I["stuck"]]
 
     # ---- frozen actual-deflection feedback
     use_fb = np.ones(shp, dtype=bool)
     if delta is not None:
-        d = np.broadcast_to(np.asarray(delta, dtype=float), shp + (3,))
-        em = np.broadcast_to(
-            np.asarray(expected_motion_rad if expected_motion_rad is not None else 0.0, float), shp + (3,)
-        )
-        rep = np.all(d == state.prev_delta, axis=-1)
-        state.frozen_n = np.where(rep, state.frozen_n + 1, 0)
-        state.frozen_motion = np.where(rep[..., None], state.frozen_motion + em, 0.0)
-        frozen = (state.frozen_n >= cfg.frozen_samples) & np.any(
-            state.frozen_motion > cfg.frozen_expected_motion_rad, axis=-1
-        )
-        code |= np.where(frozen, BIT["frozen_feedback"], 0)
-        use_fb = ~frozen
-        state.prev_delta = np.where(np.all(np.isfinite(d), axis=-1)[..., None], d, state.prev_delta)
+        d = bc(delta, tail=(3,))
+        rep = (d == state.prev_delta).all(axis=-1)
+        if any_(rep):
+            em = bc(expected_motion_rad if expected_motion_rad is not None else 0.0, tail=(3,))
+            state.frozen_n = np.where(rep, state.frozen_n + 1, 0)
+            state.frozen_motion = np.where(rep[..., None], state.frozen_motion + em, 0.0)
+            frozen = (state.frozen_n >= cfg.frozen_samples) & (
+                state.frozen_motion > cfg.frozen_expected_motion_rad
+            ).any(axis=-1)
+            flags[..., _I["frozen_feedback"]] = frozen
+            use_fb = ~frozen
+            state.frozen_active = True
+        elif state.frozen_active:  # no repeated deflections anywhere: every counter restarts
+            state.frozen_n = np.zeros(shp)
+            state.frozen_motion = np.zeros(shp + (3,))
+            state.frozen_active = False
+        dfin = np.isfinite(d).all(axis=-1)
+        state.prev_delta = d.copy() if all_(dfin) else np.where(dfin[..., None], d, state.prev_delta)
 
     # ---- innovation step test (latched)
     W = cfg.window
     trk = bc(False if tracking is None else tracking, bool)
+    all_trk = all_(trk)
     if innovation_ft is not None:
-        nu = np.where(trk, bc(innovation_ft), 0.0)
-        state.buf = np.where(trk[..., None], np.concatenate([state.buf[..., 1:], nu[..., None]], axis=-1), 0.0)
+        nu = bc(innovation_ft)
+        _push(state.buf, nu, trk, all_trk)
+        if not all_trk:
+            state.buf[~trk] = 0.0
         state.n_buf = np.where(trk, state.n_buf + 1, 0)
+    elif not all_trk:
+        state.buf[~trk] = 0.0
+        state.n_buf = np.where(trk, state.n_buf, 0)
     # Second difference of three window means: a step shows, a linear trend (a manoeuvre's slow
     # innovation, an oscillation after a re-initialization) does not.
-    b = state.buf
-    add = np.add.reduce  # the window means as sums over W (what mean computes, without its overhead)
-    stat = (
-        add(b[..., 2 * W :], axis=-1) / W - 2.0 * (add(b[..., W : 2 * W], axis=-1) / W) + add(b[..., :W], axis=-1) / W
-    )
+    stat = state.buf @ _step_weights(W)
     stat = np.where(state.n_buf >= 3 * W + cfg.settle_samples, stat, 0.0)
     state.step_latched = state.step_latched | (np.abs(stat) > cfg.step_threshold_ft)
-    code |= np.where(state.step_latched, BIT["innovation_step"], 0)
+    flags[..., _I["innovation_step"]] = state.step_latched
 
     # ---- climb angle: least-squares depth rate of the last accepted samples over the speed
-    new = accepted & (dt > 1e-9) | accepted & ~seen  # a new sample (a repeated one is not)
-    push = lambda b, v: np.where(new[..., None], np.concatenate([b[..., 1:], v[..., None]], axis=-1), b)  # noqa: E731
-    state.zbuf, state.tbuf = push(state.zbuf, z), push(state.tbuf, t)
+    new = accepted & ((dt > 1e-9) | ~seen)  # a new sample (a repeated one is not)
+    all_new = all_(new)
+    _push(state.zbuf, z, new, all_new)
+    _push(state.tbuf, t, new, all_new)
     state.n_z = np.where(new, state.n_z + 1, np.where(fresh & ~accepted, 0, state.n_z))
-    tc = state.tbuf - np.add.reduce(state.tbuf, axis=-1, keepdims=True) / CLIMB_SAMPLES
-    den = np.sum(tc * tc, axis=-1)
-    zdot = -np.sum(tc * state.zbuf, axis=-1) / np.where(den > 0, den, np.nan)  # ft/s, + climbing
-    u = KT_FPS * np.where(np.isfinite(state.spd_ok), np.abs(state.spd_ok), np.nan)
-    climb = np.arcsin(np.clip(zdot / np.maximum(u, 1e-6), -1.0, 1.0))
-    climb = np.where((state.n_z >= CLIMB_SAMPLES) & np.isfinite(climb), climb, np.nan)
+    tc = state.tbuf - state.tbuf.sum(axis=-1, keepdims=True) * (1.0 / CLIMB_SAMPLES)
+    den = (tc * tc).sum(axis=-1)
+    zdot = -(tc * state.zbuf).sum(axis=-1) / np.where(den > 0, den, np.nan)  # ft/s, + climbing
+    u = KT_FPS * np.abs(state.spd_ok)  # NaN: unknown
+    climb = np.arcsin(np.minimum(np.maximum(zdot / np.maximum(u, 1e-6), -1.0), 1.0))
+    climb = np.where((state.n_z >= CLIMB_SAMPLES) & (climb == climb), climb, np.nan)
 
     # ---- envelope
     if max_depth_ft is not None:
         zl = np.where(np.isfinite(state.z_ok), state.z_ok, -np.inf)
-        th = np.where(np.isfinite(climb), climb, 0.0)  # unknown: not judged
-        zmax = bc(max_depth_ft)
+        th = np.where(climb == climb, climb, 0.0)  # unknown: not judged
+        zmax = max_depth_ft if np.ndim(max_depth_ft) == 0 else bc(max_depth_ft)
         # Depth beyond the envelope, or diving steeper than the pitch limit.
         enter = (zl > zmax + cfg.depth_overshoot_ft) | (th < -cfg.pitch_limit_rad)
         leave = (zl <= zmax) & (np.abs(th) < cfg.pitch_hysteresis_rad)
         state.recovery = enter | (state.recovery & ~leave)
-        code |= np.where(state.recovery, BIT["envelope"], 0)
+        flags[..., _I["envelope"]] = state.recovery
     return MonitorResult(
-        code=code,
+        code=flags @ _BITS,
         use_measurement=use_meas,
         use_speed=~bad_speed,
         use_feedback=use_fb,
