@@ -102,6 +102,26 @@ def _order_event(o):
     return OrderEvent(t=o.t, kind="heading", value=o.heading_rad, ramp=o.ramp, rate=o.rate_rad_s)
 
 
+def checked_run(scenario, speed_kt, period_s, runner, instead):
+    """(scenario, speed kt, periods) of a run in one process, checked: the speed within 5-30 kt,
+    the duration a whole number of periods, every fault one this backend injects (``runner``
+    names it in the error, ``instead`` says what to use)."""
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    spd = float(sc.speed_kt if speed_kt is None else speed_kt)
+    if not (5.0 <= spd <= 30.0):
+        raise ValueError(f"speed_kt must be in [5, 30] kt, got {speed_kt!r}")
+    n_steps = int(round(sc.duration_s / period_s))
+    if not math.isclose(n_steps * period_s, sc.duration_s, rel_tol=1e-9, abs_tol=1e-9):
+        raise ValueError(f"scenario duration {sc.duration_s} s is not a whole number of periods {period_s} s")
+    unsupported = [f for f in sc.faults if not f.batch_supported]
+    if unsupported:
+        raise ScenarioError(
+            f"{sc.source or sc.name}: {runner} cannot inject {[(f.kind, f.node or f.topic) for f in unsupported]}; "
+            + instead
+        )
+    return sc, spd, n_steps
+
+
 def run(
     scenario,
     speed_kt=None,
@@ -146,19 +166,7 @@ def run(
     Run
         Sampled at ``t_k = k Ts``, k = 0..N (N = duration / Ts); SI units.
     """
-    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-    spd = float(sc.speed_kt if speed_kt is None else speed_kt)
-    if not (5.0 <= spd <= 30.0):
-        raise ValueError(f"speed_kt must be in [5, 30] kt, got {speed_kt!r}")
-    n_steps = int(round(sc.duration_s / period_s))
-    if not math.isclose(n_steps * period_s, sc.duration_s, rel_tol=1e-9, abs_tol=1e-9):
-        raise ValueError(f"scenario duration {sc.duration_s} s is not a whole number of periods {period_s} s")
-    unsupported = [f for f in sc.faults if not f.batch_supported]
-    if unsupported:
-        raise ScenarioError(
-            f"{sc.source or sc.name}: the batch runner cannot inject "
-            f"{[(f.kind, f.node or f.topic) for f in unsupported]}; use the ROS runner (sub-sil run)"
-        )
+    sc, spd, n_steps = checked_run(scenario, speed_kt, period_s, "the batch runner", "use the ROS runner (sub-sil run)")
     env = Environment(
         current_north_fps=kt_to_fps(sc.current_north_kt),
         current_east_fps=kt_to_fps(sc.current_east_kt),

@@ -27,8 +27,7 @@ from sub_sim.units import FT, fps_to_kt, kt_to_fps, wrap_angle
 from ..analysis.run import Run
 from ..autopilot import MODE_CODES, FleetAutopilot, FleetMeasurement
 from ..orders import Envelope
-from .batch import _schedule, compensator_prototype, fly
-from .scenarios import Scenario, ScenarioError, load_scenario
+from .batch import _schedule, checked_run, compensator_prototype, fly
 
 __all__ = ["FleetRun", "run_fleet", "NoiseStream"]
 
@@ -143,19 +142,9 @@ def run_fleet(
 
     from ..actuator import ActuatorModel  # noqa: PLC0415
 
-    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-    spd = float(sc.speed_kt if speed_kt is None else speed_kt)
-    if not (5.0 <= spd <= 30.0):
-        raise ValueError(f"speed_kt must be in [5, 30] kt, got {speed_kt!r}")
-    n_steps = int(round(sc.duration_s / period_s))
-    if not math.isclose(n_steps * period_s, sc.duration_s, rel_tol=1e-9, abs_tol=1e-9):
-        raise ValueError(f"scenario duration {sc.duration_s} s is not a whole number of periods {period_s} s")
-    bad = [f for f in sc.faults if not f.batch_supported]
-    if bad:
-        raise ScenarioError(
-            f"{sc.source or sc.name}: the fleet runner cannot inject {[(f.kind, f.node or f.topic) for f in bad]}; "
-            "use the scalar batch (sub-sil batch) or the ROS runner"
-        )
+    sc, spd, n_steps = checked_run(
+        scenario, speed_kt, period_s, "the fleet runner", "use the scalar batch (sub-sil batch) or the ROS runner"
+    )
     vehicles = list(vehicles)
     nv = len(vehicles)
     if current_fps is None:
