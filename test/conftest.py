@@ -132,6 +132,21 @@ def pytest_configure(config):
                 sys.path.insert(0, p)
 
 
+def pytest_collection_modifyitems(config, items):
+    """Parallel runs (scripts/run-tests.sh: pytest-xdist, ``--dist loadgroup``): the tests that
+    share a module- or class-scoped fixture (a graph run, a bag, a built wheel) go to one worker
+    together, so that the fixture is built once; every other test is scheduled on its own."""
+    for item in items:
+        info = getattr(item, '_fixtureinfo', None)
+        if info is None:
+            continue
+        shared = any(
+            defs and defs[-1].scope in ('module', 'class', 'package') for defs in info.name2fixturedefs.values()
+        )
+        if shared:
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split('::')[0]))
+
+
 def pytest_report_header(config):
     return (
         f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID')} "
@@ -292,6 +307,30 @@ def wait_for_fixture():
     """The :func:`wait_for` function, as a fixture (``conftest`` modules are not importable
     reliably from test files: use this)."""
     return wait_for
+
+
+def gain_difference(a, b) -> float:
+    """Largest relative difference of one channel's gains: ``max_i |a_i - b_i| / |b_i|`` over the
+    rows ``i`` of two gain matrices (the command of channel i is ``a_i @ x``).
+
+    Shipped design records are compared with a fresh design this way, not entry by entry: the
+    LTR Riccati solutions (small mu) are ill-conditioned, and the entries that are tiny next to
+    their row move with the CPU's LAPACK/BLAS kernels.  Seen on an AMD EPYC against the
+    records' machine: single entries of the 5 kt plant G 2.4 % apart (relative to themselves),
+    every row within 2.1e-6; the thesis records' within 1.2e-6 (G, 5 kt).  A record of another
+    design differs by O(1).
+    """
+    import numpy as np
+
+    a, b = np.atleast_2d(np.asarray(a, dtype=float)), np.atleast_2d(np.asarray(b, dtype=float))
+    assert a.shape == b.shape, (a.shape, b.shape)
+    return float(np.max(np.linalg.norm(a - b, axis=1) / np.linalg.norm(b, axis=1)))
+
+
+@pytest.fixture(name='gain_difference', scope='session')
+def gain_difference_fixture():
+    """The :func:`gain_difference` function, as a fixture."""
+    return gain_difference
 
 
 @pytest.fixture(scope='session')

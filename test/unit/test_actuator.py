@@ -154,7 +154,7 @@ commands = st.lists(
     min_size=1,
     max_size=40,
 )
-dts = st.floats(min_value=0.0, max_value=5.0)
+dts = st.floats(min_value=0.0, max_value=1.0)  # up to 10 periods (servo substeps cost per second)
 
 
 @settings(max_examples=300, deadline=None)

@@ -53,18 +53,17 @@ def test_malformed_records_are_rejected_naming_the_file(d20, tmp_path, edit, mat
 
 
 @pytest.mark.parametrize("speed", [5, 10, 20])
-def test_shipped_thesis_records_are_what_the_pipeline_makes(speed):
+def test_shipped_thesis_records_are_what_the_pipeline_makes(speed, gain_difference):
     # config/designs/thesis_XXkt.yaml are written by `sub-design schedule --from thesis`.
     rec = load_record(os.path.join(config_dir(), f"thesis_{speed:02d}kt.yaml"))
     fresh = thesis_designs(analysis=False)[float(speed)]
-    for name in ("A", "B", "C", "G", "H"):
+    for name in ("A", "B", "C"):  # the plant model: bit-for-bit up to rounding
         np.testing.assert_allclose(
-            getattr(rec, name),
-            getattr(fresh, name),
-            rtol=1e-9,
-            atol=1e-12,
-            err_msg=f"{speed} kt {name}: shipped record is stale",
+            getattr(rec, name), getattr(fresh, name), rtol=1e-9, atol=1e-12, err_msg=f"{speed} kt {name}: stale"
         )
+    # The gains per channel (rows of G, columns of H): see gain_difference for why not per entry.
+    assert gain_difference(rec.G, fresh.G) < 1e-5, f"{speed} kt G: shipped record is stale"
+    assert gain_difference(rec.H.T, fresh.H.T) < 1e-5, f"{speed} kt H: shipped record is stale"
     assert rec.margins["additive_gm_db"] == pytest.approx(fresh.margins["additive_gm_db"], abs=1e-6)
 
 

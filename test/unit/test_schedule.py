@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from sub_autopilot.design.pipeline import thesis_designs
-from sub_autopilot.design.records import config_dir
+from sub_autopilot.design.records import config_dir, load_record
 from sub_autopilot.schedule import GainSchedule, error_limits
 
 
@@ -100,9 +100,13 @@ def test_shipped_thesis_records_load_as_a_schedule(designs):
     paths = [os.path.join(config_dir(), f"thesis_{s:02d}kt.yaml") for s in (5, 10, 20)]
     sched = GainSchedule.from_records(paths)
     assert sched.speed_range_kt == (5.0, 20.0)
+    # The schedule flies exactly the records' gains (that the records are what the pipeline
+    # makes is test_design_records.py's).
     for s, d in designs.items():
         _, G, H = sched.at(s)
-        np.testing.assert_allclose(G, d.G, rtol=1e-9, atol=1e-12, err_msg=f"{s} kt record differs from the pipeline")
+        rec = load_record(os.path.join(config_dir(), f"thesis_{int(s):02d}kt.yaml"))
+        np.testing.assert_array_equal(G, rec.G, err_msg=f"{s} kt: the schedule's G is not its record's")
+        np.testing.assert_array_equal(H, rec.H, err_msg=f"{s} kt: the schedule's H is not its record's")
 
 
 def test_default_schedule_loads():

@@ -41,15 +41,15 @@ def test_default_schedule_is_the_plant_matched_one_and_closes_the_7_8_kt_gap(sch
 
 
 @pytest.mark.parametrize("name", ["plant_07p5kt.yaml", "plant_15kt.yaml", "plant_20kt.yaml"])
-def test_shipped_plant_records_match_the_current_plant(plant, name):
+def test_shipped_plant_records_match_the_current_plant(plant, name, gain_difference):
     # Stale-record guard: if the vehicle changes, rerun
     # `sub-design schedule --from plant --schedule-file config/designs/default_schedule.yaml`.
     rec = load_record(os.path.join(config_dir(), name))
     fresh = design_ltr(
         linearize(plant, rec.speed_kt), q=q_for_speed(rec.speed_kt), integrator_rad_s=integrator_for_speed(rec.speed_kt)
     )
-    err = np.max(np.abs(rec.G - fresh.G) / (np.abs(fresh.G) + 1e-6 * np.max(np.abs(fresh.G))))
-    assert err < 1e-6, f"{name}: G differs from a fresh design by {err:.2e} (relative); records are stale"
+    err = gain_difference(rec.G, fresh.G)  # per channel (see gain_difference)
+    assert err < 1e-5, f"{name}: G differs from a fresh design by {err:.2e} (relative); records are stale"
     assert rec.params["q"] == q_for_speed(rec.speed_kt)
     assert rec.params["integrator_rad_s"] == integrator_for_speed(rec.speed_kt)
     assert rec.feedforward and len(rec.feedforward["turn_rate_rad_s"]) > 5
