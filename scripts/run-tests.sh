@@ -4,6 +4,9 @@
 #
 #   bash scripts/run-tests.sh [pytest args...]     e.g. -k recorder, test/unit
 #
+# Runs the tests in parallel, one worker per CPU (at most 4; SUB_TEST_WORKERS=N to choose,
+# 0 for one process).
+#
 # Exits non-zero when a test fails, when nothing was collected, and when every test was
 # skipped (a run that tested nothing is not a pass).  JUnit XML: out/test-results.xml.
 set -euo pipefail
@@ -21,8 +24,15 @@ ruff format --check --quiet . || { echo "run-tests: files not formatted (run: ru
 mkdir -p out
 results="$ROOT/out/test-results.xml"
 rm -f "$results"
+# One pytest worker per CPU (pytest-xdist), at most 4: each worker holds its own ROS domain
+# (test/conftest.py).  --dist loadgroup schedules test by test, except that the tests sharing
+# a module-scoped fixture (the expensive graph runs) stay in one worker (test/conftest.py
+# groups them).  SUB_TEST_WORKERS=0 runs in one process.
+cpus="$(nproc 2>/dev/null || echo 1)"
+workers="${SUB_TEST_WORKERS:-$(( cpus < 4 ? cpus : 4 ))}"
+[[ "$workers" -le 1 ]] && workers=0
 set +e
-python -m pytest --junitxml="$results" "$@"
+python -m pytest -n "$workers" --dist loadgroup --junitxml="$results" "$@"
 rc=$?
 set -e
 
