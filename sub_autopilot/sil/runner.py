@@ -256,6 +256,18 @@ class _Proc:
         return _stop_together([self], grace_s)[self.name]
 
 
+#: Wall s after a lifecycle request before the node's diagnostics may stand in for a lost
+#: service response (GraphSession._outcome; the diagnostics come every 1 s).
+LOST_RESPONSE_S = 5.0
+#: The state a lifecycle transition ends in when it succeeds.
+TRANSITION_TARGET = {
+    'configure': 'inactive',
+    'activate': 'active',
+    'deactivate': 'inactive',
+    'cleanup': 'unconfigured',
+    'shutdown': 'finalized',
+}
+
 #: Stop escalation: (signal, wall s to wait for the processes to exit after it).
 STOP_SIGNALS = ((signal.SIGINT, None), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0))
 
@@ -651,6 +663,7 @@ class GraphSession:
         for st in m.status:
             name = st.name.split(':', 1)[0]
             values = {kv.key: kv.value for kv in st.values}
+            values['_level'] = int.from_bytes(st.level, 'little') if isinstance(st.level, bytes) else int(st.level)
             self.state['diag'][name] = values
             if name == 'recorder':
                 self.state['rec_counts'] = {k[6:]: int(v) for k, v in values.items() if k.startswith('count ')}
@@ -729,6 +742,28 @@ class GraphSession:
         lines = [ln for ln in text.splitlines() if marker in ln]
         return lines[-1].split(marker, 1)[1].strip() if lines else f'{label} failed (log {pr.log_path if pr else "?"})'
 
+    def _outcome(self, node, label, fut, sent_at):
+        """True / False when ``node``'s ``label`` transition succeeded / failed, None while pending.
+
+        The service response is the answer; when it has not come ``LOST_RESPONSE_S`` after the
+        request, the node's own diagnostics decide: DDS can drop a service response (rmw_fastrtps
+        "failed to send response (timeout)" when the client's reader was not matched in time, seen
+        on a loaded 2-core machine), and the node then sits in its new state while the runner
+        would wait for ever.  Its ``lifecycle_state`` on ``/diagnostics`` (1 s) shows the target
+        state after a success, and ``unconfigured`` at ERROR after a failed configure.
+        """
+        if fut.done():
+            return bool(fut.result().success)
+        if time.monotonic() - sent_at < LOST_RESPONSE_S:
+            return None
+        d = self.state['diag'].get(node, {})
+        if d.get('lifecycle_state') == TRANSITION_TARGET.get(label):
+            self.mark(f'{label} {node}: response lost, state {d["lifecycle_state"]} seen on diagnostics')
+            return True
+        if label == 'configure' and d.get('lifecycle_state') == 'unconfigured' and d.get('_level', 0) >= 2:
+            return False
+        return None
+
     def transition(self, nodes, label, timeout):
         """Move every node of ``nodes`` through ``label`` (requests sent together, then awaited).
 
@@ -736,22 +771,29 @@ class GraphSession:
         any other failure or a timeout.
         """
         nodes = list(nodes)
-        futures = {}
+        futures, outcome = {}, {}
 
         def requested():
             # Each node's request goes out as soon as its own service is ready (the nodes start
             # at different speeds: the recorder's configure overlaps the controller's start).
             for n in nodes:
                 if n not in futures and self._clients[n].service_is_ready():
-                    futures[n] = self._request(n, label)
+                    futures[n] = (self._request(n, label), time.monotonic())
                     self.mark(f'{label} {n} requested')
             return len(futures) == len(nodes)
 
+        def answered():
+            for n in nodes:
+                if n not in outcome:
+                    r = self._outcome(n, label, *futures[n])
+                    if r is not None:
+                        outcome[n] = r
+            return len(outcome) == len(nodes)
+
         self.spin_until(requested, timeout, f'the lifecycle services of {nodes}', watch=nodes)
-        self.spin_until(lambda: all(f.done() for f in futures.values()), timeout, f'{label} of {nodes}', watch=nodes)
+        self.spin_until(answered, timeout, f'{label} of {nodes}', watch=nodes)
         for n in nodes:
-            f = futures[n]
-            if not f.result().success:
+            if not outcome[n]:
                 reason = self._reason(n, label)
                 if label == 'configure':
                     raise ConfigError(f'{n}: {reason}')
@@ -771,17 +813,20 @@ class GraphSession:
         stage, fut = self._bringing_up[node]
         if stage == 'services':
             if self.state['diag'].get(node, {}).get('lifecycle_state') == 'unconfigured':
-                self._bringing_up[node] = ['configure', self._request(node, 'configure')]
-        elif fut.done():
-            if not fut.result().success:
-                del self._bringing_up[node]
-                raise RunnerError(f'restarted {node}: {self._reason(node, stage)}')
-            if stage == 'configure':
-                self._bringing_up[node] = ['activate', self._request(node, 'activate')]
-            else:
-                del self._bringing_up[node]
-                self.events.append(f'{node} active again')
-                self.say(self.events[-1])
+                self._bringing_up[node] = ['configure', (self._request(node, 'configure'), time.monotonic())]
+            return
+        ok = self._outcome(node, stage, *fut)
+        if ok is None:
+            return
+        if not ok:
+            del self._bringing_up[node]
+            raise RunnerError(f'restarted {node}: {self._reason(node, stage)}')
+        if stage == 'configure':
+            self._bringing_up[node] = ['activate', (self._request(node, 'activate'), time.monotonic())]
+        else:
+            del self._bringing_up[node]
+            self.events.append(f'{node} active again')
+            self.say(self.events[-1])
 
     def matched(self, expected) -> bool:
         """True when every ``(node, key): count`` of ``expected`` is reached in the nodes' diagnostics."""
