@@ -1,5 +1,5 @@
 """Fault injection through the real node graph (separate processes over DDS): node kills and
-restarts, invalid orders, the recorder killed mid-run.  Each test runs a shipped scenario of
+restarts, the recorder killed mid-run (invalid orders: test_sil_verdicts.py, on its run).  Each test runs a shipped scenario of
 config/scenarios with :func:`sub_autopilot.sil.runner.run` and checks the safe behaviour in
 the bag it recorded.
 """
@@ -157,24 +157,6 @@ def test_actuator_killed_for_good_the_plant_keeps_the_deflections_and_the_actuat
     assert all(any('actuator lost from t = 20 s' in f for f in s.faults) for s in lost), lost[0].faults
     assert not any('not following' in f for s in status for f in s.faults)  # not a "jam"
     assert not any('actuator lost' in f for s in status if _t(s) < 20.0 - 1e-6 for f in s.faults)
-
-
-@pytest.mark.timeout(900)
-def test_invalid_orders_are_rejected_and_the_previous_ones_stay(tmp_path):
-    r = runner.run('nan_order', plant='linear', bag_dir=tmp_path, run_name='nan_order')
-    status = _decoded(r.bag, '/sub/controller/status')
-    # Each rejection stays in the status until the next accepted order: count the changes.
-    texts = [next((f for f in s.faults if 'rejected' in f), '') for s in status]
-    rejected = [b for a, b in zip([''] + texts, texts) if b and b != a]
-    assert len(rejected) == 5, rejected
-    assert not any(' ft' in f or ' deg' in f for f in rejected), rejected  # SI on an SI interface
-    assert all(s.mode == 'tracking' for s in status[1:])
-    last = status[-1]
-    assert last.heading_reference == pytest.approx(math.radians(10.0))
-    assert last.depth_reference == pytest.approx(130.0 * 0.3048)
-    run = read_bag(r.bag)
-    assert math.degrees(run.heading[-1]) == pytest.approx(10.0, abs=0.5)
-    assert run.depth[-1] / 0.3048 == pytest.approx(130.0, abs=1.5)
 
 
 #: What a SIGKILL of the recorder may lose: flush_interval_s (config/params/recorder.yaml) plus one

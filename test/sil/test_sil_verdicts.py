@@ -1,10 +1,11 @@
-"""Verdicts on real bags (issue 11 item 7): one shipped ``nan_order`` run through the node graph,
-judged by ``sub-analyze`` as recorded, cut to 30 % (closed properly, and cut mid-file), and
+"""Verdicts on real bags (issue 11 item 7): one shipped ``nan_order`` run through the node graph
+(its rejected orders leave the previous ones in force), judged by ``sub-analyze`` as recorded, cut to 30 % (closed properly, and cut mid-file), and
 without its ``/sub/orders/accepted`` topic (a bag from before it existed)."""
 
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import pytest
@@ -14,6 +15,7 @@ pytest.importorskip('sub_interfaces', reason='sub_interfaces not built: run scri
 
 from mcap.reader import make_reader  # noqa: E402
 from mcap.writer import Writer  # noqa: E402
+from mcap_ros2.decoder import DecoderFactory  # noqa: E402
 
 from sub_autopilot import bagio  # noqa: E402
 from sub_autopilot.analysis import cli  # noqa: E402
@@ -27,6 +29,32 @@ pytestmark = [pytest.mark.sil, pytest.mark.ros]
 def nan_bag(tmp_path_factory):
     d = tmp_path_factory.mktemp('verdicts')
     return runner.run('nan_order', plant='linear', bag_dir=d, run_name='nan_order').bag
+
+
+def _decoded(bag, topic):
+    """The decoded messages of ``topic`` in every file of the bag directory, in log order."""
+    out = []
+    for path in bagio.bag_files(bag)[1]:
+        with open(path, 'rb') as f:
+            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            out.extend(d for _, _, _, d in reader.iter_decoded_messages(topics=[topic]))
+    return out
+
+
+def test_invalid_orders_are_rejected_and_the_previous_ones_stay(nan_bag):
+    status = _decoded(nan_bag, '/sub/controller/status')
+    # Each rejection stays in the status until the next accepted order: count the changes.
+    texts = [next((f for f in s.faults if 'rejected' in f), '') for s in status]
+    rejected = [b for a, b in zip([''] + texts, texts) if b and b != a]
+    assert len(rejected) == 5, rejected
+    assert not any(' ft' in f or ' deg' in f for f in rejected), rejected  # SI on an SI interface
+    assert all(s.mode == 'tracking' for s in status[1:])
+    last = status[-1]
+    assert last.heading_reference == pytest.approx(math.radians(10.0))
+    assert last.depth_reference == pytest.approx(130.0 * 0.3048)
+    run = read_bag(nan_bag)
+    assert math.degrees(run.heading[-1]) == pytest.approx(10.0, abs=0.5)
+    assert run.depth[-1] / 0.3048 == pytest.approx(130.0, abs=1.5)
 
 
 def _mcap(bag):

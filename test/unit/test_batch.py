@@ -312,6 +312,11 @@ SHIPPED = sorted(p.stem for p in (REPO / "config" / "scenarios").glob("*.yaml"))
 @pytest.mark.parametrize("name", SHIPPED)
 def test_every_shipped_scenario_runs_in_batch_or_says_why_not(schedule, thesis_schedule, name):
     sc = load_scenario(name)
+    # Flown until 60 s after its last event (order, fault end, restart): every event lies
+    # inside, and the large orders' manoeuvres are well under way (a short suite).
+    ends = [o.t for o in sc.orders] + [t for t, _ in sc.speed_profile]
+    ends += [f.t + (f.duration_s or 0.0) + (f.restart_after_s or 0.0) for f in sc.faults]
+    sc = dataclasses.replace(sc, duration_s=min(sc.duration_s, max(ends, default=0.0) + 60.0))
     if not all(f.batch_supported for f in sc.faults):
         with pytest.raises(ScenarioError, match="ROS runner"):
             batch.run(sc, schedule=schedule)
@@ -350,8 +355,10 @@ def test_nan_actual_feedback_is_reported_and_costs_nothing(thesis_schedule):
 
 def test_servo_option_keeps_the_step_response_when_the_estimator_sees_the_lag_output(schedule):
     # docs/sil.md: with the Table 4.1 servo in series the controller is fed the limited lag output.
-    plain = batch.run("step", schedule=schedule)
-    servo = batch.run("step", schedule=schedule, actuator_options={"servo": True})
+    # To 200 s, the Table 3.2 settling time (measured: the ends differ by 0.013 deg / 0.025 ft).
+    sc = dataclasses.replace(load_scenario("step"), duration_s=200.0)
+    plain = batch.run(sc, schedule=schedule)
+    servo = batch.run(sc, schedule=schedule, actuator_options={"servo": True})
     dh, dz = abs(deg(servo)[-1] - deg(plain)[-1]), abs(ft(servo)[-1] - ft(plain)[-1])
     assert dh < 0.05 and dz < 0.2, f"servo run ends {dh:.3f} deg / {dz:.3f} ft from the plain one"
     lag_gap = np.degrees(np.abs(servo.surfaces - plain.surfaces)).max()
