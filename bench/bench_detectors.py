@@ -7,7 +7,8 @@ every speed of SPEEDS_KT, the EXTRA_CASES, each in the nominal, current and nois
 the matrix's run lengths) and counts the cells in which the monitor (sub_autopilot/monitor.py)
 raised anything: a mode other than ``tracking`` or a monitor fault.  Part 2 plays each sensor
 fault scenario of config/scenarios/ with the monitor off (before) and on (after) and prints
-the outcome, what was lost against the fault-free run, and the detection time.  Prints
+the outcome, what was lost against the fault-free run, and the detection time.  Part 1 also
+prints the largest drift statistics (the drift test's margin to its threshold).  Prints
 Markdown tables (docs/safety.md "Sensors that lie" holds their output).  ``--quick``: part 1 at
 speeds 5 and 30 kt only.
 """
@@ -22,6 +23,7 @@ from multiprocessing import Pool
 
 import numpy as np
 
+from sub_autopilot import autopilot, monitor
 from sub_autopilot.monitor import FAULTS, MonitorConfig
 from sub_autopilot.sil import batch, matrix
 from sub_autopilot.sil.scenarios import load_scenario
@@ -59,12 +61,31 @@ def _monitor_hits(run):
     return None
 
 
+_DRIFT = []  # |drift statistic| of every monitor step of this process's current cell
+
+
+def _recording_monitor_step(*args, **kwargs):
+    res = monitor.monitor_step(*args, **kwargs)
+    _DRIFT.append(float(np.max(np.abs(res.drift_statistic_ft))))
+    return res
+
+
 def _cell(args):
     name, speed, variant = args
     base = load_scenario(name).duration_s
     sc = matrix._scenario_for(name, speed, variant, matrix.cell_duration_s(name, speed, base))
-    r = batch.run(sc, speed)
-    return name, speed, variant, _monitor_hits(r), sc.duration_s
+    _DRIFT.clear()
+    autopilot.monitor_step = _recording_monitor_step  # the drift test's margin: its statistic
+    try:
+        r = batch.run(sc, speed)
+    finally:
+        autopilot.monitor_step = monitor.monitor_step
+    drift = (max(_DRIFT), _DRIFT.index(max(_DRIFT)) * batch_period(r)) if _DRIFT else (0.0, 0.0)
+    return name, speed, variant, _monitor_hits(r), sc.duration_s, drift
+
+
+def batch_period(r):
+    return float(r.t[1] - r.t[0])
 
 
 def cells(quick=False):
@@ -88,6 +109,10 @@ def false_alarms(jobs=2, quick=False):
     print(f"cells with a monitor alarm: **{len(alarms)}**")
     for a in sorted(alarms):
         print(f"- {a[0]} {a[1]:g} kt {a[2]}: {a[3]}")
+    thr = monitor.default_monitor_config().drift_threshold_ft
+    print(f"\nlargest drift statistics (threshold {thr:g} ft):")
+    for r in sorted(res, key=lambda r: -r[5][0])[:5]:
+        print(f"- {r[0]} {r[1]:g} kt {r[2]}: {r[5][0]:.3f} ft at {r[5][1]:.1f} s")
     print()
     return alarms
 
@@ -141,7 +166,7 @@ def fault_table():
 REACTION = {
     "depth_jump": "sample not used: safe hold (trim), bumpless resume",
     "depth_above_surface": "sample not used: safe hold (trim), bumpless resume",
-    "depth_drift": "none (undetected); the drift's end (a 20 ft jump back) is gated",
+    "depth_drift": "latched alarm (sensor_fault, ERROR), tracking continues; the drift's end (20 ft back) is gated",
     "negative_speed": "speed not used: schedule held at the last plausible speed",
     "stamps_backwards": "samples not used while behind: safe hold, resume",
     "depth_bias_3ft": "latched alarm (sensor_fault, ERROR), tracking continues on the reading",

@@ -49,6 +49,26 @@ innovation:
   # waits 10 s (100 samples) of tracking before it judges.
   settle_samples: 100
 
+drift:
+  # Drift test on the same innovation, in steady flight only.  Steady flight begins when the
+  # autopilot has tracked with the references unchanged and the boat on them (heading within
+  # `heading_error_deg`, depth within `depth_error_ft`) for `rest_samples` periods (30 s), and
+  # lasts while the references rest.  Statistic: the change of the innovation's moving average
+  # (exponential, `samples` periods = 5 s) over the last `span_samples` periods (20 s).  A
+  # reading drifting at r ft/s moves the innovation to about r x 9 s (the filter's time
+  # constant) within seconds while the boat follows the reading (0.2 ft/s: 1.47 ft); a true
+  # steady flight moves it slowly -- the largest change measured over the matrix's nominal and
+  # noise cells at every speed (bench/bench_detectors.py, docs/safety.md) is 0.39 ft (ramp_turn
+  # at 5 kt; 0.385 ft after the 90 deg turn at 20 kt, as the boat recovers the depth the turn
+  # cost).  Threshold 0.6 ft: between the two.  The error bounds: a settled boat (the thesis's
+  # 3 % accuracy of a 30 ft step is 0.9 ft; 1 deg of heading).
+  rest_samples: 300
+  samples: 50
+  span_samples: 200
+  threshold_ft: 0.6
+  heading_error_deg: 1.0
+  depth_error_ft: 2.0
+
 stuck:
   # Heading and depth bit-identical with fresh stamps for `samples` periods while the
   # references moved by more than these (a vehicle that follows a moving reference moves):

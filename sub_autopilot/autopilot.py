@@ -743,6 +743,15 @@ class FleetAutopilot:
                     hit,
                     lambda r: "innovation_step: depth innovation stepped: depth sensor suspect (latched alarm)",
                 )
+            elif name == "innovation_drift":
+                self._text(
+                    texts,
+                    hit,
+                    lambda r: (
+                        "innovation_drift: depth innovation moved in steady flight: depth sensor drifting "
+                        "(latched alarm)"
+                    ),
+                )
             elif name == "envelope":
                 self._text(
                     texts,
@@ -1134,7 +1143,7 @@ class FleetAutopilot:
             nl = self._lag_decay * self._naive_lag + (1.0 - self._lag_decay) * du
             self._naive_lag = np.where(good[:, None], nl, self._naive_lag)
         mode = out["mode"]
-        sensor = (out["code"] & MONITOR_BIT["innovation_step"]) != 0
+        sensor = (out["code"] & (MONITOR_BIT["innovation_step"] | MONITOR_BIT["innovation_drift"])) != 0
         if all_good:  # every row: no masking (the same values)
             out["inn"], out["xi"] = mbc.INN.copy(), mbc.XI.copy()
             cmd[:, 0] = trim[:, 0] + du[:, 0]

@@ -25,6 +25,10 @@ Detectors (possible but wrong; on the estimator's own residual, the MBC's depth 
   ``step_threshold_ft`` (a second difference: blind to a linear trend)
   (a step in the depth reading); it restarts whenever the autopilot was not tracking and
   waits ``settle_samples`` after a (re-)initialization, whose innovation decays from ``-e``;
+* ``innovation_drift``: in steady flight (tracking, the references at rest for
+  ``drift_rest_samples`` with the boat on them), the change of the innovation's moving average
+  (``drift_samples``) over the last ``drift_span_samples`` beyond ``drift_threshold_ft`` (a
+  drifting reading moves the innovation by rate x the filter's time constant; latched);
 * ``stuck``: heading and depth bit-identical with advancing stamps for ``samples`` periods
   while the references and the actual surfaces moved (a vehicle driven after a moving
   reference moves);
@@ -77,6 +81,7 @@ FAULTS = (
     "stuck",
     "frozen_feedback",
     "envelope",
+    "innovation_drift",
 )
 BIT = {n: 1 << i for i, n in enumerate(FAULTS)}
 #: The gates: a sample with one of these is not used.
@@ -109,6 +114,12 @@ class MonitorConfig:
     window: int = 15
     step_threshold_ft: float = 2.2
     settle_samples: int = 100
+    drift_rest_samples: int = 300
+    drift_samples: int = 50
+    drift_span_samples: int = 200
+    drift_threshold_ft: float = 0.6
+    drift_heading_error_rad: float = math.radians(1.0)
+    drift_depth_error_ft: float = 2.0
     stuck_samples: int = 10
     stuck_reference_motion_ft: float = 0.3
     stuck_reference_motion_rad: float = math.radians(0.2)
@@ -174,6 +185,12 @@ def load_monitor_config(path=None, envelope_path=None) -> MonitorConfig:
         window=int(_num(d, p, "window", "innovation")),
         step_threshold_ft=_num(d, p, "step_threshold_ft", "innovation"),
         settle_samples=int(_num(d, p, "settle_samples", "innovation")),
+        drift_rest_samples=int(_num(d, p, "rest_samples", "drift")),
+        drift_samples=int(_num(d, p, "samples", "drift")),
+        drift_span_samples=int(_num(d, p, "span_samples", "drift")),
+        drift_threshold_ft=_num(d, p, "threshold_ft", "drift"),
+        drift_heading_error_rad=math.radians(_num(d, p, "heading_error_deg", "drift")),
+        drift_depth_error_ft=_num(d, p, "depth_error_ft", "drift"),
         stuck_samples=int(_num(d, p, "samples", "stuck")),
         stuck_reference_motion_ft=_num(d, p, "reference_motion_ft", "stuck"),
         stuck_reference_motion_rad=math.radians(_num(d, p, "reference_motion_deg", "stuck")),
@@ -188,8 +205,15 @@ def load_monitor_config(path=None, envelope_path=None) -> MonitorConfig:
         recovery_climb_rad=math.radians(_num(d, p, "climb_deg", "recovery")),
         recovery_gain=_num(d, p, "gain_deg_per_deg", "recovery"),
     )
-    if cfg.window < 1 or cfg.stuck_samples < 1 or cfg.frozen_samples < 1:
+    if min(cfg.window, cfg.stuck_samples, cfg.frozen_samples, cfg.drift_samples, cfg.drift_span_samples) < 1:
         raise ValueError(f"{p}: window and samples must be >= 1")
+    if (
+        cfg.drift_rest_samples < cfg.settle_samples
+        or min(cfg.drift_threshold_ft, cfg.drift_heading_error_rad, cfg.drift_depth_error_ft) <= 0
+    ):
+        raise ValueError(
+            f"{p}: drift: rest_samples >= innovation.settle_samples, threshold and error bounds > 0 needed"
+        )
     if not (cfg.surface_tolerance_ft >= 0 and cfg.crush_depth_ft > 0 and cfg.depth_rate_speed_factor > 0):
         raise ValueError(f"{p}: gates: tolerance >= 0, crush depth and depth rate > 0 needed")
     return cfg
@@ -233,6 +257,10 @@ class MonitorState:
         self.tbuf = np.zeros(self.shape + (CLIMB_SAMPLES,))  # their stamps
         self.n_z = z()
         self.step_latched = np.zeros(self.shape, dtype=bool)
+        self.rest_n = z()  # samples of steady flight (drift test)
+        self.level = z()  # moving average of the depth innovation, ft
+        self.lbuf = np.zeros(self.shape + (cfg.drift_span_samples + 1,))  # its last values, oldest first
+        self.drift_latched = np.zeros(self.shape, dtype=bool)
         self.recovery = np.zeros(self.shape, dtype=bool)
         self.stuck_active = False  # some stuck counter may be non-zero
         self.frozen_active = False  # some frozen counter may be non-zero
@@ -247,6 +275,7 @@ class MonitorResult:
     use_speed: np.ndarray  # bool: the speed may be used
     use_feedback: np.ndarray  # bool: the actual deflections may be used
     step_statistic_ft: np.ndarray
+    drift_statistic_ft: np.ndarray  # change of the innovation level over the span (0: not judged)
     recovery: np.ndarray  # bool: the envelope recovery is (still) in charge
     climb_angle_rad: np.ndarray  # flight-path angle from the depth rate (+ climbing); NaN: unknown
 
@@ -314,7 +343,7 @@ def monitor_step(
     shp = state.shape
     if not cfg.enabled:
         ones, zero = np.ones(shp, dtype=bool), np.zeros(shp)
-        return MonitorResult(np.zeros(shp, dtype=np.int64), ones, ones, ones, zero, ~ones, zero + np.nan)
+        return MonitorResult(np.zeros(shp, dtype=np.int64), ones, ones, ones, zero, zero, ~ones, zero + np.nan)
 
     def bc(v, dt=float, tail=()):
         s = shp + tail
@@ -369,8 +398,10 @@ def monitor_step(
         state.psi_ok = np.where(accepted, psi, state.psi_ok)
 
     # ---- stuck: bit-identical values, advancing stamp, while the references move
+    still = False  # the references did not move this step (the drift test's steady flight)
     if ref is not None:
         r = bc(ref, tail=(2,))
+        still = (np.abs(r - state.prev_ref) <= 1e-9).all(axis=-1)
         same = accepted & (z == state.prev_z) & (psi == state.prev_psi) & (t > state.prev_t)
         if any_(same):
             pr = state.prev_ref
@@ -454,6 +485,37 @@ def monitor_step(
     state.step_latched = state.step_latched | (np.abs(stat) > cfg.step_threshold_ft)
     flags[..., _I["innovation_step"]] = state.step_latched
 
+    # ---- innovation drift test (latched): in steady flight -- tracking, the references at rest and
+    # the boat on them -- the change of the innovation's moving average over the last span.  A
+    # reading drifting at r ft/s moves the innovation to about r x the filter's 9 s time
+    # constant within seconds, while the boat follows it; a true steady flight moves it slowly
+    # (the slow settling of a boat recovering from a turn at 30 kt: under 0.34 ft per 20 s,
+    # measured over the matrix, config/monitor.yaml).
+    if innovation_ft is not None:
+        first = state.n_buf <= 1  # the first tracking sample: the average starts at the sample
+        state.level = np.where(first, nu, state.level + (nu - state.level) * (1.0 / cfg.drift_samples))
+        _push(state.lbuf, state.level, None, True)
+        # Steady flight begins on the references and lasts while they rest: a drift that takes the
+        # boat off them (it follows the reading) does not end it.
+        steady = trk & accepted & still
+        n_judged = cfg.drift_rest_samples + cfg.drift_span_samples
+        if ref is not None:
+            steady = steady & (
+                (state.rest_n >= n_judged)
+                | (
+                    (np.abs(_wrap(r[..., 0] - psi)) <= cfg.drift_heading_error_rad)
+                    & (np.abs(r[..., 1] - z) <= cfg.drift_depth_error_ft)
+                )
+            )
+        state.rest_n = np.where(steady, state.rest_n + 1, 0)
+        judged = state.rest_n >= n_judged
+        dstat = np.where(judged, state.level - state.lbuf[..., 0], 0.0)
+        state.drift_latched = state.drift_latched | (np.abs(dstat) > cfg.drift_threshold_ft)
+    else:
+        state.rest_n = np.zeros(shp)
+        dstat = np.zeros(shp)
+    flags[..., _I["innovation_drift"]] = state.drift_latched
+
     # ---- climb angle: least-squares depth rate of the last accepted samples over the speed
     new = accepted & ((dt > 1e-9) | ~seen)  # a new sample (a repeated one is not)
     all_new = all_(new)
@@ -483,6 +545,7 @@ def monitor_step(
         use_speed=~bad_speed,
         use_feedback=use_fb,
         step_statistic_ft=stat,
+        drift_statistic_ft=dstat,
         recovery=state.recovery.copy(),
         climb_angle_rad=climb,
     )

@@ -19,4 +19,4 @@ bool speed_clamped             # measured speed outside the schedule's range
 string[] faults                # human-readable active faults (empty when healthy)
 string[] monitor_faults        # names from sub_autopilot.monitor.FAULTS acting this period: depth_range,
                                # depth_jump, heading_jump, speed, stamp_backwards (gates: sample not used),
-                               # innovation_step, stuck, frozen_feedback (detectors), envelope (recovery)
+                               # innovation_step, stuck, frozen_feedback, innovation_drift (detectors), envelope (recovery)

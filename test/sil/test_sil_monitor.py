@@ -76,7 +76,7 @@ def test_depth_jump_is_gated_in_the_graph_as_in_the_batch_run(tmp_path):
 
 
 #: Each shipped sensor-fault scenario and the monitor fault its status must name (docs/safety.md,
-#: "Sensors that lie"); None: the 0.2 ft/s drift, not detected (its status names no fault).
+#: "Sensors that lie").
 SHIPPED = {
     'depth_above_surface': 'depth_range',
     'negative_speed': 'speed',
@@ -85,7 +85,7 @@ SHIPPED = {
     'stuck_measurement': 'stuck',
     'frozen_feedback': 'frozen_feedback',
     'envelope_recovery': 'envelope',
-    'depth_drift': None,
+    'depth_drift': 'innovation_drift',
 }
 
 
@@ -103,4 +103,4 @@ def test_each_shipped_sensor_fault_scenario_is_flown_in_the_graph_as_in_the_batc
     status = _status(res.bag)
     assert [status[k].mode for k in sorted(status)] == ref.meta['mode']
     named = {f for k in status for f in status[k].monitor_faults}
-    assert named == set() if SHIPPED[name] is None else SHIPPED[name] in named, (name, named)
+    assert SHIPPED[name] in named, (name, named)

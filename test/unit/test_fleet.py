@@ -93,7 +93,7 @@ def test_noise_stream_draws_as_the_environment():
     "name,duration,mode",
     [
         ("depth_jump", 60.0, "safe_hold"),
-        ("depth_drift", 130.0, None),  # a slow drift: no detector, the loop follows the reading
+        ("depth_drift", 130.0, "sensor_fault"),  # the drift test (innovation level in steady flight)
         ("stuck_measurement", 80.0, "safe_hold"),
         ("envelope_recovery", 60.0, "recovery"),
         ("frozen_feedback", 30.0, None),

@@ -232,11 +232,50 @@ def test_sensor_fault_scenario_is_detected_in_the_batch_backend(name, fault, mod
         assert _first(off, t0, fault) is None or fault == "speed"
 
 
-def test_drift_is_not_detected_and_its_end_is_gated():
-    # Documented limit (docs/safety.md): the innovation levels off at rate x 9 s = 1.7 ft.
+def test_drift_is_detected_within_10_s_and_its_end_is_gated():
+    # docs/safety.md: the 0.2 ft/s drift from 100 s, found by the drift test at 108 s.
     r = batch.run(dataclasses.replace(load_scenario("depth_drift"), duration_s=201.0))
-    assert _first(r, 100.0, "innovation_step") is None and set(r.meta["mode"][:2000]) == {"tracking"}
+    t = _first(r, 100.0, "innovation_drift")
+    assert t is not None and 100.0 < t <= 110.0, r.meta["fault_log"][:2]
+    assert set(r.meta["mode"][:1000]) == {"tracking"} and r.meta["mode"][int(round(t / TS))] == "sensor_fault"
+    assert _first(r, 100.0, "innovation_step") is None  # a drift, not a step
     assert _first(r, 200.0, "depth_jump") == pytest.approx(200.0)
+    # The same drift at twice the rate is found sooner (the innovation moves twice as fast).
+    sc = load_scenario("depth_drift")
+    fast = dataclasses.replace(sc, duration_s=130.0, faults=(dataclasses.replace(sc.faults[0], value=0.4),))
+    t2 = _first(batch.run(fast), 100.0, "innovation_drift")
+    assert t2 is not None and t2 - 100.0 < t - 100.0
+
+
+def _drift_run(cfg, nu, z=100.0, zref=100.0, n=None):
+    """Drift statistic and codes of the monitor fed a steady reading and the innovation ``nu(k)``."""
+    s = MonitorState(cfg)
+    n = n or cfg.drift_rest_samples + cfg.drift_span_samples + 400
+    stats, codes = [], []
+    for k in range(n):
+        r = monitor_step(
+            s, k * TS, 0.0, z + 1e-4 * k, 20.0, fresh=True, ref=(0.0, zref), innovation_ft=nu(k), tracking=True
+        )
+        stats.append(float(r.drift_statistic_ft))
+        codes.append(int(r.code))
+    return np.array(stats), codes
+
+
+def test_drift_test_judges_steady_flight_only_and_the_change_over_its_span(cfg):
+    R, D = cfg.drift_rest_samples, cfg.drift_span_samples
+    k0 = R + D + 50  # the innovation moves by 1 ft once steady flight is long established
+    stats, codes = _drift_run(cfg, lambda k: 1.0 * min(max(k - k0, 0), 50) / 50)
+    hit = [k for k, c in enumerate(codes) if c & BIT["innovation_drift"]]
+    assert hit and k0 < hit[0] <= k0 + 100, hit[:1]
+    assert not any(c & BIT["innovation_drift"] for c in codes[:k0])
+    assert all(codes[k] & BIT["innovation_drift"] for k in range(hit[0], len(codes)))  # latched
+    assert np.all(stats[: R + D - 1] == 0.0)  # not judged before rest + span
+    # A slow true settling (0.3 ft per span) is no drift.
+    _, codes = _drift_run(cfg, lambda k: 0.3 * k / D)
+    assert not any(c & BIT["innovation_drift"] for c in codes)
+    # The same 1 ft move while the boat is off its depth reference (a manoeuvre's tail) is not judged.
+    _, codes = _drift_run(cfg, lambda k: 1.0 * min(max(k - k0, 0), 50) / 50, z=100.0, zref=100.0 + 3.0)
+    assert not any(c & BIT["innovation_drift"] for c in codes)
 
 
 def test_no_monitor_alarm_in_nominal_noise_and_current_cells():
