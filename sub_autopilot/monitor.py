@@ -489,8 +489,8 @@ def monitor_step(
     # the boat on them -- the change of the innovation's moving average over the last span.  A
     # reading drifting at r ft/s moves the innovation to about r x the filter's 9 s time
     # constant within seconds, while the boat follows it; a true steady flight moves it slowly
-    # (the slow settling of a boat recovering from a turn at 30 kt: under 0.34 ft per 20 s,
-    # measured over the matrix, config/monitor.yaml).
+    # (at most 0.39 ft per 20 s over the matrix, the slow settling after a turn; the 0.2 ft/s
+    # drift: 1.47 ft; config/monitor.yaml).
     if innovation_ft is not None:
         first = state.n_buf <= 1  # the first tracking sample: the average starts at the sample
         state.level = np.where(first, nu, state.level + (nu - state.level) * (1.0 / cfg.drift_samples))
