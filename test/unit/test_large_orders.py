@@ -17,6 +17,9 @@ from sub_autopilot.analysis.report import verdict
 from sub_autopilot.sil import batch, matrix
 
 BEFORE = dict(schedule="plant-noint", order_mode="thesis")
+# The module's ci matrix fixture flies six cells (96 s on two idle cores): beside scripts/load.sh
+# (four CPU burners and a writer) it passed pytest.ini's 300 s hang guard, which erred its 7 tests.
+pytestmark = pytest.mark.timeout(1500)
 
 
 @pytest.fixture(scope="module")

@@ -43,6 +43,11 @@ TREE = [
     'sub_sim',
     'sub_autopilot',
 ]
+# Building the wheel and running every command takes 83 s on two idle cores, three to four
+# times that beside scripts/load.sh: more than pytest.ini's 300 s hang guard (and the
+# `sub-sil matrix` command alone passed the 180 s that _run allowed each command then).
+pytestmark = pytest.mark.timeout(1500)
+
 NODE_EXES = ['plant_node', 'controller_node', 'actuator_node', 'recorder_node', 'sub-order']
 
 
@@ -168,7 +173,7 @@ def bare_venv(tmp_path_factory):
     return {'venv': venv, 'wheel': wheel, 'work': work, 'env': env, 'tmp': tmp}
 
 
-def _run(bare, cmd, timeout=180):
+def _run(bare, cmd, timeout=600):
     return subprocess.run(
         cmd, shell=True, capture_output=True, text=True, timeout=timeout, cwd=bare['work'], env=bare['env']
     )
