@@ -18,7 +18,7 @@ Time modes (parameter ``time_mode``)
     deflection and ``delta_k`` is published; then each command stamped ``t_k`` advances the model
     one period, ``delta_{k+1} = step(u_k, Ts)``, published stamped ``t_{k+1}``.  While no command
     arrives for ``lockstep_resend_s`` wall seconds and a subscriber joined since the last send
-    (a restarted controller needs ``delta_k``), it is sent again
+    (a restarted controller needs ``delta_k``), or for 5 times as long in any case, it is sent again
     (:class:`~sub_autopilot.nodes.lockstep.Redelivery`).  Once the controller is lost from a
     simulated time (``controller_lost_s``, set by the runner when the controller's process
     exits), every period from it is stepped with the safe state instead of a command, as soon

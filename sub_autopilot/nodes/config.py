@@ -154,7 +154,8 @@ _TIME_MODE = (
 )
 _RESEND = (
     'lockstep: wall seconds of stall before the last message is sent again to a reader '
-    'that matched after it was sent (a restarted node)'
+    'that matched after it was sent (a restarted node); after 5 times this, it is sent '
+    'again in any case (a sample lost in discovery), each further copy waiting twice as long'
 )
 
 

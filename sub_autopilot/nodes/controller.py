@@ -35,7 +35,7 @@ Time modes (parameter ``time_mode``)
     ``period_s`` steps with the latest measurement and deflection (staleness checked by the
     core against the measurement's stamp).  While the lockstep chain is stalled for
     ``lockstep_resend_s`` wall seconds and a subscriber joined since the last send (a restarted
-    actuator), the last command is sent again (:class:`~sub_autopilot.nodes.lockstep.Redelivery`).
+    actuator), or for 5 times as long in any case, the last command is sent again (:class:`~sub_autopilot.nodes.lockstep.Redelivery`).
 """
 
 from __future__ import annotations

@@ -25,8 +25,17 @@ class Redelivery:
     The handshake topics are reliable, so live peers lose nothing; a message needs sending
     again only when a subscriber appeared that cannot have received it: a restarted node,
     seen as a subscription endpoint GID that was not there before.  A peer that is merely
-    slow (a loaded machine) therefore never causes a duplicate in the bag, which keeps
+    slow (a loaded machine) therefore does not cause a duplicate in the bag, which keeps
     lockstep bags identical run to run.
+
+    One exception: a sample can be lost although every reader shows as matched.  Discovery
+    is asymmetric, and a writer that has matched a reader may send before that reader has
+    matched the writer; the reader then drops the sample (seen once in CI: a lockstep run
+    that never left t = 0).  So a stall of ``BLIND_AFTER`` times ``stall_s`` sends the
+    message again even though no new subscriber is seen, and each further such copy waits
+    twice as long as the one before, until the next regular send.  Receivers drop copies by
+    stamp, so the simulated outcome never changes; the bag may hold the copy (analysis drops
+    it by stamp).
 
     Parameters
     ----------
@@ -39,6 +48,9 @@ class Redelivery:
         Smallest wall interval between two graph queries.
     """
 
+    #: A stall this many times ``stall_s`` sends the last message again without a new subscriber.
+    BLIND_AFTER = 5.0
+
     def __init__(self, node, topics: Sequence[str], stall_s: float, check_every_s: float = 0.2, publisher=None):
         self.node = node
         self.publisher = publisher
@@ -47,6 +59,8 @@ class Redelivery:
         self.stall_s = float(stall_s)
         self.check_every_s = float(check_every_s)
         self.count = 0
+        self.blind = 0  # copies sent without a new subscriber (a sample lost in discovery)
+        self._blind_n = 0  # such copies since the last regular send (each waits twice as long)
         self._known = None
         self._t_send = time.monotonic()
         self._t_known = -math.inf
@@ -63,6 +77,7 @@ class Redelivery:
         """Call after every publish of the message that may need sending again."""
         now = time.monotonic()
         self._t_send = now
+        self._blind_n = 0
         if self.publisher is not None:
             self._matched_at_send = self.publisher.get_subscription_count()
         if now - self._t_known > 0.5:  # refresh the receivers at most twice a second
@@ -70,7 +85,8 @@ class Redelivery:
             self._t_known = now
 
     def due(self) -> bool:
-        """True when the node is stalled and a subscriber joined after the last send."""
+        """True when the node is stalled and a subscriber joined after the last send, or the
+        stall has lasted ``BLIND_AFTER * stall_s`` (doubling with each such copy)."""
         now = time.monotonic()
         if now - self._t_send <= self.stall_s or now - self._t_check < self.check_every_s:
             return False
@@ -83,6 +99,10 @@ class Redelivery:
             fresh = True
             self._matched_at_send = self.publisher.get_subscription_count()
         self._known, self._t_known = gids, now
+        if not fresh and now - self._t_send > self.BLIND_AFTER * self.stall_s * 2.0**self._blind_n:
+            fresh = True
+            self.blind += 1
+            self._blind_n += 1
         if fresh:
             self.count += 1
             self._t_send = now

@@ -20,7 +20,8 @@ Time modes (parameter ``time_mode``)
     (0: runs until stopped).  While the chain is stalled for ``lockstep_resend_s`` of wall time
     and a subscriber has joined since the last send (a restarted controller or actuator), it
     sends its last measurement and state again (same stamp; live nodes ignore the copy); a
-    merely slow peer never causes a copy (:class:`~sub_autopilot.nodes.lockstep.Redelivery`).
+    merely slow peer causes no copy unless the stall lasts 5 times as long (a sample lost in
+    discovery; :class:`~sub_autopilot.nodes.lockstep.Redelivery`).
     Fault breakpoints (``breakpoints_s``): at each the plant holds the clock before publishing
     that period (diagnostics ``held_s`` at once) until ``release_through_s`` reaches it; the
     runner kills or restarts a node meanwhile, so a fault lands at its exact simulated time.
