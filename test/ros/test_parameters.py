@@ -5,6 +5,7 @@ refused with a reason, run-time changes take effect at once, an unknown paramete
 from __future__ import annotations
 
 import math
+import re
 import subprocess
 from pathlib import Path
 
@@ -49,6 +50,25 @@ def controller(ros_process, ros_node, wait_for):
     return proc, client, status, feed
 
 
+@pytest.fixture
+def realtime_graph(ros_process, ros_node, wait_for):
+    """Plant (linear), actuator and controller on wall timers: a boat that really moves, so the
+    controller's measurement monitor sees a plausible vehicle (a fixed fake measurement with
+    still surfaces reads as a frozen or stuck sensor once the boat manoeuvres)."""
+    n = ros_node
+    status = n.collect(graph.CONTROLLER_STATUS.name, ControllerStatus, graph.STATUS.profile())
+    plant = ros_process('plant_node', params_file=PARAMS / 'plant.yaml', params=dict(REALTIME, plant='linear'))
+    actuator = ros_process('actuator_node', params_file=PARAMS / 'actuator.yaml', params=REALTIME)
+    proc = ros_process(
+        'controller_node', params_file=PARAMS / 'controller.yaml', params=dict(REALTIME, order_mode='thesis')
+    )
+    client = AsyncParameterClient(n.node, 'controller')
+    wait_for(client.services_are_ready, timeout=60, what='parameter services', proc=proc)
+    for p in (plant, actuator):
+        assert p.poll() is None, p.output()[-2000:]
+    return proc, client, status, lambda: None
+
+
 def _wait_status(wait_for, status, feed, pred, what, proc, start=0):
     def ok():
         feed()
@@ -78,11 +98,15 @@ def test_read_only_and_bad_values_are_refused_with_a_reason(controller, ros_node
     assert d_mode.read_only and 'lockstep' in d_mode.description
 
 
-def test_lowering_max_depth_takes_effect_at_once_and_rejects_the_order_in_force(controller, ros_node, wait_for):
-    proc, client, status, feed = controller
+def test_lowering_max_depth_takes_effect_at_once_and_rejects_the_order_in_force(realtime_graph, ros_node, wait_for):
+    proc, client, status, feed = realtime_graph
     n = ros_node
     depth = n.publisher(graph.DEPTH_ORDER.name, DepthOrder, graph.DEPTH_ORDER.writer.profile())
+    # /diagnostics is read from the start, so the WARN window below cannot pass before the
+    # subscription is matched (discovery is slow on a loaded machine)
+    diags = ros_node.collect(graph.DIAGNOSTICS.name, DiagnosticArray, graph.STATUS.profile())
     _wait_status(wait_for, status, feed, lambda s: s.mode == 'tracking', 'tracking', proc)
+    wait_for(lambda: len(diags) > 0, timeout=60, what='a first /diagnostics message', proc=proc)
     depth.publish(DepthOrder(depth=80.0))
     _wait_status(wait_for, status, feed, lambda s: s.depth_reference > 31.0, 'the 80 m order in force', proc)
     ok, reason = _set(n, wait_for, client, 'max_depth_m', 50.0, proc)
@@ -98,10 +122,21 @@ def test_lowering_max_depth_takes_effect_at_once_and_rejects_the_order_in_force(
         start=k,
     )
     rejected = [s for s in status[k:] if any('outside the new envelope' in f for f in s.faults)][0]
-    assert any('80.000 m' in f and '[0, 50] m' in f for f in rejected.faults), rejected.faults
-    # the present depth (30.48 m, measured) is held: the reference comes back and stays
+    text = next(f for f in rejected.faults if 'outside the new envelope' in f)
+    assert '80.000 m' in text and '[0, 50] m' in text, text
+    # the present depth (measured, inside the envelope) is held: the reference comes back to it
+    held = re.search(r'holding the present depth ([0-9.]+) m', text)
+    assert held, text
+    held_m = float(held.group(1))
+    assert 30.0 < held_m < 50.0, text
     _wait_status(
-        wait_for, status, feed, lambda s: abs(s.depth_reference - 30.48) < 1e-6, 'the present depth held', proc, start=k
+        wait_for,
+        status,
+        feed,
+        lambda s: abs(s.depth_reference - held_m) < 1e-3,
+        'the present depth held',
+        proc,
+        start=k,
     )
     # and the new limit is in effect for the next order: 60 m is refused, in metres
     k = len(status)
@@ -119,7 +154,6 @@ def test_lowering_max_depth_takes_effect_at_once_and_rejects_the_order_in_force(
     assert any(' m' in f for f in faults) and not any(' ft' in f for f in faults), faults
     # the status keeps the last rejection until the next accepted order ...
     # ... and /diagnostics says WARN with it (for 10 s after the rejection)
-    diags = ros_node.collect(graph.DIAGNOSTICS.name, DiagnosticArray, graph.STATUS.profile())
     first = next(i for i in range(k, len(status)) if any('60.000 m' in f for f in status[i].faults))
     _wait_status(wait_for, status, feed, lambda s: len(status) >= first + 4, '3 more status', proc)
     assert all(any('60.000 m' in f for f in s.faults) for s in status[first : first + 4]), status[-1].faults
