@@ -311,7 +311,11 @@ class RecorderNode(ManagedNode):
         return total
 
     def spin(self):
-        spin_node(self)
+        # The fast loop (a wait set on the recorded topics, the executor every 20 ms for
+        # timers and services), whatever the time mode: through the executor each message
+        # costs a callback round trip, about 0.8 ms on the 2-core machine (bench_sil: the
+        # recorder at 5.1 ms of CPU per lockstep period, 79 % of a core, before).
+        spin_node(self, fast_subscriptions=lambda: list(self._subs.values()), lockstep=True)
 
     # ---------------------------------------------------------------- subscriptions
     def _qos(self, topic: str, fallback: bool) -> QoSProfile:

@@ -54,9 +54,10 @@ def spin_node(
     ----------
     node : ManagedNode
     fast_subscriptions : sequence of Subscription, or a callable returning one
-        The handshake-chain subscriptions (at most 8; None entries are skipped), taken
-        directly in lockstep mode, in this order of priority (earlier ones are drained
-        first on each wake-up).
+        The subscriptions taken directly in the fast loop (None entries are skipped; the
+        list may grow, e.g. the recorder's on discovery), in this order of priority
+        (earlier ones are drained first on each wake-up): the handshake chain's, or
+        every recorded topic's.
     lockstep : bool
         Use the fast loop (else a plain executor spin).
     service_period_s : float
@@ -77,11 +78,15 @@ def spin_node(
                 executor.spin_once(timeout_sec=0.1)
             return
         get_subs = fast_subscriptions if callable(fast_subscriptions) else (lambda: fast_subscriptions)
-        ws = _rclpy.WaitSet(8, 0, 0, 0, 0, 0, ctx.handle)
+        capacity = 8
+        ws = _rclpy.WaitSet(capacity, 0, 0, 0, 0, 0, ctx.handle)
         timeout_ns = int(min(service_period_s, 0.05) * 1e9)
         next_service = time.monotonic()
         while ctx.ok() and not node.finalized:
             subs = [s for s in get_subs() if s is not None]
+            if len(subs) > capacity:
+                capacity = max(2 * capacity, len(subs))
+                ws = _rclpy.WaitSet(capacity, 0, 0, 0, 0, 0, ctx.handle)
             ws.clear_entities()
             for s in subs:
                 ws.add_subscription(s.handle)
