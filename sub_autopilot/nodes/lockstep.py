@@ -34,8 +34,8 @@ class Redelivery:
     that never left t = 0).  So a stall of ``BLIND_AFTER`` times ``stall_s`` sends the
     message again even though no new subscriber is seen, and each further such copy waits
     twice as long as the one before, until the next regular send.  Receivers drop copies by
-    stamp, so the simulated outcome never changes; the bag may hold the copy (analysis drops
-    it by stamp).
+    stamp, so the simulated outcome never changes, and the recorder writes a byte-identical
+    copy once (:data:`sub_autopilot.nodes.recorder.COPY_TOPICS`).
 
     Parameters
     ----------

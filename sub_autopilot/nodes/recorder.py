@@ -53,6 +53,12 @@ the reason, before any subscription (with ``autostart``: message on stderr, exit
 Exit: SIGINT or SIGTERM closes the bag cleanly (summary and footer) and exits 0.  A write
 error during the run (disk full) is logged and exits with code 3 after closing what can
 be closed.  Diagnostics on ``/diagnostics`` every second: bag path, messages per topic.
+
+Copies: a stalled lockstep node sends its last hand-shake message again
+(:class:`sub_autopilot.nodes.lockstep.Redelivery`: same stamp, byte-identical).  On the
+hand-shake topics (:data:`COPY_TOPICS`) a message byte-identical to the one recorded just
+before it on the same topic is such a copy: it is counted (diagnostics ``copies dropped``),
+not written, so that whether a loaded machine made a node re-send never changes the bag.
 """
 
 from __future__ import annotations
@@ -76,7 +82,10 @@ from ..graph import import_type
 from .config import RecorderConfig
 from .shell import ManagedNode, run_main, spin_node
 
-__all__ = ['RecorderNode', 'DEFAULT_TOPICS', 'TOPIC_TYPES', 'main']
+__all__ = ['RecorderNode', 'DEFAULT_TOPICS', 'TOPIC_TYPES', 'COPY_TOPICS', 'main']
+
+#: The lockstep hand-shake topics, whose stall re-sends are copies (not written twice).
+COPY_TOPICS = frozenset((graph.MEASUREMENT.name, graph.STATE.name, graph.COMMAND.name, graph.ACTUAL.name))
 
 #: Topic -> type of every topic of the graph (sub_autopilot.graph).
 TOPIC_TYPES: Dict[str, str] = graph.topic_types()
@@ -149,6 +158,8 @@ class RecorderNode(ManagedNode):
         self._fallback: set = set()
         self._pending: List[str] = []
         self.live = None  # the Foxglove live view (foxglove_port >= 0)
+        self._last_copy_data: Dict[str, bytes] = {}  # COPY_TOPICS: the last message recorded
+        self.copies_dropped = 0
         self._run_info_pub = None
         self._diag_pub = self.create_publisher(
             DiagnosticArray, graph.DIAGNOSTICS.name, graph.DIAGNOSTICS.writer.profile()
@@ -158,6 +169,7 @@ class RecorderNode(ManagedNode):
 
     def configure(self):
         c = self.cfg
+        self._last_copy_data, self.copies_dropped = {}, 0  # a new bag
         path = c.bag_path
         if not path:
             run = c.run_name or _dt.datetime.now(_dt.timezone.utc).strftime('run_%Y%m%d_%H%M%S')
@@ -368,6 +380,14 @@ class RecorderNode(ManagedNode):
                 self._subscribe(topic, types[0])
 
     # ---------------------------------------------------------------- writing
+    def _is_copy(self, topic: str, data: bytes) -> bool:
+        """True (and counted) if ``data`` repeats the last message recorded on ``topic``."""
+        if self._last_copy_data.get(topic) == data:
+            self.copies_dropped += 1
+            return True
+        self._last_copy_data[topic] = bytes(data)
+        return False
+
     def _on_message(self, topic: str, data: bytes, info) -> None:
         if self.write_error is not None or not self.active or self.writer is None or self.capped:
             return
@@ -381,6 +401,9 @@ class RecorderNode(ManagedNode):
                     _offered_profiles(self, topic),
                     type_hash=_publisher_type_hash(self, topic),
                 )
+            copies = topic in COPY_TOPICS
+            if copies and self._is_copy(topic, data):
+                return
             now_ns = clock.now().nanoseconds
             writer.write(topic, data, now_ns, info.get('source_timestamp') or None)
             live = self.live
@@ -398,6 +421,8 @@ class RecorderNode(ManagedNode):
                     if taken is None:
                         break
                     data, info = taken
+                    if copies and self._is_copy(topic, data):
+                        continue
                     now_ns = clock.now().nanoseconds
                     writer.write(topic, data, now_ns, info.get('source_timestamp') or None)
                     if live is not None:
@@ -445,6 +470,7 @@ class RecorderNode(ManagedNode):
             st.values += [
                 KeyValue(key='bag', value=str(self.bag_path)),
                 KeyValue(key='messages', value=str(self.writer.message_count)),
+                KeyValue(key='copies dropped', value=str(self.copies_dropped)),
             ]
             st.values += [KeyValue(key=f'count {t}', value=str(counts.get(t, 0))) for t in sorted(self._types)]
         arr.status = [st]

@@ -147,6 +147,48 @@ def test_recorder_writes_every_message_in_rosbag2_layout(ros_process, ros_node, 
     assert yaml.safe_load(run['parameters']) == {'controller': {'period_s': 0.1}}
 
 
+def test_a_stall_resend_copy_is_recorded_once_and_a_repeat_elsewhere_twice(ros_process, ros_node, wait_for, tmp_path):
+    """A hand-shake message sent again byte for byte (a stalled lockstep node's re-send) is a
+    copy: counted, not written.  The same bytes on another topic, or a message that only looks
+    alike (another stamp), are written every time."""
+    node = ros_node
+    meas_pub = node.publisher('/sub/measurement', Measurement, node.qos(depth=100))
+    order_pub = node.publisher('/sub/orders/heading', HeadingOrder, node.qos(depth=100, transient_local=True))
+    diags = node.collect('/diagnostics', DiagnosticArray)
+    bag = tmp_path / 'copies.mcap'
+    rec = _start_recorder(ros_process, bag)
+    node.wait_for_subscribers(meas_pub, proc=rec)
+    node.wait_for_subscribers(order_pub, proc=rec)
+
+    def meas(sec, depth):
+        m = Measurement(depth=depth, speed=10.0)
+        m.header.stamp.sec = sec
+        return m
+
+    for m in (meas(0, 30.0), meas(0, 30.0), meas(1, 30.0), meas(1, 30.0), meas(1, 30.0), meas(2, 31.0)):
+        meas_pub.publish(m)
+    for _ in range(2):
+        order_pub.publish(HeadingOrder(heading=0.5))
+    wait_for(
+        lambda: _diag_count(diags) >= 3 + 2 + 1 and _diag_value(diags, 'copies dropped') == '3',
+        timeout=30,
+        proc=rec,
+        what='3 measurements, 2 orders and 3 copies dropped reported',
+    )
+    assert rec.stop() == 0, rec.output()
+    with open(bag, 'rb') as f:
+        decoded = [
+            (ch.topic, d)
+            for _, ch, _, d in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages()
+        ]
+    assert [(d.header.stamp.sec, d.depth) for t, d in decoded if t == '/sub/measurement'] == [
+        (0, 30.0),
+        (1, 30.0),
+        (2, 31.0),
+    ]
+    assert len([d for t, d in decoded if t == '/sub/orders/heading']) == 2
+
+
 def test_recorder_starts_from_its_parameter_file_and_closes_on_sigterm(ros_process, ros_node, wait_for, tmp_path):
     pub = ros_node.publisher('/sub/measurement', Measurement, ros_node.qos(depth=100))
     bag = tmp_path / 'term.mcap'
