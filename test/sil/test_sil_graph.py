@@ -12,6 +12,7 @@ it is wall-clock); and the graph reproduces the batch runner's step semantics.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import defaultdict
 
@@ -30,7 +31,7 @@ from sub_autopilot import graph  # noqa: E402
 from sub_autopilot.analysis.bag import read_bag  # noqa: E402
 from sub_autopilot.analysis.metrics import run_metrics  # noqa: E402
 from sub_autopilot.sil import batch, runner  # noqa: E402
-from sub_autopilot.sil.scenarios import scenario_from_dict  # noqa: E402
+from sub_autopilot.sil.scenarios import load_scenario, scenario_from_dict  # noqa: E402
 
 pytestmark = [pytest.mark.sil, pytest.mark.ros]
 
@@ -62,6 +63,17 @@ def _messages(bag):
     return out
 
 
+#: Simulated seconds of the graph's `step` runs.
+STEP_S = 300
+#: The thesis scenarios as flown here: `step` to 300 s of its 500 (both settle by 107 s; at
+#: 300 s the end errors are 1.04 % / 0.68 % at most, against 3 %: batch runs of the same cells).
+SCENARIOS = {
+    'step': dataclasses.replace(load_scenario('step'), duration_s=STEP_S),
+    'turn': load_scenario('turn'),
+    'dive': load_scenario('dive'),
+}
+
+
 @pytest.fixture(scope='module')
 def graph_runs(tmp_path_factory):
     """The three thesis scenarios at 20 kt through the graph with the nonlinear plant (default
@@ -69,10 +81,10 @@ def graph_runs(tmp_path_factory):
     bags = tmp_path_factory.mktemp('sil_bags')
     res = {}
     for name in ('step', 'turn', 'dive'):
-        r = runner.run(name, speed_kt=20.0, plant='nonlinear', bag_dir=bags, run_name=f'{name}_20kt')
+        r = runner.run(SCENARIOS[name], speed_kt=20.0, plant='nonlinear', bag_dir=bags, run_name=f'{name}_20kt')
         res[name] = (r, run_metrics(read_bag(r.bag)))
     r = runner.run(
-        'step',
+        SCENARIOS['step'],
         speed_kt=20.0,
         plant='nonlinear',
         bag_dir=bags,
@@ -130,7 +142,7 @@ def test_bag_has_every_topic_with_its_schema(graph_runs):
     # Stamps are the lockstep times k * Ts, in SI units, frames of REP-103/REP-156.
     first, last = msgs['/sub/measurement'][0][2], msgs['/sub/measurement'][-1][2]
     assert (first.header.stamp.sec, first.header.stamp.nanosec) == (0, 0)
-    assert (last.header.stamp.sec, last.header.stamp.nanosec) == (500, 0)  # step.yaml: 500 s
+    assert (last.header.stamp.sec, last.header.stamp.nanosec) == (STEP_S, 0)
     assert first.header.frame_id == 'map_ned'
     assert first.depth == pytest.approx(100.0 * 0.3048)
     assert last.depth == pytest.approx(130.0 * 0.3048, abs=0.03 * 30 * 0.3048)

@@ -93,9 +93,10 @@ SHIPPED = {
 @pytest.mark.parametrize('name', sorted(SHIPPED))
 def test_each_shipped_sensor_fault_scenario_is_flown_in_the_graph_as_in_the_batch_run(tmp_path, name):
     sc = load_scenario(name)
-    # Flown until 50 s after its fault begins: every detection of docs/safety.md lies inside
-    # (the comparison needs no more; a short suite).
-    sc = dataclasses.replace(sc, duration_s=min(sc.duration_s, min(f.t for f in sc.faults) + 50.0))
+    # Flown until 25 s after its fault begins: every detection lies inside (batch runs: at most
+    # 8 s after the fault, the envelope recovery's 19.1 s; docs/safety.md), and the comparison
+    # needs no more (a short suite).
+    sc = dataclasses.replace(sc, duration_s=min(sc.duration_s, min(f.t for f in sc.faults) + 25.0))
     res = runner.run(sc, plant='linear', bag_dir=tmp_path, run_name=name)
     ref = batch.run(sc, plant='linear')
     run = read_bag(res.bag)
