@@ -157,7 +157,7 @@ commands = st.lists(
 dts = st.floats(min_value=0.0, max_value=1.0)  # up to 10 periods (servo substeps cost per second)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=100, deadline=None)  # 40 steps each, servo substeps: 26 s at 300 on 2 cores
 @given(commands, st.lists(dts, min_size=40, max_size=40), st.booleans(), st.floats(0.01, 10.0))
 def test_property_limits_hold_and_output_is_finite_whatever_arrives(cmds, steps, servo, lag):
     a = ActuatorModel(lag_rad_s=lag, servo=servo)
