@@ -82,6 +82,8 @@ __all__ = [
     'iter_messages',
     'read_metadata',
     'recover',
+    'repair_bag',
+    'bag_is_complete',
     'git_revision',
     'RawMessage',
     'BagContents',
@@ -1261,46 +1263,93 @@ class _All:
 
 
 # --------------------------------------------------------------------------- recovery
-def recover(src: PathLike, dst: PathLike, definitions: Optional[MessageDefinitions] = None) -> int:
-    """Rewrite the readable part of the MCAP file ``src`` (e.g. left by a killed recorder)
-    as a complete bag ``dst`` (file or directory, as :class:`BagWriter`); returns the
-    message count.  Schemas are copied from ``src``; ``definitions`` (default: the
-    installed ones) are only needed for the ``/sub/run_info`` message that a run record
-    without it gets."""
+def recover(src, dst: PathLike, definitions: Optional[MessageDefinitions] = None) -> int:
+    """Rewrite the readable part of the MCAP file ``src`` (e.g. left by a killed recorder),
+    or of the files of a split bag in order (a sequence of paths), as a complete bag ``dst``
+    (file or directory, as :class:`BagWriter`); returns the message count.  Schemas are
+    copied from ``src``; ``definitions`` (default: the installed ones) are only needed for
+    the ``/sub/run_info`` message that a run record without it gets."""
     from mcap.records import Channel, Message, Metadata, Schema
 
-    records = list(iter_records(src))
-    texts = {r.name: r.data.decode('utf-8') for r in records if isinstance(r, Schema)}
-    schemas = {r.id: r for r in records if isinstance(r, Schema)}
-    channels: Dict[int, object] = {}
+    sources = [src] if isinstance(src, (str, os.PathLike)) else list(src)
+    texts: Dict[str, str] = {}
+    per_file = []
+    for path in sources:
+        records = list(iter_records(path))
+        texts.update({r.name: r.data.decode('utf-8') for r in records if isinstance(r, Schema)})
+        per_file.append(records)
     writer = BagWriter(dst, _SchemaTexts(texts, definitions or MessageDefinitions()), min_free_bytes=0)
+    seen_metadata = set()
     try:
-        for rec in records:
-            if isinstance(rec, Channel):
-                channels[rec.id] = rec
-                qos = rec.metadata.get('offered_qos_profiles', '')
-                writer.add_topic(
-                    rec.topic,
-                    schemas[rec.schema_id].name,
-                    (yaml.safe_load(qos) if qos else None) or [],
-                    type_hash=rec.metadata.get('topic_type_hash', ''),
-                )
-            elif isinstance(rec, Metadata) and rec.name == RUN_METADATA_NAME:
-                md = dict(rec.metadata)  # also gives the /sub/run_info message, if src lacks it
-                writer.add_run_metadata(
-                    md.pop('scenario', ''),
-                    float(md.pop('speed_kt', 0.0) or 0.0),
-                    md.pop('parameters', ''),
-                    md.pop('git_revision', 'unknown'),
-                    **md,
-                )
-            elif isinstance(rec, Metadata) and rec.name != ROSBAG2_METADATA_NAME:
-                writer.add_metadata(rec.name, dict(rec.metadata))
-            elif isinstance(rec, Message) and rec.channel_id in channels:
-                writer.write(channels[rec.channel_id].topic, rec.data, rec.log_time, rec.publish_time)
+        for records in per_file:
+            schemas = {r.id: r for r in records if isinstance(r, Schema)}
+            channels: Dict[int, object] = {}
+            for rec in records:
+                if isinstance(rec, Channel):
+                    channels[rec.id] = rec
+                    if writer.has_topic(rec.topic):
+                        continue  # a later file of a split bag repeats its channels
+                    qos = rec.metadata.get('offered_qos_profiles', '')
+                    writer.add_topic(
+                        rec.topic,
+                        schemas[rec.schema_id].name,
+                        (yaml.safe_load(qos) if qos else None) or [],
+                        type_hash=rec.metadata.get('topic_type_hash', ''),
+                    )
+                elif isinstance(rec, Metadata) and rec.name not in seen_metadata:
+                    seen_metadata.add(rec.name)  # each file of a split bag repeats them
+                    if rec.name == RUN_METADATA_NAME:
+                        md = dict(rec.metadata)  # also gives the /sub/run_info message, if src lacks it
+                        writer.add_run_metadata(
+                            md.pop('scenario', ''),
+                            float(md.pop('speed_kt', 0.0) or 0.0),
+                            md.pop('parameters', ''),
+                            md.pop('git_revision', 'unknown'),
+                            **md,
+                        )
+                    elif rec.name != ROSBAG2_METADATA_NAME:
+                        writer.add_metadata(rec.name, dict(rec.metadata))
+                elif isinstance(rec, Message) and rec.channel_id in channels:
+                    writer.write(channels[rec.channel_id].topic, rec.data, rec.log_time, rec.publish_time)
     finally:
         writer.close()
     return writer.message_count
+
+
+def bag_is_complete(bag: PathLike) -> bool:
+    """True if every file of the bag (a file, or a directory with its ``metadata.yaml``) was closed cleanly."""
+    p = Path(bag)
+    if p.is_dir() and not (p / 'metadata.yaml').is_file():
+        return False
+    try:
+        storage, files = bag_files(p)
+    except BagError:
+        return False
+    return storage != 'mcap' or (bool(files) and all(is_complete(f) for f in files))
+
+
+def repair_bag(bag: PathLike, keep_dir: PathLike) -> Optional[int]:
+    """Make the bag directory ``bag`` complete again when its writer died (no ``metadata.yaml``,
+    or a file without summary and footer): its files are moved to ``keep_dir/<bag name>/``
+    (kept as they were) and their readable part is rewritten as a complete bag at ``bag``
+    (:func:`recover`; what ``ros2 bag reindex`` does for rosbag2).  Returns the message
+    count of the rewritten bag, or None when the bag was complete (nothing done)."""
+    p = Path(bag)
+    if not p.is_dir() or bag_is_complete(p):
+        return None
+    keep = Path(keep_dir) / p.name
+    keep.parent.mkdir(parents=True, exist_ok=True)
+    if keep.exists():
+        raise BagWriteError(f'cannot repair {p}: {keep} exists')
+    os.replace(p, keep)
+    _, files = bag_files(keep)
+    try:
+        return recover(files, p)
+    except BaseException:
+        if p.exists():
+            shutil.rmtree(p, ignore_errors=True)
+        os.replace(keep, p)  # as it was
+        raise
 
 
 # --------------------------------------------------------------------------- provenance

@@ -582,6 +582,20 @@ def test_run_description_can_be_updated_and_the_last_one_counts(tmp_path):
     }
 
 
+def write_split_bag(bag, n, monkeypatch):
+    """A bag directory of ``n`` measurements, 0.1 s of (fake) wall time apart, split every 2
+    chunks: a chunk at the latest every 0.5 s, so a file every ~12 messages.  Open: the writer."""
+    now = [0.0]
+    monkeypatch.setattr(bagio.time, 'monotonic', lambda: now[0])
+    w = bagio.BagWriter(bag, _definitions(), min_free_bytes=0, max_chunks_per_file=2)
+    w.add_run_metadata('step', 20.0, {'controller': {'period_s': 0.1}}, git_revision='deadbeef')
+    w.add_topic('/sub/measurement', 'sub_interfaces/msg/Measurement', [bagio.qos_profile()])
+    for i in range(n):
+        w.write('/sub/measurement', cdr_measurement(i, 0.0), 1_000_000_000 + i * 10_000_000)
+        now[0] += 0.1
+    return w
+
+
 def test_bag_directory_is_split_into_complete_files_and_read_as_one(tmp_path, monkeypatch):
     """After max_chunks_per_file chunks the next file starts, each complete and self-contained
     (schemas, channels, run description); metadata.yaml lists them with their counts; the
@@ -589,16 +603,8 @@ def test_bag_directory_is_split_into_complete_files_and_read_as_one(tmp_path, mo
     is read in split order (_2 before _10)."""
     from rosbags.rosbag2 import Reader
 
-    now = [0.0]
-    monkeypatch.setattr(bagio.time, 'monotonic', lambda: now[0])
     bag = tmp_path / 'long'
-    w = bagio.BagWriter(bag, _definitions(), min_free_bytes=0, max_chunks_per_file=2)
-    w.add_run_metadata('step', 20.0, {'controller': {'period_s': 0.1}}, git_revision='deadbeef')
-    w.add_topic('/sub/measurement', 'sub_interfaces/msg/Measurement', [bagio.qos_profile()])
-    for i in range(200):
-        w.write('/sub/measurement', cdr_measurement(i, 0.0), 1_000_000_000 + i * 10_000_000)
-        now[0] += 0.1  # a chunk at the latest every 0.5 s: a file every ~12 messages
-    w.close()
+    write_split_bag(bag, 200, monkeypatch).close()
     files = sorted(bag.glob('*.mcap'), key=lambda f: int(f.stem.rsplit('_', 1)[1]))
     assert len(files) >= 12 and all(bagio.is_complete(f) for f in files)
     assert [f.name for f in files] == [f'long_{i}.mcap' for i in range(len(files))]
@@ -614,6 +620,36 @@ def test_bag_directory_is_split_into_complete_files_and_read_as_one(tmp_path, mo
         assert sum(1 for c, _, _ in r.messages() if c.topic == '/sub/measurement') == 200
     (bag / 'metadata.yaml').unlink()  # as a killed recorder leaves it
     assert [m.header.stamp.sec for _, m in bagio.scan(bag).messages['/sub/measurement']] == list(range(200))
+
+
+def test_unclosed_split_bag_is_repaired_complete_and_its_files_kept(tmp_path, monkeypatch):
+    """A recorder that died mid-file leaves complete earlier files, a last file without summary
+    or footer and no metadata.yaml: repair_bag rewrites every readable message (in order; each
+    channel and the run record once) as a complete bag, and keeps the files as they were."""
+    from rosbags.rosbag2 import Reader
+
+    bag = tmp_path / 'run'
+    w = write_split_bag(bag, 60, monkeypatch)
+    w.flush()
+    # SIGKILL now: what reached the OS stays; the writer never closes (no summary, no metadata.yaml).
+    files = sorted(bag.glob('*.mcap'), key=lambda f: int(f.stem.rsplit('_', 1)[1]))
+    assert len(files) >= 3 and not bagio.is_complete(files[-1]) and all(bagio.is_complete(f) for f in files[:-1])
+    before = {f.name: f.read_bytes() for f in files}
+    readable = [m.header.stamp.sec for _, m in bagio.scan(bag).messages['/sub/measurement']]
+    assert readable == list(range(60))
+    assert not bagio.bag_is_complete(bag)
+    keep = tmp_path / 'logs' / 'unclosed'
+    n = bagio.repair_bag(bag, keep)
+    assert bagio.bag_is_complete(bag)
+    assert {f.name: f.read_bytes() for f in (keep / 'run').glob('*.mcap')} == before  # kept as they were
+    whole = bagio.scan(bag)
+    assert [m.header.stamp.sec for _, m in whole.messages['/sub/measurement']] == readable
+    assert whole.counts == bagio.scan(keep / 'run').counts and n == sum(whole.counts.values())
+    assert bagio.read_metadata(bagio.bag_files(bag)[1][0])[bagio.RUN_METADATA_NAME]['git_revision'] == 'deadbeef'
+    with Reader(bag) as r:  # what `ros2 bag info` reads: metadata.yaml and complete files
+        assert sum(1 for c, _, _ in r.messages() if c.topic == '/sub/measurement') == 60
+    assert bagio.repair_bag(bag, keep) is None  # complete: nothing to do
+    w.close()
 
 
 def test_sigint_in_the_middle_of_a_chunk_leaves_the_writer_whole(tmp_path, monkeypatch):
