@@ -42,6 +42,9 @@ run-time changes during the run (``parameter_changes``) go through the nodes'
 plant has published its last period and the recorder has counted it; the nodes get SIGINT
 (then SIGTERM, then SIGKILL of their process group), the plant, controller and actuator together,
 the recorder last (:attr:`RunResult.phases` times each phase of the start-up and shut-down).
+A bag its recorder did not close (the recorder killed, or dead at shut-down) is rewritten
+complete from its readable part, the files as they were kept in ``<run>.logs/unclosed/``, with
+a warning in :attr:`RunResult.events` (:func:`sub_autopilot.bagio.repair_bag`).
 SIGINT or SIGTERM of
 the runner's own process stops the whole graph the same way (:class:`GraphStopped`).
 
@@ -270,6 +273,26 @@ TRANSITION_TARGET = {
 
 #: Stop escalation: (signal, wall s to wait for the processes to exit after it).
 STOP_SIGNALS = ((signal.SIGINT, None), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0))
+
+
+def _repair(bag, log_dir, code, events, say) -> None:
+    """A bag its recorder did not close (killed by a fault, or died at shut-down): rewrite its
+    readable part complete (:func:`sub_autopilot.bagio.repair_bag`), keep the files as they
+    were in ``<log_dir>/unclosed/``, and say so in the run's events."""
+    from .. import bagio  # noqa: PLC0415  (mcap and the definitions: only when needed)
+
+    try:
+        n = bagio.repair_bag(bag, log_dir / 'unclosed')
+    except (bagio.BagError, OSError) as exc:
+        events.append(f'warning: the recorder (exit {code}) left {bag} unclosed; repairing it failed: {exc}')
+        say(events[-1])
+        return
+    if n is not None:
+        events.append(
+            f'warning: the recorder (exit {code}) left {bag} unclosed: its readable part ({n} messages) '
+            f'was rewritten complete; the files as they were are in {log_dir / "unclosed" / bag.name}'
+        )
+        say(events[-1])
 
 
 def _stop_together(procs, grace_s=10.0) -> Dict[str, Optional[int]]:
@@ -586,6 +609,9 @@ class GraphSession:
         self.domain = _Domain(domain_id)
         env = dict(os.environ)
         env['ROS_DOMAIN_ID'] = str(self.domain.id)
+        # A node that dies of a fatal signal (SIGSEGV, SIGABRT: e.g. a heap corruption caught by
+        # malloc) writes the Python stack of each thread into its log, next to the C message.
+        env.setdefault('PYTHONFAULTHANDLER', '1')
         env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = os.environ.get('SUB_SIL_DISCOVERY_RANGE', 'LOCALHOST')
         env.pop('ROS_LOCALHOST_ONLY', None)
         env.setdefault('HOME', tempfile.gettempdir())
@@ -913,10 +939,35 @@ class GraphSession:
         return False
 
 
-def _act_at_breakpoint(session: GraphSession, what: str, name: str, t_b: float, timeout: float) -> None:
+#: What a node killed at a breakpoint has sent that the recorder must hold first: its stream and
+#: the count at a breakpoint of period index k_b (the plant holds before publishing period k_b:
+#: the commands of periods 0..k_b-1, the actual deflections of 0..k_b).
+_SENT_BEFORE_KILL = {'controller': (graph.COMMAND.name, 0), 'actuator': (graph.ACTUAL.name, 1)}
+
+
+def _act_at_breakpoint(
+    session: GraphSession, what: str, name: str, t_b: float, timeout: float, period_s: float
+) -> None:
     """Lockstep, the plant holding the clock at ``t_b``: kill ``name`` (and tell its peers it is
-    lost from ``t_b``) or bring it up again (and tell them it is back) before the release."""
+    lost from ``t_b``) or bring it up again (and tell them it is back) before the release.
+
+    Before a kill, the recorder must have written everything the node sent before ``t_b``: a
+    reliable sample the recorder has not received yet dies with its writer (seen under load:
+    the controller's last command before the kill missing from the bag)."""
     if what == 'kill':
+        sent = _SENT_BEFORE_KILL.get(name)
+        if sent is not None and session.alive('recorder'):
+            topic, extra = sent
+            n = int(round(t_b / period_s)) + extra
+            try:
+                session.spin_until(
+                    lambda: session.state['rec_counts'].get(topic, 0) >= n,
+                    timeout,
+                    f'the recorder to write the {n} messages on {topic} sent before t = {t_b:g} s',
+                    watch=('recorder',),
+                )
+            except RunnerError as exc:
+                session.events.append(f'warning: {exc}')
         session.kill(name)
         session.events.append(f'kill {name} at t={t_b:.2f}s')
         session.say(session.events[-1])
@@ -1199,7 +1250,7 @@ def run(
             if breakpoints and abs(session.held_at() - breakpoints[0]) < 1e-6:
                 t_b = breakpoints.pop(0)
                 for what, name in at_breakpoint[t_b]:
-                    _act_at_breakpoint(session, what, name, t_b, startup_timeout_s)
+                    _act_at_breakpoint(session, what, name, t_b, startup_timeout_s, period_s)
                 session.set_parameters('plant', {'release_through_s': t_b})
             while changes and now_sim >= changes[0][0] - 1e-9:
                 t_c, node_c, name_c, value_c = changes.pop(0)
@@ -1262,6 +1313,8 @@ def run(
         finally:
             for sig, h in old_handlers.items():
                 signal.signal(sig, h)
+            if bag.exists():  # also when the run failed: what was recorded stays readable by any tool
+                _repair(bag, log_dir, codes.get('recorder'), events, say)
     if ended_ok and not bag.exists():
         rec = session.procs['recorder']
         raise RunnerError(f'the recorder left no bag at {bag}; log {rec.log_path}:\n{rec.tail()}')

@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
 import pytest
 
 pytest.importorskip('rclpy', reason='rclpy not installed: run scripts/setup.sh')
@@ -61,6 +62,8 @@ def test_controller_killed_and_restarted_mid_turn_picks_up_the_order(tmp_path):
     r = runner.run('controller_restart', plant='linear', bag_dir=tmp_path, run_name='ctl_restart')
     # Lockstep: the plant held the clock at both breakpoints: the kill and the restart land exactly.
     assert 'kill controller at t=40.00s' in r.events and 'restart controller at t=42.00s' in r.events, r.events
+    # The recorder held every command sent before the kill when it landed (no wait ran out).
+    assert not [e for e in r.events if e.startswith('warning')], r.events
     act = _decoded(r.bag, '/sub/surfaces/actual')
     status = _decoded(r.bag, '/sub/controller/status')
     cmd = _decoded(r.bag, '/sub/surfaces/command')
@@ -148,6 +151,8 @@ def test_actuator_killed_for_good_the_plant_keeps_the_deflections_and_the_actuat
     r = runner.run('actuator_kill', plant='linear', bag_dir=tmp_path, run_name='act_kill')
     assert r.returncodes['plant'] == 0 and r.returncodes['controller'] == 0, r.returncodes
     assert 'kill actuator at t=20.00s' in r.events, r.events
+    assert not [e for e in r.events if e.startswith('warning')], r.events  # its output was recorded first
+    assert len(_decoded(r.bag, '/sub/surfaces/actual')) == 201  # t = 0 .. 20 s: every one it sent
     state = _decoded(r.bag, '/sub/state')
     status = _decoded(r.bag, '/sub/controller/status')
     assert len(state) == 601 and len(status) == 601  # the run completed
@@ -180,12 +185,20 @@ def test_recorder_killed_loses_at_most_its_flush_interval(tmp_path):
     assert r.returncodes['plant'] == 0 and r.returncodes['controller'] == 0 and r.returncodes['actuator'] == 0
     assert 'kill recorder at t=100.00s' in r.events, r.events
     kill_ns = r.kill_wall_ns['recorder']
-    run = read_bag(r.bag)
+    # The runner rewrote the unclosed bag complete and kept the killed recorder's files as they were.
+    unclosed = r.log_dir / 'unclosed' / r.bag.name
+    assert any('left' in e and 'unclosed' in e for e in r.events), r.events
+    assert bagio.bag_is_complete(r.bag) and not bagio.bag_is_complete(unclosed)
+    run = read_bag(unclosed)
     assert run.meta.get('truncated') is True
+    repaired = read_bag(r.bag)
+    assert not repaired.meta.get('truncated')
+    np.testing.assert_array_equal(repaired.t, run.t)
+    np.testing.assert_array_equal(repaired.depth, run.depth)
     bound_ns = int((FLUSH_INTERVAL_S + FLUSH_TIMER_S) * 1e9)
     lost = {}
     sent = {}
-    for path in bagio.bag_files(r.bag)[1]:  # every file of the bag directory, in order
+    for path in bagio.bag_files(unclosed)[1]:  # every file the killed recorder left, in order
         with open(path, 'rb') as f:
             # The non-seeking reader reads a killed recorder's file up to its last whole chunk (bagio).
             reader = NonSeekingReader(f, decoder_factories=[DecoderFactory()])
