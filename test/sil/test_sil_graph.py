@@ -196,6 +196,10 @@ def test_two_lockstep_runs_record_identical_data_and_match_the_batch_runner(tmp_
             # once, as often as discovery makes it), and when and from which DDS sample it was
             # accepted is wall-clock identity.
             da, db = (sorted(set(_order_fields(m) for _, _, m in mm[topic])) for mm in (ma, mb))
+        elif topic == '/parameter_events':
+            # rclpy serializes the parameter events itself and leaves the CDR alignment padding
+            # uninitialised (seen under load: the same fields, one other padding byte): compare the fields.
+            da, db = ([repr(m) for _, _, m in mm[topic]] for mm in (ma, mb))
         else:
             da = [d for _, d, _ in ma[topic]]
             db = [d for _, d, _ in mb[topic]]
