@@ -28,7 +28,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--vehicles", type=int, default=2000)
     ap.add_argument("--duration-s", type=float, default=300.0)
-    ap.add_argument("--chunk", type=int, default=500)
+    ap.add_argument("--chunk", type=int, default=1000)
     ap.add_argument("--workers", default="1,2", help="LocalCluster sizes to measure")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)

@@ -11,8 +11,11 @@ uniform direction and speed up to ``--current-kt``, and the seed of the sensor n
 scenario's noise levels, or ``--noise-heading-deg`` / ``--noise-depth-ft``).  Run ids are
 ``speed_index * N + vehicle``.
 
-Work: per speed, the runs are cut into chunks of ``--chunk`` vehicles; one chunk is one
-vectorized :func:`sub_autopilot.sil.fleet.run_fleet` call (one Dask task).  Each finished chunk
+Work: per speed, the runs are cut into chunks of ``--chunk`` vehicles (default 1000); one chunk
+is one vectorized :func:`sub_autopilot.sil.fleet.run_fleet` call (one Dask task).  numpy's
+per-call cost is paid once per array operation for the whole chunk, so larger chunks are cheaper
+per vehicle (bench/README.md: 1000 vehicles 11 % cheaper than 500); smaller ones lose less to an
+interruption and spread over more workers.  Each finished chunk
 is written at once as ``DIR/parts/<speed>-<first id>.parquet`` (temp file + rename), so an
 interrupted campaign resumes without recomputing finished chunks; the campaign ends by writing
 ``DIR/runs.parquet`` (every row, sorted by run id) and the report (``DIR/report.md`` and plots):
@@ -65,7 +68,7 @@ class CampaignSpec:
     current_kt: float = 0.0
     noise_heading_deg: float | None = None
     noise_depth_ft: float | None = None
-    chunk: int = 250
+    chunk: int = 1000
     criteria: str | None = None
     extra: dict = field(default_factory=dict)
 
@@ -481,7 +484,7 @@ def add_parser(sub):
         "--noise-heading-deg", type=float, default=None, help="heading noise sd, deg (default the scenario's)"
     )
     p.add_argument("--noise-depth-ft", type=float, default=None, help="depth noise sd, ft (default the scenario's)")
-    p.add_argument("--chunk", type=int, default=250, help="vehicles per vectorized chunk (one Dask task)")
+    p.add_argument("--chunk", type=int, default=1000, help="vehicles per vectorized chunk (one Dask task)")
     p.add_argument("--criteria", default=None, help="criteria file name or path (default thesis)")
     p.add_argument("--scheduler", default=None, help="Dask scheduler address tcp://host:port")
     p.add_argument("--workers", type=int, default=2, help="LocalCluster workers (0: in this process)")

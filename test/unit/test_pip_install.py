@@ -219,7 +219,7 @@ def test_every_non_ros_command_works_from_the_wheel(bare_venv, tmp_path):
         'sub-design reproduce --no-grid': '',
         'sub-sil list': 'step',
         (
-            'sub-sil matrix --backend batch --speeds 20 --scenarios step --no-speed-ramp '
+            'sub-sil matrix --backend batch --speeds 20 --scenarios step --no-speed-ramp --no-extra '
             '--no-thesis-gains --no-progress --out matrix && test -s matrix/summary.md'
         ): '',
         f'sub-analyze {bag}': 'heading',
