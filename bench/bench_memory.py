@@ -13,8 +13,16 @@ times of the measurements (from the bag).  Printed per node:
   (least-squares slope of RSS against simulated time after minute 1).
 
 ``--bag-out PATH`` keeps the bag (bench_analysis.py can then measure on it: one 1-hour run
-serves both).  Run:  source scripts/env.sh && python bench/bench_memory.py [--hours 1]
-[--sample 1.0] [--bag-out bags/bench_1h] [--json]
+serves both).
+
+``--stall-recorder S`` stops the recorder (SIGSTOP) for S wall seconds, ``--stall-after``
+wall seconds into the stepping, while the chain runs on: the experiment behind the growth's
+cause (bench/README.md, memory).  The samples the recorder has not taken meanwhile wait in
+its DDS reader; printed: its RSS just before the stall, once it has caught up, and at the
+end, and whether the bag still holds every period's measurement (lossless).
+
+Run:  source scripts/env.sh && python bench/bench_memory.py [--hours 1] [--sample 1.0]
+[--bag-out bags/bench_1h] [--stall-recorder 5 [--stall-after 20]] [--json]
 """
 
 from __future__ import annotations
@@ -23,8 +31,11 @@ import argparse
 import json
 import os
 import shutil
+import signal
 import sys
 import tempfile
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -41,12 +52,19 @@ def main(argv=None):
     ap.add_argument("--hours", type=float, default=1.0, help="simulated hours")
     ap.add_argument("--sample", type=float, default=1.0, help="sampling period, wall s")
     ap.add_argument("--bag-out", default=None, help="keep the bag at this path")
+    ap.add_argument("--stall-recorder", type=float, default=0.0, help="stop the recorder this many wall s")
+    ap.add_argument("--stall-after", type=float, default=20.0, help="wall s after the recorder appears")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
+    if a.stall_recorder < 0 or a.stall_after < 0:
+        ap.error("--stall-recorder and --stall-after must be >= 0")
     period = 0.1
     duration = round(a.hours * 3600.0 / period) * period
     tmp = tempfile.mkdtemp(prefix="bench_mem_")
     load0 = _graph.loadavg()
+    stall = {}
+    if a.stall_recorder > 0:
+        threading.Thread(target=_stall_recorder, args=(a.stall_after, a.stall_recorder, stall), daemon=True).start()
     res, sampler, wall, children_cpu = run_graph(
         "step", 20.0, duration, period, "nonlinear", tmp, sample_period_s=a.sample
     )
@@ -91,6 +109,10 @@ def main(argv=None):
             d["growth_after_1min_mb"] = float(r[after].max() - r_1min)
             d["slope_mb_per_sim_hour"] = float(np.polyfit(ts[after], r[after], 1)[0] * 3600.0)
         out["nodes"][node] = d
+    if stall:
+        out["stall"] = _stall_report(
+            stall, sampler.samples.get("recorder", []), pubs, sim, len(stamps), duration, period
+        )
     if a.bag_out:
         dst = Path(a.bag_out)
         dst.parent.mkdir(parents=True, exist_ok=True)
@@ -121,9 +143,59 @@ def main(argv=None):
             + ", ".join(f"{x:.1f}" for x in d["rss_at_quarters_mb"])
             + " MB"
         )
+    if "stall" in out:
+        st = out["stall"]
+        print(
+            f"  recorder stopped {st['stopped_wall_s']:.1f} wall s at simulated t = {st['sim_at_stop_s']:.0f} s "
+            f"(the chain ran {st['sim_during_stop_s']:.0f} simulated s meanwhile): RSS before "
+            f"{st['rss_before_mb']:.1f} MB, caught up {st['rss_after_mb']:.1f} MB ({st['jump_mb']:+.1f}), end "
+            f"{st['rss_end_mb']:.1f} MB ({st['after_to_end_mb']:+.2f} over the rest of the run); measurements in the "
+            f"bag {st['measurements']} of {st['periods']}"
+        )
     if a.bag_out:
         print(f"  bag kept: {out['bag']}")
     return 0
+
+
+def _stall_recorder(after_s, stop_s, out):
+    """Once a recorder process exists: wait ``after_s``, SIGSTOP it for ``stop_s`` s, SIGCONT (wall times in ``out``)."""
+    root = os.getpid()
+    while True:
+        pids = [p for p in _graph.descendants(root) if _graph.node_name_of(_graph.proc_cmdline(p)) == "recorder"]
+        if pids:
+            break
+        time.sleep(0.1)
+    time.sleep(after_s)
+    try:
+        out["t_stop"] = time.time()
+        os.kill(pids[0], signal.SIGSTOP)
+        time.sleep(stop_s)
+    finally:
+        os.kill(pids[0], signal.SIGCONT)
+        out["t_cont"] = time.time()
+
+
+def _stall_report(stall, samples, pubs, sim, n_meas, duration, period):
+    """RSS of the recorder around the stall (``samples`` from the ProcSampler) and the bag's completeness."""
+    t = np.array([s[0] for s in samples])
+    rss = np.array([s[2] for s in samples], dtype=float) / 1024.0
+    t0, t1 = stall["t_stop"], stall["t_cont"]
+    before = rss[t <= t0]
+    # "Caught up": the largest RSS from the stall to 10 wall s after it (the backlog is taken by then).
+    after = rss[(t >= t0) & (t <= t1 + 10.0)]
+    r_after = float(after.max()) if after.size else float("nan")
+    return {
+        "stopped_wall_s": t1 - t0,
+        "sim_at_stop_s": float(np.interp(t0, pubs, sim)),
+        "sim_during_stop_s": float(np.interp(t1, pubs, sim) - np.interp(t0, pubs, sim)),
+        "rss_before_mb": float(before[-1]) if before.size else float("nan"),
+        "rss_after_mb": r_after,
+        "jump_mb": r_after - (float(before[-1]) if before.size else float("nan")),
+        "rss_end_mb": float(rss[-1]),
+        "after_to_end_mb": float(rss[-1]) - r_after,
+        "measurements": int(n_meas),
+        "periods": int(round(duration / period)) + 1,
+    }
 
 
 if __name__ == "__main__":
