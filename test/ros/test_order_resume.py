@@ -50,7 +50,7 @@ def test_a_controller_killed_after_an_action_goal_resumes_the_goal_not_the_older
     # The older order: a latched topic order (its writer stays, as a sender's would).
     topic = n.publisher(graph.HEADING_ORDER.name, HeadingOrder, graph.HEADING_ORDER.writer.profile())
     n.wait_for_subscribers(topic, proc=ctl)
-    topic.publish(HeadingOrder(heading=math.radians(5.0)))
+    topic.publish(HeadingOrder(heading=math.radians(2.0)))
     wait_for(
         lambda: (feed(), any(a.source == graph.HEADING_ORDER.name for a in accepted))[1],
         timeout=30,
@@ -60,7 +60,7 @@ def test_a_controller_killed_after_an_action_goal_resumes_the_goal_not_the_older
     # The newer order: an action goal (the client does not wait for its end).
     client = ActionClient(n.node, Order, graph.ORDER_ACTION)
     wait_for(lambda: client.server_is_ready(), timeout=60, what='the action server', proc=ctl)
-    fut = client.send_goal_async(Order.Goal(set_heading=True, heading=math.radians(20.0)))
+    fut = client.send_goal_async(Order.Goal(set_heading=True, heading=math.radians(8.0)))
     wait_for(lambda: (feed(), fut.done())[1], timeout=30, what='the goal response', proc=ctl)
     assert fut.result().accepted
     wait_for(
@@ -70,7 +70,7 @@ def test_a_controller_killed_after_an_action_goal_resumes_the_goal_not_the_older
         proc=ctl,
     )
     goal = [a for a in accepted if a.source == graph.ORDER_ACTION][0]
-    assert goal.set_heading and not goal.set_depth and goal.heading == pytest.approx(math.radians(20.0))
+    assert goal.set_heading and not goal.set_depth and goal.heading == pytest.approx(math.radians(8.0))
     assert len(goal.source_id) == 32  # the goal id
     # The keeper (in the recorder) holds both: its copies are on the topic too.
     wait_for(
@@ -91,9 +91,10 @@ def test_a_controller_killed_after_an_action_goal_resumes_the_goal_not_the_older
         refs = [s.heading_reference for s in status[k:]]
         return bool(refs) and abs(refs[-1] - math.radians(target_deg)) < 1e-6
 
-    wait_for(lambda: at(20.0), timeout=120, what='the restarted controller at the goal heading', proc=ctl2)
+    wait_for(lambda: at(8.0), timeout=120, what='the restarted controller at the goal heading', proc=ctl2)
     refs = [s.heading_reference for s in status[k:]]
-    # Never turned towards the older 5 deg order: the reference only grows from 0 to 20 deg.
+    # Never turned back towards the older 2 deg order: the reference only grows from 0 to 8 deg
+    # (the shaped reference runs in real time here: a small turn keeps the test short).
     assert all(b >= a - 1e-9 for a, b in zip(refs, refs[1:])), refs
     out = ctl2.output()
     assert 'resumed from the accepted history' in out, out[-3000:]
