@@ -12,9 +12,14 @@ message count (lossless: every published message in the bag).
 Variants isolate what grows (bench/README.md, the recorder's memory):
 ``--no-clock`` leaves ``/clock`` out, ``--only TOPIC[,TOPIC]`` publishes those alone,
 ``--transport UDPv4|SHM`` (Fast DDS's built-in transports), ``--depth N`` (the recorder's history).
+``--heaptrack FILE`` attaches heaptrack (through gdb) to the recorder before the publishing
+starts and writes its trace to ``FILE.zst``.  Read it with
+``heaptrack_print -f FILE.zst --print-peaks 1`` (the call sites holding the most memory), or
+with ``-M FILE.massif`` (the heap over time).
 
 Run:  source scripts/env.sh && python bench/bench_recorder_intake.py [--rate 500] [--seconds 90]
-[--no-clock] [--only /sub/measurement] [--topics /clock] [--depth 100] [--transport UDPv4] [--json]
+[--no-clock] [--only /sub/measurement] [--topics /clock] [--depth 100] [--transport UDPv4]
+[--heaptrack out/recorder_heap] [--json]
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -85,10 +91,13 @@ def main(argv=None):
     ap.add_argument("--topics", default="", help="the recorder's topics parameter (comma-separated)")
     ap.add_argument("--depth", type=int, default=0, help="the recorder's depth parameter (0: its default)")
     ap.add_argument("--transport", choices=("", "UDPv4", "SHM"), default="", help="Fast DDS built-in transports")
+    ap.add_argument("--heaptrack", default="", help="attach heaptrack to the recorder, trace to this path (.zst)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     if a.rate <= 0 or a.seconds <= 20:
         ap.error("--rate must be > 0 and --seconds > 20 (the growth is taken from 15 s on)")
+    if a.heaptrack and not (shutil.which("heaptrack") and shutil.which("gdb")):
+        ap.error("--heaptrack needs heaptrack and gdb on the PATH")
     domain, lock = runner.lock_free_domain()
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     if a.transport:
@@ -103,8 +112,11 @@ def main(argv=None):
     log = open(Path(tmp) / "recorder.log", "w")
     rec = subprocess.Popen(args, env=env, stdout=log, stderr=subprocess.STDOUT)
     samples = []
+    tracer = None
     try:
         time.sleep(3.0)
+        if a.heaptrack:
+            tracer = _attach_heaptrack(rec.pid, a.heaptrack)
         pub = subprocess.Popen(
             [sys.executable, "-c", PUBLISHER, str(a.rate), str(a.seconds), "0" if a.no_clock else "1", a.only],
             env=env,
@@ -123,6 +135,8 @@ def main(argv=None):
         rec.wait(timeout=60)
         log.close()
         lock.close()
+        if tracer is not None:
+            tracer.wait(timeout=120)
     from sub_autopilot import bagio, graph
 
     sent_topics = {graph.MEASUREMENT.name, graph.STATE.name, graph.COMMAND.name, graph.ACTUAL.name}
@@ -148,6 +162,7 @@ def main(argv=None):
         "sent": sent,
         "in_bag": n_bag,
         "load": _graph.loadavg(),
+        "heaptrack": f"{a.heaptrack}.zst" if a.heaptrack else "",
     }
     if a.json:
         print(json.dumps(out, indent=2))
@@ -159,7 +174,25 @@ def main(argv=None):
             f"{at15:.2f} MB at 15 s -> {out['rss_end_mb']:.2f} MB ({out['growth_mb']:+.2f} MB over "
             f"{out['over_s']:.0f} s); messages sent {sent}, in the bag {n_bag}; load {out['load']}"
         )
+        if a.heaptrack:
+            print(f"  heaptrack trace: {out['heaptrack']} (heaptrack_print -f {out['heaptrack']} --print-peaks 1)")
     return 0
+
+
+def _attach_heaptrack(pid, out_path):
+    """Start ``heaptrack -p pid`` and return once it reports the injection done (or 60 s passed)."""
+    Path(out_path).parent.mkdir(parents=True, exist_ok=True)
+    proc = subprocess.Popen(
+        ["heaptrack", "-o", str(out_path), "-p", str(pid)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    deadline = time.monotonic() + 60.0
+    for line in proc.stdout:
+        if "injection finished" in line or time.monotonic() > deadline:
+            break
+    return proc
 
 
 if __name__ == "__main__":
