@@ -62,7 +62,7 @@ def main(argv=None):
     duration = round(a.hours * 3600.0 / period) * period
     tmp = tempfile.mkdtemp(prefix="bench_mem_")
     load0 = _graph.loadavg()
-    stall = {}
+    stall = {}  # wall times of the stall, once it happened
     if a.stall_recorder > 0:
         threading.Thread(target=_stall_recorder, args=(a.stall_after, a.stall_recorder, stall), daemon=True).start()
     res, sampler, wall, children_cpu = run_graph(
@@ -109,6 +109,11 @@ def main(argv=None):
             d["growth_after_1min_mb"] = float(r[after].max() - r_1min)
             d["slope_mb_per_sim_hour"] = float(np.polyfit(ts[after], r[after], 1)[0] * 3600.0)
         out["nodes"][node] = d
+    if a.stall_recorder > 0 and not stall:
+        print(
+            "bench_memory: the recorder ended before the stall (use a longer run or a smaller --stall-after)",
+            file=sys.stderr,
+        )
     if stall:
         out["stall"] = _stall_report(
             stall, sampler.samples.get("recorder", []), pubs, sim, len(stamps), duration, period
@@ -167,12 +172,15 @@ def _stall_recorder(after_s, stop_s, out):
         time.sleep(0.1)
     time.sleep(after_s)
     try:
-        out["t_stop"] = time.time()
+        t_stop = time.time()
         os.kill(pids[0], signal.SIGSTOP)
-        time.sleep(stop_s)
-    finally:
-        os.kill(pids[0], signal.SIGCONT)
-        out["t_cont"] = time.time()
+        try:
+            time.sleep(stop_s)
+        finally:
+            os.kill(pids[0], signal.SIGCONT)
+        out["t_stop"], out["t_cont"] = t_stop, time.time()
+    except ProcessLookupError:  # the recorder ended first (a run shorter than the wait)
+        pass
 
 
 def _stall_report(stall, samples, pubs, sim, n_meas, duration, period):
