@@ -189,6 +189,7 @@ def _stall_report(stall, samples, pubs, sim, n_meas, duration, period):
     rss = np.array([s[2] for s in samples], dtype=float) / 1024.0
     t0, t1 = stall["t_stop"], stall["t_cont"]
     before = rss[t <= t0]
+    r_before = float(before[-1]) if before.size else float("nan")
     # "Caught up": the largest RSS from the stall to 10 wall s after it (the backlog is taken by then).
     after = rss[(t >= t0) & (t <= t1 + 10.0)]
     r_after = float(after.max()) if after.size else float("nan")
@@ -196,9 +197,9 @@ def _stall_report(stall, samples, pubs, sim, n_meas, duration, period):
         "stopped_wall_s": t1 - t0,
         "sim_at_stop_s": float(np.interp(t0, pubs, sim)),
         "sim_during_stop_s": float(np.interp(t1, pubs, sim) - np.interp(t0, pubs, sim)),
-        "rss_before_mb": float(before[-1]) if before.size else float("nan"),
+        "rss_before_mb": r_before,
         "rss_after_mb": r_after,
-        "jump_mb": r_after - (float(before[-1]) if before.size else float("nan")),
+        "jump_mb": r_after - r_before,
         "rss_end_mb": float(rss[-1]),
         "after_to_end_mb": float(rss[-1]) - r_after,
         "measurements": int(n_meas),

@@ -40,19 +40,23 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import _graph  # noqa: E402
 
+from sub_autopilot import graph  # noqa: E402
+
+#: The stream topics the synthetic publisher sends every period (besides /clock).
+PUBLISHED = (graph.MEASUREMENT, graph.STATE, graph.COMMAND, graph.ACTUAL, graph.CONTROLLER_STATUS)
+
 PUBLISHER = r"""
 import sys, time, rclpy
 from rosgraph_msgs.msg import Clock
 from sub_autopilot import graph
-rate, seconds, clock_on, only = float(sys.argv[1]), float(sys.argv[2]), sys.argv[3] == '1', sys.argv[4]
+rate, seconds, names = float(sys.argv[1]), float(sys.argv[2]), sys.argv[3].split(',')
 rclpy.init()
 node = rclpy.create_node('intake_publisher')
-topics = [graph.MEASUREMENT, graph.STATE, graph.COMMAND, graph.ACTUAL, graph.CONTROLLER_STATUS]
-if only:
-    topics = [t for t in topics if t.name in only.split(',')]
-    clock_on = graph.CLOCK.name in only.split(',')
+topics = [graph.TOPICS[n] for n in names if n != graph.CLOCK.name]
 pubs = [(node.create_publisher(t.msg_type(), t.name, t.writer.profile()), t.msg_type()()) for t in topics]
-cpub = node.create_publisher(Clock, graph.CLOCK.name, graph.CLOCK.writer.profile()) if clock_on else None
+cpub = None
+if graph.CLOCK.name in names:
+    cpub = node.create_publisher(Clock, graph.CLOCK.name, graph.CLOCK.writer.profile())
 deadline = time.monotonic() + 10.0
 while time.monotonic() < deadline and not all(p.get_subscription_count() for p, _ in pubs):
     time.sleep(0.05)
@@ -98,6 +102,15 @@ def main(argv=None):
         ap.error("--rate must be > 0 and --seconds > 20 (the growth is taken from 15 s on)")
     if a.heaptrack and not (shutil.which("heaptrack") and shutil.which("gdb")):
         ap.error("--heaptrack needs heaptrack and gdb on the PATH")
+    from sub_autopilot import bagio
+
+    # What the publisher sends each period: /clock and the hand-shake topics, or --only's.
+    names = [graph.CLOCK.name] * (not a.no_clock) + [t.name for t in PUBLISHED]
+    if a.only:
+        unknown = [n for n in a.only.split(",") if n not in names]
+        if unknown:
+            ap.error(f"--only: not published here: {', '.join(unknown)} (choose from {', '.join(names)})")
+        names = a.only.split(",")
     domain, lock = runner.lock_free_domain()
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     if a.transport:
@@ -118,7 +131,7 @@ def main(argv=None):
         if a.heaptrack:
             tracer = _attach_heaptrack(rec.pid, a.heaptrack)
         pub = subprocess.Popen(
-            [sys.executable, "-c", PUBLISHER, str(a.rate), str(a.seconds), "0" if a.no_clock else "1", a.only],
+            [sys.executable, "-c", PUBLISHER, str(a.rate), str(a.seconds), ",".join(names)],
             env=env,
             stdout=subprocess.PIPE,
             text=True,
@@ -137,12 +150,9 @@ def main(argv=None):
         lock.close()
         if tracer is not None:
             tracer.wait(timeout=120)
-    from sub_autopilot import bagio, graph
-
-    sent_topics = {graph.MEASUREMENT.name, graph.STATE.name, graph.COMMAND.name, graph.ACTUAL.name}
-    sent_topics |= {graph.CONTROLLER_STATUS.name, graph.CLOCK.name}
     _, files = bagio.bag_files(bag)
-    n_bag = sum(1 for f in files for m in bagio.iter_messages(f) if m.topic in sent_topics)
+    n_bag = sum(1 for f in files for m in bagio.iter_messages(f) if m.topic in names)
+    shutil.rmtree(tmp, ignore_errors=True)
     if not samples or samples[-1][0] < 15.0:
         print("bench_recorder_intake: the publisher ended before 15 s (see its output)", file=sys.stderr)
         return 1
@@ -150,7 +160,7 @@ def main(argv=None):
     out = {
         "rate": a.rate,
         "seconds": a.seconds,
-        "clock": not a.no_clock,
+        "clock": graph.CLOCK.name in names,
         "only": a.only,
         "topics": a.topics,
         "depth": a.depth,
