@@ -355,6 +355,13 @@ class RecorderConfig(NodeConfig):
         0.5, 'at most this much wall time of data is unwritten (what a SIGKILL loses), s', 0.01, 60.0
     )
     min_free_mb: float = par(64.0, 'refuse to configure with less free space on the bag file system, MB', 0.0, 1e12)
+    heap_trim_interval_s: float = par(
+        10.0,
+        'every this much wall time, free native heap pages go back to the system (glibc malloc_trim; '
+        'bounds the RSS of a long recording); 0: never',
+        0.0,
+        3600.0,
+    )
     max_bag_size_mb: float = par(
         0.0, 'stop writing (WARN on /diagnostics) once the bag holds this many MB; 0: no cap', 0.0, 1e7, runtime=True
     )

@@ -25,6 +25,10 @@ Parameters (``config/params/recorder.yaml``)
     Wall-clock bound on unwritten data: what a SIGKILL can lose (see bagio).
 ``min_free_mb`` (double, 64)
     Refuse to start (exit 2) when the bag's file system has less free space.
+``heap_trim_interval_s`` (double, 10)
+    Every this much wall time the process hands its free native heap pages back to the
+    system (:func:`sub_autopilot.heap.trim`, glibc ``malloc_trim``); 0: never.  Without it
+    the RSS of a long recording keeps growing while what it holds does not (bench/README.md).
 ``scenario``, ``speed_kt``, ``run_parameters`` (YAML string), ``git_revision``
     The run's description (``git_revision`` empty: taken from the source tree): written as
     the ``sub_autopilot_run`` metadata record at configure and published on activation as
@@ -77,7 +81,7 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
-from .. import bagio, graph
+from .. import bagio, graph, heap
 from ..graph import import_type
 from .config import RecorderConfig
 from .shell import ManagedNode, run_main, spin_node
@@ -160,6 +164,7 @@ class RecorderNode(ManagedNode):
         self.live = None  # the Foxglove live view (foxglove_port >= 0)
         self._last_copy_data: Dict[str, bytes] = {}  # COPY_TOPICS: the last message recorded
         self.copies_dropped = 0
+        self.heap_trims = 0  # heap.trim calls (heap_trim_interval_s), reported on /diagnostics
         self._run_info_pub = None
         self._diag_pub = self.create_publisher(
             DiagnosticArray, graph.DIAGNOSTICS.name, graph.DIAGNOSTICS.writer.profile()
@@ -219,6 +224,9 @@ class RecorderNode(ManagedNode):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.own(self.create_timer(0.25, self._on_flush_timer, clock=steady))
         self.own(self.create_timer(0.5, self._discover, clock=steady))
+        self.heap_trims = 0
+        if float(c.heap_trim_interval_s) > 0 and heap.available():
+            self.own(self.create_timer(float(c.heap_trim_interval_s), self._trim_heap, clock=steady))
         self.get_logger().info(
             f'recording {len(self._subs)} topics (+{len(self._pending)} on discovery) to {self.bag_path}'
         )
@@ -446,6 +454,10 @@ class RecorderNode(ManagedNode):
                 '(the bag is closed properly at the end)'
             )
 
+    def _trim_heap(self) -> None:
+        heap.trim()
+        self.heap_trims += 1
+
     def _fail(self, exc: BaseException) -> None:
         self.write_error = exc
         self.get_logger().fatal(f'recording stopped: {exc}')
@@ -471,6 +483,7 @@ class RecorderNode(ManagedNode):
                 KeyValue(key='bag', value=str(self.bag_path)),
                 KeyValue(key='messages', value=str(self.writer.message_count)),
                 KeyValue(key='copies dropped', value=str(self.copies_dropped)),
+                KeyValue(key='heap trims', value=str(self.heap_trims)),
             ]
             st.values += [KeyValue(key=f'count {t}', value=str(counts.get(t, 0))) for t in sorted(self._types)]
         arr.status = [st]

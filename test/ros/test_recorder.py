@@ -32,11 +32,15 @@ RECORDED = ['/sub/measurement', '/sub/orders/heading']
 
 def _diag_count(diags, topic=None):
     """Latest message count reported by the recorder on /diagnostics."""
+    return _diag_int(diags, 'messages' if topic is None else f'count {topic}')
+
+
+def _diag_int(diags, key):
+    """Latest value of ``key`` in the recorder's /diagnostics status (0 before any)."""
     for arr in reversed(diags):
         for st in arr.status:
             if st.name == 'recorder':
                 values = {kv.key: kv.value for kv in st.values}
-                key = 'messages' if topic is None else f'count {topic}'
                 return int(values.get(key, 0))
     return 0
 
@@ -72,7 +76,7 @@ def test_recorder_writes_every_message_in_rosbag2_layout(ros_process, ros_node, 
     diags = node.collect('/diagnostics', DiagnosticArray)
 
     bag = tmp_path / 'run.mcap'
-    rec = _start_recorder(ros_process, bag)
+    rec = _start_recorder(ros_process, bag, heap_trim_interval_s=0.2)
     node.wait_for_subscribers(meas_pub, proc=rec)
     n = 300
     for i in range(n):
@@ -88,6 +92,11 @@ def test_recorder_writes_every_message_in_rosbag2_layout(ros_process, ros_node, 
         f'{_diag_count(diags, "/sub/measurement")} measurements, '
         f'{_diag_count(diags, "/sub/orders/heading")} orders)',
     )
+    # Its free native heap pages go back to the system every heap_trim_interval_s (glibc).
+    from sub_autopilot import heap
+
+    if heap.available():
+        wait_for(lambda: _diag_int(diags, 'heap trims') >= 2, timeout=30, proc=rec, what='two heap trims reported')
     assert rec.stop() == 0, rec.output()
     assert 'closed' in rec.output()
 

@@ -1,0 +1,51 @@
+"""The process's native heap: hand freed pages back to the operating system.
+
+A long recording grows its resident memory with no growth of what it holds: glibc's allocator
+keeps the pages of freed blocks (in the main heap and in the arenas of the DDS threads), and a
+steady stream of short-lived buffers (each period's messages, each chunk compressed and written)
+leaves a heap whose free pages are scattered between live blocks, which ``free`` never returns.
+``malloc_trim(0)`` returns them (glibc >= 2.8 releases every whole free page of every arena, not
+only the top of the heap).  Measured in bench/README.md ("The recorder's memory in a graph run").
+
+No ROS import; where the C library has no ``malloc_trim`` (musl, macOS) :func:`trim` does
+nothing and returns ``None``.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+from typing import Optional
+
+__all__ = ['available', 'trim']
+
+_UNRESOLVED = object()
+_malloc_trim = _UNRESOLVED
+
+
+def _resolve():
+    global _malloc_trim
+    if _malloc_trim is _UNRESOLVED:
+        fn = None
+        try:
+            libc = ctypes.CDLL(ctypes.util.find_library('c') or None)
+            fn = libc.malloc_trim
+            fn.argtypes, fn.restype = [ctypes.c_size_t], ctypes.c_int
+        except (OSError, AttributeError):
+            fn = None
+        _malloc_trim = fn
+    return _malloc_trim
+
+
+def available() -> bool:
+    """True where the C library has ``malloc_trim`` (glibc)."""
+    return _resolve() is not None
+
+
+def trim() -> Optional[bool]:
+    """``malloc_trim(0)``: True if memory went back to the system, False if none could,
+    ``None`` where the C library has no ``malloc_trim``."""
+    fn = _resolve()
+    if fn is None:
+        return None
+    return bool(fn(0))
