@@ -12,6 +12,11 @@ times of the measurements (from the bag).  Printed per node:
   minute (largest RSS after minute 1 minus RSS at minute 1), in MB and per simulated hour
   (least-squares slope of RSS against simulated time after minute 1).
 
+From 2 simulated hours on, the recorder's RSS is also printed at every simulated hour, with
+the number of files its bag was split into (the writer's chunk index is per file).
+``--heap-trim-s S`` sets the recorder's ``heap_trim_interval_s`` (0: no heap trim, the
+comparison of bench/README.md; default: its parameter file's value).
+
 ``--bag-out PATH`` keeps the bag (bench_analysis.py can then measure on it: one 1-hour run
 serves both).
 
@@ -22,7 +27,7 @@ its DDS reader; printed: its RSS just before the stall, once it has caught up, a
 end, and whether the bag still holds every period's measurement (lossless).
 
 Run:  source scripts/env.sh && python bench/bench_memory.py [--hours 1] [--sample 1.0]
-[--bag-out bags/bench_1h] [--stall-recorder 5 [--stall-after 20]] [--json]
+[--bag-out bags/bench_1h] [--stall-recorder 5 [--stall-after 20]] [--heap-trim-s 0] [--json]
 """
 
 from __future__ import annotations
@@ -54,10 +59,20 @@ def main(argv=None):
     ap.add_argument("--bag-out", default=None, help="keep the bag at this path")
     ap.add_argument("--stall-recorder", type=float, default=0.0, help="stop the recorder this many wall s")
     ap.add_argument("--stall-after", type=float, default=20.0, help="wall s after the recorder appears")
+    ap.add_argument("--heap-trim-s", type=float, default=None, help="the recorder's heap_trim_interval_s")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     if a.stall_recorder < 0 or a.stall_after < 0:
         ap.error("--stall-recorder and --stall-after must be >= 0")
+    overrides = None
+    if a.heap_trim_s is not None:
+        from sub_autopilot.errors import ConfigError
+        from sub_autopilot.nodes.config import RecorderConfig
+
+        try:
+            overrides = {"recorder": RecorderConfig.overrides(heap_trim_interval_s=a.heap_trim_s)}
+        except (ConfigError, ValueError) as exc:
+            ap.error(f"--heap-trim-s: {exc}")
     period = 0.1
     duration = round(a.hours * 3600.0 / period) * period
     tmp = tempfile.mkdtemp(prefix="bench_mem_")
@@ -65,8 +80,10 @@ def main(argv=None):
     stall = {}  # wall times of the stall, once it happened
     if a.stall_recorder > 0:
         threading.Thread(target=_stall_recorder, args=(a.stall_after, a.stall_recorder, stall), daemon=True).start()
+    from sub_autopilot import bagio
+
     res, sampler, wall, children_cpu = run_graph(
-        "step", 20.0, duration, period, "nonlinear", tmp, sample_period_s=a.sample
+        "step", 20.0, duration, period, "nonlinear", tmp, sample_period_s=a.sample, overrides=overrides
     )
     load1 = _graph.loadavg()
     first = {}
@@ -83,6 +100,8 @@ def main(argv=None):
         "loadavg_before": load0,
         "loadavg_after": load1,
         "returncodes": res.returncodes,
+        "heap_trim_s": a.heap_trim_s,
+        "bag_files": len(bagio.bag_files(res.bag)[1]),
         "nodes": {},
     }
     for node, ss in sorted(sampler.samples.items()):
@@ -104,6 +123,7 @@ def main(argv=None):
             "rss_end_mb": float(r[-1]),
             "samples": int(inside.sum()),
             "rss_at_quarters_mb": [float(np.interp(f * ts[-1], ts, r)) for f in (0.25, 0.5, 0.75, 1.0)],
+            "rss_at_hours_mb": [float(np.interp(h * 3600.0, ts, r)) for h in range(1, int(ts[-1] // 3600) + 1)],
         }
         if after.sum() >= 3:
             d["growth_after_1min_mb"] = float(r[after].max() - r_1min)
@@ -148,6 +168,12 @@ def main(argv=None):
             + ", ".join(f"{x:.1f}" for x in d["rss_at_quarters_mb"])
             + " MB"
         )
+        if node == "recorder" and len(d["rss_at_hours_mb"]) >= 2:
+            print(
+                f"  {'':10s} RSS at each simulated hour: "
+                + ", ".join(f"{x:.1f}" for x in d["rss_at_hours_mb"])
+                + f" MB (bag in {out['bag_files']} file(s))"
+            )
     if "stall" in out:
         st = out["stall"]
         print(

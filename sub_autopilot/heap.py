@@ -1,9 +1,9 @@
 """The process's native heap: hand freed pages back to the operating system.
 
-A long recording grows its resident memory with no growth of what it holds: glibc's allocator
-keeps the pages of freed blocks (in the main heap and in the arenas of the DDS threads), and a
-steady stream of short-lived buffers (each period's messages, each chunk compressed and written)
-leaves a heap whose free pages are scattered between live blocks, which ``free`` never returns.
+A long recording's resident memory rises faster than what it holds: glibc's allocator keeps the
+pages of freed blocks (in the main heap and in the arenas of the DDS threads), and a steady
+stream of short-lived buffers (each period's messages, each chunk compressed and written) leaves
+free pages scattered between live blocks, which ``free`` does not return.
 ``malloc_trim(0)`` returns them (glibc >= 2.8 releases every whole free page of every arena, not
 only the top of the heap).  Measured in bench/README.md ("The recorder's memory in a graph run").
 

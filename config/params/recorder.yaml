@@ -29,8 +29,8 @@ recorder:
     # Refuse to start with less free space on the bag's file system, MB.
     min_free_mb: 64.0
     # Every this much wall time, free native heap pages go back to the system (glibc
-    # malloc_trim): without it a long recording's RSS grew 1.3-2.1 MB per simulated hour at
-    # 29x real time while what it holds stayed flat (bench/README.md, memory); 0: never, s.
+    # malloc_trim): a 10 h lockstep recording levels off at 86.6 MB instead of 87.8 MB
+    # (bench/README.md, the recorder's memory); 0: never, s.
     heap_trim_interval_s: 10.0
     # Stop writing (WARN on /diagnostics; the bag is still closed properly) once the bag holds
     # this many MB; 0: no cap.  The launch file passes 100 (a bounded default for interactive use).

@@ -27,8 +27,8 @@ Parameters (``config/params/recorder.yaml``)
     Refuse to start (exit 2) when the bag's file system has less free space.
 ``heap_trim_interval_s`` (double, 10)
     Every this much wall time the process hands its free native heap pages back to the
-    system (:func:`sub_autopilot.heap.trim`, glibc ``malloc_trim``); 0: never.  Without it
-    the RSS of a long recording keeps growing while what it holds does not (bench/README.md).
+    system (:func:`sub_autopilot.heap.trim`, glibc ``malloc_trim``); 0: never.  A 10 h
+    lockstep recording then levels off 1.2 MB lower (bench/README.md, the recorder's memory).
 ``scenario``, ``speed_kt``, ``run_parameters`` (YAML string), ``git_revision``
     The run's description (``git_revision`` empty: taken from the source tree): written as
     the ``sub_autopilot_run`` metadata record at configure and published on activation as
