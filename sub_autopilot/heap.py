@@ -15,37 +15,32 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import functools
 from typing import Optional
 
 __all__ = ['available', 'trim']
 
-_UNRESOLVED = object()
-_malloc_trim = _UNRESOLVED
 
-
-def _resolve():
-    global _malloc_trim
-    if _malloc_trim is _UNRESOLVED:
-        fn = None
-        try:
-            libc = ctypes.CDLL(ctypes.util.find_library('c') or None)
-            fn = libc.malloc_trim
-            fn.argtypes, fn.restype = [ctypes.c_size_t], ctypes.c_int
-        except (OSError, AttributeError):
-            fn = None
-        _malloc_trim = fn
-    return _malloc_trim
+@functools.lru_cache(maxsize=None)
+def _malloc_trim():
+    """The C library's ``malloc_trim`` (looked up once), or None where it has none."""
+    try:
+        fn = ctypes.CDLL(ctypes.util.find_library('c') or None).malloc_trim
+    except (OSError, AttributeError):
+        return None
+    fn.argtypes, fn.restype = [ctypes.c_size_t], ctypes.c_int
+    return fn
 
 
 def available() -> bool:
     """True where the C library has ``malloc_trim`` (glibc)."""
-    return _resolve() is not None
+    return _malloc_trim() is not None
 
 
 def trim() -> Optional[bool]:
     """``malloc_trim(0)``: True if memory went back to the system, False if none could,
     ``None`` where the C library has no ``malloc_trim``."""
-    fn = _resolve()
+    fn = _malloc_trim()
     if fn is None:
         return None
     return bool(fn(0))
