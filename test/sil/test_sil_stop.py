@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
 import signal
 import subprocess
 import time
@@ -28,6 +29,36 @@ def _alive(pid: int) -> bool:
             return f.read().split()[2] != 'Z'
     except OSError:
         return False
+
+
+def _survivors(err: Path, pids) -> str:
+    """What each node still alive was doing: its name, log tail, threads' states and, when
+    py-spy is on PATH, its Python stacks (a failure must say which node hung, and where)."""
+    started = re.findall(r'started (\w+) \(pid (\d+)\), log (\S+)', err.read_text(errors='replace'))
+    names = {int(pid): name for name, pid, _ in started}
+    logs = {int(pid): Path(log) for _, pid, log in started}
+    out = []
+    for pid in pids:
+        if not _alive(pid):
+            continue
+        out.append(f'--- {names.get(pid, "?")} (pid {pid}) still running')
+        try:
+            out.append(logs[pid].read_text(errors='replace')[-1500:])
+        except (KeyError, OSError):
+            pass
+        for task in sorted(Path(f'/proc/{pid}/task').glob('*')):
+            try:
+                comm = (task / 'comm').read_text().strip()
+                wchan = (task / 'wchan').read_text().strip()
+                state = (task / 'stat').read_text().rsplit(')', 1)[1].split()[0]
+            except OSError:
+                continue
+            out.append(f'thread {task.name} {comm}: state {state}, wchan {wchan}')
+        spy = shutil.which('py-spy')
+        if spy:
+            r = subprocess.run([spy, 'dump', '--pid', str(pid)], capture_output=True, text=True, timeout=60)
+            out.append(r.stdout + r.stderr)
+    return '\n'.join(out)
 
 
 def _start_run(tmp_path, ros_env):
@@ -66,7 +97,7 @@ def test_sub_sil_run_stops_every_node_on_a_signal(sig, tmp_path, ros_env):
         code = p.wait(timeout=60)
         assert code == 128 + sig, err.read_text(errors='replace')
         assert f'stopped by {signal.Signals(sig).name}' in err.read_text()
-        assert not [x for x in pids if _alive(x)], 'node processes left running'
+        assert not [x for x in pids if _alive(x)], 'node processes left running:\n' + _survivors(err, pids)
     finally:
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
@@ -82,7 +113,9 @@ def test_the_nodes_end_when_sub_sil_run_is_killed(tmp_path, ros_env):
         deadline = time.monotonic() + 60
         while [x for x in pids if _alive(x)] and time.monotonic() < deadline:
             time.sleep(0.2)
-        assert not [x for x in pids if _alive(x)], 'node processes left running after the runner was killed'
+        assert not [x for x in pids if _alive(x)], (
+            'node processes left running after the runner was killed:\n' + _survivors(tmp_path / 'stderr.log', pids)
+        )
     finally:
         for x in pids:
             if _alive(x):
