@@ -657,19 +657,28 @@ def test_sigint_in_the_middle_of_a_chunk_leaves_the_writer_whole(tmp_path, monke
     KeyboardInterrupt wherever the main thread is): it is delivered after the call, so
     close() still writes a file whose index finds every message."""
     import signal
+    import threading
+
     import zstandard
 
     path = tmp_path / 'run.mcap'
     w = write_bag(path, n=10)
     real = zstandard.compress
+    main = threading.main_thread().ident
 
     def interrupted(data, *a, **kw):
-        os.kill(os.getpid(), signal.SIGINT)  # pending: the Python handler runs at the next chance
+        signal.pthread_kill(main, signal.SIGINT)  # pending: the Python handler runs at the next chance
         return real(data, *a, **kw)
 
     monkeypatch.setattr(zstandard, 'compress', interrupted)
-    with pytest.raises(KeyboardInterrupt):
-        w.flush()
+    # Python's own SIGINT handler, whatever this process inherited: a pytest worker started in
+    # the background of a non-interactive shell has SIGINT ignored (seen: DID NOT RAISE).
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            w.flush()
+    finally:
+        signal.signal(signal.SIGINT, inherited)
     monkeypatch.setattr(zstandard, 'compress', real)
     for i in range(10, 15):
         w.write('/sub/measurement', cdr_measurement(i, 0.0), 2_000_000_000 + i)
