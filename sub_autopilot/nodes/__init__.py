@@ -5,6 +5,7 @@
   thin adapters around the plain-Python cores.
 * :mod:`.shell` (spin loop, ``main()``, diagnostics) and :mod:`.lockstep` (the
   lockstep hand-shake publisher).
+* :mod:`.end_guard`: a node told to stop is gone within ``END_TIMEOUT_S`` (no ROS import).
 
 The topics, types and QoS are in :mod:`sub_autopilot.graph`.  Importing this package
 does not import rclpy; importing a node module does.

@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+import threading
 import time
 from typing import Callable, Optional, Sequence
 
@@ -36,6 +37,7 @@ from rclpy.lifecycle import TransitionCallbackReturn
 from rcl_interfaces.msg import ParameterDescriptor
 
 from .. import graph
+from .end_guard import EndGuard
 
 __all__ = ['spin_node', 'run_main', 'ManagedNode', 'Diagnostics', 'RateMeter']
 
@@ -135,6 +137,9 @@ def run_main(node_class: Callable[[], 'ManagedNode'], args=None) -> int:
       out of ``rclpy.init`` (:func:`~sub_autopilot.nodes.config.split_params_files`) and makes
       ``configure`` fail with its reason; anything else rcl refuses is one line and exit 2.
     * the code of a ``SystemExit`` raised while running (the recorder's write error: 3).
+    * 1: the clean stop outlasted ``end_guard.END_TIMEOUT_S`` (20 s) after SIGINT, SIGTERM or the end of
+      the spin loop; the Python stacks of every thread are in the log first
+      (:mod:`~sub_autopilot.nodes.end_guard`: no node outlives a killed runner).
 
     With ``SUB_NODE_PROFILE_DIR`` set, the spin loop runs under cProfile and
     ``<dir>/<node>.prof`` is written at exit.
@@ -143,11 +148,14 @@ def run_main(node_class: Callable[[], 'ManagedNode'], args=None) -> int:
 
     cfg = getattr(node_class, 'CONFIG', None)
     argv, file_errors = split_params_files(sys.argv if args is None else args, cfg.NODE if cfg else '')
+    guard = EndGuard().install() if threading.current_thread() is threading.main_thread() else None
     try:
         rclpy.init(args=argv)
     except Exception as exc:  # noqa: BLE001  (rcl refused its arguments: one line, no traceback)
         print(f'error: {" ".join(str(exc).split())}', file=sys.stderr, flush=True)
         return 2
+    if guard is not None:
+        guard.ros_started()
     ManagedNode.startup_errors = file_errors  # configure fails with them (the node still starts)
     node = None
     code = 0
@@ -176,6 +184,8 @@ def run_main(node_class: Callable[[], 'ManagedNode'], args=None) -> int:
     except SystemExit as exc:
         code = int(exc.code or 0)
     finally:
+        if guard is not None:
+            guard.arm()  # the clean stop below, and the interpreter's exit, are bounded
         if node is not None:
             node.end()
             try:

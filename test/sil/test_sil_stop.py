@@ -8,6 +8,7 @@ import shutil
 import signal
 import subprocess
 import time
+import warnings
 from pathlib import Path
 
 import pytest
@@ -105,8 +106,12 @@ def test_sub_sil_run_stops_every_node_on_a_signal(sig, tmp_path, ros_env):
 
 def test_the_nodes_end_when_sub_sil_run_is_killed(tmp_path, ros_env):
     """SIGKILL cannot be handled: the nodes get SIGTERM from the kernel (parent-death signal)
-    and end cleanly instead of running on as orphans."""
-    p, _, pids = _start_run(tmp_path, ros_env)
+    and end instead of running on as orphans: cleanly, or, should a clean stop hang, by their
+    end guard (sub_autopilot.nodes.end_guard) within END_TIMEOUT_S, which this test reports as
+    a warning with the stacks the guard wrote to the node's log."""
+    from sub_autopilot.nodes.end_guard import END_TIMEOUT_S
+
+    p, err, pids = _start_run(tmp_path, ros_env)
     try:
         p.kill()
         assert p.wait(timeout=60) == -signal.SIGKILL
@@ -114,8 +119,15 @@ def test_the_nodes_end_when_sub_sil_run_is_killed(tmp_path, ros_env):
         while [x for x in pids if _alive(x)] and time.monotonic() < deadline:
             time.sleep(0.2)
         assert not [x for x in pids if _alive(x)], (
-            'node processes left running after the runner was killed:\n' + _survivors(tmp_path / 'stderr.log', pids)
+            'node processes left running after the runner was killed:\n' + _survivors(err, pids)
         )
+        for name, _, log in re.findall(r'started (\w+) \(pid (\d+)\), log (\S+)', err.read_text(errors='replace')):
+            text = Path(log).read_text(errors='replace')
+            if 'Timeout (' in text:
+                warnings.warn(
+                    f'{name}: its clean stop outlasted {END_TIMEOUT_S} s; its end guard ended it ({log}):\n'
+                    + text[text.index('Timeout (') :][:3000]
+                )
     finally:
         for x in pids:
             if _alive(x):
