@@ -32,12 +32,18 @@ def _alive(pid: int) -> bool:
         return False
 
 
+def _started(err: Path):
+    """``[(node, pid, log path)]`` of the runner's "started <node> (pid N), log PATH" lines."""
+    lines = re.findall(r'started (\w+) \(pid (\d+)\), log (\S+)', err.read_text(errors='replace'))
+    return [(name, int(pid), Path(log)) for name, pid, log in lines]
+
+
 def _survivors(err: Path, pids) -> str:
     """What each node still alive was doing: its name, log tail, threads' states and, when
     py-spy is on PATH, its Python stacks (a failure must say which node hung, and where)."""
-    started = re.findall(r'started (\w+) \(pid (\d+)\), log (\S+)', err.read_text(errors='replace'))
-    names = {int(pid): name for name, pid, _ in started}
-    logs = {int(pid): Path(log) for _, pid, log in started}
+    started = _started(err)
+    names = {pid: name for name, pid, _ in started}
+    logs = {pid: log for _, pid, log in started}
     out = []
     for pid in pids:
         if not _alive(pid):
@@ -82,7 +88,7 @@ def _start_run(tmp_path, ros_env):
             assert p.poll() is None, err.read_text(errors='replace')
             assert time.monotonic() < deadline, 'the run did not start:\n' + err.read_text(errors='replace')
             time.sleep(0.1)
-        pids = [int(x) for x in re.findall(r'started \w+ \(pid (\d+)\)', err.read_text())]
+        pids = [pid for _, pid, _ in _started(err)]
         assert len(pids) == 4 and all(_alive(x) for x in pids)
     except BaseException:
         os.killpg(p.pid, signal.SIGKILL)
@@ -121,8 +127,8 @@ def test_the_nodes_end_when_sub_sil_run_is_killed(tmp_path, ros_env):
         assert not [x for x in pids if _alive(x)], (
             'node processes left running after the runner was killed:\n' + _survivors(err, pids)
         )
-        for name, _, log in re.findall(r'started (\w+) \(pid (\d+)\), log (\S+)', err.read_text(errors='replace')):
-            text = Path(log).read_text(errors='replace')
+        for name, _, log in _started(err):
+            text = log.read_text(errors='replace')
             if 'Timeout (' in text:
                 warnings.warn(
                     f'{name}: its clean stop outlasted {END_TIMEOUT_S} s; its end guard ended it ({log}):\n'
